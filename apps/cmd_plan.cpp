@@ -1,0 +1,73 @@
+// atrs plan: solve one or all problems of a problem set with the fixed-structure CADMM solver.
+#include <cstdio>
+#include <string>
+
+#include "atrs/solver/cadmm.hpp"
+#include "atrs/solver/json_io.hpp"
+#include "commands.hpp"
+
+namespace atrs::apps {
+
+namespace {
+
+struct PlanOptions {
+  std::string problems;
+  std::string config;
+  std::string out;
+  int index = -1;
+  int threads = 0;
+  bool strict = false;
+};
+
+void print_result(int index, const Problem& pb, const CadmmResult& r) {
+  const CadmmInfo& in = r.info;
+  std::printf("problem %d: %d segments, status %s, success %s\n", index, pb.num_segments(),
+              to_string(in.status), r.success ? "yes" : "no");
+  if (in.status == SolverStatus::invalid_input) {
+    std::printf("  error: %s\n", in.message.c_str());
+    return;
+  }
+  std::printf("  iterations %d, primal residual %.3e (eps %.3e), dual residual %.3e (eps %.3e)\n",
+              in.iterations, in.primal_residual, in.eps_primal, in.dual_residual, in.eps_dual);
+  std::printf("  setup %.3f ms, solve %.3f ms (%.2f us/segment-iteration)\n", 1e3 * in.setup_time,
+              1e3 * in.solve_time, 1e6 * in.solve_time / std::max(1, in.iterations * in.num_segments));
+  std::printf("  trajectory: %d segments, duration %.3f s, energy %.6g\n", r.trajectory.num_segments(),
+              r.trajectory.total_duration(), r.trajectory.energy());
+  std::printf("  feasibility: %s\n", r.feasibility.to_string().c_str());
+}
+
+}  // namespace
+
+Command register_plan(CLI::App& app) {
+  auto opt = std::make_shared<PlanOptions>();
+  app.add_option("problems", opt->problems, "Problem set (atrs-problems/1 JSON)")->required()->check(CLI::ExistingFile);
+  app.add_option("-i,--index", opt->index, "Solve only this problem (default: all)");
+  app.add_option("-c,--config", opt->config, "Solver settings JSON (default: built-in defaults)")->check(CLI::ExistingFile);
+  app.add_option("-o,--out", opt->out, "Write the trajectory of the (last) solved problem as JSON");
+  app.add_option("-t,--threads", opt->threads, "Worker threads (0 = all)")->check(CLI::NonNegativeNumber);
+  app.add_flag("--strict", opt->strict, "Exit with code 2 if any problem is not successful");
+  return [opt]() {
+    CadmmSettings settings = opt->config.empty() ? CadmmSettings{} : load_settings(opt->config);
+    settings.num_threads = opt->threads;
+    const std::vector<Problem> problems = load_problem_set(opt->problems);
+    if (opt->index >= static_cast<int>(problems.size()))
+      throw std::invalid_argument("--index: " + std::to_string(opt->index) + " out of range, the set has " +
+                                  std::to_string(problems.size()) + " problems");
+    int failures = 0, attempted = 0;
+    for (int i = 0; i < static_cast<int>(problems.size()); ++i) {
+      if (opt->index >= 0 && i != opt->index) continue;
+      const CadmmResult r = solve_problem(problems[i], settings);
+      print_result(i, problems[i], r);
+      failures += r.success ? 0 : 1;
+      ++attempted;
+      if (!opt->out.empty() && r.info.status != SolverStatus::invalid_input)
+        write_text_file(opt->out, trajectory_to_json(r.trajectory, 1));
+    }
+    std::printf("summary: %d of %d problems successful (solved and densely feasible)\n", attempted - failures,
+                attempted);
+    // Unsuccessful solves are results, not errors: the exit code is non-zero only with --strict.
+    return (opt->strict && failures > 0) ? 2 : 0;
+  };
+}
+
+}  // namespace atrs::apps

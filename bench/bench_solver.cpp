@@ -1,0 +1,105 @@
+// Solver benchmarks: per-iteration cost vs N and threads, CADMM vs centralized Ipopt, and
+// iterations to convergence vs N. Prints markdown tables for docs/BENCHMARKS.md.
+//   atrs_bench_solver [--quick]
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <thread>
+#include <vector>
+
+#include "atrs/solver/cadmm.hpp"
+#include "support/ipopt_reference.hpp"
+#include "support/synthetic.hpp"
+
+using namespace atrs;
+using namespace atrs::testing;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+Problem chain(int N, std::uint64_t seed) {
+  ChainOptions opt;
+  opt.segments = N;
+  opt.seed = seed;
+  return make_chain(opt);
+}
+
+double us_per_segment_iteration(const Problem& pb, int threads, int iterations, int repeats) {
+  double best = 1e300;
+  for (int r = 0; r < repeats; ++r) {
+    CadmmSettings st;
+    st.num_threads = threads;
+    st.max_iterations = iterations + 1;
+    st.eps_abs = 1e-300;  // never stop early: time exactly `iterations` iterations
+    st.eps_rel = 0;
+    CadmmSolver solver(st);
+    solver.setup(pb);
+    const auto t0 = Clock::now();
+    solver.step(iterations);
+    const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+    best = std::min(best, 1e6 * s / (static_cast<double>(iterations) * pb.num_segments()));
+  }
+  return best;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  std::printf("hardware threads: %u\n\n", std::thread::hardware_concurrency());
+
+  std::printf("## Per-iteration cost (K = 10, best of %d runs)\n\n", quick ? 1 : 5);
+  std::printf("| N | us/segment-iteration, 1 thread | 2 threads | speed-up |\n|---|---|---|---|\n");
+  for (int N : {10, 50, 200, 1000}) {
+    const Problem pb = chain(N, 7);
+    const int iters = std::max(50, (quick ? 20000 : 100000) / N);
+    const double t1 = us_per_segment_iteration(pb, 1, iters, quick ? 1 : 5);
+    const double t2 = us_per_segment_iteration(pb, 2, iters, quick ? 1 : 5);
+    std::printf("| %d | %.3f | %.3f | %.2fx |\n", N, t1, t2, t1 / t2);
+    std::fflush(stdout);
+  }
+
+  std::printf("\n## CADMM (default settings, 1 and 2 threads) vs centralized Ipopt (tol 1e-8), same instance\n\n");
+  std::printf("| N | CADMM iters | CADMM 1 thr (ms) | CADMM 2 thr (ms) | Ipopt iters | Ipopt (ms) | Ipopt / CADMM-2 | energy diff |\n");
+  std::printf("|---|---|---|---|---|---|---|---|\n");
+  for (int N : {10, 50, 100}) {
+    if (quick && N > 10) break;
+    const Problem pb = chain(N, 3);
+    CadmmSettings st1;
+    st1.num_threads = 1;
+    st1.max_iterations = 20000;
+    CadmmSettings st2 = st1;
+    st2.num_threads = 2;
+    const CadmmResult r1 = solve_problem(pb, st1);
+    const CadmmResult r2 = solve_problem(pb, st2);
+    const IpoptReferenceResult ref = solve_with_ipopt(pb, st1.samples_per_segment, 1e-8);
+    const double c1 = 1e3 * (r1.info.setup_time + r1.info.solve_time);
+    const double c2 = 1e3 * (r2.info.setup_time + r2.info.solve_time);
+    std::printf("| %d | %d (%s) | %.1f | %.1f | %d (%s) | %.1f | %.1fx | %+.3f %% |\n", N, r1.info.iterations,
+                r1.success ? "success" : to_string(r1.info.status), c1, c2, ref.iterations, ref.status.c_str(),
+                1e3 * ref.solve_time, 1e3 * ref.solve_time / c2,
+                100.0 * (r1.trajectory.energy() / ref.energy - 1.0));
+    std::fflush(stdout);
+  }
+
+  std::printf("\n## Iterations to convergence vs N (default settings, cap 20000, seeds 1-4)\n\n");
+  std::printf("| N | mean iterations | min | max | successes |\n|---|---|---|---|---|\n");
+  for (int N : {5, 10, 20, 40, 80}) {
+    if (quick && N > 20) break;
+    int lo = 1 << 30, hi = 0, ok = 0;
+    double sum = 0;
+    for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+      CadmmSettings st;
+      st.max_iterations = 20000;
+      const CadmmResult r = solve_problem(chain(N, seed), st);
+      lo = std::min(lo, r.info.iterations);
+      hi = std::max(hi, r.info.iterations);
+      sum += r.info.iterations;
+      ok += r.success;
+    }
+    std::printf("| %d | %.0f | %d | %d | %d/4 |\n", N, sum / 4, lo, hi, ok);
+    std::fflush(stdout);
+  }
+  return 0;
+}

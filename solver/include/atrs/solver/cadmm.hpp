@@ -1,0 +1,169 @@
+#pragma once
+// Consensus-ADMM (CADMM) trajectory optimizer over a chain of quintic segments: the fixed-structure
+// "TOP" baseline of the ATRS paper (Sec. III-A), with a step-wise API and a re-split operation.
+//
+// Problem (sampled at K times tau_k = k/(K-1), k = 0..K-1, of every segment):
+//   min   sum_i  int_0^{T_i} ||p_i'''(t)||^2 dt
+//   s.t.  E B_i c_i = E [z_{i-1}; z_i]          consensus on [p, v, a] at both ends of segment i
+//         A_i p_i(t_k) <= b_i                   corridor rows (normalized to ||a_r|| = 1)
+//         ||v_i(t_k)|| <= v_max, ||a_i(t_k)|| <= a_max
+//   z_0 = start, z_N = goal are fixed; z_1..z_{N-1} are free consensus variables.
+// E = diag(1, T_c, T_c^2) on (p, v, a) puts every residual in metres (T_c = time_scale).
+// Constraint rows are written G_i c_i = s_i, s_i in C_i (half-lines and balls).
+//
+// Scaled-form ADMM (Boyd et al. 2011, Sec. 3.1.1), per iteration k:
+//   x:  c_i = argmin c'Q_i c + rho_z/2 ||E(B_i c - z~_i + u_i)||^2 + sum_f rho_f/2 ||G_f c - s_f + w_f||^2
+//       = M_i^{-1} [rho_z (EB_i)'(E z~_i - u_i) + sum_f rho_f G_f'(s_f - w_f)]     (per segment)
+//   z:  z_j = mean of the two neighbours' (E B c + u) at knot j;  s_f = Proj_{C_f}(G_f c + w_f)
+//   u:  u_i += E B_i c_i - E z~_i;   w_f += G_f c - s_f
+// M_i = 2Q_i + rho_z (EB)'(EB) + sum_f rho_f G_f'G_f is factorized at setup and only when a split
+// or a penalty change touches segment i. Because every sample of a segment shares corridor A_i,
+// M_i = H0 (x) I_3 + H_p (x) A_i'A_i decouples into three 6x6 systems in the eigenbasis of A_i'A_i.
+//
+// Residuals (Boyd Sec. 3.3): r = A x + B z - c stacked over all rows; d = rho A'B (z^{k+1} - z^k).
+// Stop when ||r||_inf <= eps_abs and ||d||_inf <= eps_abs + eps_rel ||A'y||_inf (infinity norms as
+// in OSQP, so the test does not loosen with N). Every primal row is in metres, so the primal test
+// is absolute: Boyd's relative term eps_rel max(||Ax||, ||Bz||) is left out on purpose, because
+// corridor rows carry absolute positions and it would grow with the chain's extent.
+// Every loop over segments is a oneTBB parallel_for whose body writes only its own segment; all
+// reductions run sequentially in segment order, so results do not depend on the thread count.
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "atrs/solver/feasibility.hpp"
+#include "atrs/solver/problem.hpp"
+#include "atrs/solver/trajectory.hpp"
+
+namespace atrs {
+
+/// ADMM penalty parameters, one per constraint family. The energy inside the ADMM is scaled by
+/// T_c^5, so these are dimensionless; defaults chosen by measurement (docs/BENCHMARKS.md).
+struct Penalties {
+  double consensus = 30.0;     ///< rho_z for the p/v/a consensus rows, > 0
+  double corridor = 30.0;      ///< rho for corridor half-space rows, > 0
+  double velocity = 30.0;      ///< rho for velocity-ball rows, > 0
+  double acceleration = 30.0;  ///< rho for acceleration-ball rows, > 0
+};
+
+struct CadmmSettings {
+  int samples_per_segment = 10;     ///< K constraint samples per segment, endpoints included, >= 2
+  Penalties rho;                    ///< initial penalties
+  double relaxation = 1.6;          ///< over-relaxation alpha (Boyd 3.4.3), in (0, 2)
+  bool adaptive_rho = false;        ///< scale all penalties by residual balancing (Boyd 3.4.1)
+  int adaptive_rho_interval = 25;   ///< iterations between adaptive-rho checks, >= 1
+  double adaptive_rho_mu = 10.0;    ///< rebalance when ||r||/||d|| leaves [1/mu, mu], > 1
+  double adaptive_rho_tau = 2.0;    ///< multiply/divide rho by this factor, > 1
+  double eps_abs = 3e-4;            ///< absolute tolerance, infinity norm (m), > 0
+  double eps_rel = 1e-3;            ///< relative tolerance of the dual test (-), >= 0
+  int max_iterations = 2000;        ///< iteration cap of solve(), >= 1
+  int check_interval = 1;           ///< test the stopping criteria every this many iterations
+  double time_scale = 0.0;          ///< T_c (s) in E = diag(1, T_c, T_c^2); <= 0: mean initial T_i
+  int num_threads = 0;              ///< oneTBB worker count; 0 = all hardware threads
+  int parallel_grain = 8;           ///< segments per TBB task; chains shorter than this run serially
+  int history_length = 8;           ///< length of the per-segment log10(eps_i) history, >= 2
+  double divergence_threshold = 1e10;  ///< residual norm (m) above which the solve is "diverged"
+  int dense_samples = 100;          ///< samples per segment of the dense feasibility report, >= 2
+  FeasibilityTolerances feasibility;  ///< success requires the dense report within these
+
+  /// Throws std::invalid_argument naming the bad field.
+  void validate() const;
+};
+
+enum class SolverStatus {
+  unsolved,        ///< set up, stopping criteria not (yet) met, iterations remain
+  solved,          ///< stopping criteria met
+  max_iterations,  ///< iteration cap reached without meeting the stopping criteria
+  diverged,        ///< residual non-finite or above divergence_threshold
+  invalid_input,   ///< the problem or settings were rejected (see Info::message)
+};
+const char* to_string(SolverStatus s);
+
+struct CadmmInfo {
+  SolverStatus status = SolverStatus::unsolved;
+  int iterations = 0;          ///< ADMM iterations run so far (all calls to step())
+  int num_segments = 0;        ///< current segment count (grows with splits)
+  int num_splits = 0;
+  double primal_residual = 0;  ///< ||r||_inf (m), last check
+  double dual_residual = 0;    ///< ||d||_inf, last check
+  double eps_primal = 0;       ///< primal stopping threshold at the last check
+  double eps_dual = 0;         ///< dual stopping threshold at the last check
+  Penalties rho;               ///< current penalties
+  double setup_time = 0;       ///< s, setup() including factorization
+  double solve_time = 0;       ///< s, spent in step() and split() so far
+  std::string message;         ///< reason for invalid_input / diverged
+};
+
+/// Per-segment solver state, the observation the re-splitting policy builds on.
+struct SegmentMetrics {
+  double primal_residual = 0;    ///< ||r^p_i||: consensus residual E(B c_i - z~_i) (m)
+  double constraint_residual = 0;///< ||G c_i - s_i|| (m)
+  double dual_residual = 0;      ///< ||r^d_i||: segment block of rho A'B(z^{k+1} - z^k)
+  double epsilon = 0;            ///< eps_i = ||r^p_i||^2 + ||r^d_i||^2
+  double dual_norm = 0;          ///< ||y_i|| = rho_z ||u_i||, the continuity duals
+  double energy = 0;             ///< J_i = int ||jerk||^2 over the segment (current c_i)
+  double duration = 0;           ///< T_i (s)
+  double left_residual = 0;      ///< ||r^p|| restricted to the left knot (m)
+  double right_residual = 0;     ///< ||r^p|| restricted to the right knot (m)
+  std::vector<double> log_epsilon_history;  ///< last history_length values of log10(eps_i), oldest first
+};
+
+/// Re-split of one segment (METHOD.md Sec. 3).
+struct SplitAction {
+  int segment = 0;            ///< index of the segment to split
+  double spatial_ratio = 0.5; ///< r_s in [0.1, 0.9]: new knot at this fraction of the arc length
+  double time_ratio = 0.5;    ///< r_t in [0.1, 0.9]: left duration share
+  double inflation = 0.0;     ///< eta in [0, 0.3]: total duration grows by (1 + eta)
+};
+
+struct CadmmResult {
+  CadmmInfo info;
+  Trajectory trajectory;
+  FeasibilityReport feasibility;
+  bool success = false;  ///< status == solved AND feasibility within settings.feasibility
+};
+
+class CadmmSolver {
+ public:
+  explicit CadmmSolver(CadmmSettings settings = {});
+  ~CadmmSolver();
+  CadmmSolver(CadmmSolver&&) noexcept;
+  CadmmSolver& operator=(CadmmSolver&&) noexcept;
+
+  /// Validates (throws ProblemError / std::invalid_argument naming the field), builds and
+  /// factorizes every segment, warm-starts the knots from the problem's front-end knots.
+  void setup(const Problem& problem);
+
+  /// Runs up to k iterations; stops early once solved or diverged. Returns the status.
+  SolverStatus step(int k = 1);
+  /// Runs to termination (solved, max_iterations or diverged) and returns the full result.
+  CadmmResult solve();
+
+  /// Splits one segment; only the two new segments are factorized, all other state is kept.
+  /// Throws std::invalid_argument on an out-of-range segment or ratio.
+  void split(const SplitAction& action);
+
+  const CadmmInfo& info() const;
+  const CadmmSettings& settings() const;
+  int num_segments() const;
+  /// Metrics of every segment after the last iteration (computed at every iteration).
+  const std::vector<SegmentMetrics>& segment_metrics() const;
+  /// Current trajectory (the x-iterate, converted to physical coefficients).
+  Trajectory trajectory() const;
+  /// Corridor of each current segment (split halves share their parent's corridor).
+  std::vector<const Polytope*> corridors() const;
+  FeasibilityReport feasibility() const;
+  /// Result at the current iterate (status as is).
+  CadmmResult result() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Convenience: set up and solve, returning status invalid_input (with the message) instead of
+/// throwing on a bad problem or settings.
+CadmmResult solve_problem(const Problem& problem, const CadmmSettings& settings = {});
+
+}  // namespace atrs

@@ -1,0 +1,62 @@
+#include "atrs/solver/feasibility.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <stdexcept>
+
+namespace atrs {
+
+bool FeasibilityReport::within(const FeasibilityTolerances& tol) const {
+  return max_continuity_gap <= tol.continuity && max_corridor_violation <= tol.corridor &&
+         max_velocity_excess <= tol.velocity && max_acceleration_excess <= tol.acceleration;
+}
+
+std::string FeasibilityReport::to_string() const {
+  char buf[256];
+  std::snprintf(buf, sizeof buf,
+                "continuity gap %.2e, corridor violation %.2e m, v excess %.2e m/s, "
+                "a excess %.2e m/s^2 (%d samples/segment)",
+                max_continuity_gap, max_corridor_violation, max_velocity_excess,
+                max_acceleration_excess, samples_per_segment);
+  return buf;
+}
+
+FeasibilityReport check_feasibility(const Trajectory& traj, const std::vector<const Polytope*>& corridors,
+                                    const Limits& limits, const State& start, const State& goal,
+                                    int samples_per_segment) {
+  const int N = traj.num_segments();
+  if (static_cast<int>(corridors.size()) != N)
+    throw std::invalid_argument("check_feasibility: corridors must have one entry per trajectory piece");
+  if (samples_per_segment < 2) throw std::invalid_argument("check_feasibility: samples_per_segment < 2");
+  FeasibilityReport rep;
+  rep.samples_per_segment = samples_per_segment;
+  auto gap = [&](const Vec3& x, const Vec3& y) {
+    rep.max_continuity_gap = std::max(rep.max_continuity_gap, (x - y).cwiseAbs().maxCoeff());
+  };
+  if (N == 0) return rep;
+  gap(traj.evaluate_piece(0, 0.0, 0), start.p);
+  gap(traj.evaluate_piece(0, 0.0, 1), start.v);
+  gap(traj.evaluate_piece(0, 0.0, 2), start.a);
+  const double TN = traj.pieces().back().duration;
+  gap(traj.evaluate_piece(N - 1, TN, 0), goal.p);
+  gap(traj.evaluate_piece(N - 1, TN, 1), goal.v);
+  gap(traj.evaluate_piece(N - 1, TN, 2), goal.a);
+  for (int i = 0; i + 1 < N; ++i) {
+    const double T = traj.pieces()[i].duration;
+    for (int r = 0; r < 3; ++r) gap(traj.evaluate_piece(i, T, r), traj.evaluate_piece(i + 1, 0.0, r));
+  }
+  for (int i = 0; i < N; ++i) {
+    const double T = traj.pieces()[i].duration;
+    const Polytope& P = *corridors[i];
+    for (int k = 0; k < samples_per_segment; ++k) {
+      const double t = T * k / (samples_per_segment - 1);
+      rep.max_corridor_violation = std::max(rep.max_corridor_violation, P.violation(traj.evaluate_piece(i, t, 0)));
+      rep.max_velocity_excess = std::max(rep.max_velocity_excess, traj.evaluate_piece(i, t, 1).norm() - limits.v_max);
+      rep.max_acceleration_excess =
+          std::max(rep.max_acceleration_excess, traj.evaluate_piece(i, t, 2).norm() - limits.a_max);
+    }
+  }
+  return rep;
+}
+
+}  // namespace atrs

@@ -1,0 +1,321 @@
+#include "atrs/solver/json_io.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+namespace atrs {
+
+using nlohmann::json;
+
+namespace {
+
+[[noreturn]] void fail(const std::string& path, const std::string& why) { throw JsonError(path + ": " + why); }
+
+const json& field(const json& obj, const char* key, const std::string& path) {
+  if (!obj.is_object()) fail(path, "expected an object");
+  auto it = obj.find(key);
+  if (it == obj.end()) fail(path + "." + key, "missing");
+  return *it;
+}
+
+double number(const json& j, const std::string& path) {
+  if (!j.is_number()) fail(path, "expected a number");
+  const double v = j.get<double>();
+  if (!std::isfinite(v)) fail(path, "not finite");
+  return v;
+}
+
+Eigen::Vector3d vec3(const json& j, const std::string& path) {
+  if (!j.is_array() || j.size() != 3) fail(path, "expected an array of 3 numbers");
+  Eigen::Vector3d v;
+  for (int d = 0; d < 3; ++d) v(d) = number(j[d], path + "[" + std::to_string(d) + "]");
+  return v;
+}
+
+json to_json(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
+
+json state_to_json(const State& s) { return {{"p", to_json(s.p)}, {"v", to_json(s.v)}, {"a", to_json(s.a)}}; }
+
+State state_from_json(const json& j, const std::string& path) {
+  State s;
+  s.p = vec3(field(j, "p", path), path + ".p");
+  s.v = j.contains("v") ? vec3(j["v"], path + ".v") : Eigen::Vector3d::Zero();
+  s.a = j.contains("a") ? vec3(j["a"], path + ".a") : Eigen::Vector3d::Zero();
+  return s;
+}
+
+json problem_json(const Problem& pb) {
+  json knots = json::array();
+  for (const auto& k : pb.knots) knots.push_back(to_json(k));
+  json segs = json::array();
+  for (const auto& s : pb.segments) {
+    json rows = json::array();
+    for (int r = 0; r < s.corridor.rows(); ++r)
+      rows.push_back({s.corridor.A(r, 0), s.corridor.A(r, 1), s.corridor.A(r, 2), s.corridor.b(r)});
+    segs.push_back({{"duration", s.duration}, {"corridor", rows}});
+  }
+  json meta = json::parse(pb.meta.empty() ? "{}" : pb.meta);
+  return {{"start", state_to_json(pb.start)}, {"goal", state_to_json(pb.goal)},
+          {"knots", knots},                   {"segments", segs},
+          {"limits", {{"v_max", pb.limits.v_max}, {"a_max", pb.limits.a_max}}},
+          {"meta", meta}};
+}
+
+Problem problem_from(const json& j, const std::string& path) {
+  Problem pb;
+  pb.start = state_from_json(field(j, "start", path), path + ".start");
+  pb.goal = state_from_json(field(j, "goal", path), path + ".goal");
+  const json& knots = field(j, "knots", path);
+  if (!knots.is_array()) fail(path + ".knots", "expected an array");
+  for (size_t k = 0; k < knots.size(); ++k)
+    pb.knots.push_back(vec3(knots[k], path + ".knots[" + std::to_string(k) + "]"));
+  const json& segs = field(j, "segments", path);
+  if (!segs.is_array()) fail(path + ".segments", "expected an array");
+  for (size_t i = 0; i < segs.size(); ++i) {
+    const std::string sp = path + ".segments[" + std::to_string(i) + "]";
+    Segment s;
+    s.duration = number(field(segs[i], "duration", sp), sp + ".duration");
+    const json& rows = field(segs[i], "corridor", sp);
+    if (!rows.is_array()) fail(sp + ".corridor", "expected an array of [a_x, a_y, a_z, b] rows");
+    s.corridor.A.resize(static_cast<Eigen::Index>(rows.size()), 3);
+    s.corridor.b.resize(static_cast<Eigen::Index>(rows.size()));
+    for (size_t r = 0; r < rows.size(); ++r) {
+      const std::string rp = sp + ".corridor[" + std::to_string(r) + "]";
+      if (!rows[r].is_array() || rows[r].size() != 4) fail(rp, "expected [a_x, a_y, a_z, b]");
+      for (int c = 0; c < 3; ++c) s.corridor.A(r, c) = number(rows[r][c], rp);
+      s.corridor.b(r) = number(rows[r][3], rp);
+    }
+    pb.segments.push_back(std::move(s));
+  }
+  const json& lim = field(j, "limits", path);
+  pb.limits.v_max = number(field(lim, "v_max", path + ".limits"), path + ".limits.v_max");
+  pb.limits.a_max = number(field(lim, "a_max", path + ".limits"), path + ".limits.a_max");
+  if (j.contains("meta")) {
+    if (!j["meta"].is_object()) fail(path + ".meta", "expected an object");
+    pb.meta = j["meta"].dump();
+  }
+  try {
+    validate(pb);
+  } catch (const ProblemError& e) {
+    throw JsonError(path + "." + e.what());
+  }
+  return pb;
+}
+
+json parse(const std::string& text, const std::string& what) {
+  try {
+    return json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw JsonError(what + ": invalid JSON (" + std::string(e.what()) + ")");
+  }
+}
+
+// Settings fields, by dotted name: one table drives both reading and writing.
+using Setter = std::function<void(CadmmSettings&, const json&, const std::string&)>;
+using Getter = std::function<json(const CadmmSettings&)>;
+struct SettingField {
+  Getter get;
+  Setter set;
+};
+
+template <typename T>
+SettingField make_field(T CadmmSettings::*member) {
+  return {[member](const CadmmSettings& s) { return json(s.*member); },
+          [member](CadmmSettings& s, const json& j, const std::string& path) {
+            if constexpr (std::is_same_v<T, bool>) {
+              if (!j.is_boolean()) fail(path, "expected true or false");
+              s.*member = j.get<bool>();
+            } else if constexpr (std::is_integral_v<T>) {
+              if (!j.is_number_integer()) fail(path, "expected an integer");
+              s.*member = j.get<T>();
+            } else {
+              s.*member = number(j, path);
+            }
+          }};
+}
+
+template <typename Outer, typename T>
+SettingField make_nested(Outer CadmmSettings::*outer, T Outer::*member) {
+  return {[=](const CadmmSettings& s) { return json(s.*outer.*member); },
+          [=](CadmmSettings& s, const json& j, const std::string& path) { s.*outer.*member = number(j, path); }};
+}
+
+const std::map<std::string, SettingField>& settings_fields() {
+  static const std::map<std::string, SettingField> f = {
+      {"samples_per_segment", make_field(&CadmmSettings::samples_per_segment)},
+      {"rho.consensus", make_nested(&CadmmSettings::rho, &Penalties::consensus)},
+      {"rho.corridor", make_nested(&CadmmSettings::rho, &Penalties::corridor)},
+      {"rho.velocity", make_nested(&CadmmSettings::rho, &Penalties::velocity)},
+      {"rho.acceleration", make_nested(&CadmmSettings::rho, &Penalties::acceleration)},
+      {"relaxation", make_field(&CadmmSettings::relaxation)},
+      {"adaptive_rho", make_field(&CadmmSettings::adaptive_rho)},
+      {"adaptive_rho_interval", make_field(&CadmmSettings::adaptive_rho_interval)},
+      {"adaptive_rho_mu", make_field(&CadmmSettings::adaptive_rho_mu)},
+      {"adaptive_rho_tau", make_field(&CadmmSettings::adaptive_rho_tau)},
+      {"eps_abs", make_field(&CadmmSettings::eps_abs)},
+      {"eps_rel", make_field(&CadmmSettings::eps_rel)},
+      {"max_iterations", make_field(&CadmmSettings::max_iterations)},
+      {"check_interval", make_field(&CadmmSettings::check_interval)},
+      {"time_scale", make_field(&CadmmSettings::time_scale)},
+      {"num_threads", make_field(&CadmmSettings::num_threads)},
+      {"parallel_grain", make_field(&CadmmSettings::parallel_grain)},
+      {"history_length", make_field(&CadmmSettings::history_length)},
+      {"divergence_threshold", make_field(&CadmmSettings::divergence_threshold)},
+      {"dense_samples", make_field(&CadmmSettings::dense_samples)},
+      {"feasibility.continuity", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::continuity)},
+      {"feasibility.corridor", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::corridor)},
+      {"feasibility.velocity", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::velocity)},
+      {"feasibility.acceleration",
+       make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::acceleration)},
+  };
+  return f;
+}
+
+void read_settings(CadmmSettings& s, const json& j, const std::string& prefix) {
+  if (!j.is_object()) fail(prefix.empty() ? "settings" : prefix, "expected an object");
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string name = prefix.empty() ? it.key() : prefix + "." + it.key();
+    if (it.value().is_object()) {
+      read_settings(s, it.value(), name);
+      continue;
+    }
+    auto f = settings_fields().find(name);
+    if (f == settings_fields().end()) fail("settings." + name, "unknown field");
+    f->second.set(s, it.value(), "settings." + name);
+  }
+}
+
+}  // namespace
+
+std::string problem_to_json(const Problem& problem, int indent) { return problem_json(problem).dump(indent); }
+
+Problem problem_from_json(const std::string& text) { return problem_from(parse(text, "problem"), "problem"); }
+
+std::string problem_set_to_json(const std::vector<Problem>& problems, int indent) {
+  json arr = json::array();
+  for (const auto& p : problems) arr.push_back(problem_json(p));
+  return json{{"format", kProblemSetFormat}, {"problems", arr}}.dump(indent);
+}
+
+std::vector<Problem> problem_set_from_json(const std::string& text) {
+  const json j = parse(text, "problem set");
+  const json& fmt = field(j, "format", "");
+  if (!fmt.is_string() || fmt.get<std::string>() != kProblemSetFormat)
+    fail("format", std::string("expected \"") + kProblemSetFormat + "\"");
+  const json& arr = field(j, "problems", "");
+  if (!arr.is_array()) fail("problems", "expected an array");
+  std::vector<Problem> out;
+  for (size_t i = 0; i < arr.size(); ++i) out.push_back(problem_from(arr[i], "problems[" + std::to_string(i) + "]"));
+  return out;
+}
+
+std::vector<Problem> load_problem_set(const std::string& path) {
+  try {
+    return problem_set_from_json(read_text_file(path));
+  } catch (const JsonError& e) {
+    throw JsonError(path + ": " + e.what());
+  }
+}
+
+void save_problem_set(const std::string& path, const std::vector<Problem>& problems) {
+  write_text_file(path, problem_set_to_json(problems, 1));
+}
+
+std::string trajectory_to_json(const Trajectory& traj, int indent) {
+  json segs = json::array();
+  for (const auto& p : traj.pieces()) {
+    json coeffs = json::array();
+    for (int d = 0; d < 3; ++d) {
+      json axis = json::array();
+      for (int k = 0; k < kNumCoeffs; ++k) axis.push_back(p.coeffs(k, d));
+      coeffs.push_back(axis);
+    }
+    segs.push_back({{"duration", p.duration}, {"coeffs", coeffs}});
+  }
+  return json{{"format", kTrajectoryFormat},
+              {"duration", traj.total_duration()},
+              {"energy", traj.energy()},
+              {"segments", segs}}
+      .dump(indent);
+}
+
+Trajectory trajectory_from_json(const std::string& text) {
+  const json j = parse(text, "trajectory");
+  const json& fmt = field(j, "format", "");
+  if (!fmt.is_string() || fmt.get<std::string>() != kTrajectoryFormat)
+    fail("format", std::string("expected \"") + kTrajectoryFormat + "\"");
+  const json& segs = field(j, "segments", "");
+  if (!segs.is_array()) fail("segments", "expected an array");
+  std::vector<TrajectoryPiece> pieces;
+  for (size_t i = 0; i < segs.size(); ++i) {
+    const std::string sp = "segments[" + std::to_string(i) + "]";
+    TrajectoryPiece p;
+    p.duration = number(field(segs[i], "duration", sp), sp + ".duration");
+    if (!(p.duration > 0)) fail(sp + ".duration", "must be positive");
+    const json& c = field(segs[i], "coeffs", sp);
+    if (!c.is_array() || c.size() != 3) fail(sp + ".coeffs", "expected 3 axes of 6 coefficients");
+    for (int d = 0; d < 3; ++d) {
+      if (!c[d].is_array() || c[d].size() != kNumCoeffs) fail(sp + ".coeffs", "expected 3 axes of 6 coefficients");
+      for (int k = 0; k < kNumCoeffs; ++k) p.coeffs(k, d) = number(c[d][k], sp + ".coeffs");
+    }
+    pieces.push_back(p);
+  }
+  return Trajectory(std::move(pieces));
+}
+
+std::string settings_to_json(const CadmmSettings& s, int indent) {
+  json j = json::object();
+  for (const auto& [name, f] : settings_fields()) {
+    const auto dot = name.find('.');
+    if (dot == std::string::npos) j[name] = f.get(s);
+    else j[name.substr(0, dot)][name.substr(dot + 1)] = f.get(s);
+  }
+  return j.dump(indent);
+}
+
+CadmmSettings settings_from_json(const std::string& text) {
+  CadmmSettings s;
+  read_settings(s, parse(text, "settings"), "");
+  try {
+    s.validate();
+  } catch (const std::invalid_argument& e) {
+    throw JsonError(e.what());
+  }
+  return s;
+}
+
+CadmmSettings load_settings(const std::string& path) {
+  try {
+    return settings_from_json(read_text_file(path));
+  } catch (const JsonError& e) {
+    throw JsonError(path + ": " + e.what());
+  }
+}
+
+std::string read_text_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": cannot open for reading");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void write_text_file(const std::string& path, const std::string& text) {
+  // Write to a temporary file and rename, so an interrupted write never leaves a torn file.
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error(path + ": cannot open for writing");
+    out << text;
+    if (!out) throw std::runtime_error(path + ": write failed");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw std::runtime_error(path + ": cannot rename temporary file");
+}
+
+}  // namespace atrs

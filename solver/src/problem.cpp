@@ -1,0 +1,88 @@
+#include "atrs/solver/problem.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace atrs {
+
+double Polytope::violation(const Eigen::Vector3d& p) const {
+  double worst = -std::numeric_limits<double>::infinity();
+  for (int r = 0; r < rows(); ++r) {
+    const double n = A.row(r).norm();
+    worst = std::max(worst, (A.row(r).dot(p) - b(r)) / n);
+  }
+  return worst;
+}
+
+Polytope Polytope::box(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  Polytope P;
+  P.A.setZero(6, 3);
+  P.b.resize(6);
+  for (int d = 0; d < 3; ++d) {
+    P.A(2 * d, d) = 1.0;
+    P.b(2 * d) = hi(d);
+    P.A(2 * d + 1, d) = -1.0;
+    P.b(2 * d + 1) = -lo(d);
+  }
+  return P;
+}
+
+namespace {
+
+template <typename Derived>
+void require_finite(const Eigen::MatrixBase<Derived>& m, const std::string& field) {
+  if (!m.allFinite()) throw ProblemError(field + ": contains NaN or infinity");
+}
+
+void validate_state(const State& s, const std::string& field) {
+  require_finite(s.p, field + ".p");
+  require_finite(s.v, field + ".v");
+  require_finite(s.a, field + ".a");
+}
+
+}  // namespace
+
+void validate(const Problem& pb) {
+  const int N = pb.num_segments();
+  if (N < 1) throw ProblemError("segments: at least one segment is required");
+  validate_state(pb.start, "start");
+  validate_state(pb.goal, "goal");
+  if (!(std::isfinite(pb.limits.v_max) && pb.limits.v_max > 0))
+    throw ProblemError("limits.v_max: must be a finite positive number");
+  if (!(std::isfinite(pb.limits.a_max) && pb.limits.a_max > 0))
+    throw ProblemError("limits.a_max: must be a finite positive number");
+  if (static_cast<int>(pb.knots.size()) != N + 1)
+    throw ProblemError("knots: expected " + std::to_string(N + 1) + " knots (segments + 1), got " +
+                       std::to_string(pb.knots.size()));
+  for (int j = 0; j <= N; ++j) require_finite(pb.knots[j], "knots[" + std::to_string(j) + "]");
+  for (int i = 0; i < N; ++i) {
+    const std::string f = "segments[" + std::to_string(i) + "]";
+    const Segment& s = pb.segments[i];
+    if (!(std::isfinite(s.duration) && s.duration > 0))
+      throw ProblemError(f + ".duration: must be a finite positive number (got " +
+                         std::to_string(s.duration) + ")");
+    const Polytope& P = s.corridor;
+    if (P.rows() == 0) throw ProblemError(f + ".corridor: empty (no rows)");
+    if (P.b.size() != P.A.rows()) throw ProblemError(f + ".corridor: A and b row counts differ");
+    require_finite(P.A, f + ".corridor");
+    require_finite(P.b, f + ".corridor");
+    for (int r = 0; r < P.rows(); ++r)
+      if (P.A.row(r).norm() < 1e-12)
+        throw ProblemError(f + ".corridor[" + std::to_string(r) + "]: zero normal vector");
+    constexpr double kTol = 1e-6;
+    if (i == 0 && !P.contains(pb.start.p, kTol))
+      throw ProblemError("start.p: outside the corridor of segments[0] (violation " +
+                         std::to_string(P.violation(pb.start.p)) + " m)");
+    if (i == N - 1 && !P.contains(pb.goal.p, kTol))
+      throw ProblemError("goal.p: outside the corridor of segments[" + std::to_string(i) +
+                         "] (violation " + std::to_string(P.violation(pb.goal.p)) + " m)");
+    for (int j : {i, i + 1})
+      if (!P.contains(pb.knots[j], kTol))
+        throw ProblemError(f + ".corridor: empty or misplaced, knots[" + std::to_string(j) +
+                           "] lies outside it (violation " + std::to_string(P.violation(pb.knots[j])) +
+                           " m)");
+  }
+}
+
+}  // namespace atrs

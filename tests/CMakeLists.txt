@@ -1,0 +1,12 @@
+find_package(Catch2 2 REQUIRED)
+include(Catch)
+
+add_executable(atrs_tests
+  main.cpp
+  test_polynomial.cpp
+  test_cadmm.cpp
+  test_oracles.cpp
+  test_io.cpp)
+target_link_libraries(atrs_tests PRIVATE atrs_solver atrs_solver_io atrs_testsupport Catch2::Catch2 nlohmann_json::nlohmann_json)
+target_compile_definitions(atrs_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+catch_discover_tests(atrs_tests)

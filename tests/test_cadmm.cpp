@@ -1,0 +1,200 @@
+// CADMM solver: closed-form oracle, split monotonicity, honest failure reporting, thread-count
+// invariance, step-wise API and invalid-input errors.
+#include <catch2/catch.hpp>
+
+#include "atrs/solver/cadmm.hpp"
+#include "support/synthetic.hpp"
+#include "support/test_config.hpp"
+
+using namespace atrs;
+using namespace atrs::testing;
+
+namespace {
+
+double max_position_gap(const Trajectory& a, const Trajectory& b, int samples = 2000) {
+  const double T = std::min(a.total_duration(), b.total_duration());
+  double worst = 0;
+  for (int k = 0; k <= samples; ++k) {
+    const double t = T * k / samples;
+    worst = std::max(worst, (a.position(t) - b.position(t)).norm());
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST_CASE("oracle 1: without active constraints CADMM returns the single min-jerk quintic", "[cadmm][oracle]") {
+  const int N = GENERATE(1, 3, 6, 10);
+  const std::uint64_t seed = GENERATE(1, 2);
+  CAPTURE(N, seed);
+  ChainOptions opt;
+  opt.segments = N;
+  opt.seed = seed;
+  const Problem pb = make_unconstrained_chain(opt);
+  const CadmmResult r = solve_problem(pb, tight_settings());
+  REQUIRE(r.info.status == SolverStatus::solved);
+  REQUIRE(r.success);
+  const double T = r.trajectory.total_duration();
+  const Trajectory single({TrajectoryPiece{
+      T, min_jerk_quintic(pb.start.p, pb.start.v, pb.start.a, pb.goal.p, pb.goal.v, pb.goal.a, T)}});
+  CAPTURE(r.info.iterations, r.trajectory.energy(), single.energy());
+  CHECK(r.trajectory.energy() == Approx(single.energy()).epsilon(kClosedFormEnergyRel));
+  CHECK(max_position_gap(r.trajectory, single) < kClosedFormPositionTol);
+}
+
+TEST_CASE("oracle 3: splitting a segment (eta = 0) never raises the optimal energy", "[cadmm][split]") {
+  const std::uint64_t seed = GENERATE(1, 2, 3);
+  const int which = GENERATE(0, 4, 7);
+  const double ratio = GENERATE(0.3, 0.5);
+  CAPTURE(seed, which, ratio);
+  ChainOptions opt;
+  opt.segments = 8;
+  opt.seed = seed;
+  const Problem pb = make_chain(opt);
+  const CadmmResult base = solve_problem(pb, tight_settings());
+  REQUIRE(base.success);
+
+  CadmmSolver solver(tight_settings());
+  solver.setup(pb);
+  solver.step(150);  // split mid-solve, from a warm state
+  solver.split({which, ratio, ratio, 0.0});
+  REQUIRE(solver.num_segments() == 9);
+  const CadmmResult split = solver.solve();
+  REQUIRE(split.success);
+  CAPTURE(base.trajectory.energy(), split.trajectory.energy());
+  CHECK(split.trajectory.energy() <= base.trajectory.energy() * (1 + kSplitEnergySlack));
+  CHECK(split.trajectory.total_duration() == Approx(base.trajectory.total_duration()).epsilon(1e-12));
+}
+
+TEST_CASE("split keeps the chain consistent and inflation stretches only that segment", "[cadmm][split]") {
+  ChainOptions opt;
+  opt.segments = 5;
+  const Problem pb = make_chain(opt);
+  CadmmSolver solver;
+  solver.setup(pb);
+  solver.step(50);
+  const double T2 = solver.segment_metrics()[2].duration;
+  const double total = solver.trajectory().total_duration();
+  solver.split({2, 0.5, 0.3, 0.2});
+  const auto& m = solver.segment_metrics();
+  REQUIRE(m.size() == 6);
+  CHECK(m[2].duration == Approx(1.2 * T2 * 0.3));
+  CHECK(m[3].duration == Approx(1.2 * T2 * 0.7));
+  CHECK(solver.trajectory().total_duration() == Approx(total + 0.2 * T2));
+  CHECK(solver.corridors()[2] == solver.corridors()[3]);
+  CHECK(solver.info().num_splits == 1);
+  CHECK_THROWS_WITH(solver.split({6, 0.5, 0.5, 0.0}), Catch::Contains("split.segment"));
+  CHECK_THROWS_WITH(solver.split({0, 0.95, 0.5, 0.0}), Catch::Contains("split.spatial_ratio"));
+  CHECK_THROWS_WITH(solver.split({0, 0.5, 0.5, 0.5}), Catch::Contains("split.inflation"));
+}
+
+TEST_CASE("durations too tight to converge are reported as not successful", "[cadmm][status]") {
+  ChainOptions opt;
+  opt.segments = 10;
+  opt.seed = 1;
+  opt.speed = 3.0;  // mean speed equal to v_max: the sampled problem is infeasible
+  const Problem pb = make_chain(opt);
+  const CadmmResult r = solve_problem(pb, CadmmSettings{});  // default budget: 2000 iterations
+  CHECK(r.info.iterations == 2000);
+  CHECK(r.info.status == SolverStatus::max_iterations);
+  CHECK_FALSE(r.success);
+}
+
+TEST_CASE("results do not depend on the thread count", "[cadmm][threads]") {
+  ChainOptions opt;
+  opt.segments = 96;  // above 2 x parallel_grain, so the TBB path runs
+  opt.seed = 5;
+  const Problem pb = make_chain(opt);
+  std::vector<Trajectory> trajs;
+  std::vector<std::vector<SegmentMetrics>> metrics;
+  for (int threads : {1, 2}) {
+    CadmmSettings st;
+    st.num_threads = threads;
+    CadmmSolver solver(st);
+    solver.setup(pb);
+    solver.step(120);
+    solver.split({40, 0.4, 0.6, 0.1});
+    solver.step(80);
+    trajs.push_back(solver.trajectory());
+    metrics.push_back(solver.segment_metrics());
+  }
+  REQUIRE(trajs[0].num_segments() == trajs[1].num_segments());
+  double worst = 0;
+  for (int i = 0; i < trajs[0].num_segments(); ++i) {
+    worst = std::max(worst, (trajs[0].pieces()[i].coeffs - trajs[1].pieces()[i].coeffs).cwiseAbs().maxCoeff());
+    CHECK(metrics[0][i].epsilon == Approx(metrics[1][i].epsilon).margin(kThreadTol));
+  }
+  CHECK(worst <= kThreadTol);
+}
+
+TEST_CASE("step-wise API exposes per-segment metrics that track convergence", "[cadmm][api]") {
+  ChainOptions opt;
+  opt.segments = 6;
+  const Problem pb = make_chain(opt);
+  CadmmSettings st;
+  st.history_length = 5;
+  CadmmSolver solver(st);
+  solver.setup(pb);
+  CHECK(solver.step(10) == SolverStatus::unsolved);
+  CHECK(solver.info().iterations == 10);
+  const auto early = solver.segment_metrics();
+  REQUIRE(early.size() == 6);
+  for (const auto& m : early) {
+    CHECK(m.log_epsilon_history.size() == 5);
+    CHECK(m.epsilon == Approx(m.primal_residual * m.primal_residual + m.dual_residual * m.dual_residual));
+    CHECK(m.left_residual * m.left_residual + m.right_residual * m.right_residual ==
+          Approx(m.primal_residual * m.primal_residual));
+    CHECK(m.energy > 0);
+    for (double h : m.log_epsilon_history) CHECK(std::isfinite(h));
+  }
+  const CadmmResult r = solver.solve();
+  REQUIRE(r.info.status == SolverStatus::solved);
+  double early_max = 0, late_max = 0;
+  for (int i = 0; i < 6; ++i) {
+    early_max = std::max(early_max, early[i].epsilon);
+    late_max = std::max(late_max, solver.segment_metrics()[i].epsilon);
+  }
+  CHECK(late_max < 1e-3 * early_max);
+  // Per-segment energies sum to the trajectory energy.
+  double J = 0;
+  for (const auto& m : solver.segment_metrics()) J += m.energy;
+  CHECK(J == Approx(r.trajectory.energy()).epsilon(1e-9));
+  // Further steps after termination do nothing.
+  CHECK(solver.step(5) == SolverStatus::solved);
+  CHECK(solver.info().iterations == r.info.iterations);
+}
+
+TEST_CASE("invalid problems are rejected with the bad field named", "[cadmm][errors]") {
+  ChainOptions opt;
+  opt.segments = 4;
+  const Problem good = make_chain(opt);
+  auto expect = [&](auto mutate, const std::string& field) {
+    Problem pb = good;
+    mutate(pb);
+    CAPTURE(field);
+    CHECK_THROWS_WITH(validate(pb), Catch::Contains(field));
+    CadmmSolver solver;
+    CHECK_THROWS_AS(solver.setup(pb), ProblemError);
+    const CadmmResult r = solve_problem(pb);
+    CHECK(r.info.status == SolverStatus::invalid_input);
+    CHECK_THAT(r.info.message, Catch::Contains(field));
+  };
+  expect([](Problem& p) { p.segments[2].duration = 0.0; }, "segments[2].duration");
+  expect([](Problem& p) { p.segments[1].duration = -1.0; }, "segments[1].duration");
+  expect([](Problem& p) { p.segments[3].duration = std::nan(""); }, "segments[3].duration");
+  expect([](Problem& p) { p.segments[1].corridor = Polytope{}; }, "segments[1].corridor");
+  expect([](Problem& p) { p.segments[2].corridor.b.array() -= 100.0; }, "segments[2].corridor");
+  expect([](Problem& p) { p.start.p.x() += 50.0; }, "start.p");
+  expect([](Problem& p) { p.goal.p.y() += 50.0; }, "goal.p");
+  expect([](Problem& p) { p.start.v.z() = std::numeric_limits<double>::infinity(); }, "start.v");
+  expect([](Problem& p) { p.knots.pop_back(); }, "knots");
+  expect([](Problem& p) { p.limits.v_max = 0.0; }, "limits.v_max");
+  expect([](Problem& p) { p.segments.clear(); }, "segments");
+  CadmmSettings bad;
+  bad.samples_per_segment = 1;
+  CHECK_THROWS_WITH(CadmmSolver(bad), Catch::Contains("settings.samples_per_segment"));
+  bad = CadmmSettings{};
+  bad.rho.corridor = -1;
+  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("settings.rho.corridor"));
+  CHECK_THROWS_AS(CadmmSolver().step(), std::logic_error);
+}

@@ -1,0 +1,89 @@
+// JSON round trips and error messages that name the bad field.
+#include <catch2/catch.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include "atrs/solver/json_io.hpp"
+#include "support/synthetic.hpp"
+
+using namespace atrs;
+using namespace atrs::testing;
+
+TEST_CASE("trajectory JSON round trip is exact", "[io]") {
+  ChainOptions opt;
+  opt.segments = 5;
+  CadmmSolver solver;
+  solver.setup(make_chain(opt));
+  solver.step(100);
+  const Trajectory a = solver.trajectory();
+  const Trajectory b = trajectory_from_json(trajectory_to_json(a));
+  REQUIRE(b.num_segments() == a.num_segments());
+  for (int i = 0; i < a.num_segments(); ++i) {
+    CHECK(b.pieces()[i].duration == a.pieces()[i].duration);
+    CHECK(b.pieces()[i].coeffs == a.pieces()[i].coeffs);
+  }
+  CHECK(b.energy() == a.energy());
+  CHECK(nlohmann::json::parse(trajectory_to_json(a))["energy"].get<double>() == Approx(a.energy()));
+}
+
+TEST_CASE("problem set JSON round trip keeps every field and meta", "[io]") {
+  ChainOptions opt;
+  opt.segments = 3;
+  Problem pb = make_chain(opt);
+  pb.meta = R"({"length_class":"short","map":{"kind":"synthetic","seed":1}})";
+  pb.start.v = Vec3(0.1, 0.2, 0.3);
+  const std::vector<Problem> back = problem_set_from_json(problem_set_to_json({pb, pb}));
+  REQUIRE(back.size() == 2);
+  const Problem& q = back[1];
+  CHECK(q.start.v == pb.start.v);
+  CHECK(q.knots == pb.knots);
+  CHECK(q.segments[2].duration == pb.segments[2].duration);
+  CHECK(q.segments[1].corridor.A == pb.segments[1].corridor.A);
+  CHECK(q.segments[1].corridor.b == pb.segments[1].corridor.b);
+  CHECK(q.limits.a_max == pb.limits.a_max);
+  CHECK(nlohmann::json::parse(q.meta) == nlohmann::json::parse(pb.meta));
+}
+
+TEST_CASE("bad problem JSON names the field", "[io][errors]") {
+  ChainOptions opt;
+  opt.segments = 3;
+  const std::string good = problem_set_to_json({make_chain(opt)});
+  auto broken = [&](auto mutate) {
+    nlohmann::json j = nlohmann::json::parse(good);
+    mutate(j);
+    return j.dump();
+  };
+  CHECK_THROWS_WITH(problem_set_from_json("{not json"), Catch::Contains("invalid JSON"));
+  CHECK_THROWS_WITH(problem_set_from_json(broken([](auto& j) { j["format"] = "x"; })), Catch::Contains("format"));
+  CHECK_THROWS_WITH(problem_set_from_json(broken([](auto& j) { j["problems"][0]["segments"][1]["duration"] = -2; })),
+                    Catch::Contains("problems[0].segments[1].duration"));
+  CHECK_THROWS_WITH(problem_set_from_json(broken([](auto& j) { j["problems"][0]["segments"][2].erase("corridor"); })),
+                    Catch::Contains("problems[0].segments[2].corridor"));
+  CHECK_THROWS_WITH(problem_set_from_json(broken([](auto& j) { j["problems"][0]["start"]["p"] = {1, 2}; })),
+                    Catch::Contains("problems[0].start.p"));
+  CHECK_THROWS_WITH(problem_set_from_json(broken([](auto& j) { j["problems"][0]["limits"]["v_max"] = "fast"; })),
+                    Catch::Contains("problems[0].limits.v_max"));
+  CHECK_THROWS_WITH(problem_set_from_json(broken([](auto& j) { j["problems"][0]["segments"][0]["corridor"][0] = {1, 0}; })),
+                    Catch::Contains("problems[0].segments[0].corridor[0]"));
+}
+
+TEST_CASE("solver settings JSON: defaults, round trip, unknown and bad fields", "[io]") {
+  CadmmSettings s;
+  s.rho.corridor = 12.5;
+  s.max_iterations = 777;
+  s.adaptive_rho = true;
+  const CadmmSettings back = settings_from_json(settings_to_json(s));
+  CHECK(back.rho.corridor == 12.5);
+  CHECK(back.max_iterations == 777);
+  CHECK(back.adaptive_rho);
+  CHECK(back.eps_abs == s.eps_abs);
+  CHECK(settings_from_json("{}").max_iterations == CadmmSettings{}.max_iterations);
+  CHECK_THROWS_WITH(settings_from_json(R"({"rho": {"corrdior": 1}})"), Catch::Contains("settings.rho.corrdior"));
+  CHECK_THROWS_WITH(settings_from_json(R"({"max_iterations": 0})"), Catch::Contains("settings.max_iterations"));
+  CHECK_THROWS_WITH(settings_from_json(R"({"max_iterations": 1.5})"), Catch::Contains("settings.max_iterations"));
+}
+
+TEST_CASE("configs/solver.json holds exactly the built-in defaults", "[io]") {
+  const CadmmSettings file = load_settings(ATRS_SOURCE_DIR "/configs/solver.json");
+  CHECK(settings_to_json(file) == settings_to_json(CadmmSettings{}));
+}

@@ -1,0 +1,51 @@
+// Oracle 2: with active corridor and dynamic constraints the CADMM optimum equals a centralized
+// Ipopt solve of the same sampled problem (independent formulation, tests/support/ipopt_reference).
+#include <catch2/catch.hpp>
+
+#include "atrs/solver/cadmm.hpp"
+#include "support/ipopt_reference.hpp"
+#include "support/synthetic.hpp"
+#include "support/test_config.hpp"
+
+using namespace atrs;
+using namespace atrs::testing;
+
+TEST_CASE("oracle 2: CADMM matches Ipopt on instances with active constraints", "[cadmm][oracle][ipopt]") {
+  const std::uint64_t seed = GENERATE(11, 12, 13, 14, 15, 16);
+  const double speed = GENERATE(1.6, 2.0);  // mean speed (m/s) against v_max = 3
+  CAPTURE(seed, speed);
+  ChainOptions opt;
+  opt.segments = 8;
+  opt.seed = seed;
+  opt.speed = speed;
+  const Problem pb = make_chain(opt);
+  const CadmmSettings st = tight_settings();
+
+  const IpoptReferenceResult ref = solve_with_ipopt(pb, st.samples_per_segment);
+  REQUIRE(ref.ok);
+  // The constraints must be active: the unconstrained optimum over the same durations is cheaper.
+  const Problem free_pb = make_unconstrained_chain(opt);
+  const IpoptReferenceResult free_ref = solve_with_ipopt(free_pb, st.samples_per_segment);
+  REQUIRE(free_ref.ok);
+  CAPTURE(ref.energy, free_ref.energy);
+  REQUIRE(ref.energy > 1.02 * free_ref.energy);
+
+  const CadmmResult r = solve_problem(pb, st);
+  CAPTURE(r.info.iterations, r.feasibility.to_string());
+  REQUIRE(r.success);
+  CHECK(r.trajectory.energy() == Approx(ref.energy).epsilon(kIpoptEnergyRel));
+  double gap = 0;
+  const double T = ref.trajectory.total_duration();
+  for (int k = 0; k <= 2000; ++k)
+    gap = std::max(gap, (r.trajectory.position(T * k / 2000) - ref.trajectory.position(T * k / 2000)).norm());
+  CHECK(gap < kIpoptPositionTol);
+
+  // The default stopping criteria already land within 1 % of the reference optimum (with a
+  // larger iteration cap: some of these tight chains need more than the default 2000).
+  CadmmSettings defaults;
+  defaults.max_iterations = 20000;
+  const CadmmResult def = solve_problem(pb, defaults);
+  CAPTURE(def.info.iterations, def.feasibility.to_string());
+  CHECK(def.success);
+  CHECK(def.trajectory.energy() == Approx(ref.energy).epsilon(0.01));
+}
