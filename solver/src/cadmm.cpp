@@ -50,9 +50,8 @@ struct SegmentModel {
 struct SegmentData {
   Mat63 C = Mat63::Zero();    // normalized coefficients
   Mat63 bnd = Mat63::Zero();  // Bm C
-  Mat63 zt = Mat63::Zero();   // E [z_{i-1}; z_i], this segment's copy of its two knots
-  Mat63 zt_next = Mat63::Zero();  // z~ of the running iteration (neighbours still read zt)
   MatK3 gv, ga, sv, sa, wv, wa;
+  MatK3 scratch;              // K x 3 work space (sampled positions, corridor multipliers)
   MatX gc, sc, wc;            // K x m corridor rows
   Mat63 Z = Mat63::Zero();    // A_i' P zhat: consensus and slack part of the x-update right side
   Mat63 rhs = Mat63::Zero();  // Z - A_i' P u, the right side of the next x-update
@@ -133,7 +132,8 @@ struct CadmmSolver::Impl {
   std::vector<NormalizedCorridor> corridors;
   std::vector<SegmentModel> models;
   std::vector<SegmentData> data;
-  std::vector<Mat63> u, u_next;  // scaled consensus duals, double-buffered for the z/u phase
+  std::vector<Mat63> u, u_next;    // scaled consensus duals, double-buffered for the z/u phase
+  std::vector<Mat63> zt, zt_next;  // E [z_{i-1}; z_i]: each segment's copy of its two knots, idem
   std::vector<std::vector<double>> history;  // per segment ring of log10(eps_i)
   int history_head = 0;                      // next write position, shared by all rings
   mutable std::vector<SegmentMetrics> metrics;
@@ -216,23 +216,29 @@ struct CadmmSolver::Impl {
     d.wc.setZero(K, nc.A.rows());
     d.wv.setZero(K, 3);
     d.wa.setZero(K, 3);
+    d.scratch.setZero(K, 3);
   }
 
   /// A_i' P v for stacked row values (consensus part, corridor, velocity, acceleration).
-  Mat63 apply_At(int i, const Mat63& cons, const MatX& corr, const MatK3& vel, const MatK3& acc) const {
+  Mat63 apply_At(int i, const Mat63& cons, const MatX& corr, const MatK3& vel, const MatK3& acc,
+                 MatK3& scratch) const {
     const SegmentModel& m = models[i];
     const Penalties& rho = info.rho;
-    return rho.consensus * m.Bm.transpose() * cons +
-           m.Pp.transpose() * ((rho.corridor * corr) * corridors[m.corridor].A) +
-           m.Pv.transpose() * (rho.velocity * vel) + m.Pa.transpose() * (rho.acceleration * acc);
+    scratch.noalias() = corr * corridors[m.corridor].A;
+    Mat63 out;
+    out.noalias() = rho.consensus * (m.Bm.transpose() * cons);
+    out.noalias() += rho.corridor * (m.Pp.transpose() * scratch);
+    out.noalias() += rho.velocity * (m.Pv.transpose() * vel);
+    out.noalias() += rho.acceleration * (m.Pa.transpose() * acc);
+    return out;
   }
 
   /// Recomputes Z, A'y and the next right side from the current z~, u, s, w of segment i.
   /// Returns Z^{new} - Z^{old}, the segment's dual residual.
-  Mat63 refresh_linear_terms(int i, const Mat63& ui) {
+  Mat63 refresh_linear_terms(int i, const Mat63& zti, const Mat63& ui) {
     SegmentData& d = data[i];
-    const Mat63 Z = apply_At(i, d.zt, d.sc, d.sv, d.sa);
-    const Mat63 Y = apply_At(i, ui, d.wc, d.wv, d.wa);
+    const Mat63 Z = apply_At(i, zti, d.sc, d.sv, d.sa, d.scratch);
+    const Mat63 Y = apply_At(i, ui, d.wc, d.wv, d.wa, d.scratch);
     const Mat63 dual = Z - d.Z;
     d.Z = Z;
     d.rhs = Z - Y;
@@ -255,26 +261,40 @@ struct CadmmSolver::Impl {
     d.bnd = m.Bm * d.C;
     d.gv = m.Pv * d.C;
     d.ga = m.Pa * d.C;
-    d.gc.noalias() = (m.Pp * d.C) * nc.A.transpose();
+    d.scratch.noalias() = m.Pp * d.C;
+    d.gc.noalias() = d.scratch * nc.A.transpose();
     // s-update: projections onto half-lines and balls; keep the change for the dual residual.
-    // Over-relaxation (Boyd Sec. 3.4.3): h = alpha G c + (1 - alpha) s^k replaces G c below.
-    const double al = st.relaxation;
-    const MatX hc = al * d.gc + (1.0 - al) * d.sc;
-    const MatK3 hv = al * d.gv + (1.0 - al) * d.sv, ha = al * d.ga + (1.0 - al) * d.sa;
-    d.sc = (hc + d.wc).cwiseMin(nc.b.replicate(K, 1));
-    d.sv = hv + d.wv;
-    project_balls(d.sv, Tc * problem.limits.v_max);
-    d.sa = ha + d.wa;
-    project_balls(d.sa, Tc * Tc * problem.limits.a_max);
-    // w-update; the reported residual is the unrelaxed G c - s.
-    d.wc += hc - d.sc;
-    d.wv += hv - d.sv;
-    d.wa += ha - d.sa;
-    const MatX rc = d.gc - d.sc;
-    const MatK3 rv = d.gv - d.sv, ra = d.ga - d.sa;
-    d.constraint2 = rc.squaredNorm() + rv.squaredNorm() + ra.squaredNorm();
-    d.constraint_inf = std::max({rc.size() ? rc.cwiseAbs().maxCoeff() : 0.0, rv.cwiseAbs().maxCoeff(),
-                                 ra.cwiseAbs().maxCoeff()});
+    // s- and w-updates with over-relaxation (Boyd Sec. 3.4.3): h = alpha G c + (1 - alpha) s^k
+    // replaces G c; s = Proj(h + w); w += h - s. Element loops: no temporaries on the hot path.
+    const double al = st.relaxation, bl = 1.0 - al;
+    double r2 = 0, rinf = 0;
+    for (Eigen::Index r = 0; r < d.gc.cols(); ++r) {
+      const double b = nc.b(r);
+      for (int k = 0; k < K; ++k) {
+        const double g = d.gc(k, r), h = al * g + bl * d.sc(k, r), s = std::min(h + d.wc(k, r), b);
+        d.wc(k, r) += h - s;
+        d.sc(k, r) = s;
+        r2 += (g - s) * (g - s);
+        rinf = std::max(rinf, std::abs(g - s));
+      }
+    }
+    auto balls = [&](const MatK3& g, MatK3& sl, MatK3& w, double radius) {
+      for (int k = 0; k < K; ++k) {
+        const Eigen::RowVector3d h = al * g.row(k) + bl * sl.row(k);
+        Eigen::RowVector3d s = h + w.row(k);
+        const double n = s.norm();
+        if (n > radius) s *= radius / n;
+        w.row(k) += h - s;
+        sl.row(k) = s;
+        const Eigen::RowVector3d res = g.row(k) - s;
+        r2 += res.squaredNorm();
+        rinf = std::max(rinf, res.cwiseAbs().maxCoeff());
+      }
+    };
+    balls(d.gv, d.sv, d.wv, Tc * problem.limits.v_max);
+    balls(d.ga, d.sa, d.wa, Tc * Tc * problem.limits.a_max);
+    d.constraint2 = r2;
+    d.constraint_inf = rinf;
   }
 
   // z-update of this segment's two knots (computed identically by both neighbours), u-update,
@@ -285,31 +305,32 @@ struct CadmmSolver::Impl {
     const int n = N();
     // Relaxed boundary values h = alpha E B c + (1 - alpha) E z~^k of a segment.
     const double al = st.relaxation;
-    auto h = [&](int s) -> Mat63 { return al * data[s].bnd + (1.0 - al) * data[s].zt; };
+    auto h = [&](int s) -> Mat63 { return al * data[s].bnd + (1.0 - al) * zt[s]; };
     const Mat63 hi = h(i);
-    Mat63 zt;
+    Mat63& z = zt_next[i];
     if (i == 0) {
-      zt.topRows<3>() = z_start.topRows<3>();
+      z.topRows<3>() = z_start.topRows<3>();
     } else {
       const Mat63 hl = h(i - 1);
-      zt.topRows<3>() = 0.5 * ((hl.bottomRows<3>() + u[i - 1].bottomRows<3>()) +
+      z.topRows<3>() = 0.5 * ((hl.bottomRows<3>() + u[i - 1].bottomRows<3>()) +
                                (hi.topRows<3>() + u[i].topRows<3>()));
     }
     if (i == n - 1) {
-      zt.bottomRows<3>() = z_goal.topRows<3>();
+      z.bottomRows<3>() = z_goal.topRows<3>();
     } else {
       const Mat63 hr = h(i + 1);
-      zt.bottomRows<3>() = 0.5 * ((hi.bottomRows<3>() + u[i].bottomRows<3>()) +
+      z.bottomRows<3>() = 0.5 * ((hi.bottomRows<3>() + u[i].bottomRows<3>()) +
                                   (hr.topRows<3>() + u[i + 1].topRows<3>()));
     }
-    u_next[i] = u[i] + hi - zt;
-    d.zt_next = zt;
-    const Mat63 rp = d.bnd - zt;
+    u_next[i] = u[i] + hi - z;
+    const Mat63 rp = d.bnd - z;
     d.left2 = rp.topRows<3>().squaredNorm();
     d.right2 = rp.bottomRows<3>().squaredNorm();
     d.primal_inf = rp.cwiseAbs().maxCoeff();
     d.unorm = info.rho.consensus * u_next[i].norm();
     d.energy = (d.C.transpose() * m.Q * d.C).trace() / std::pow(Tc, 5);
+    // Dual residual d_i = Z_i^{k+1} - Z_i^k = rho A_i'(zhat^{k+1} - zhat^k) (Boyd Sec. 3.3).
+    d.dual2 = refresh_linear_terms(i, z, u_next[i]).squaredNorm();
   }
 
   void push_history() {
@@ -326,11 +347,7 @@ struct CadmmSolver::Impl {
     for_each_segment([this](int i) { update_x_s_w(i); });
     for_each_segment([this](int i) { update_z_u(i); });
     std::swap(u, u_next);
-    // Dual residual d_i = Z_i^{k+1} - Z_i^k = rho A_i'(zhat^{k+1} - zhat^k) (Boyd Sec. 3.3).
-    for_each_segment([this](int i) {
-      data[i].zt = data[i].zt_next;
-      data[i].dual2 = refresh_linear_terms(i, u[i]).squaredNorm();
-    });
+    std::swap(zt, zt_next);
     push_history();
     metrics_valid = false;
     ++info.iterations;
@@ -384,8 +401,8 @@ struct CadmmSolver::Impl {
       data[i].wc /= f;
       data[i].wv /= f;
       data[i].wa /= f;
-      data[i].Z = apply_At(i, data[i].zt, data[i].sc, data[i].sv, data[i].sa);
-      refresh_linear_terms(i, u[i]);
+      data[i].Z = apply_At(i, zt[i], data[i].sc, data[i].sv, data[i].sa, data[i].scratch);
+      refresh_linear_terms(i, zt[i], u[i]);
     });
   }
 };
@@ -447,6 +464,8 @@ void CadmmSolver::setup(const Problem& problem) {
   I.data.assign(N, {});
   I.u.assign(N, Mat63::Zero());
   I.u_next.assign(N, Mat63::Zero());
+  I.zt.assign(N, Mat63::Zero());
+  I.zt_next.assign(N, Mat63::Zero());
   I.history.assign(N, std::vector<double>(I.st.history_length, 0.0));
   I.history_head = 0;
   I.for_each_segment([&](int i) {
@@ -455,9 +474,9 @@ void CadmmSolver::setup(const Problem& problem) {
     const Coeffs c = min_jerk_quintic(knots[i].p, knots[i].v, knots[i].a, knots[i + 1].p,
                                       knots[i + 1].v, knots[i + 1].a, T);
     I.init_data(i, physical_to_normalized(c, T));
-    I.data[i].zt.topRows<3>() = scaled_state(knots[i], I.Tc).topRows<3>();
-    I.data[i].zt.bottomRows<3>() = scaled_state(knots[i + 1], I.Tc).topRows<3>();
-    I.refresh_linear_terms(i, I.u[i]);
+    I.zt[i].topRows<3>() = scaled_state(knots[i], I.Tc).topRows<3>();
+    I.zt[i].bottomRows<3>() = scaled_state(knots[i + 1], I.Tc).topRows<3>();
+    I.refresh_linear_terms(i, I.zt[i], I.u[i]);
   });
   I.info.num_segments = N;
   I.metrics_valid = false;
@@ -505,6 +524,7 @@ void CadmmSolver::split(const SplitAction& a) {
   const SegmentModel old_m = I.models[i];
   const SegmentData old_d = I.data[i];
   const Mat63 old_u = I.u[i];
+  const Mat63 old_zt = I.zt[i];
   const double T = old_m.T;
 
   // New knot at the fraction r_s of the current polynomial's arc length (polyline, 64 pieces).
@@ -541,13 +561,15 @@ void CadmmSolver::split(const SplitAction& a) {
     s.a = zt.row(top + 2).transpose() / (I.Tc * I.Tc);
     return s;
   };
-  const State left = unscale(old_d.zt, 0), right = unscale(old_d.zt, 3);
+  const State left = unscale(old_zt, 0), right = unscale(old_zt, 3);
   const Mat63 zk = scaled_state(knot, I.Tc);
 
   I.models.insert(I.models.begin() + i + 1, SegmentModel{});
   I.data.insert(I.data.begin() + i + 1, SegmentData{});
   I.u.insert(I.u.begin() + i + 1, Mat63::Zero());
   I.u_next.insert(I.u_next.begin() + i + 1, Mat63::Zero());
+  I.zt.insert(I.zt.begin() + i + 1, Mat63::Zero());
+  I.zt_next.insert(I.zt_next.begin() + i + 1, Mat63::Zero());
   I.history.insert(I.history.begin() + i + 1, I.history[i]);
 
   I.build_model(I.models[i], TL, old_m.corridor);
@@ -556,14 +578,14 @@ void CadmmSolver::split(const SplitAction& a) {
   const Coeffs cr = min_jerk_quintic(knot.p, knot.v, knot.a, right.p, right.v, right.a, TR);
   I.init_data(i, physical_to_normalized(cl, TL));
   I.init_data(i + 1, physical_to_normalized(cr, TR));
-  I.data[i].zt << old_d.zt.topRows<3>(), zk.topRows<3>();
-  I.data[i + 1].zt << zk.topRows<3>(), old_d.zt.bottomRows<3>();
+  I.zt[i] << old_zt.topRows<3>(), zk.topRows<3>();
+  I.zt[i + 1] << zk.topRows<3>(), old_zt.bottomRows<3>();
   // Outer duals are kept, the new knot's duals start at zero.
   I.u[i] << old_u.topRows<3>(), Eigen::Matrix3d::Zero();
   I.u[i + 1] << Eigen::Matrix3d::Zero(), old_u.bottomRows<3>();
   for (int s : {i, i + 1}) {
     SegmentData& d = I.data[s];
-    I.refresh_linear_terms(s, I.u[s]);
+    I.refresh_linear_terms(s, I.zt[s], I.u[s]);
     d.bnd = I.models[s].Bm * d.C;
     d.energy = (d.C.transpose() * I.models[s].Q * d.C).trace() / std::pow(I.Tc, 5);
     d.left2 = d.right2 = d.dual2 = 0.0;
