@@ -15,13 +15,25 @@ int main(int argc, char** argv) {
     add(sub, atrs::apps::register_plan(*sub));
   }
   {
+    CLI::App* sub = app.add_subcommand("generate", "Generate a map and a problem set on it");
+    add(sub, atrs::apps::register_generate(*sub));
+  }
+  {
     CLI::App* sub = app.add_subcommand("config", "Print the default solver settings (configs/solver.json)");
     add(sub, atrs::apps::register_config(*sub));
   }
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return e.get_exit_code() == 0 ? 0 : 2;  // bad command-line input: exit status 2
+  }
   try {
     for (auto& [sub, run] : commands)
       if (sub->parsed()) return run();
+  } catch (const std::invalid_argument& e) {  // bad input (files, fields, values)
+    std::fprintf(stderr, "atrs: error: %s\n", e.what());
+    return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "atrs: error: %s\n", e.what());
     return 1;

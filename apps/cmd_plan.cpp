@@ -1,4 +1,5 @@
 // atrs plan: solve one or all problems of a problem set with the fixed-structure CADMM solver.
+// Exit status: 0 every solve succeeded, 3 some solve ended without success, 2 bad input.
 #include <cstdio>
 #include <string>
 
@@ -16,7 +17,6 @@ struct PlanOptions {
   std::string out;
   int index = -1;
   int threads = 0;
-  bool strict = false;
 };
 
 void print_result(int index, const Problem& pb, const CadmmResult& r) {
@@ -40,12 +40,13 @@ void print_result(int index, const Problem& pb, const CadmmResult& r) {
 
 Command register_plan(CLI::App& app) {
   auto opt = std::make_shared<PlanOptions>();
-  app.add_option("problems", opt->problems, "Problem set (atrs-problems/1 JSON)")->required()->check(CLI::ExistingFile);
+  app.add_option("-p,--problem,problems", opt->problems, "Problem set (atrs-problems/1 JSON)")
+      ->required()
+      ->check(CLI::ExistingFile);
   app.add_option("-i,--index", opt->index, "Solve only this problem (default: all)");
   app.add_option("-c,--config", opt->config, "Solver settings JSON (default: built-in defaults)")->check(CLI::ExistingFile);
   app.add_option("-o,--out", opt->out, "Write the trajectory of the (last) solved problem as JSON");
   app.add_option("-t,--threads", opt->threads, "Worker threads (0 = all)")->check(CLI::NonNegativeNumber);
-  app.add_flag("--strict", opt->strict, "Exit with code 2 if any problem is not successful");
   return [opt]() {
     CadmmSettings settings = opt->config.empty() ? CadmmSettings{} : load_settings(opt->config);
     settings.num_threads = opt->threads;
@@ -57,6 +58,8 @@ Command register_plan(CLI::App& app) {
     for (int i = 0; i < static_cast<int>(problems.size()); ++i) {
       if (opt->index >= 0 && i != opt->index) continue;
       const CadmmResult r = solve_problem(problems[i], settings);
+      if (r.info.status == SolverStatus::invalid_input)
+        throw std::invalid_argument("problems[" + std::to_string(i) + "]: " + r.info.message);
       print_result(i, problems[i], r);
       failures += r.success ? 0 : 1;
       ++attempted;
@@ -65,8 +68,7 @@ Command register_plan(CLI::App& app) {
     }
     std::printf("summary: %d of %d problems successful (solved and densely feasible)\n", attempted - failures,
                 attempted);
-    // Unsuccessful solves are results, not errors: the exit code is non-zero only with --strict.
-    return (opt->strict && failures > 0) ? 2 : 0;
+    return failures > 0 ? 3 : 0;  // 3: a solve ended without success; 2 (bad input) comes from main
   };
 }
 

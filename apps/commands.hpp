@@ -12,5 +12,6 @@ using Command = std::function<int()>;
 
 Command register_plan(CLI::App& app);
 Command register_config(CLI::App& app);
+Command register_generate(CLI::App& app);
 
 }  // namespace atrs::apps

@@ -1,0 +1,93 @@
+// atrs generate: build a map and draw a problem set on it (parallel over instances, OpenMP).
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <string>
+
+#include "atrs/envgen/generator.hpp"
+#include "atrs/solver/json_io.hpp"
+#include "commands.hpp"
+
+namespace atrs::apps {
+
+namespace {
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_sigint(int) { g_interrupted.store(true); }
+
+struct GenerateOptions {
+  std::string map = "perlin";
+  double density = 0.2;
+  std::string length = "short";
+  int count = 10;
+  std::uint64_t seed = 1;
+  std::uint64_t map_seed = 0;  // 0: same as seed
+  double resolution = 0.25;
+  double robot_radius = 0.3;
+  double speed_factor = 0.6;
+  std::string out;
+  std::string map_out;
+};
+
+void progress_bar(int done, int total) {
+  const int width = 40;
+  const int filled = total > 0 ? done * width / total : width;
+  std::fprintf(stderr, "\r  [%.*s%*s] %d/%d", filled, "########################################", width - filled, "",
+               done, total);
+  if (done == total) std::fprintf(stderr, "\n");
+  std::fflush(stderr);
+}
+
+}  // namespace
+
+Command register_generate(CLI::App& app) {
+  auto o = std::make_shared<GenerateOptions>();
+  app.add_option("--map", o->map, "Map kind")->check(CLI::IsMember({"perlin", "forest", "maze"}));
+  app.add_option("--density", o->density, "Occupied fraction of a perlin map, in [0, 0.9]")->check(CLI::Range(0.0, 0.9));
+  app.add_option("--length", o->length, "Path length class")->check(CLI::IsMember({"short", "medium", "long"}));
+  app.add_option("--count", o->count, "Number of instances")->check(CLI::Range(1, 100000));
+  app.add_option("--seed", o->seed, "Seed of the instances (and of the map unless --map-seed)");
+  app.add_option("--map-seed", o->map_seed, "Seed of the map (default: --seed)");
+  app.add_option("--resolution", o->resolution, "Voxel size (m)")->check(CLI::Range(0.05, 1.0));
+  app.add_option("--robot-radius", o->robot_radius, "Obstacle inflation (m)")->check(CLI::Range(0.0, 5.0));
+  app.add_option("--speed-factor", o->speed_factor, "Initial durations: cruise speed as a fraction of v_max")
+      ->check(CLI::Range(0.05, 1.0));
+  app.add_option("--out", o->out, "Problem set to write (atrs-problems/1 JSON)")->required();
+  app.add_option("--map-out", o->map_out, "Also write the map's occupied voxel centres as binary PLY");
+  return [o]() {
+    envgen::GeneratorSettings st;
+    st.map.kind = envgen::map_kind_from_string(o->map);
+    st.map.seed = o->map_seed ? o->map_seed : o->seed;
+    st.map.density = o->density;
+    st.map.resolution = o->resolution;
+    st.robot_radius = o->robot_radius;
+    st.speed_factor = o->speed_factor;
+    st.length = envgen::length_class_from_string(o->length);
+    std::fprintf(stderr, "generate: building %s map (seed %llu)...\n", o->map.c_str(),
+                 static_cast<unsigned long long>(st.map.seed));
+    const envgen::ProblemGenerator gen(st, o->seed);
+    std::fprintf(stderr, "generate: map %dx%dx%d voxels, occupied %.4f, inflated %.4f (%.2f s)\n", gen.map().nx(),
+                 gen.map().ny(), gen.map().nz(), gen.map().density(), gen.inflated_map().density(), gen.map_time());
+    if (!o->map_out.empty()) gen.map().write_ply(o->map_out);
+    g_interrupted.store(false);
+    auto previous = std::signal(SIGINT, on_sigint);
+    int failures = 0;
+    envgen::StageTimes times;
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto instances = gen.generate_set(o->count, progress_bar, &g_interrupted, &failures, &times);
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::signal(SIGINT, previous);
+    std::vector<Problem> problems;
+    for (const auto& in : instances) problems.push_back(in.problem);
+    save_problem_set(o->out, problems);
+    std::fprintf(stderr,
+                 "generate: wrote %zu problems to %s (%d not generated%s); instances %.2f s wall, "
+                 "A* %.2f s, corridors %.2f s (CPU, summed)\n",
+                 problems.size(), o->out.c_str(), failures, g_interrupted.load() ? ", interrupted" : "", wall,
+                 times.astar, times.corridor);
+    return g_interrupted.load() ? 130 : 0;
+  };
+}
+
+}  // namespace atrs::apps

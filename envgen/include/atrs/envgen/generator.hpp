@@ -1,0 +1,91 @@
+#pragma once
+// ProblemGenerator: map -> inflated map -> random start/goal in free space -> A* -> line-of-sight
+// shortening -> pieces of at most max_piece_length -> one corridor per piece -> initial
+// durations -> atrs::Problem. Instance i of a generator is a pure function of (settings, i), so a
+// set is reproducible and independent of the thread count.
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "atrs/envgen/astar.hpp"
+#include "atrs/envgen/corridor.hpp"
+#include "atrs/envgen/maps.hpp"
+#include "atrs/solver/problem.hpp"
+
+namespace atrs::envgen {
+
+/// Path length classes of the paper: short L <= 50 m, medium 50 < L <= 150 m, long L > 150 m.
+enum class LengthClass { short_, medium, long_ };
+const char* to_string(LengthClass c);
+/// Accepts "short", "medium", "long"; throws std::invalid_argument otherwise.
+LengthClass length_class_from_string(const std::string& s);
+LengthClass classify_length(double length_m);
+
+struct GeneratorSettings {
+  MapSettings map;
+  double robot_radius = 0.3;        ///< obstacle inflation (m), >= 0
+  LengthClass length = LengthClass::short_;
+  Limits limits{3.0, 5.0};          ///< dynamic limits written into every problem
+  double max_piece_length = 4.5;    ///< front-end pieces are at most this long (m), > 0
+  double min_start_goal_distance = 10.0;  ///< straight-line start-goal distance lower bound (m)
+  double z_min = 0.6;               ///< start/goal height range (m)
+  double z_max = 4.4;
+  double speed_factor = 0.6;        ///< initial durations: trapezoid with v = speed_factor v_max ...
+  double accel_factor = 0.5;        ///< ... and a = accel_factor a_max, rest to rest along the path
+  int max_attempts = 400;           ///< start/goal draws per instance before giving up, >= 1
+  AStarSettings astar;
+  CorridorSettings corridor;
+
+  /// Throws std::invalid_argument naming the bad field.
+  void validate() const;
+};
+
+struct StageTimes {
+  double map = 0, astar = 0, corridor = 0;  ///< s (summed over instances and threads for astar/corridor)
+};
+
+struct GeneratedInstance {
+  Problem problem;
+  std::vector<Eigen::Vector3d> astar_path;  ///< raw A* path (start, voxel centres, goal)
+  double length = 0;                        ///< shortened path length (m)
+  int attempts = 0;
+  double astar_time = 0, corridor_time = 0;  ///< s
+};
+
+/// Initial segment durations along a polyline: rest-to-rest trapezoidal speed profile over the
+/// whole path (cruise v, acceleration a), split at the knots; every duration >= 0.05 s.
+std::vector<double> trapezoid_durations(const std::vector<Eigen::Vector3d>& knots, double v, double a);
+
+class ProblemGenerator {
+ public:
+  /// Builds and inflates the map (the expensive part; timed in map_time()).
+  explicit ProblemGenerator(GeneratorSettings settings, std::uint64_t instance_seed = 1);
+
+  const GeneratorSettings& settings() const { return settings_; }
+  const VoxelMap& map() const { return map_; }
+  const VoxelMap& inflated_map() const { return inflated_; }
+  double map_time() const { return map_time_; }
+
+  /// Instance `index` (thread-safe). Empty if no start/goal pair of the requested class was
+  /// found within max_attempts.
+  std::optional<GeneratedInstance> generate(std::uint64_t index) const;
+
+  /// Instances 0..count-1 in parallel (OpenMP). `progress(done, count)` is called from one
+  /// thread at a time; if `cancel` becomes true, remaining instances are skipped. Instances that
+  /// could not be generated are left out (their count is in *failures).
+  std::vector<GeneratedInstance> generate_set(int count, const std::function<void(int, int)>& progress = {},
+                                              const std::atomic<bool>* cancel = nullptr, int* failures = nullptr,
+                                              StageTimes* times = nullptr) const;
+
+ private:
+  GeneratorSettings settings_;
+  std::uint64_t instance_seed_;
+  VoxelMap map_, inflated_;
+  double map_time_ = 0;
+};
+
+}  // namespace atrs::envgen

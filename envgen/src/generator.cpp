@@ -1,0 +1,203 @@
+#include "atrs/envgen/generator.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+namespace atrs::envgen {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// splitmix64, seeded per (instance seed, index, attempt): reproducible on any machine.
+struct Rng {
+  std::uint64_t s;
+  std::uint64_t next() {
+    std::uint64_t z = (s += 0x9e3779b97f4a7c15ULL);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+  }
+  double uniform(double lo, double hi) { return lo + (hi - lo) * (next() >> 11) * (1.0 / 9007199254740992.0); }
+};
+
+std::uint64_t mix(std::uint64_t a, std::uint64_t b) {
+  Rng r{a * 0x100000001b3ULL ^ (b + 0x9e3779b97f4a7c15ULL)};
+  r.next();
+  return r.next();
+}
+
+}  // namespace
+
+const char* to_string(LengthClass c) {
+  switch (c) {
+    case LengthClass::short_: return "short";
+    case LengthClass::medium: return "medium";
+    case LengthClass::long_: return "long";
+  }
+  return "?";
+}
+
+LengthClass length_class_from_string(const std::string& s) {
+  if (s == "short") return LengthClass::short_;
+  if (s == "medium") return LengthClass::medium;
+  if (s == "long") return LengthClass::long_;
+  throw std::invalid_argument("length class '" + s + "': expected short, medium or long");
+}
+
+LengthClass classify_length(double L) {
+  return L <= 50.0 ? LengthClass::short_ : (L <= 150.0 ? LengthClass::medium : LengthClass::long_);
+}
+
+void GeneratorSettings::validate() const {
+  map.validate();
+  auto bad = [](const char* f, const char* why) { throw std::invalid_argument(std::string("generator.") + f + ": " + why); };
+  if (!(robot_radius >= 0 && std::isfinite(robot_radius))) bad("robot_radius", "must be finite and >= 0");
+  if (!(limits.v_max > 0 && limits.a_max > 0)) bad("limits", "v_max and a_max must be positive");
+  if (!(max_piece_length > 0)) bad("max_piece_length", "must be positive");
+  if (!(z_min < z_max) || z_min < 0 || z_max > map.size.z()) bad("z_min", "need 0 <= z_min < z_max <= map height");
+  if (!(speed_factor > 0 && speed_factor <= 1)) bad("speed_factor", "must be in (0, 1]");
+  if (!(accel_factor > 0 && accel_factor <= 1)) bad("accel_factor", "must be in (0, 1]");
+  if (max_attempts < 1) bad("max_attempts", "must be >= 1");
+  if (!(astar.heuristic_weight >= 1)) bad("astar.heuristic_weight", "must be >= 1");
+  if (!(corridor.box_margin > 0)) bad("corridor.box_margin", "must be positive");
+}
+
+std::vector<double> trapezoid_durations(const std::vector<Eigen::Vector3d>& knots, double v, double a) {
+  std::vector<double> s(knots.size(), 0.0);
+  for (size_t i = 1; i < knots.size(); ++i) s[i] = s[i - 1] + (knots[i] - knots[i - 1]).norm();
+  const double S = s.back();
+  // Peak speed of the rest-to-rest profile: cruise v if the path is long enough, else triangular.
+  const double vp = std::min(v, std::sqrt(a * S));
+  const double sa = vp * vp / (2 * a);  // distance spent accelerating (and decelerating)
+  const double ta = vp / a;
+  const double tc = (S - 2 * sa) / vp;
+  auto time_at = [&](double x) {
+    if (x <= sa) return std::sqrt(2 * x / a);
+    if (x <= S - sa) return ta + (x - sa) / vp;
+    const double r = std::max(0.0, S - x);  // distance left to the goal
+    return 2 * ta + tc - std::sqrt(2 * r / a);
+  };
+  std::vector<double> T(knots.size() - 1);
+  for (size_t i = 0; i + 1 < knots.size(); ++i) T[i] = std::max(0.05, time_at(s[i + 1]) - time_at(s[i]));
+  return T;
+}
+
+ProblemGenerator::ProblemGenerator(GeneratorSettings settings, std::uint64_t instance_seed)
+    : settings_(std::move(settings)), instance_seed_(instance_seed) {
+  settings_.validate();
+  const auto t0 = Clock::now();
+  map_ = make_map(settings_.map);
+  inflated_ = map_.inflated(settings_.robot_radius);
+  map_time_ = since(t0);
+}
+
+std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index) const {
+  const GeneratorSettings& st = settings_;
+  const Eigen::Vector3d size = st.map.size;
+  // Straight-line distance range that makes the requested path length class likely.
+  double dmin = st.min_start_goal_distance, dmax = 45.0;
+  if (st.length == LengthClass::medium) dmin = 45.0, dmax = 135.0;
+  if (st.length == LengthClass::long_) dmin = 140.0, dmax = std::hypot(size.x(), size.y());
+  GeneratedInstance out;
+  for (int attempt = 0; attempt < st.max_attempts; ++attempt) {
+    out.attempts = attempt + 1;
+    Rng rng{mix(mix(instance_seed_, index), static_cast<std::uint64_t>(attempt))};
+    const double margin = 1.0;
+    const Eigen::Vector3d start(rng.uniform(margin, size.x() - margin), rng.uniform(margin, size.y() - margin),
+                                rng.uniform(st.z_min, st.z_max));
+    const double dist = rng.uniform(dmin, dmax), heading = rng.uniform(-M_PI, M_PI);
+    const Eigen::Vector3d goal = start + Eigen::Vector3d(dist * std::cos(heading), dist * std::sin(heading), 0.0) +
+                                 Eigen::Vector3d(0, 0, rng.uniform(st.z_min, st.z_max) - start.z());
+    if ((goal.head<2>().array() < margin).any() || goal.x() > size.x() - margin || goal.y() > size.y() - margin)
+      continue;
+    if (inflated_.occupied_at(start) || inflated_.occupied_at(goal)) continue;
+    const auto t0 = Clock::now();
+    const AStarResult path = astar(inflated_, start, goal, st.astar);
+    out.astar_time += since(t0);
+    if (!path.found) continue;
+    const std::vector<Eigen::Vector3d> shortened = shorten_path(inflated_, path.path);
+    const double L = path_length(shortened);
+    if (classify_length(L) != st.length) continue;
+    const std::vector<Eigen::Vector3d> knots = split_long_pieces(shortened, st.max_piece_length);
+    const auto t1 = Clock::now();
+    Problem pb;
+    pb.start.p = knots.front();
+    pb.goal.p = knots.back();
+    pb.knots = knots;
+    pb.limits = st.limits;
+    const std::vector<double> T = trapezoid_durations(knots, st.speed_factor * st.limits.v_max,
+                                                      st.accel_factor * st.limits.a_max);
+    bool ok = true;
+    for (size_t i = 0; i + 1 < knots.size() && ok; ++i) {
+      Segment seg;
+      seg.duration = T[i];
+      try {
+        seg.corridor = segment_corridor(inflated_, knots[i], knots[i + 1], st.corridor);
+      } catch (const std::runtime_error&) {
+        ok = false;
+      }
+      ok = ok && seg.corridor.contains(knots[i], 1e-9) && seg.corridor.contains(knots[i + 1], 1e-9);
+      pb.segments.push_back(std::move(seg));
+    }
+    out.corridor_time += since(t1);
+    if (!ok) continue;
+    const nlohmann::json meta = {
+        {"map",
+         {{"kind", to_string(st.map.kind)},
+          {"seed", st.map.seed},
+          {"density", st.map.kind == MapKind::perlin ? nlohmann::json(st.map.density) : nlohmann::json(map_.density())},
+          {"resolution", st.map.resolution},
+          {"size", {size.x(), size.y(), size.z()}},
+          {"robot_radius", st.robot_radius}}},
+        {"instance", {{"seed", instance_seed_}, {"index", index}, {"attempts", out.attempts}}},
+        {"length_m", L},
+        {"length_class", to_string(classify_length(L))}};
+    pb.meta = meta.dump();
+    validate(pb);
+    out.problem = std::move(pb);
+    out.astar_path = path.path;
+    out.length = L;
+    return out;
+  }
+  return std::nullopt;
+}
+
+std::vector<GeneratedInstance> ProblemGenerator::generate_set(int count, const std::function<void(int, int)>& progress,
+                                                              const std::atomic<bool>* cancel, int* failures,
+                                                              StageTimes* times) const {
+  std::vector<std::optional<GeneratedInstance>> slots(static_cast<size_t>(std::max(0, count)));
+  std::mutex mu;
+  int done = 0;
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < count; ++i) {
+    if (cancel && cancel->load()) continue;
+    slots[i] = generate(static_cast<std::uint64_t>(i));
+    std::lock_guard<std::mutex> lock(mu);
+    ++done;
+    if (progress) progress(done, count);
+  }
+  std::vector<GeneratedInstance> out;
+  int failed = 0;
+  if (times) times->map = map_time_;
+  for (auto& s : slots) {
+    if (!s) {
+      ++failed;
+      continue;
+    }
+    if (times) {
+      times->astar += s->astar_time;
+      times->corridor += s->corridor_time;
+    }
+    out.push_back(std::move(*s));
+  }
+  if (failures) *failures = failed;
+  return out;
+}
+
+}  // namespace atrs::envgen

@@ -1,0 +1,120 @@
+#include "atrs/envgen/voxel_map.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <stdexcept>
+
+namespace atrs::envgen {
+
+VoxelMap::VoxelMap(const Eigen::Vector3d& origin, double resolution, int nx, int ny, int nz)
+    : origin_(origin), res_(resolution), nx_(nx), ny_(ny), nz_(nz) {
+  if (!(resolution > 0) || nx <= 0 || ny <= 0 || nz <= 0)
+    throw std::invalid_argument("VoxelMap: resolution and sizes must be positive");
+  cells_.assign(static_cast<size_t>(size()), 0);
+}
+
+bool VoxelMap::contains(const Eigen::Vector3d& p) const {
+  const Eigen::Vector3d u = upper();
+  return (p.array() >= origin_.array()).all() && (p.array() < u.array()).all();
+}
+
+Eigen::Vector3i VoxelMap::voxel_of(const Eigen::Vector3d& p) const {
+  const Eigen::Vector3d g = (p - origin_) / res_;
+  return Eigen::Vector3i(static_cast<int>(std::floor(g.x())), static_cast<int>(std::floor(g.y())),
+                         static_cast<int>(std::floor(g.z())));
+}
+
+Eigen::Vector3d VoxelMap::center(int i, int j, int k) const {
+  return origin_ + res_ * Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5);
+}
+
+Eigen::Vector3d VoxelMap::center(long idx) const {
+  const int i = static_cast<int>(idx % nx_);
+  const int j = static_cast<int>((idx / nx_) % ny_);
+  const int k = static_cast<int>(idx / (static_cast<long>(nx_) * ny_));
+  return center(i, j, k);
+}
+
+bool VoxelMap::occupied_at(const Eigen::Vector3d& p) const {
+  const Eigen::Vector3i v = voxel_of(p);
+  return !in_bounds(v.x(), v.y(), v.z()) || occupied(v.x(), v.y(), v.z());
+}
+
+long VoxelMap::count_occupied() const {
+  long n = 0;
+  for (std::uint8_t c : cells_) n += c != 0;
+  return n;
+}
+
+VoxelMap VoxelMap::inflated(double radius) const {
+  VoxelMap out = *this;
+  if (radius <= 0) return out;
+  const int r = static_cast<int>(std::floor(radius / res_ + 1e-9));
+  // Offsets of the ball; a voxel centre within radius of an occupied centre becomes occupied.
+  std::vector<Eigen::Vector3i> ball;
+  for (int dk = -r; dk <= r; ++dk)
+    for (int dj = -r; dj <= r; ++dj)
+      for (int di = -r; di <= r; ++di)
+        if ((di * di + dj * dj + dk * dk) * res_ * res_ <= radius * radius + 1e-12) ball.emplace_back(di, dj, dk);
+  // Gather formulation (each output voxel reads its neighbourhood): parallel loops write only
+  // their own voxel, so the result is independent of the thread count.
+#pragma omp parallel for schedule(static)
+  for (int k = 0; k < nz_; ++k)
+    for (int j = 0; j < ny_; ++j)
+      for (int i = 0; i < nx_; ++i) {
+        if (occupied(i, j, k)) continue;
+        for (const auto& o : ball) {
+          const int a = i + o.x(), b = j + o.y(), c = k + o.z();
+          if (in_bounds(a, b, c) && occupied(a, b, c)) {
+            out.set(i, j, k, true);
+            break;
+          }
+        }
+      }
+  return out;
+}
+
+bool VoxelMap::segment_free(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const {
+  const double len = (b - a).norm();
+  const int n = std::max(1, static_cast<int>(std::ceil(len / (0.25 * res_))));
+  for (int s = 0; s <= n; ++s)
+    if (occupied_at(a + (b - a) * (static_cast<double>(s) / n))) return false;
+  return true;
+}
+
+void VoxelMap::write_ply(const std::string& path) const {
+  const long n = count_occupied();
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error(path + ": cannot open for writing");
+    out << "ply\nformat binary_little_endian 1.0\ncomment atrs voxel map, occupied voxel centres, resolution "
+        << res_ << "\nelement vertex " << n << "\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+    std::vector<char> buf;
+    buf.reserve(1 << 20);
+    auto put = [&](float f) {
+      char b[4];
+      std::memcpy(b, &f, 4);  // x86-64 and aarch64 are little-endian; PLY asks for little-endian
+      buf.insert(buf.end(), b, b + 4);
+    };
+    for (long idx = 0; idx < size(); ++idx) {
+      if (!cells_[idx]) continue;
+      const Eigen::Vector3d c = center(idx);
+      put(static_cast<float>(c.x()));
+      put(static_cast<float>(c.y()));
+      put(static_cast<float>(c.z()));
+      if (buf.size() > (1u << 20) - 12) {
+        out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+        buf.clear();
+      }
+    }
+    out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+    if (!out) throw std::runtime_error(path + ": write failed");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw std::runtime_error(path + ": cannot rename temporary file");
+}
+
+}  // namespace atrs::envgen
