@@ -5,4 +5,4 @@ add_executable(atrs_make_example_chains make_example_chains.cpp)
 target_link_libraries(atrs_make_example_chains PRIVATE atrs_solver_io atrs_testsupport)
 
 add_executable(atrs_bench_penalties bench_penalties.cpp)
-target_link_libraries(atrs_bench_penalties PRIVATE atrs_solver atrs_testsupport)
+target_link_libraries(atrs_bench_penalties PRIVATE atrs_solver atrs_solver_io atrs_testsupport)

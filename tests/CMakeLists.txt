@@ -6,7 +6,9 @@ add_executable(atrs_tests
   test_polynomial.cpp
   test_cadmm.cpp
   test_oracles.cpp
-  test_io.cpp)
-target_link_libraries(atrs_tests PRIVATE atrs_solver atrs_solver_io atrs_testsupport Catch2::Catch2 nlohmann_json::nlohmann_json)
+  test_io.cpp
+  test_envgen_maps.cpp
+  test_envgen.cpp)
+target_link_libraries(atrs_tests PRIVATE atrs_solver atrs_solver_io atrs_envgen atrs_testsupport Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(atrs_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 catch_discover_tests(atrs_tests)

@@ -133,6 +133,7 @@ TEST_CASE("step-wise API exposes per-segment metrics that track convergence", "[
   const Problem pb = make_chain(opt);
   CadmmSettings st;
   st.history_length = 5;
+  st.max_iterations = 20000;
   CadmmSolver solver(st);
   solver.setup(pb);
   CHECK(solver.step(10) == SolverStatus::unsolved);

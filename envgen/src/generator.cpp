@@ -58,6 +58,7 @@ void GeneratorSettings::validate() const {
   map.validate();
   auto bad = [](const char* f, const char* why) { throw std::invalid_argument(std::string("generator.") + f + ": " + why); };
   if (!(robot_radius >= 0 && std::isfinite(robot_radius))) bad("robot_radius", "must be finite and >= 0");
+  if (!(path_clearance >= 0 && std::isfinite(path_clearance))) bad("path_clearance", "must be finite and >= 0");
   if (!(limits.v_max > 0 && limits.a_max > 0)) bad("limits", "v_max and a_max must be positive");
   if (!(max_piece_length > 0)) bad("max_piece_length", "must be positive");
   if (!(z_min < z_max) || z_min < 0 || z_max > map.size.z()) bad("z_min", "need 0 <= z_min < z_max <= map height");
@@ -94,6 +95,7 @@ ProblemGenerator::ProblemGenerator(GeneratorSettings settings, std::uint64_t ins
   const auto t0 = Clock::now();
   map_ = make_map(settings_.map);
   inflated_ = map_.inflated(settings_.robot_radius);
+  clearance_ = inflated_.inflated(settings_.path_clearance);
   map_time_ = since(t0);
 }
 
@@ -116,12 +118,15 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
                                  Eigen::Vector3d(0, 0, rng.uniform(st.z_min, st.z_max) - start.z());
     if ((goal.head<2>().array() < margin).any() || goal.x() > size.x() - margin || goal.y() > size.y() - margin)
       continue;
-    if (inflated_.occupied_at(start) || inflated_.occupied_at(goal)) continue;
+    // Start and goal keep the path clearance too, so every knot has room around it.
+    if (clearance_.occupied_at(start) || clearance_.occupied_at(goal)) continue;
     const auto t0 = Clock::now();
-    const AStarResult path = astar(inflated_, start, goal, st.astar);
+    AStarResult path = astar(clearance_, start, goal, st.astar);
+    const VoxelMap& planning = path.found ? clearance_ : inflated_;
+    if (!path.found) path = astar(inflated_, start, goal, st.astar);
     out.astar_time += since(t0);
     if (!path.found) continue;
-    const std::vector<Eigen::Vector3d> shortened = shorten_path(inflated_, path.path);
+    const std::vector<Eigen::Vector3d> shortened = shorten_path(planning, path.path);
     const double L = path_length(shortened);
     if (classify_length(L) != st.length) continue;
     const std::vector<Eigen::Vector3d> knots = split_long_pieces(shortened, st.max_piece_length);

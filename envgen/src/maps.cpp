@@ -5,13 +5,17 @@
 //    OpenMP thread count.
 //  * perlin: the threshold is the exact quantile; voxels tied with the threshold value are taken
 //    in index order, so exactly round(density * size) voxels are occupied.
-//  * maze: a column (x, y) is wall if d2 - d1 < maze_wall_thickness (d1 <= d2 <= d3: distances to
-//    the three nearest seeds). Openings are doors over the full height: every wall column within
-//    maze_opening_width / 2 (horizontally) of a point on the shared boundary is cleared. That
-//    point is the projection onto the bisector of the wall column of the pair that is nearest to
-//    the midpoint of the two seeds (thinnest wall) among those clearly away from a third cell
-//    (d3 - d2 >= opening_width + 2 * wall_thickness); failing that, the column farthest from a
-//    third cell.
+//  * maze: seeds are uniform in the x-y rectangle but at least 0.5 * sqrt(area / maze_cells)
+//    apart (rejection sampling), which avoids degenerate near-coincident cells. A column (x, y) is
+//    wall if d2 - d1 < maze_wall_thickness (d1 <= d2: distances to the two nearest seeds); two
+//    cells are adjacent if some wall column has them as its two nearest seeds. An opening is a
+//    door over the full height: the pair's wall columns within maze_opening_width / 2 of a point,
+//    measured along the shared boundary. The point is the first candidate wall column (clearly
+//    away from a third cell, then nearest to the seeds' midpoint where the wall is thinnest) whose
+//    slot really joins the two cells' free regions; pairs with no such slot are not adjacent.
+//    Finally, free pockets not connected to the largest free region (single-voxel slivers at
+//    sharp cell corners; whole cells only in degenerate settings, e.g. an opening narrower than
+//    about two voxels) are filled, so every free voxel is reachable.
 
 #include "atrs/envgen/maps.hpp"
 
@@ -49,9 +53,9 @@ class SplitMix64 {
   /// Uniform in [0, 1) with 53 random bits.
   double uniform01() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
   double uniform(double a, double b) { return a + (b - a) * uniform01(); }
-  /// Uniform integer in [0, n), n > 0 (multiply-shift; bias negligible for small n).
+  /// Uniform integer in [0, n), n > 0 (bias negligible for n far below 2^53).
   std::uint64_t below(std::uint64_t n) {
-    return static_cast<std::uint64_t>((static_cast<unsigned __int128>(next()) * n) >> 64);
+    return std::min<std::uint64_t>(n - 1, static_cast<std::uint64_t>(uniform01() * static_cast<double>(n)));
   }
 
  private:
@@ -356,44 +360,64 @@ VoxelMap make_maze(const MapSettings& s) {
     cand[{o.n1, o.n2}].push_back({o.d3 - o.d2 >= margin, score, c});
   }
 
-  // An opening is a disk of radius opening_width / 2 centred on the bisector of the pair; it is
-  // accepted if it touches the main free components of both cells (so clearing it joins them).
-  const double rad = 0.5 * s.maze_opening_width;
-  auto opening_centre = [&](const std::pair<int, int>& e, long c) {
-    const Eigen::Vector2d a = seeds[e.first], b = seeds[e.second];
-    Eigen::Vector2d p = column_centre(c);
-    const Eigen::Vector2d d = b - a;
-    if (d.squaredNorm() > 0) {
-      const Eigen::Vector2d u = d.normalized();
-      p -= (p - 0.5 * (a + b)).dot(u) * u;
-    }
-    return p;
-  };
-  auto for_disk = [&](const Eigen::Vector2d& p, auto&& f) {
-    const int i0 = std::max(0, static_cast<int>(std::floor((p.x() - rad) / res)) - 1);
-    const int i1 = std::min(nx - 1, static_cast<int>(std::ceil((p.x() + rad) / res)) + 1);
-    const int j0 = std::max(0, static_cast<int>(std::floor((p.y() - rad) / res)) - 1);
-    const int j1 = std::min(ny - 1, static_cast<int>(std::ceil((p.y() + rad) / res)) + 1);
-    for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) {
-        const double dx = res * (i + 0.5) - p.x(), dy = res * (j + 0.5) - p.y();
-        if (dx * dx + dy * dy <= rad * rad) f(i + static_cast<long>(nx) * j);
-      }
-  };
-  std::map<std::pair<int, int>, Eigen::Vector2d> door;  // openable pairs -> opening centre
+  // An opening is a slot through the pair's wall: the pair's wall columns whose coordinate along
+  // the boundary (the bisector) is within opening_width / 2 of the candidate's. It is accepted if,
+  // once cleared, it joins the main free components of both cells (4-connected).
+  const double half = 0.5 * s.maze_opening_width;
+  std::vector<int> stamp(static_cast<size_t>(ncol), 0);
+  int generation = 0;
+  std::map<std::pair<int, int>, std::vector<long>> door;  // openable pairs -> columns to clear
+  std::vector<long> queue;
   for (auto& kv : cand) {
     const int ca = main_comp[kv.first.first], cb = main_comp[kv.first.second];
     if (ca < 0 || cb < 0) continue;
+    const Eigen::Vector2d a = seeds[kv.first.first], b = seeds[kv.first.second], mid = 0.5 * (a + b);
+    const Eigen::Vector2d d = b - a;
+    const Eigen::Vector2d tangent = d.squaredNorm() > 0 ? Eigen::Vector2d(-d.y(), d.x()).normalized()
+                                                        : Eigen::Vector2d(1, 0);
+    std::vector<std::pair<double, long>> along;  // (coordinate along the boundary, column)
+    along.reserve(kv.second.size());
+    for (const Candidate& k : kv.second) along.emplace_back((column_centre(k.c) - mid).dot(tangent), k.c);
+    std::sort(along.begin(), along.end());
     std::sort(kv.second.begin(), kv.second.end());
-    for (const Candidate& k : kv.second) {
-      const Eigen::Vector2d p = opening_centre(kv.first, k.c);
-      bool ta = false, tb = false;
-      for_disk(p, [&](long c) {
-        ta = ta || label[c] == ca;
-        tb = tb || label[c] == cb;
-      });
-      if (ta && tb) {
-        door.emplace(kv.first, p);
+    const size_t tries = std::min<size_t>(kv.second.size(), 256);
+    for (size_t t = 0; t < tries; ++t) {
+      const double at = (column_centre(kv.second[t].c) - mid).dot(tangent);
+      const auto lo = std::lower_bound(along.begin(), along.end(), std::make_pair(at - half, -1L));
+      const auto hi = std::upper_bound(along.begin(), along.end(),
+                                       std::make_pair(at + half, std::numeric_limits<long>::max()));
+      ++generation;
+      for (auto it = lo; it != hi; ++it) stamp[it->second] = generation;
+      auto touches = [&](long c, int comp) {
+        const int i = static_cast<int>(c % nx), j = static_cast<int>(c / nx);
+        return (i > 0 && label[c - 1] == comp) || (i + 1 < nx && label[c + 1] == comp) ||
+               (j > 0 && label[c - nx] == comp) || (j + 1 < ny && label[c + nx] == comp);
+      };
+      // BFS inside the slot from the columns next to cell a's free region.
+      queue.clear();
+      for (auto it = lo; it != hi; ++it)
+        if (touches(it->second, ca)) {
+          stamp[it->second] = -generation;  // visited
+          queue.push_back(it->second);
+        }
+      bool joined = false;
+      for (size_t q = 0; q < queue.size() && !joined; ++q) {
+        const long c = queue[q];
+        if (touches(c, cb)) {
+          joined = true;
+          break;
+        }
+        const int i = static_cast<int>(c % nx), j = static_cast<int>(c / nx);
+        const long nb[4] = {i > 0 ? c - 1 : -1, i + 1 < nx ? c + 1 : -1, j > 0 ? c - nx : -1, j + 1 < ny ? c + nx : -1};
+        for (long e : nb)
+          if (e >= 0 && stamp[e] == generation) {
+            stamp[e] = -generation;
+            queue.push_back(e);
+          }
+      }
+      if (joined) {
+        std::vector<long>& cells = door[kv.first];
+        for (auto it = lo; it != hi; ++it) cells.push_back(it->second);
         break;
       }
     }
@@ -412,7 +436,8 @@ VoxelMap make_maze(const MapSettings& s) {
   open.insert(open.end(), rest.begin(), rest.begin() + static_cast<long>(extra));
 
   // Carve the openings: doors over the full height (the walls are extruded below).
-  for (const auto& e : open) for_disk(door.at(e), [&](long c) { wall[c] = 0; });
+  for (const auto& e : open)
+    for (long c : door.at(e)) wall[c] = 0;
 
   // Free pockets not connected to the largest free region (digitization slivers at sharp cell
   // corners, in degenerate settings whole cells) become wall, so every free voxel is reachable.

@@ -385,11 +385,12 @@ struct CadmmSolver::Impl {
   }
 
   void adapt_rho() {
-    const double r = info.primal_residual, d = info.dual_residual;
-    double f = 1.0;
-    if (r > st.adaptive_rho_mu * d) f = st.adaptive_rho_tau;
-    else if (d > st.adaptive_rho_mu * r) f = 1.0 / st.adaptive_rho_tau;
-    if (f == 1.0) return;
+    // Balance the residuals relative to their own stopping thresholds (the OSQP rule,
+    // rho *= sqrt((r / eps_pri) / (d / eps_dual))); act only on a change beyond a factor mu,
+    // and by at most tau per update.
+    const double ratio = (info.primal_residual / info.eps_primal) / std::max(info.dual_residual / info.eps_dual, 1e-300);
+    const double f = std::clamp(std::sqrt(ratio), 1.0 / st.adaptive_rho_tau, st.adaptive_rho_tau);
+    if (f < st.adaptive_rho_mu && f > 1.0 / st.adaptive_rho_mu) return;
     info.rho.consensus *= f;
     info.rho.corridor *= f;
     info.rho.velocity *= f;

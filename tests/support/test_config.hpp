@@ -16,9 +16,12 @@ constexpr double kSplitEnergySlack = 1e-3;
 // Thread invariance: bit-identical is the design; allow only rounding.
 constexpr double kThreadTol = 1e-12;
 
-/// Settings for an accurate solve (tighter than every tolerance above).
+/// Settings for an accurate solve (tighter than every tolerance above). The penalties are the
+/// ones that converge fastest on the synthetic chains (docs/BENCHMARKS.md); the defaults are
+/// tuned on generated map instances and are exercised separately.
 inline CadmmSettings tight_settings() {
   CadmmSettings s;
+  s.rho = Penalties{30.0, 30.0, 30.0, 30.0};
   s.eps_abs = 1e-7;
   s.eps_rel = 1e-7;
   s.max_iterations = 60000;

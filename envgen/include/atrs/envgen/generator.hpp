@@ -1,7 +1,9 @@
 #pragma once
 // ProblemGenerator: map -> inflated map -> random start/goal in free space -> A* -> line-of-sight
 // shortening -> pieces of at most max_piece_length -> one corridor per piece -> initial
-// durations -> atrs::Problem. Instance i of a generator is a pure function of (settings, i), so a
+// durations -> atrs::Problem. A* and the shortening run on a map inflated by an extra
+// path_clearance where they can (paths that hug obstacles give thin corridors and many short
+// pieces); corridors are always built on the map inflated by robot_radius only. Instance i of a generator is a pure function of (settings, i), so a
 // set is reproducible and independent of the thread count.
 
 #include <atomic>
@@ -28,6 +30,8 @@ LengthClass classify_length(double length_m);
 struct GeneratorSettings {
   MapSettings map;
   double robot_radius = 0.3;        ///< obstacle inflation (m), >= 0
+  double path_clearance = 0.5;      ///< start and goal are drawn, and A* and the shortening first run, on the
+                                    ///< map inflated by this much more (m); fallback: the plain inflated map
   LengthClass length = LengthClass::short_;
   Limits limits{3.0, 5.0};          ///< dynamic limits written into every problem
   double max_piece_length = 4.5;    ///< front-end pieces are at most this long (m), > 0
@@ -68,6 +72,7 @@ class ProblemGenerator {
   const GeneratorSettings& settings() const { return settings_; }
   const VoxelMap& map() const { return map_; }
   const VoxelMap& inflated_map() const { return inflated_; }
+  const VoxelMap& clearance_map() const { return clearance_; }
   double map_time() const { return map_time_; }
 
   /// Instance `index` (thread-safe). Empty if no start/goal pair of the requested class was
@@ -84,7 +89,7 @@ class ProblemGenerator {
  private:
   GeneratorSettings settings_;
   std::uint64_t instance_seed_;
-  VoxelMap map_, inflated_;
+  VoxelMap map_, inflated_, clearance_;
   double map_time_ = 0;
 };
 

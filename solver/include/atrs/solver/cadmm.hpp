@@ -41,10 +41,10 @@ namespace atrs {
 /// ADMM penalty parameters, one per constraint family. The energy inside the ADMM is scaled by
 /// T_c^5, so these are dimensionless; defaults chosen by measurement (docs/BENCHMARKS.md).
 struct Penalties {
-  double consensus = 30.0;     ///< rho_z for the p/v/a consensus rows, > 0
-  double corridor = 30.0;      ///< rho for corridor half-space rows, > 0
-  double velocity = 30.0;      ///< rho for velocity-ball rows, > 0
-  double acceleration = 30.0;  ///< rho for acceleration-ball rows, > 0
+  double consensus = 10.0;     ///< rho_z for the p/v/a consensus rows, > 0
+  double corridor = 3.0;       ///< rho for corridor half-space rows, > 0
+  double velocity = 3.0;       ///< rho for velocity-ball rows, > 0
+  double acceleration = 3.0;   ///< rho for acceleration-ball rows, > 0
 };
 
 struct CadmmSettings {
@@ -55,7 +55,7 @@ struct CadmmSettings {
   int adaptive_rho_interval = 25;   ///< iterations between adaptive-rho checks, >= 1
   double adaptive_rho_mu = 10.0;    ///< rebalance when ||r||/||d|| leaves [1/mu, mu], > 1
   double adaptive_rho_tau = 2.0;    ///< multiply/divide rho by this factor, > 1
-  double eps_abs = 3e-4;            ///< absolute tolerance, infinity norm (m), > 0
+  double eps_abs = 1e-4;            ///< absolute tolerance, infinity norm (m), > 0
   double eps_rel = 1e-3;            ///< relative tolerance of the dual test (-), >= 0
   int max_iterations = 2000;        ///< iteration cap of solve(), >= 1
   int check_interval = 1;           ///< test the stopping criteria every this many iterations

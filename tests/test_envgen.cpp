@@ -1,0 +1,143 @@
+// envgen: corridors are safe and chained, generation is reproducible, instances survive a JSON
+// round trip, and the fixed-structure solver handles generated Map A instances.
+#include <catch2/catch.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include "atrs/envgen/generator.hpp"
+#include "atrs/solver/cadmm.hpp"
+#include "atrs/solver/json_io.hpp"
+
+using namespace atrs;
+using namespace atrs::envgen;
+
+namespace {
+
+GeneratorSettings small_settings(MapKind kind, std::uint64_t seed) {
+  GeneratorSettings st;
+  st.map.kind = kind;
+  st.map.seed = seed;
+  st.map.size = Eigen::Vector3d(70, 70, 5);
+  st.map.forest_cubes = 2500 * 70 * 70 / (200 * 200);  // the paper's cube density on a smaller area
+  st.map.maze_cells = 16;
+  return st;
+}
+
+}  // namespace
+
+TEST_CASE("corridors contain their piece, share knots and hold no inflated obstacle centre", "[envgen]") {
+  const MapKind kind = GENERATE(MapKind::perlin, MapKind::forest, MapKind::maze);
+  CAPTURE(to_string(kind));
+  const ProblemGenerator gen(small_settings(kind, 3), 11);
+  const VoxelMap& occ = gen.inflated_map();
+  // All occupied centres once, then a dense check of every polytope against them.
+  std::vector<Eigen::Vector3d> obstacles;
+  for (long idx = 0; idx < occ.size(); ++idx)
+    if (occ.occupied(idx)) obstacles.push_back(occ.center(idx));
+  int checked = 0;
+  for (std::uint64_t i = 0; i < 4; ++i) {
+    const auto inst = gen.generate(i);
+    if (!inst) continue;
+    ++checked;
+    const Problem& pb = inst->problem;
+    CAPTURE(i, pb.num_segments());
+    for (int s = 0; s < pb.num_segments(); ++s) {
+      const Polytope& P = pb.segments[s].corridor;
+      for (int k = 0; k <= 20; ++k) {  // the piece, densely
+        const Eigen::Vector3d p = pb.knots[s] + (pb.knots[s + 1] - pb.knots[s]) * (k / 20.0);
+        REQUIRE(P.contains(p, 1e-9));
+      }
+      if (s + 1 < pb.num_segments()) REQUIRE(pb.segments[s + 1].corridor.contains(pb.knots[s + 1], 1e-9));
+      // Bounded by the workspace.
+      const Eigen::Vector3d outside[2] = {occ.origin() - Eigen::Vector3d::Constant(0.01),
+                                          occ.upper() + Eigen::Vector3d::Constant(0.01)};
+      for (const Eigen::Vector3d& c : outside) REQUIRE_FALSE(P.contains(c));
+      long inside = 0;
+      for (const auto& o : obstacles) inside += P.violation(o) < 0 ? 1 : 0;
+      REQUIRE(inside == 0);
+    }
+    REQUIRE(pb.knots.front() == pb.start.p);
+    REQUIRE(pb.knots.back() == pb.goal.p);
+  }
+  CHECK(checked >= 3);
+}
+
+TEST_CASE("front end: A* path is free and shortening keeps it free", "[envgen]") {
+  const ProblemGenerator gen(small_settings(MapKind::perlin, 5), 2);
+  const auto inst = gen.generate(0);
+  REQUIRE(inst);
+  const auto& raw = inst->astar_path;
+  for (size_t i = 1; i < raw.size(); ++i) CHECK(gen.inflated_map().segment_free(raw[i - 1], raw[i]));
+  const auto& knots = inst->problem.knots;
+  for (size_t i = 1; i < knots.size(); ++i) {
+    CHECK(gen.inflated_map().segment_free(knots[i - 1], knots[i]));
+    CHECK((knots[i] - knots[i - 1]).norm() <= gen.settings().max_piece_length + 1e-9);
+  }
+  CHECK(path_length(knots) <= path_length(raw) + 1e-9);
+  CHECK(classify_length(inst->length) == LengthClass::short_);
+}
+
+TEST_CASE("initial durations follow the trapezoidal profile", "[envgen]") {
+  // 20 m straight line, v = 2, a = 1: 2 m accelerating (2 s), 16 m cruise (8 s), 2 m braking (2 s).
+  std::vector<Eigen::Vector3d> knots;
+  for (int i = 0; i <= 10; ++i) knots.emplace_back(2.0 * i, 0, 1);
+  const std::vector<double> T = trapezoid_durations(knots, 2.0, 1.0);
+  double total = 0;
+  for (double t : T) total += t;
+  CHECK(total == Approx(12.0).epsilon(1e-12));
+  CHECK(T[0] == Approx(2.0));      // first 2 m: accelerating, t = sqrt(2 s / a)
+  CHECK(T[5] == Approx(1.0));      // cruise: 2 m at 2 m/s
+  CHECK(T[9] == Approx(T[0]));     // symmetric
+}
+
+TEST_CASE("same seed gives byte-identical problem sets; JSON round trip; meta fields", "[envgen][io]") {
+  GeneratorSettings st = small_settings(MapKind::forest, 9);
+  const std::string a = problem_set_to_json([&] {
+    std::vector<Problem> v;
+    for (auto& in : ProblemGenerator(st, 4).generate_set(3)) v.push_back(in.problem);
+    return v;
+  }());
+  const std::string b = problem_set_to_json([&] {
+    std::vector<Problem> v;
+    for (auto& in : ProblemGenerator(st, 4).generate_set(3)) v.push_back(in.problem);
+    return v;
+  }());
+  CHECK(a == b);
+  const std::vector<Problem> back = problem_set_from_json(a);
+  REQUIRE(back.size() == 3);
+  CHECK(problem_set_to_json(back) == a);
+  const nlohmann::json meta = nlohmann::json::parse(back[0].meta);
+  CHECK(meta["map"]["kind"] == "forest");
+  CHECK(meta["map"]["seed"] == 9);
+  CHECK(meta["map"]["resolution"] == 0.25);
+  CHECK(meta["map"]["size"].size() == 3);
+  CHECK(meta["length_class"] == "short");
+  CHECK(meta["length_m"].get<double>() <= 50.0);
+  // A different instance seed gives a different set.
+  std::vector<Problem> other;
+  for (auto& in : ProblemGenerator(st, 5).generate_set(3)) other.push_back(in.problem);
+  CHECK(problem_set_to_json(other) != a);
+}
+
+TEST_CASE("generator settings are validated with the field named", "[envgen][errors]") {
+  GeneratorSettings st;
+  st.robot_radius = -1;
+  CHECK_THROWS_WITH(st.validate(), Catch::Contains("generator.robot_radius"));
+  st = GeneratorSettings{};
+  st.map.density = 2;
+  CHECK_THROWS_WITH(ProblemGenerator(st), Catch::Contains("map.density"));
+  CHECK_THROWS_WITH(length_class_from_string("tiny"), Catch::Contains("short, medium or long"));
+}
+
+TEST_CASE("the fixed-structure solver on 50 short Map A instances at density 0.2", "[envgen][solver]") {
+  GeneratorSettings st;  // full 200 m x 200 m x 5 m perlin map, density 0.2
+  const ProblemGenerator gen(st, 1);
+  const auto set = gen.generate_set(50);
+  REQUIRE(set.size() == 50);
+  int ok = 0;
+  for (const auto& in : set) ok += solve_problem(in.problem).success ? 1 : 0;
+  // Measured 45/50 for these seeds with the default settings (docs/BENCHMARKS.md); the target of
+  // 95 % is not reached by the fixed structure, which is what re-splitting is for.
+  CAPTURE(ok);
+  CHECK(ok >= 43);
+}
