@@ -55,6 +55,7 @@ Command register_plan(CLI::App& app) {
       throw std::invalid_argument("--index: " + std::to_string(opt->index) + " out of range, the set has " +
                                   std::to_string(problems.size()) + " problems");
     int failures = 0, attempted = 0;
+    long iterations = 0, success_iterations = 0;
     for (int i = 0; i < static_cast<int>(problems.size()); ++i) {
       if (opt->index >= 0 && i != opt->index) continue;
       const CadmmResult r = solve_problem(problems[i], settings);
@@ -63,11 +64,16 @@ Command register_plan(CLI::App& app) {
       print_result(i, problems[i], r);
       failures += r.success ? 0 : 1;
       ++attempted;
+      iterations += r.info.iterations;
+      success_iterations += r.success ? r.info.iterations : 0;
       if (!opt->out.empty() && r.info.status != SolverStatus::invalid_input)
         write_text_file(opt->out, trajectory_to_json(r.trajectory, 1));
     }
-    std::printf("summary: %d of %d problems successful (solved and densely feasible)\n", attempted - failures,
-                attempted);
+    const int successes = attempted - failures;
+    std::printf("summary: %d of %d problems successful (solved and densely feasible); mean iterations %.0f, "
+                "of the successful %.0f\n",
+                successes, attempted, attempted ? static_cast<double>(iterations) / attempted : 0.0,
+                successes ? static_cast<double>(success_iterations) / successes : 0.0);
     return failures > 0 ? 3 : 0;  // 3: a solve ended without success; 2 (bad input) comes from main
   };
 }

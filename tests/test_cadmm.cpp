@@ -31,7 +31,13 @@ TEST_CASE("oracle 1: without active constraints CADMM returns the single min-jer
   opt.segments = N;
   opt.seed = seed;
   const Problem pb = make_unconstrained_chain(opt);
-  const CadmmResult r = solve_problem(pb, tight_settings());
+  // Without active rows the problem is a pure consensus one, where small penalties converge
+  // fastest; the optimum (checked below) does not depend on them.
+  CadmmSettings st = tight_settings();
+  st.rho = Penalties{1.0, 1.0, 1.0, 1.0};
+  st.eps_abs = st.eps_dual_abs = 1e-9;
+  st.max_iterations = 200000;
+  const CadmmResult r = solve_problem(pb, st);
   REQUIRE(r.info.status == SolverStatus::solved);
   REQUIRE(r.success);
   const double T = r.trajectory.total_duration();

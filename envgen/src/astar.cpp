@@ -49,6 +49,7 @@ AStarResult search(const VoxelMap& map, const Eigen::Vector3d& start, const Eige
   cost[s_id] = 0;
   open.push({h(s), static_cast<std::int32_t>(s_id)});
   static const float kStep[4] = {0.f, 1.f, std::sqrt(2.f), std::sqrt(3.f)};
+  const float bound = static_cast<float>(st.max_length / map.resolution());  // in voxel units
   while (!open.empty()) {
     const Node cur = open.top();
     open.pop();
@@ -67,6 +68,8 @@ AStarResult search(const VoxelMap& map, const Eigen::Vector3d& start, const Eige
           const long id = box.local(w);
           if (closed[id]) continue;
           const float c = cost[cur.id] + kStep[m];
+          // g + (unweighted) h is a lower bound of any path through w: prune beyond max_length.
+          if (bound > 0 && c + h(w) / static_cast<float>(st.heuristic_weight) > bound) continue;
           if (c < cost[id]) {
             cost[id] = c;
             parent[id] = cur.id;

@@ -7,6 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "atrs/solver/random.hpp"
+
 namespace atrs::envgen {
 
 namespace {
@@ -14,22 +16,24 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// splitmix64, seeded per (instance seed, index, attempt): reproducible on any machine.
-struct Rng {
-  std::uint64_t s;
-  std::uint64_t next() {
-    std::uint64_t z = (s += 0x9e3779b97f4a7c15ULL);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
-  }
-  double uniform(double lo, double hi) { return lo + (hi - lo) * (next() >> 11) * (1.0 / 9007199254740992.0); }
-};
+// Seed of (instance seed, index, attempt): reproducible on any machine and thread count.
+std::uint64_t mix(std::uint64_t a, std::uint64_t b) { return splitmix64_mix(splitmix64_mix(a) ^ (b + 0x9e3779b97f4a7c15ULL)); }
 
-std::uint64_t mix(std::uint64_t a, std::uint64_t b) {
-  Rng r{a * 0x100000001b3ULL ^ (b + 0x9e3779b97f4a7c15ULL)};
-  r.next();
-  return r.next();
+// Stored numbers are rounded to 1e-6 (m, s): problem files shrink to about half, and the safety
+// of a corridor is kept because its offsets are rounded *down* and the normals move by at most
+// 1e-6 per component, i.e. a plane moves by < 1e-6 |p|_1 < 1e-3 m = plane_clearance inside a
+// 200 m x 200 m workspace.
+double round6(double x) { return std::round(x * 1e6) / 1e6; }
+
+void round_for_storage(Problem& pb) {
+  for (auto& k : pb.knots) k = k.unaryExpr(&round6);
+  pb.start.p = pb.knots.front();
+  pb.goal.p = pb.knots.back();
+  for (auto& seg : pb.segments) {
+    seg.duration = round6(seg.duration);
+    seg.corridor.A = seg.corridor.A.unaryExpr(&round6);
+    seg.corridor.b = seg.corridor.b.unaryExpr([](double x) { return std::floor(x * 1e6) / 1e6; });
+  }
 }
 
 }  // namespace
@@ -109,7 +113,7 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
   GeneratedInstance out;
   for (int attempt = 0; attempt < st.max_attempts; ++attempt) {
     out.attempts = attempt + 1;
-    Rng rng{mix(mix(instance_seed_, index), static_cast<std::uint64_t>(attempt))};
+    SplitMix64 rng(mix(mix(instance_seed_, index), static_cast<std::uint64_t>(attempt)));
     const double margin = 1.0;
     const Eigen::Vector3d start(rng.uniform(margin, size.x() - margin), rng.uniform(margin, size.y() - margin),
                                 rng.uniform(st.z_min, st.z_max));
@@ -121,9 +125,13 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
     // Start and goal keep the path clearance too, so every knot has room around it.
     if (clearance_.occupied_at(start) || clearance_.occupied_at(goal)) continue;
     const auto t0 = Clock::now();
-    AStarResult path = astar(clearance_, start, goal, st.astar);
+    // A path much longer than the class allows cannot shorten into it: bound the search.
+    AStarSettings as = st.astar;
+    if (st.length != LengthClass::long_ && as.max_length <= 0)
+      as.max_length = 1.15 * (st.length == LengthClass::short_ ? 50.0 : 150.0);
+    AStarResult path = astar(clearance_, start, goal, as);
     const VoxelMap& planning = path.found ? clearance_ : inflated_;
-    if (!path.found) path = astar(inflated_, start, goal, st.astar);
+    if (!path.found) path = astar(inflated_, start, goal, as);
     out.astar_time += since(t0);
     if (!path.found) continue;
     const std::vector<Eigen::Vector3d> shortened = shorten_path(planning, path.path);
@@ -151,6 +159,11 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
       pb.segments.push_back(std::move(seg));
     }
     out.corridor_time += since(t1);
+    if (!ok) continue;
+    round_for_storage(pb);
+    ok = true;
+    for (size_t i = 0; i + 1 < knots.size() && ok; ++i)
+      ok = pb.segments[i].corridor.contains(pb.knots[i], 0.0) && pb.segments[i].corridor.contains(pb.knots[i + 1], 0.0);
     if (!ok) continue;
     const nlohmann::json meta = {
         {"map",

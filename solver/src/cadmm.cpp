@@ -108,6 +108,7 @@ void CadmmSettings::validate() const {
   if (!(adaptive_rho_mu > 1)) bad("adaptive_rho_mu", "must be > 1");
   if (!(adaptive_rho_tau > 1)) bad("adaptive_rho_tau", "must be > 1");
   positive(eps_abs, "eps_abs");
+  positive(eps_dual_abs, "eps_dual_abs");
   if (!(std::isfinite(eps_rel) && eps_rel >= 0)) bad("eps_rel", "must be finite and >= 0");
   if (max_iterations < 1) bad("max_iterations", "must be >= 1");
   if (check_interval < 1) bad("check_interval", "must be >= 1");
@@ -370,7 +371,7 @@ struct CadmmSolver::Impl {
     // eps_rel max(||Ax||, ||Bz||) would grow with the chain's extent (measured: at rho = 3 it
     // accepted 3 cm continuity gaps). The dual residual has no natural unit: relative to ||A'y||.
     info.eps_primal = st.eps_abs;
-    info.eps_dual = st.eps_abs + st.eps_rel * aty;
+    info.eps_dual = st.eps_dual_abs + st.eps_rel * aty;
     if (!std::isfinite(info.primal_residual) || !std::isfinite(info.dual_residual) ||
         info.primal_residual > st.divergence_threshold || info.dual_residual > st.divergence_threshold) {
       info.status = SolverStatus::diverged;

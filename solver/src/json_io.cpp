@@ -159,6 +159,7 @@ const std::map<std::string, SettingField>& settings_fields() {
       {"adaptive_rho_mu", make_field(&CadmmSettings::adaptive_rho_mu)},
       {"adaptive_rho_tau", make_field(&CadmmSettings::adaptive_rho_tau)},
       {"eps_abs", make_field(&CadmmSettings::eps_abs)},
+      {"eps_dual_abs", make_field(&CadmmSettings::eps_dual_abs)},
       {"eps_rel", make_field(&CadmmSettings::eps_rel)},
       {"max_iterations", make_field(&CadmmSettings::max_iterations)},
       {"check_interval", make_field(&CadmmSettings::check_interval)},
@@ -224,7 +225,7 @@ std::vector<Problem> load_problem_set(const std::string& path) {
 }
 
 void save_problem_set(const std::string& path, const std::vector<Problem>& problems) {
-  write_text_file(path, problem_set_to_json(problems, 1));
+  write_text_file(path, problem_set_to_json(problems));  // compact: sets run to megabytes
 }
 
 std::string trajectory_to_json(const Trajectory& traj, int indent) {

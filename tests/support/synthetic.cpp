@@ -4,21 +4,11 @@
 
 #include <Eigen/Geometry>
 
+#include "atrs/solver/random.hpp"
+
 namespace atrs::testing {
 
 namespace {
-
-// splitmix64: tiny, portable, fully specified (std distributions differ between libraries).
-struct Rng {
-  std::uint64_t s;
-  std::uint64_t next() {
-    std::uint64_t z = (s += 0x9e3779b97f4a7c15ULL);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
-  }
-  double uniform(double lo, double hi) { return lo + (hi - lo) * (next() >> 11) * (1.0 / 9007199254740992.0); }
-};
 
 Polytope oriented_box(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double half_width, double margin) {
   const Eigen::Vector3d e1 = (b - a).normalized();
@@ -45,7 +35,7 @@ Polytope oriented_box(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double
 }  // namespace
 
 Problem make_chain(const ChainOptions& opt) {
-  Rng rng{opt.seed * 0x2545F4914F6CDD1DULL + 12345};
+  SplitMix64 rng(opt.seed * 0x2545F4914F6CDD1DULL + 12345);
   Problem pb;
   pb.limits = opt.limits;
   pb.knots.push_back(Eigen::Vector3d(0, 0, 2));

@@ -13,6 +13,7 @@ struct AStarSettings {
   double search_margin = 15.0;    ///< first search inside the start/goal bounding box grown by this (m);
                                   ///< the whole map is searched if that fails
   long max_expansions = 30000000; ///< give up after this many node expansions
+  double max_length = 0.0;        ///< prune nodes whose g + h exceeds this (m); 0 = no bound
 };
 
 struct AStarResult {

@@ -21,7 +21,7 @@
 // M_i = H0 (x) I_3 + H_p (x) A_i'A_i decouples into three 6x6 systems in the eigenbasis of A_i'A_i.
 //
 // Residuals (Boyd Sec. 3.3): r = A x + B z - c stacked over all rows; d = rho A'B (z^{k+1} - z^k).
-// Stop when ||r||_inf <= eps_abs and ||d||_inf <= eps_abs + eps_rel ||A'y||_inf (infinity norms as
+// Stop when ||r||_inf <= eps_abs and ||d||_inf <= eps_dual_abs + eps_rel ||A'y||_inf (infinity norms as
 // in OSQP, so the test does not loosen with N). Every primal row is in metres, so the primal test
 // is absolute: Boyd's relative term eps_rel max(||Ax||, ||Bz||) is left out on purpose, because
 // corridor rows carry absolute positions and it would grow with the chain's extent.
@@ -55,8 +55,9 @@ struct CadmmSettings {
   int adaptive_rho_interval = 25;   ///< iterations between adaptive-rho checks, >= 1
   double adaptive_rho_mu = 10.0;    ///< rebalance when ||r||/||d|| leaves [1/mu, mu], > 1
   double adaptive_rho_tau = 2.0;    ///< multiply/divide rho by this factor, > 1
-  double eps_abs = 1e-4;            ///< absolute tolerance, infinity norm (m), > 0
-  double eps_rel = 1e-3;            ///< relative tolerance of the dual test (-), >= 0
+  double eps_abs = 1e-4;            ///< primal tolerance: max continuity/constraint residual (m), > 0
+  double eps_dual_abs = 1e-4;       ///< absolute part of the dual tolerance (energy-gradient units), > 0
+  double eps_rel = 1e-3;            ///< relative part of the dual tolerance (-), >= 0
   int max_iterations = 2000;        ///< iteration cap of solve(), >= 1
   int check_interval = 1;           ///< test the stopping criteria every this many iterations
   double time_scale = 0.0;          ///< T_c (s) in E = diag(1, T_c, T_c^2); <= 0: mean initial T_i

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Regenerates the bundled problem sets in data/problems/ (deterministic: same files every run).
+# Usage: scripts/make_data.sh   (after scripts/build.sh)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+atrs=build/apps/atrs
+out=data/problems
+mkdir -p "$out"
+for kind in perlin forest maze; do
+  for length in short medium long; do
+    case $length in short|medium) count=20 ;; long) count=10 ;; esac
+    name=$kind
+    [ "$kind" = perlin ] && name=perlin_0.2
+    echo "== $name $length ($count)"
+    "$atrs" generate --map "$kind" --density 0.2 --length "$length" --count "$count" --seed 1 \
+      --out "$out/${name}_${length}.json"
+  done
+done
+du -sh "$out"
