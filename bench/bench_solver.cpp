@@ -18,6 +18,14 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
+// The synthetic chains' tight 0.6 m boxes converge fastest at rho = 30 for every family (penalty
+// table in docs/BENCHMARKS.md); the defaults are tuned on generated map instances instead.
+CadmmSettings chain_settings() {
+  CadmmSettings st;
+  st.rho = Penalties{30.0, 30.0, 30.0, 30.0};
+  return st;
+}
+
 Problem chain(int N, std::uint64_t seed) {
   ChainOptions opt;
   opt.segments = N;
@@ -28,7 +36,7 @@ Problem chain(int N, std::uint64_t seed) {
 double us_per_segment_iteration(const Problem& pb, int threads, int iterations, int repeats) {
   double best = 1e300;
   for (int r = 0; r < repeats; ++r) {
-    CadmmSettings st;
+    CadmmSettings st = chain_settings();
     st.num_threads = threads;
     st.max_iterations = iterations + 1;
     st.eps_abs = 1e-300;  // never stop early: time exactly `iterations` iterations
@@ -60,13 +68,13 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
 
-  std::printf("\n## CADMM (default settings, 1 and 2 threads) vs centralized Ipopt (tol 1e-8), same instance\n\n");
+  std::printf("\n## CADMM (rho 30, 1 and 2 threads) vs centralized Ipopt (tol 1e-8), same instance\n\n");
   std::printf("| N | CADMM iters | CADMM 1 thr (ms) | CADMM 2 thr (ms) | Ipopt iters | Ipopt (ms) | Ipopt / CADMM-2 | energy diff |\n");
   std::printf("|---|---|---|---|---|---|---|---|\n");
   for (int N : {10, 50, 100}) {
     if (quick && N > 10) break;
     const Problem pb = chain(N, 3);
-    CadmmSettings st1;
+    CadmmSettings st1 = chain_settings();
     st1.num_threads = 1;
     st1.max_iterations = 20000;
     CadmmSettings st2 = st1;
@@ -83,14 +91,14 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
 
-  std::printf("\n## Iterations to convergence vs N (default settings, cap 20000, seeds 1-4)\n\n");
+  std::printf("\n## Iterations to convergence vs N (rho 30, cap 20000, seeds 1-4)\n\n");
   std::printf("| N | mean iterations | min | max | successes |\n|---|---|---|---|---|\n");
   for (int N : {5, 10, 20, 40, 80}) {
     if (quick && N > 20) break;
     int lo = 1 << 30, hi = 0, ok = 0;
     double sum = 0;
     for (std::uint64_t seed = 1; seed <= 4; ++seed) {
-      CadmmSettings st;
+      CadmmSettings st = chain_settings();
       st.max_iterations = 20000;
       const CadmmResult r = solve_problem(chain(N, seed), st);
       lo = std::min(lo, r.info.iterations);

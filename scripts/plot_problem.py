@@ -333,7 +333,7 @@ def main():
     else:
         parts = [str(mmeta.get("kind", "problem"))]
         if "density" in mmeta:
-            parts.append(f"density {mmeta['density']}")
+            parts.append(f"density {float(mmeta['density']):.3g}")
         if "length_class" in meta or "length_m" in meta:
             lm = meta.get("length_m")
             parts.append(" ".join(x for x in (str(meta.get("length_class", "")),
