@@ -15,7 +15,7 @@ Formats: docs/FORMATS.md (atrs-problems/1, atrs-trajectory/1). Needs numpy and m
 comes first on PATH).
 
 Usage:
-  scripts/plot_problem.py --problems data/examples/chains.json --out /tmp/p0.png
+  scripts/plot_problem.py --problems data/examples/chains.json --out runs/p0.png
   scripts/plot_problem.py --problems set.json --index 3 --map map.ply \\
       --trajectory runs/traj.json --out runs/p3.png --title "forest, 40 m" --margin 5 --dpi 200
 """

@@ -56,7 +56,7 @@ struct SegmentData {
   Mat63 Z = Mat63::Zero();    // A_i' P zhat: consensus and slack part of the x-update right side
   Mat63 rhs = Mat63::Zero();  // Z - A_i' P u, the right side of the next x-update
   // Reductions of the last iteration (squared norms).
-  double constraint2 = 0, primal_inf = 0, constraint_inf = 0, dual_inf = 0, aty_inf = 0, dual2 = 0, aty2 = 0;
+  double constraint2 = 0, primal_inf = 0, constraint_inf = 0, dual_inf = 0, aty_inf = 0, dual2 = 0;
   double left2 = 0, right2 = 0, unorm = 0, energy = 0;
 };
 
@@ -243,7 +243,6 @@ struct CadmmSolver::Impl {
     const Mat63 dual = Z - d.Z;
     d.Z = Z;
     d.rhs = Z - Y;
-    d.aty2 = Y.squaredNorm();
     d.aty_inf = Y.cwiseAbs().maxCoeff();
     d.dual_inf = dual.cwiseAbs().maxCoeff();
     return dual;
