@@ -24,6 +24,7 @@ find_package(nlohmann_json 3 REQUIRED)
 
 add_subdirectory(solver)
 add_subdirectory(envgen)
+add_subdirectory(rl)
 add_subdirectory(apps)
 
 if(ATRS_BUILD_TESTS OR ATRS_BUILD_BENCHMARKS)

@@ -8,7 +8,8 @@ add_executable(atrs_tests
   test_oracles.cpp
   test_io.cpp
   test_envgen_maps.cpp
-  test_envgen.cpp)
-target_link_libraries(atrs_tests PRIVATE atrs_solver atrs_solver_io atrs_envgen atrs_testsupport Catch2::Catch2 nlohmann_json::nlohmann_json)
+  test_envgen.cpp
+  test_rl_env.cpp)
+target_link_libraries(atrs_tests PRIVATE atrs_solver atrs_solver_io atrs_envgen atrs_rl_env atrs_testsupport Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(atrs_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 catch_discover_tests(atrs_tests)

@@ -1,0 +1,111 @@
+#pragma once
+// The re-splitting MDP around the CADMM solver (paper Sec. III-B to III-D; METHOD.md Sec. 4).
+// Torch-free: the networks and TD3 live in atrs_rl; this part is shared with deployment.
+//
+// Every segment is an agent with the same policy. A decision step runs `decision_interval` ADMM
+// iterations, then every segment observes 11 features
+//   local  [log10 eps_i, log10 ||y_i||, Jbar_i = log10(J_i / T_i), tanh(k_slope), T_i, delta_i]
+//   global [log10 max eps, log10 max ||y||, max Jbar, log10 mean eps, N / N_max]
+// with k_slope the least-squares slope of the segment's log10(eps) history per decision interval
+// (slope per iteration x decision_interval) and delta_i = tanh(log10 eps_right - log10 eps_left)
+// (the paper writes tanh(eps_right - eps_left); raw residuals of 1e-6..1e-2 would make that
+// feature constant, so the log difference is used), eps_left/right = squared boundary residuals.
+// Actions a_i in [-1, 1]^4 = [gate, ratio, bias, inflation] map to r_s = 0.4 a_ratio + 0.5,
+// r_t = clip(r_s + 0.2 a_bias, 0.1, 0.9), eta = max(0, 0.3 a_inf). Election: at most one split per
+// step, the highest gate above gate_threshold (ties: lowest index).
+// Reward of agent i: r = r_prog - lambda2 + r_term + [i split] r_act with
+//   r_prog = lambda1 (log10 max eps before - after),
+//   r_term = -R_fail on failure; on success 0.5 R_conv if N >= N_max, else R_conv + lambda3 (K_base - K),
+//   r_act  = -lambda4 - lambda5 |Jbar_left - Jbar_right| - lambda6 eta - lambda7 max(0, delta_i (a_ratio + a_bias)) zeta,
+// where the guidance term penalizes moving the split point towards the side with the larger
+// residual, as the paper's text describes (its printed formula has the opposite sign).
+
+#include <array>
+#include <optional>
+#include <vector>
+
+#include "atrs/solver/cadmm.hpp"
+
+namespace atrs::rl {
+
+constexpr int kObsDim = 11;
+constexpr int kActDim = 4;
+using Observation = std::array<float, kObsDim>;
+using Action = std::array<float, kActDim>;
+
+struct RewardWeights {
+  double progress = 1.0;          ///< lambda1, per decade of max eps reduction
+  double step = 0.05;             ///< lambda2, per decision step
+  double iteration_bonus = 0.01;  ///< lambda3, per iteration saved against K_base
+  double split = 0.1;             ///< lambda4, per split
+  double balance = 0.1;           ///< lambda5, per decade of |Jbar_left - Jbar_right|
+  double inflation = 0.5;         ///< lambda6, per unit of eta
+  double guidance = 0.2;          ///< lambda7, consistency guidance weight
+  double success = 5.0;           ///< R_conv
+  double failure = 5.0;           ///< R_fail
+};
+
+struct EnvSettings {
+  CadmmSettings solver;             ///< solver settings (max_iterations is the episode budget)
+  int decision_interval = 20;       ///< ADMM iterations per decision step, >= 1
+  double gate_threshold = 0.3;      ///< delta_gate
+  double n_max_factor = 1.5;        ///< soft budget N_max = ceil(n_max_factor * N_0), >= 1
+  double hard_cap_factor = 2.0;     ///< no split once N >= ceil(hard_cap_factor * N_max)
+  RewardWeights reward;
+
+  /// Throws std::invalid_argument naming the bad field.
+  void validate() const;
+};
+
+/// Decoded split action of one agent.
+struct SplitParams {
+  double spatial_ratio = 0.5, time_ratio = 0.5, inflation = 0.0;
+};
+SplitParams decode_action(const Action& a);
+/// Index of the elected agent (highest gate > threshold, lowest index on ties), or none.
+std::optional<int> elect(const std::vector<Action>& actions, double gate_threshold);
+
+/// Observations of every segment from the solver's metrics (pure function, see the header).
+std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& metrics, int n_max,
+                                            int decision_interval);
+
+/// Least-squares slope of y over x = 0, 1, ..., n-1 (0 for fewer than two points).
+double history_slope(const std::vector<double>& y);
+
+struct StepResult {
+  std::vector<float> rewards;          ///< one per agent of the step (indexed as the actions)
+  std::vector<int> next_index;         ///< agent i's segment in the next observation (split: the
+                                       ///< child with the larger residual)
+  std::optional<int> split;            ///< the elected agent, if a split happened
+  bool done = false;
+  bool success = false;
+};
+
+/// One solver run on one problem instance, stepped by decisions.
+class ResplitEnv {
+ public:
+  /// k_base: iterations the fixed structure needs on this instance (its cap if it fails).
+  ResplitEnv(const Problem& problem, int k_base, EnvSettings settings = {});
+
+  const std::vector<Observation>& observations() const { return obs_; }
+  int num_segments() const { return solver_.num_segments(); }
+  int n_max() const { return n_max_; }
+  int iterations() const { return solver_.info().iterations; }
+  bool done() const { return done_; }
+  const CadmmSolver& solver() const { return solver_; }
+
+  /// Applies the actions (one per current segment), runs one decision interval, returns rewards.
+  /// `guidance_decay` is zeta(k) in [0, 1]. Throws std::invalid_argument on a size mismatch.
+  StepResult step(const std::vector<Action>& actions, double guidance_decay = 0.0);
+
+ private:
+  void observe();
+  EnvSettings st_;
+  CadmmSolver solver_;
+  int k_base_ = 0;
+  int n_max_ = 0;
+  bool done_ = false;
+  std::vector<Observation> obs_;
+};
+
+}  // namespace atrs::rl

@@ -1,0 +1,155 @@
+#include "atrs/rl/env.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace atrs::rl {
+
+namespace {
+
+double safe_log10(double x) { return std::log10(std::max(x, 1e-12)); }
+double energy_density(const SegmentMetrics& m) { return safe_log10(m.energy / m.duration); }
+
+}  // namespace
+
+void EnvSettings::validate() const {
+  solver.validate();
+  auto bad = [](const std::string& f, const char* why) { throw std::invalid_argument("env." + f + ": " + why); };
+  if (decision_interval < 1) bad("decision_interval", "must be >= 1");
+  if (!(gate_threshold > -1 && gate_threshold < 1)) bad("gate_threshold", "must be in (-1, 1)");
+  if (!(n_max_factor >= 1)) bad("n_max_factor", "must be >= 1");
+  if (!(hard_cap_factor >= 1)) bad("hard_cap_factor", "must be >= 1");
+  const RewardWeights& w = reward;
+  for (double v : {w.progress, w.step, w.iteration_bonus, w.split, w.balance, w.inflation, w.guidance, w.success,
+                   w.failure})
+    if (!(std::isfinite(v) && v >= 0)) bad("reward", "every weight must be finite and >= 0");
+}
+
+SplitParams decode_action(const Action& raw) {
+  auto c = [](float v) { return std::clamp(static_cast<double>(v), -1.0, 1.0); };
+  SplitParams p;
+  p.spatial_ratio = 0.4 * c(raw[1]) + 0.5;
+  p.time_ratio = std::clamp(p.spatial_ratio + 0.2 * c(raw[2]), 0.1, 0.9);
+  p.inflation = std::max(0.0, 0.3 * c(raw[3]));
+  return p;
+}
+
+std::optional<int> elect(const std::vector<Action>& actions, double gate_threshold) {
+  std::optional<int> best;
+  for (int i = 0; i < static_cast<int>(actions.size()); ++i)
+    if (actions[i][0] > gate_threshold && (!best || actions[i][0] > actions[*best][0])) best = i;
+  return best;
+}
+
+double history_slope(const std::vector<double>& y) {
+  const int n = static_cast<int>(y.size());
+  if (n < 2) return 0.0;
+  const double xm = 0.5 * (n - 1);
+  double ym = 0;
+  for (double v : y) ym += v;
+  ym /= n;
+  double sxy = 0, sxx = 0;
+  for (int k = 0; k < n; ++k) {
+    sxy += (k - xm) * (y[k] - ym);
+    sxx += (k - xm) * (k - xm);
+  }
+  return sxy / sxx;
+}
+
+std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& metrics, int n_max,
+                                            int decision_interval) {
+  const int n = static_cast<int>(metrics.size());
+  std::vector<Observation> obs(n);
+  if (n == 0) return obs;
+  double max_eps = 0, max_y = 0, max_jbar = -1e300, mean_eps = 0;
+  for (const auto& m : metrics) {
+    max_eps = std::max(max_eps, m.epsilon);
+    max_y = std::max(max_y, m.dual_norm);
+    max_jbar = std::max(max_jbar, energy_density(m));
+    mean_eps += m.epsilon / n;
+  }
+  for (int i = 0; i < n; ++i) {
+    const SegmentMetrics& m = metrics[i];
+    const double eps_l = m.left_residual * m.left_residual, eps_r = m.right_residual * m.right_residual;
+    Observation& o = obs[i];
+    o[0] = static_cast<float>(safe_log10(m.epsilon));
+    o[1] = static_cast<float>(safe_log10(m.dual_norm));
+    o[2] = static_cast<float>(energy_density(m));
+    o[3] = static_cast<float>(std::tanh(history_slope(m.log_epsilon_history) * decision_interval));
+    o[4] = static_cast<float>(m.duration);
+    o[5] = static_cast<float>(std::tanh(safe_log10(eps_r) - safe_log10(eps_l)));
+    o[6] = static_cast<float>(safe_log10(max_eps));
+    o[7] = static_cast<float>(safe_log10(max_y));
+    o[8] = static_cast<float>(max_jbar);
+    o[9] = static_cast<float>(safe_log10(mean_eps));
+    o[10] = static_cast<float>(static_cast<double>(n) / n_max);
+  }
+  return obs;
+}
+
+ResplitEnv::ResplitEnv(const Problem& problem, int k_base, EnvSettings settings)
+    : st_(std::move(settings)), solver_(st_.solver), k_base_(k_base) {
+  st_.validate();
+  solver_.setup(problem);
+  n_max_ = static_cast<int>(std::ceil(st_.n_max_factor * problem.num_segments()));
+  solver_.step(st_.decision_interval);
+  done_ = solver_.info().status != SolverStatus::unsolved;
+  observe();
+}
+
+void ResplitEnv::observe() { obs_ = build_observations(solver_.segment_metrics(), n_max_, st_.decision_interval); }
+
+StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_decay) {
+  const int n = num_segments();
+  if (static_cast<int>(actions.size()) != n)
+    throw std::invalid_argument("ResplitEnv::step: " + std::to_string(actions.size()) + " actions for " +
+                                std::to_string(n) + " segments");
+  if (done_) throw std::logic_error("ResplitEnv::step: episode is over");
+  const RewardWeights& w = st_.reward;
+  StepResult res;
+  res.rewards.assign(n, 0.0f);
+  res.next_index.resize(n);
+  for (int j = 0; j < n; ++j) res.next_index[j] = j;
+  const double log_max_before = obs_.front()[6];
+
+  const int hard_cap = static_cast<int>(std::ceil(st_.hard_cap_factor * n_max_));
+  double r_act = 0.0;
+  if (n < hard_cap) res.split = elect(actions, st_.gate_threshold);
+  if (res.split) {
+    const int i = *res.split;
+    const SplitParams p = decode_action(actions[i]);
+    solver_.split({i, p.spatial_ratio, p.time_ratio, p.inflation});
+    const auto& m = solver_.segment_metrics();
+    const double balance = std::abs(energy_density(m[i]) - energy_density(m[i + 1]));
+    const double delta = obs_[i][5];
+    const double toward = std::max(0.0, delta * (std::clamp(static_cast<double>(actions[i][1]), -1.0, 1.0) +
+                                                 std::clamp(static_cast<double>(actions[i][2]), -1.0, 1.0)));
+    r_act = -w.split - w.balance * balance - w.inflation * p.inflation - w.guidance * toward * guidance_decay;
+    for (int j = i + 1; j < n; ++j) res.next_index[j] = j + 1;
+  }
+
+  const SolverStatus status = solver_.step(st_.decision_interval);
+  if (status != SolverStatus::unsolved) {
+    done_ = true;
+    res.success = status == SolverStatus::solved && solver_.result().success;
+  } else if (solver_.info().iterations >= st_.solver.max_iterations) {
+    done_ = true;
+  }
+  observe();
+  if (res.split) {  // the split agent continues as its child with the larger residual
+    const int i = *res.split;
+    res.next_index[i] = obs_[i + 1][0] > obs_[i][0] ? i + 1 : i;
+  }
+  double r_sys = w.progress * (log_max_before - obs_.front()[6]) - w.step;
+  if (done_) {
+    if (!res.success) r_sys -= w.failure;
+    else if (num_segments() >= n_max_) r_sys += 0.5 * w.success;
+    else r_sys += w.success + w.iteration_bonus * (k_base_ - iterations());
+  }
+  for (int j = 0; j < n; ++j) res.rewards[j] = static_cast<float>(r_sys + (res.split && j == *res.split ? r_act : 0.0));
+  return res;
+}
+
+}  // namespace atrs::rl

@@ -1,0 +1,173 @@
+// The re-splitting MDP: features by hand, action mappings, election, reward terms, index mapping
+// across a split, and the none policy reproducing the plain solver run.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "atrs/rl/env.hpp"
+#include "atrs/rl/policy.hpp"
+#include "support/synthetic.hpp"
+
+using namespace atrs;
+using namespace atrs::rl;
+
+TEST_CASE("history slope is the least-squares slope", "[rl]") {
+  CHECK(history_slope({2.0, 1.5, 1.0, 0.5}) == Approx(-0.5));
+  CHECK(history_slope({1.0, 3.0, 2.0}) == Approx(0.5));  // x = 0,1,2: sxy = 1, sxx = 2
+  CHECK(history_slope({4.0}) == 0.0);
+}
+
+TEST_CASE("observation features computed by hand", "[rl]") {
+  std::vector<SegmentMetrics> m(2);
+  m[0].epsilon = 1e-2;
+  m[0].dual_norm = 100.0;
+  m[0].energy = 20.0;
+  m[0].duration = 2.0;
+  m[0].left_residual = 1e-2;   // eps_left = 1e-4
+  m[0].right_residual = 1e-1;  // eps_right = 1e-2
+  m[0].log_epsilon_history = {-1.0, -1.1, -1.2, -1.3};
+  m[1].epsilon = 1e-4;
+  m[1].dual_norm = 1.0;
+  m[1].energy = 0.5;
+  m[1].duration = 0.5;
+  m[1].left_residual = 1e-3;
+  m[1].right_residual = 1e-3;
+  m[1].log_epsilon_history = {-4, -4, -4, -4};
+  const auto obs = build_observations(m, 4, 10);
+  REQUIRE(obs.size() == 2);
+  CHECK(obs[0][0] == Approx(-2.0f));
+  CHECK(obs[0][1] == Approx(2.0f));
+  CHECK(obs[0][2] == Approx(1.0f));                  // log10(20 / 2)
+  CHECK(obs[0][3] == Approx(std::tanh(-0.1 * 10)));  // slope -0.1 per iteration, 10 per decision
+  CHECK(obs[0][4] == Approx(2.0f));
+  CHECK(obs[0][5] == Approx(std::tanh(2.0)));        // log10 1e-2 - log10 1e-4
+  CHECK(obs[1][2] == Approx(0.0f));                  // log10(0.5 / 0.5)
+  CHECK(obs[1][3] == Approx(0.0f));
+  CHECK(obs[1][5] == Approx(0.0f));
+  for (const auto& o : obs) {
+    CHECK(o[6] == Approx(-2.0f));                    // log10 max eps
+    CHECK(o[7] == Approx(2.0f));                     // log10 max ||y||
+    CHECK(o[8] == Approx(1.0f));                     // max Jbar
+    CHECK(o[9] == Approx(std::log10(0.5 * (1e-2 + 1e-4))));
+    CHECK(o[10] == Approx(0.5f));                    // N / N_max
+  }
+}
+
+TEST_CASE("action mappings and clipping", "[rl]") {
+  SplitParams p = decode_action({0.9f, 1.0f, 1.0f, 1.0f});
+  CHECK(p.spatial_ratio == Approx(0.9));
+  CHECK(p.time_ratio == Approx(0.9));  // 0.9 + 0.2 clipped
+  CHECK(p.inflation == Approx(0.3));
+  p = decode_action({0.0f, -1.0f, -1.0f, -1.0f});
+  CHECK(p.spatial_ratio == Approx(0.1));
+  CHECK(p.time_ratio == Approx(0.1));
+  CHECK(p.inflation == 0.0);
+  p = decode_action({0.0f, 0.25f, -0.5f, 0.5f});
+  CHECK(p.spatial_ratio == Approx(0.6));
+  CHECK(p.time_ratio == Approx(0.5));
+  CHECK(p.inflation == Approx(0.15));
+  p = decode_action({0.0f, 7.0f, 0.0f, -3.0f});  // outside [-1, 1]: clipped first
+  CHECK(p.spatial_ratio == Approx(0.9));
+  CHECK(p.inflation == 0.0);
+}
+
+TEST_CASE("election: highest gate above the threshold, lowest index on ties", "[rl]") {
+  const Action lo{0.2f, 0, 0, 0}, hi{0.8f, 0, 0, 0}, mid{0.5f, 0, 0, 0};
+  CHECK_FALSE(elect({lo, lo, lo}, 0.3).has_value());
+  CHECK(elect({lo, mid, hi, mid}, 0.3) == 2);
+  CHECK(elect({lo, hi, hi}, 0.3) == 1);
+  CHECK_FALSE(elect({}, 0.3).has_value());
+  CHECK_FALSE(elect({Action{0.5f, 0, 0, 0}}, 0.5).has_value());  // strictly above
+}
+
+namespace {
+
+Problem chain(int n) {
+  testing::ChainOptions opt;
+  opt.segments = n;
+  opt.seed = 4;
+  opt.half_width = 0.9;
+  return testing::make_chain(opt);
+}
+
+EnvSettings env_settings() {
+  EnvSettings st;
+  st.solver.max_iterations = 4000;
+  return st;
+}
+
+}  // namespace
+
+TEST_CASE("the none policy reproduces the plain solver run", "[rl]") {
+  const Problem pb = chain(6);
+  const CadmmResult plain = solve_problem(pb, env_settings().solver);
+  ResplitEnv env(pb, plain.info.iterations, env_settings());
+  NonePolicy none;
+  const EpisodeResult r = run_episode(env, none);
+  CHECK(r.iterations == plain.info.iterations);
+  CHECK(r.success == plain.success);
+  CHECK(r.splits == 0);
+  CHECK(r.energy == Approx(plain.trajectory.energy()).epsilon(1e-12));
+}
+
+TEST_CASE("rewards: progress, step, split terms and the terminal outcome", "[rl]") {
+  EnvSettings st = env_settings();
+  st.reward.balance = 0;   // checked separately below through the split agent's difference
+  st.reward.guidance = 0;
+  const Problem pb = chain(6);
+  const int k_base = 3000;
+  ResplitEnv env(pb, k_base, st);
+  const RewardWeights& w = st.reward;
+  // A step without split: every agent gets lambda1 (log max eps before - after) - lambda2.
+  const double before = env.observations()[0][6];
+  std::vector<Action> none(static_cast<size_t>(env.num_segments()), Action{-1, 0, 0, -1});
+  StepResult s = env.step(none);
+  REQUIRE_FALSE(s.done);
+  const double after = env.observations()[0][6];
+  for (float r : s.rewards) CHECK(r == Approx(w.progress * (before - after) - w.step).margin(1e-5));
+  // A split of agent 2 with inflation 0.15: it alone pays lambda4 + lambda6 eta.
+  std::vector<Action> act(static_cast<size_t>(env.num_segments()), Action{-1, 0, 0, -1});
+  act[2] = Action{0.9f, 0.0f, 0.0f, 0.5f};
+  const int n_before = env.num_segments();
+  s = env.step(act);
+  REQUIRE(s.split == 2);
+  CHECK(env.num_segments() == n_before + 1);
+  CHECK(s.rewards[2] - s.rewards[0] == Approx(-w.split - w.inflation * 0.15).margin(1e-5));
+  CHECK(s.rewards[1] == Approx(s.rewards[0]));
+  CHECK(s.next_index[1] == 1);
+  CHECK((s.next_index[2] == 2 || s.next_index[2] == 3));
+  CHECK(s.next_index[3] == 4);
+  // Run to the end: the terminal step carries R_conv + lambda3 (K_base - K) on success.
+  StepResult last;
+  while (!env.done()) {
+    const double b = env.observations()[0][6];
+    last = env.step(std::vector<Action>(static_cast<size_t>(env.num_segments()), Action{-1, 0, 0, -1}));
+    if (last.done) {
+      REQUIRE(last.success);
+      REQUIRE(env.num_segments() < env.n_max());
+      const double expect = w.progress * (b - env.observations()[0][6]) - w.step + w.success +
+                            w.iteration_bonus * (k_base - env.iterations());
+      CHECK(last.rewards[0] == Approx(expect).margin(1e-4));
+    }
+  }
+  CHECK_THROWS_AS(env.step({}), std::logic_error);
+}
+
+TEST_CASE("energy balance term and the hard cap on splits", "[rl]") {
+  EnvSettings st = env_settings();
+  st.reward.guidance = 0;
+  st.n_max_factor = 1.0;
+  st.hard_cap_factor = 1.2;  // N_0 = 5 -> N_max = 5 -> at most ceil(6) = 6 segments
+  ResplitEnv env(chain(5), 2000, st);
+  std::vector<Action> act(5, Action{-1, 0, 0, -1});
+  act[0] = Action{1.0f, 0.0f, 0.0f, -1.0f};
+  StepResult s = env.step(act);
+  REQUIRE(s.split == 0);
+  const double penalty = s.rewards[1] - s.rewards[0];  // = lambda4 + lambda5 |Jbar_l - Jbar_r|
+  CHECK(penalty >= st.reward.split - 1e-5);
+  HeuristicPolicy heuristic;
+  s = env.step(heuristic.act(env.observations()));
+  CHECK_FALSE(s.split.has_value());  // 6 segments: the cap is reached
+  CHECK(env.num_segments() == 6);
+  CHECK_THROWS_WITH(env.step(std::vector<Action>(2)), Catch::Contains("2 actions for 6 segments"));
+}
