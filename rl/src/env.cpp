@@ -21,6 +21,7 @@ void EnvSettings::validate() const {
   if (!(gate_threshold > -1 && gate_threshold < 1)) bad("gate_threshold", "must be in (-1, 1)");
   if (!(n_max_factor >= 1)) bad("n_max_factor", "must be >= 1");
   if (!(hard_cap_factor >= 1)) bad("hard_cap_factor", "must be >= 1");
+  if (!(min_split_duration >= 0)) bad("min_split_duration", "must be >= 0");
   const RewardWeights& w = reward;
   for (double v : {w.progress, w.step, w.iteration_bonus, w.split, w.balance, w.inflation, w.guidance, w.success,
                    w.failure})
@@ -116,7 +117,17 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
 
   const int hard_cap = static_cast<int>(std::ceil(st_.hard_cap_factor * n_max_));
   double r_act = 0.0;
-  if (n < hard_cap) res.split = elect(actions, st_.gate_threshold);
+  if (n < hard_cap) {
+    // Agents whose split would create a too-short child do not take part in the election.
+    std::vector<Action> eligible = actions;
+    const auto& metrics = solver_.segment_metrics();
+    for (int j = 0; j < n; ++j) {
+      const SplitParams p = decode_action(actions[j]);
+      const double T = (1.0 + p.inflation) * metrics[j].duration;
+      if (std::min(p.time_ratio, 1.0 - p.time_ratio) * T < st_.min_split_duration) eligible[j][0] = -1.0f;
+    }
+    res.split = elect(eligible, st_.gate_threshold);
+  }
   if (res.split) {
     const int i = *res.split;
     const SplitParams p = decode_action(actions[i]);

@@ -357,24 +357,31 @@ struct CadmmSolver::Impl {
   // order. The infinity norm keeps the test independent of N, and since every primal row is in
   // metres, ||r||_inf <= eps_abs bounds each continuity and constraint violation directly.
   void check_convergence() {
-    double r = 0, d = 0, aty = 0;
+    double r = 0, worst = -1;
     for (int i = 0; i < N(); ++i) {
       const SegmentData& s = data[i];
       r = std::max({r, s.primal_inf, s.constraint_inf});
-      d = std::max(d, s.dual_inf);
-      aty = std::max(aty, s.aty_inf);
+      // The dual test is per segment, relative to that segment's own ||A_i'y_i||: segments of very
+      // different durations (after re-splits) have dual scales decades apart, and one short
+      // segment must not make the test vacuous for the rest of the chain.
+      const double thr = st.eps_dual_abs + st.eps_rel * s.aty_inf;
+      if (s.dual_inf / thr > worst) {
+        worst = s.dual_inf / thr;
+        info.dual_residual = s.dual_inf;
+        info.eps_dual = thr;
+      }
     }
     info.primal_residual = r;
-    info.dual_residual = d;
     // Absolute only: corridor rows carry absolute positions, so Boyd's relative primal term
     // eps_rel max(||Ax||, ||Bz||) would grow with the chain's extent (measured: at rho = 3 it
-    // accepted 3 cm continuity gaps). The dual residual has no natural unit: relative to ||A'y||.
+    // accepted 3 cm continuity gaps).
     info.eps_primal = st.eps_abs;
-    info.eps_dual = st.eps_dual_abs + st.eps_rel * aty;
+    // Divergence is judged on the primal residual (metres); the dual residual's scale grows like
+    // (T_c/T)^5 for short segments and says nothing absolute.
     if (!std::isfinite(info.primal_residual) || !std::isfinite(info.dual_residual) ||
-        info.primal_residual > st.divergence_threshold || info.dual_residual > st.divergence_threshold) {
+        info.primal_residual > st.divergence_threshold) {
       info.status = SolverStatus::diverged;
-      info.message = "residual non-finite or above divergence_threshold";
+      info.message = "residual non-finite or primal residual above divergence_threshold";
       return;
     }
     if (info.primal_residual <= info.eps_primal && info.dual_residual <= info.eps_dual) {

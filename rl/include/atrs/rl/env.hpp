@@ -12,7 +12,8 @@
 // feature constant, so the log difference is used), eps_left/right = squared boundary residuals.
 // Actions a_i in [-1, 1]^4 = [gate, ratio, bias, inflation] map to r_s = 0.4 a_ratio + 0.5,
 // r_t = clip(r_s + 0.2 a_bias, 0.1, 0.9), eta = max(0, 0.3 a_inf). Election: at most one split per
-// step, the highest gate above gate_threshold (ties: lowest index).
+// step, the highest gate above gate_threshold (ties: lowest index) among the segments whose
+// children would both last at least min_split_duration.
 // Reward of agent i: r = r_prog - lambda2 + r_term + [i split] r_act with
 //   r_prog = lambda1 (log10 max eps before - after),
 //   r_term = -R_fail on failure; on success 0.5 R_conv if N >= N_max, else R_conv + lambda3 (K_base - K),
@@ -51,6 +52,8 @@ struct EnvSettings {
   double gate_threshold = 0.3;      ///< delta_gate
   double n_max_factor = 1.5;        ///< soft budget N_max = ceil(n_max_factor * N_0), >= 1
   double hard_cap_factor = 2.0;     ///< no split once N >= ceil(hard_cap_factor * N_max)
+  double min_split_duration = 0.1;  ///< (s) a segment is not split if a child would be shorter: the
+                                    ///< x-update scales like T^-5, so tiny segments are ill-conditioned
   RewardWeights reward;
 
   /// Throws std::invalid_argument naming the bad field.

@@ -57,14 +57,14 @@ struct CadmmSettings {
   double adaptive_rho_tau = 2.0;    ///< and change rho by at most this factor per update, > 1
   double eps_abs = 1e-4;            ///< primal tolerance: max continuity/constraint residual (m), > 0
   double eps_dual_abs = 1e-4;       ///< absolute part of the dual tolerance (energy-gradient units), > 0
-  double eps_rel = 1e-3;            ///< relative part of the dual tolerance (-), >= 0
+  double eps_rel = 1e-2;            ///< relative part of the per-segment dual tolerance (-), >= 0
   int max_iterations = 2000;        ///< iteration cap of solve(), >= 1
   int check_interval = 1;           ///< test the stopping criteria every this many iterations
   double time_scale = 0.0;          ///< T_c (s) in E = diag(1, T_c, T_c^2); <= 0: mean initial T_i
   int num_threads = 0;              ///< oneTBB worker count; 0 = all hardware threads
   int parallel_grain = 8;           ///< segments per TBB task; chains shorter than this run serially
   int history_length = 8;           ///< length of the per-segment log10(eps_i) history, >= 2
-  double divergence_threshold = 1e10;  ///< residual norm (m) above which the solve is "diverged"
+  double divergence_threshold = 1e6;   ///< primal residual (m) above which the solve is "diverged"
   int dense_samples = 100;          ///< samples per segment of the dense feasibility report, >= 2
   FeasibilityTolerances feasibility;  ///< success requires the dense report within these
 
@@ -76,7 +76,7 @@ enum class SolverStatus {
   unsolved,        ///< set up, stopping criteria not (yet) met, iterations remain
   solved,          ///< stopping criteria met
   max_iterations,  ///< iteration cap reached without meeting the stopping criteria
-  diverged,        ///< residual non-finite or above divergence_threshold
+  diverged,        ///< residual non-finite or primal residual above divergence_threshold
   invalid_input,   ///< the problem or settings were rejected (see Info::message)
 };
 const char* to_string(SolverStatus s);
