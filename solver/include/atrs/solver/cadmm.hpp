@@ -21,10 +21,13 @@
 // M_i = H0 (x) I_3 + H_p (x) A_i'A_i decouples into three 6x6 systems in the eigenbasis of A_i'A_i.
 //
 // Residuals (Boyd Sec. 3.3): r = A x + B z - c stacked over all rows; d = rho A'B (z^{k+1} - z^k).
-// Stop when ||r||_inf <= eps_abs and ||d||_inf <= eps_dual_abs + eps_rel ||A'y||_inf (infinity norms as
-// in OSQP, so the test does not loosen with N). Every primal row is in metres, so the primal test
-// is absolute: Boyd's relative term eps_rel max(||Ax||, ||Bz||) is left out on purpose, because
-// corridor rows carry absolute positions and it would grow with the chain's extent.
+// Stop when ||r||_inf <= eps_abs and, for every segment i, ||d_i||_inf <= eps_dual_abs +
+// eps_rel ||A_i'y_i||_inf (infinity norms as in OSQP, so the test does not loosen with N).
+// Every primal row is in metres, so the primal test is absolute: Boyd's relative term
+// eps_rel max(||Ax||, ||Bz||) is left out on purpose, because corridor rows carry absolute
+// positions and it would grow with the chain's extent. The dual test is relative per segment:
+// dual scales grow like (T_c/T_i)^5, and after re-splits one short segment would otherwise make a
+// chain-wide relative test vacuous.
 // Every loop over segments is a oneTBB parallel_for whose body writes only its own segment; all
 // reductions run sequentially in segment order, so results do not depend on the thread count.
 
@@ -87,9 +90,9 @@ struct CadmmInfo {
   int num_segments = 0;        ///< current segment count (grows with splits)
   int num_splits = 0;
   double primal_residual = 0;  ///< ||r||_inf (m), last check
-  double dual_residual = 0;    ///< ||d||_inf, last check
+  double dual_residual = 0;    ///< ||d_i||_inf of the segment closest to failing the dual test
   double eps_primal = 0;       ///< primal stopping threshold at the last check
-  double eps_dual = 0;         ///< dual stopping threshold at the last check
+  double eps_dual = 0;         ///< that segment's dual threshold at the last check
   Penalties rho;               ///< current penalties
   double setup_time = 0;       ///< s, setup() including factorization
   double solve_time = 0;       ///< s, spent in step() and split() so far
