@@ -9,3 +9,8 @@ target_link_libraries(atrs_bench_penalties PRIVATE atrs_solver atrs_solver_io at
 
 add_executable(atrs_bench_policies bench_policies.cpp)
 target_link_libraries(atrs_bench_policies PRIVATE atrs_rl_env atrs_solver_io)
+
+if(TARGET atrs_rl)
+  add_executable(atrs_bench_inference bench_inference.cpp)
+  target_link_libraries(atrs_bench_inference PRIVATE atrs_rl)
+endif()

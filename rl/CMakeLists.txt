@@ -6,3 +6,14 @@ target_include_directories(atrs_rl_env PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(atrs_rl_env PUBLIC atrs_solver)
+
+# atrs_rl: networks and TD3 (LibTorch). The only library that includes torch headers.
+option(ATRS_WITH_TORCH "Build the LibTorch parts (networks, training, export)" ON)
+if(ATRS_WITH_TORCH)
+  find_package(Torch REQUIRED)
+  add_library(atrs_rl src/networks.cpp)
+  add_library(atrs::rl ALIAS atrs_rl)
+  target_link_libraries(atrs_rl PUBLIC atrs_rl_env ${TORCH_LIBRARIES})
+  # Torch headers trip -Wpedantic/-Wextra; keep our warnings for our code only.
+  target_compile_options(atrs_rl PRIVATE -Wno-unused-parameter)
+endif()

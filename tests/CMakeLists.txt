@@ -13,3 +13,10 @@ add_executable(atrs_tests
 target_link_libraries(atrs_tests PRIVATE atrs_solver atrs_solver_io atrs_envgen atrs_rl_env atrs_testsupport Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(atrs_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 catch_discover_tests(atrs_tests)
+
+if(TARGET atrs_rl)
+  # LibTorch tests in their own binary: the main suite stays torch-free and fast to build.
+  add_executable(atrs_rl_tests main.cpp test_rl_networks.cpp)
+  target_link_libraries(atrs_rl_tests PRIVATE atrs_rl Catch2::Catch2)
+  catch_discover_tests(atrs_rl_tests)
+endif()

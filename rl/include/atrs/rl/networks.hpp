@@ -1,0 +1,39 @@
+#pragma once
+// Networks of the shared re-splitting policy (paper Sec. III-C; METHOD.md Sec. 4). LibTorch types:
+// include only inside atrs_rl (training, export); deployment code sees the torch-free Policy.
+//   Actor:  shared encoder 2 x [Linear(256), LayerNorm, ReLU] on the 11 features, then four
+//           independent heads Linear(256 -> 1) + tanh for gate, ratio, bias, inflation.
+//   Critic: on concat(s, a) (15 inputs), 2 x [Linear(256), LayerNorm, ReLU], then Linear(1).
+// TD3 uses two critics and target copies of all three networks, moved by soft_update.
+
+#include <torch/torch.h>
+
+#include "atrs/rl/env.hpp"
+
+namespace atrs::rl {
+
+struct ActorImpl : torch::nn::Module {
+  explicit ActorImpl(int hidden = 256);
+  /// obs: (B, 11) -> actions (B, 4) in [-1, 1], columns [gate, ratio, bias, inflation].
+  torch::Tensor forward(const torch::Tensor& obs);
+
+  torch::nn::Sequential encoder{nullptr};
+  torch::nn::Linear gate{nullptr}, ratio{nullptr}, bias{nullptr}, inflation{nullptr};
+};
+TORCH_MODULE(Actor);
+
+struct CriticImpl : torch::nn::Module {
+  explicit CriticImpl(int hidden = 256);
+  /// obs (B, 11), act (B, 4) -> Q (B, 1).
+  torch::Tensor forward(const torch::Tensor& obs, const torch::Tensor& act);
+
+  torch::nn::Sequential net{nullptr};
+};
+TORCH_MODULE(Critic);
+
+/// target <- tau * source + (1 - tau) * target, parameter by parameter (same architecture).
+void soft_update(torch::nn::Module& target, const torch::nn::Module& source, double tau);
+/// target <- source.
+void hard_update(torch::nn::Module& target, const torch::nn::Module& source);
+
+}  // namespace atrs::rl
