@@ -7,10 +7,9 @@ target_include_directories(atrs_rl_env PUBLIC
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(atrs_rl_env PUBLIC atrs_solver)
 
-# atrs_rl: networks and TD3 (LibTorch). The only library that includes torch headers.
-option(ATRS_WITH_TORCH "Build the LibTorch parts (networks, training, export)" ON)
+# atrs_rl: networks and TD3 (LibTorch, found in the root CMakeLists so that its imported targets
+# are visible everywhere). The only library that includes torch headers.
 if(ATRS_WITH_TORCH)
-  find_package(Torch REQUIRED)
   add_library(atrs_rl src/networks.cpp)
   add_library(atrs::rl ALIAS atrs_rl)
   target_link_libraries(atrs_rl PUBLIC atrs_rl_env ${TORCH_LIBRARIES})
