@@ -171,3 +171,25 @@ TEST_CASE("energy balance term and the hard cap on splits", "[rl]") {
   CHECK(env.num_segments() == 6);
   CHECK_THROWS_WITH(env.step(std::vector<Action>(2)), Catch::Contains("2 actions for 6 segments"));
 }
+
+#include "atrs/rl/replay_buffer.hpp"
+
+TEST_CASE("replay buffer wraps around, keeps the newest and samples reproducibly", "[rl]") {
+  ReplayBuffer buf(5);
+  for (int k = 0; k < 12; ++k) {
+    Transition t;
+    t.reward = static_cast<float>(k);
+    t.done = k % 3 == 0;
+    buf.push(t);
+  }
+  CHECK(buf.size() == 5);
+  CHECK(buf.pushed() == 12);
+  for (std::size_t i = 0; i < 5; ++i) CHECK(buf.at(i).reward == static_cast<float>(7 + i));  // oldest kept: 7
+  CHECK_THROWS_AS(buf.at(5), std::out_of_range);
+  SplitMix64 a(9), b(9);
+  const auto ia = buf.sample_indices(64, a), ib = buf.sample_indices(64, b);
+  CHECK(ia == ib);
+  for (std::size_t i : ia) CHECK(i < 5);
+  CHECK_THROWS_AS(ReplayBuffer(0), std::invalid_argument);
+  CHECK_THROWS_AS(ReplayBuffer(3).sample_indices(1, a), std::logic_error);
+}
