@@ -19,7 +19,7 @@ int main(int argc, char** argv) {
     add(sub, atrs::apps::register_generate(*sub));
   }
   {
-    CLI::App* sub = app.add_subcommand("config", "Print the default solver settings (configs/solver.json)");
+    CLI::App* sub = app.add_subcommand("config", "Print the default solver (or --train: training) settings");
     add(sub, atrs::apps::register_config(*sub));
   }
   try {

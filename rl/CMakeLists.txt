@@ -1,11 +1,11 @@
 # atrs_rl_env: the re-splitting MDP and the torch-free policies (none, heuristic). The networks,
 # TD3 and TorchScript export (atrs_rl, the only LibTorch user) build on it.
-add_library(atrs_rl_env src/env.cpp src/policy.cpp)
+add_library(atrs_rl_env src/env.cpp src/policy.cpp src/train_settings.cpp)
 add_library(atrs::rl_env ALIAS atrs_rl_env)
 target_include_directories(atrs_rl_env PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(atrs_rl_env PUBLIC atrs_solver)
+target_link_libraries(atrs_rl_env PUBLIC atrs_solver PRIVATE atrs_solver_io nlohmann_json::nlohmann_json)
 
 # atrs_rl: networks and TD3 (LibTorch, found in the root CMakeLists so that its imported targets
 # are visible everywhere). The only library that includes torch headers.

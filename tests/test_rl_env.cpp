@@ -193,3 +193,30 @@ TEST_CASE("replay buffer wraps around, keeps the newest and samples reproducibly
   CHECK_THROWS_AS(ReplayBuffer(0), std::invalid_argument);
   CHECK_THROWS_AS(ReplayBuffer(3).sample_indices(1, a), std::logic_error);
 }
+
+#include "atrs/rl/train_settings.hpp"
+#include "atrs/solver/json_io.hpp"
+
+TEST_CASE("training configuration: defaults file, round trip, bad fields named", "[rl][io]") {
+  const TrainSettings file = load_train_settings(ATRS_SOURCE_DIR "/configs/train.json");
+  CHECK(train_settings_to_json(file) == train_settings_to_json(TrainSettings{}));
+  // Paper Table I.
+  CHECK(file.td3.actor_lr == 4e-4);
+  CHECK(file.td3.critic_lr == 4e-3);
+  CHECK(file.td3.policy_delay == 4);
+  CHECK(file.td3.batch_size == 512);
+  CHECK(file.td3.buffer_size == 40000);
+  TrainSettings s;
+  s.td3.tau = 0.01;
+  s.env.reward.split = 0.7;
+  s.env.solver.max_iterations = 1234;
+  const TrainSettings back = train_settings_from_json(train_settings_to_json(s));
+  CHECK(back.td3.tau == 0.01);
+  CHECK(back.env.reward.split == 0.7);
+  CHECK(back.env.solver.max_iterations == 1234);
+  CHECK_THROWS_WITH(train_settings_from_json(R"({"td3": {"gama": 0.9}})"), Catch::Contains("train.td3.gama"));
+  CHECK_THROWS_WITH(train_settings_from_json(R"({"td3": {"gamma": 1.5}})"), Catch::Contains("train.td3.gamma"));
+  CHECK_THROWS_WITH(train_settings_from_json(R"({"td3": {"batch_size": 2.5}})"), Catch::Contains("train.td3.batch_size"));
+  CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"solver": {"eps_abs": -1}}})"), Catch::Contains("settings.eps_abs"));
+  CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"decision_interval": 0}})"), Catch::Contains("env.decision_interval"));
+}

@@ -1,0 +1,49 @@
+#pragma once
+// Training configuration (configs/train.json): TD3 hyperparameters of the paper's Table I, the
+// environment (decision cadence, soft budget, reward weights) and the run. Torch-free.
+
+#include <cstdint>
+#include <string>
+
+#include "atrs/rl/env.hpp"
+
+namespace atrs::rl {
+
+struct Td3Settings {
+  double actor_lr = 4e-4;          ///< Adam learning rate of the actor
+  double critic_lr = 4e-3;         ///< Adam learning rate of both critics
+  double gamma = 0.99;             ///< discount, in [0, 1)
+  double tau = 0.005;              ///< soft target update rate, in (0, 1]
+  double exploration_noise_start = 0.1;  ///< std of the Gaussian action noise at episode 0
+  double exploration_noise_end = 0.01;   ///< ... annealed linearly to this at the last episode
+  double target_noise = 0.2;       ///< target policy smoothing noise std
+  double target_noise_clip = 0.5;  ///< ... clipped to +- this
+  int policy_delay = 4;            ///< critic updates per actor update, >= 1
+  int batch_size = 512;            ///< transitions per update, >= 1
+  int buffer_size = 40000;         ///< replay buffer capacity, >= batch_size
+  int hidden = 256;                ///< hidden width of every network
+  int warmup_transitions = 2048;   ///< random actions until the buffer holds this many
+  int updates_per_step = 1;        ///< gradient updates per environment decision step
+};
+
+struct TrainSettings {
+  Td3Settings td3;
+  EnvSettings env;                 ///< env.solver holds the solver settings used in training
+  int episodes = 10000;            ///< training episodes
+  int parallel_envs = 2;           ///< environments stepped together (OpenMP), >= 1
+  double guidance_decay_episodes = 3000;  ///< zeta(k) = max(0, 1 - k / this): the guidance fades out
+  std::uint64_t seed = 1;          ///< fixes instance order, exploration and network initialization
+  int log_every = 20;              ///< episodes between log.csv rows, >= 1
+  int checkpoint_every = 500;      ///< episodes between checkpoints, >= 1
+
+  /// Throws std::invalid_argument naming the bad field.
+  void validate() const;
+};
+
+/// JSON: nested objects "td3", "env" (with "reward" and "solver") and the run fields; absent
+/// fields keep their defaults, unknown fields are an error naming their path.
+std::string train_settings_to_json(const TrainSettings& s, int indent = 2);
+TrainSettings train_settings_from_json(const std::string& text);
+TrainSettings load_train_settings(const std::string& path);
+
+}  // namespace atrs::rl

@@ -1,0 +1,166 @@
+#include "atrs/rl/train_settings.hpp"
+
+#include <cmath>
+#include <functional>
+#include <map>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+#include "atrs/solver/json_io.hpp"
+
+namespace atrs::rl {
+
+using nlohmann::json;
+
+namespace {
+
+[[noreturn]] void fail(const std::string& path, const std::string& why) { throw JsonError(path + ": " + why); }
+
+struct Field {
+  std::function<json(const TrainSettings&)> get;
+  std::function<void(TrainSettings&, const json&, const std::string&)> set;
+};
+
+template <typename T, typename Getter>
+Field field(Getter ref) {
+  return {[ref](const TrainSettings& s) { return json(ref(const_cast<TrainSettings&>(s))); },
+          [ref](TrainSettings& s, const json& j, const std::string& path) {
+            if constexpr (std::is_integral_v<T>) {
+              if (!j.is_number_integer()) fail(path, "expected an integer");
+              ref(s) = j.get<T>();
+            } else {
+              if (!j.is_number() || !std::isfinite(j.get<double>())) fail(path, "expected a finite number");
+              ref(s) = j.get<double>();
+            }
+          }};
+}
+
+#define ATRS_FIELD(type, name, expr) {name, field<type>([](TrainSettings& s) -> type& { return expr; })}
+
+const std::map<std::string, Field>& fields() {
+  static const std::map<std::string, Field> f = {
+      ATRS_FIELD(double, "td3.actor_lr", s.td3.actor_lr),
+      ATRS_FIELD(double, "td3.critic_lr", s.td3.critic_lr),
+      ATRS_FIELD(double, "td3.gamma", s.td3.gamma),
+      ATRS_FIELD(double, "td3.tau", s.td3.tau),
+      ATRS_FIELD(double, "td3.exploration_noise_start", s.td3.exploration_noise_start),
+      ATRS_FIELD(double, "td3.exploration_noise_end", s.td3.exploration_noise_end),
+      ATRS_FIELD(double, "td3.target_noise", s.td3.target_noise),
+      ATRS_FIELD(double, "td3.target_noise_clip", s.td3.target_noise_clip),
+      ATRS_FIELD(int, "td3.policy_delay", s.td3.policy_delay),
+      ATRS_FIELD(int, "td3.batch_size", s.td3.batch_size),
+      ATRS_FIELD(int, "td3.buffer_size", s.td3.buffer_size),
+      ATRS_FIELD(int, "td3.hidden", s.td3.hidden),
+      ATRS_FIELD(int, "td3.warmup_transitions", s.td3.warmup_transitions),
+      ATRS_FIELD(int, "td3.updates_per_step", s.td3.updates_per_step),
+      ATRS_FIELD(int, "env.decision_interval", s.env.decision_interval),
+      ATRS_FIELD(double, "env.gate_threshold", s.env.gate_threshold),
+      ATRS_FIELD(double, "env.n_max_factor", s.env.n_max_factor),
+      ATRS_FIELD(double, "env.hard_cap_factor", s.env.hard_cap_factor),
+      ATRS_FIELD(double, "env.min_split_duration", s.env.min_split_duration),
+      ATRS_FIELD(double, "env.reward.progress", s.env.reward.progress),
+      ATRS_FIELD(double, "env.reward.step", s.env.reward.step),
+      ATRS_FIELD(double, "env.reward.iteration_bonus", s.env.reward.iteration_bonus),
+      ATRS_FIELD(double, "env.reward.split", s.env.reward.split),
+      ATRS_FIELD(double, "env.reward.balance", s.env.reward.balance),
+      ATRS_FIELD(double, "env.reward.inflation", s.env.reward.inflation),
+      ATRS_FIELD(double, "env.reward.guidance", s.env.reward.guidance),
+      ATRS_FIELD(double, "env.reward.success", s.env.reward.success),
+      ATRS_FIELD(double, "env.reward.failure", s.env.reward.failure),
+      ATRS_FIELD(int, "episodes", s.episodes),
+      ATRS_FIELD(int, "parallel_envs", s.parallel_envs),
+      ATRS_FIELD(double, "guidance_decay_episodes", s.guidance_decay_episodes),
+      ATRS_FIELD(std::uint64_t, "seed", s.seed),
+      ATRS_FIELD(int, "log_every", s.log_every),
+      ATRS_FIELD(int, "checkpoint_every", s.checkpoint_every),
+  };
+  return f;
+}
+#undef ATRS_FIELD
+
+void read(TrainSettings& s, const json& j, const std::string& prefix) {
+  if (!j.is_object()) fail(prefix.empty() ? "train" : "train." + prefix, "expected an object");
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string name = prefix.empty() ? it.key() : prefix + "." + it.key();
+    if (name == "env.solver") {  // the solver's own schema and checks
+      s.env.solver = settings_from_json(it.value().dump());
+      continue;
+    }
+    if (it.value().is_object()) {
+      read(s, it.value(), name);
+      continue;
+    }
+    auto f = fields().find(name);
+    if (f == fields().end()) fail("train." + name, "unknown field");
+    f->second.set(s, it.value(), "train." + name);
+  }
+}
+
+}  // namespace
+
+void TrainSettings::validate() const {
+  auto bad = [](const std::string& f, const char* why) { throw std::invalid_argument("train." + f + ": " + why); };
+  if (!(td3.actor_lr > 0)) bad("td3.actor_lr", "must be positive");
+  if (!(td3.critic_lr > 0)) bad("td3.critic_lr", "must be positive");
+  if (!(td3.gamma >= 0 && td3.gamma < 1)) bad("td3.gamma", "must be in [0, 1)");
+  if (!(td3.tau > 0 && td3.tau <= 1)) bad("td3.tau", "must be in (0, 1]");
+  if (!(td3.exploration_noise_start >= 0 && td3.exploration_noise_end >= 0)) bad("td3.exploration_noise_start", "noise must be >= 0");
+  if (!(td3.target_noise >= 0 && td3.target_noise_clip >= 0)) bad("td3.target_noise", "must be >= 0");
+  if (td3.policy_delay < 1) bad("td3.policy_delay", "must be >= 1");
+  if (td3.batch_size < 1) bad("td3.batch_size", "must be >= 1");
+  if (td3.buffer_size < td3.batch_size) bad("td3.buffer_size", "must be >= td3.batch_size");
+  if (td3.hidden < 1) bad("td3.hidden", "must be >= 1");
+  if (td3.warmup_transitions < 0) bad("td3.warmup_transitions", "must be >= 0");
+  if (td3.updates_per_step < 1) bad("td3.updates_per_step", "must be >= 1");
+  env.validate();
+  if (episodes < 1) bad("episodes", "must be >= 1");
+  if (parallel_envs < 1) bad("parallel_envs", "must be >= 1");
+  if (!(guidance_decay_episodes > 0)) bad("guidance_decay_episodes", "must be positive");
+  if (log_every < 1) bad("log_every", "must be >= 1");
+  if (checkpoint_every < 1) bad("checkpoint_every", "must be >= 1");
+}
+
+std::string train_settings_to_json(const TrainSettings& s, int indent) {
+  json j = json::object();
+  for (const auto& [name, f] : fields()) {
+    json* node = &j;
+    std::string rest = name;
+    for (auto dot = rest.find('.'); dot != std::string::npos; dot = rest.find('.')) {
+      node = &(*node)[rest.substr(0, dot)];
+      rest = rest.substr(dot + 1);
+    }
+    (*node)[rest] = f.get(s);
+  }
+  j["env"]["solver"] = json::parse(settings_to_json(s.env.solver));
+  return j.dump(indent);
+}
+
+TrainSettings train_settings_from_json(const std::string& text) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw JsonError(std::string("train settings: invalid JSON (") + e.what() + ")");
+  }
+  TrainSettings s;
+  read(s, j, "");
+  try {
+    s.validate();
+  } catch (const JsonError&) {
+    throw;
+  } catch (const std::invalid_argument& e) {
+    throw JsonError(e.what());
+  }
+  return s;
+}
+
+TrainSettings load_train_settings(const std::string& path) {
+  try {
+    return train_settings_from_json(read_text_file(path));
+  } catch (const JsonError& e) {
+    throw JsonError(path + ": " + e.what());
+  }
+}
+
+}  // namespace atrs::rl
