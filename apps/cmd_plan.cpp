@@ -23,10 +23,6 @@ void print_result(int index, const Problem& pb, const CadmmResult& r) {
   const CadmmInfo& in = r.info;
   std::printf("problem %d: %d segments, status %s, success %s\n", index, pb.num_segments(),
               to_string(in.status), r.success ? "yes" : "no");
-  if (in.status == SolverStatus::invalid_input) {
-    std::printf("  error: %s\n", in.message.c_str());
-    return;
-  }
   std::printf("  iterations %d, primal residual %.3e (eps %.3e), dual residual %.3e (eps %.3e)\n",
               in.iterations, in.primal_residual, in.eps_primal, in.dual_residual, in.eps_dual);
   std::printf("  setup %.3f ms, solve %.3f ms (%.2f us/segment-iteration)\n", 1e3 * in.setup_time,

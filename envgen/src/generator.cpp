@@ -155,13 +155,12 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
       } catch (const std::runtime_error&) {
         ok = false;
       }
-      ok = ok && seg.corridor.contains(knots[i], 1e-9) && seg.corridor.contains(knots[i + 1], 1e-9);
       pb.segments.push_back(std::move(seg));
     }
     out.corridor_time += since(t1);
     if (!ok) continue;
+    // Round as stored, then require both knots of every piece inside its (rounded) corridor.
     round_for_storage(pb);
-    ok = true;
     for (size_t i = 0; i + 1 < knots.size() && ok; ++i)
       ok = pb.segments[i].corridor.contains(pb.knots[i], 0.0) && pb.segments[i].corridor.contains(pb.knots[i + 1], 0.0);
     if (!ok) continue;

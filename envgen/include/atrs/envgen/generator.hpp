@@ -35,7 +35,8 @@ struct GeneratorSettings {
   LengthClass length = LengthClass::short_;
   Limits limits{3.0, 5.0};          ///< dynamic limits written into every problem
   double max_piece_length = 4.5;    ///< front-end pieces are at most this long (m), > 0
-  double min_start_goal_distance = 10.0;  ///< straight-line start-goal distance lower bound (m)
+  double min_start_goal_distance = 10.0;  ///< short class: straight-line start-goal distance lower bound (m);
+                                          ///< medium and long draw from 45-135 m and >= 140 m
   double z_min = 0.6;               ///< start/goal height range (m)
   double z_max = 4.4;
   double speed_factor = 0.6;        ///< initial durations: trapezoid with v = speed_factor v_max ...
