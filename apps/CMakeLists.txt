@@ -1,3 +1,8 @@
 find_package(CLI11 REQUIRED)
 add_executable(atrs atrs_main.cpp cmd_plan.cpp cmd_config.cpp cmd_generate.cpp)
 target_link_libraries(atrs PRIVATE atrs_solver atrs_solver_io atrs_envgen atrs_rl_env CLI11::CLI11)
+if(TARGET atrs_rl)
+  target_sources(atrs PRIVATE cmd_train.cpp)
+  target_link_libraries(atrs PRIVATE atrs_rl)
+  target_compile_definitions(atrs PRIVATE ATRS_WITH_TORCH)
+endif()

@@ -18,6 +18,16 @@ int main(int argc, char** argv) {
     CLI::App* sub = app.add_subcommand("generate", "Generate a map and a problem set on it");
     add(sub, atrs::apps::register_generate(*sub));
   }
+#ifdef ATRS_WITH_TORCH
+  {
+    CLI::App* sub = app.add_subcommand("train", "Train the re-splitting policy with TD3 on a problem set");
+    add(sub, atrs::apps::register_train(*sub));
+  }
+  {
+    CLI::App* sub = app.add_subcommand("export", "Export a training checkpoint's actor as a TorchScript policy");
+    add(sub, atrs::apps::register_export(*sub));
+  }
+#endif
   {
     CLI::App* sub = app.add_subcommand("config", "Print the default solver (or --train: training) settings");
     add(sub, atrs::apps::register_config(*sub));

@@ -13,5 +13,8 @@ using Command = std::function<int()>;
 Command register_plan(CLI::App& app);
 Command register_config(CLI::App& app);
 Command register_generate(CLI::App& app);
+// Only with ATRS_WITH_TORCH (atrs_rl).
+Command register_train(CLI::App& app);
+Command register_export(CLI::App& app);
 
 }  // namespace atrs::apps

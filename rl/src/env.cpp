@@ -31,7 +31,7 @@ void EnvSettings::validate() const {
 SplitParams decode_action(const Action& raw) {
   auto c = [](float v) { return std::clamp(static_cast<double>(v), -1.0, 1.0); };
   SplitParams p;
-  p.spatial_ratio = 0.4 * c(raw[1]) + 0.5;
+  p.spatial_ratio = std::clamp(0.4 * c(raw[1]) + 0.5, 0.1, 0.9);  // clamp: 0.4 * -1 + 0.5 < 0.1 in floating point
   p.time_ratio = std::clamp(p.spatial_ratio + 0.2 * c(raw[2]), 0.1, 0.9);
   p.inflation = std::max(0.0, 0.3 * c(raw[3]));
   return p;
@@ -148,6 +148,7 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
   } else if (solver_.info().iterations >= st_.solver.max_iterations) {
     done_ = true;
   }
+  res.done = done_;
   observe();
   if (res.split) {  // the split agent continues as its child with the larger residual
     const int i = *res.split;

@@ -36,4 +36,8 @@ void soft_update(torch::nn::Module& target, const torch::nn::Module& source, dou
 /// target <- source.
 void hard_update(torch::nn::Module& target, const torch::nn::Module& source);
 
+/// Writes `actor` as a TorchScript policy file (layout in torchscript_policy.hpp), atomically
+/// (temp file + rename). `source` is recorded in the metadata (for example the checkpoint path).
+void save_actor_torchscript(Actor& actor, const std::string& path, const std::string& source);
+
 }  // namespace atrs::rl

@@ -30,7 +30,7 @@ struct TrainSettings {
   Td3Settings td3;
   EnvSettings env;                 ///< env.solver holds the solver settings used in training
   int episodes = 10000;            ///< training episodes
-  int parallel_envs = 2;           ///< environments stepped together (OpenMP), >= 1
+  int parallel_envs = 8;           ///< environments stepped together per round (OpenMP), >= 1
   double guidance_decay_episodes = 3000;  ///< zeta(k) = max(0, 1 - k / this): the guidance fades out
   std::uint64_t seed = 1;          ///< fixes instance order, exploration and network initialization
   int log_every = 20;              ///< episodes between log.csv rows, >= 1

@@ -3,6 +3,7 @@
 // any machine" (std:: distributions differ between standard libraries).
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 namespace atrs {
@@ -28,6 +29,15 @@ class SplitMix64 {
   std::uint64_t below(std::uint64_t n) {
     return std::min<std::uint64_t>(n - 1, static_cast<std::uint64_t>(uniform01() * static_cast<double>(n)));
   }
+  /// Standard normal (Box-Muller, one value per call; two uniforms consumed).
+  double normal() {
+    const double u1 = 1.0 - uniform01();  // (0, 1]
+    const double u2 = uniform01();
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
+  }
+  /// The whole generator state (checkpoints save and restore it).
+  std::uint64_t state() const { return state_; }
+  void set_state(std::uint64_t s) { state_ = s; }
 
  private:
   std::uint64_t state_;

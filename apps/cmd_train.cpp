@@ -1,0 +1,103 @@
+// atrs train / atrs export: TD3 training of the shared re-splitting policy and its TorchScript
+// export. The trainer's interface is torch-free; LibTorch stays inside atrs_rl.
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "atrs/rl/trainer.hpp"
+#include "atrs/solver/json_io.hpp"
+#include "commands.hpp"
+
+namespace atrs::apps {
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+extern "C" void on_train_sigint(int) { g_stop.store(true); }
+
+struct TrainOptions {
+  std::string config;
+  std::vector<std::string> problems;
+  std::string out;
+  int episodes = 0;
+  long long seed = -1;
+  bool resume = false;
+  int threads = 0;
+};
+
+std::string hms(double s) {
+  char buf[32];
+  const long t = static_cast<long>(s + 0.5);
+  std::snprintf(buf, sizeof buf, "%ld:%02ld:%02ld", t / 3600, (t / 60) % 60, t % 60);
+  return buf;
+}
+
+}  // namespace
+
+Command register_train(CLI::App& app) {
+  auto o = std::make_shared<TrainOptions>();
+  app.add_option("-c,--config", o->config, "Training settings JSON (configs/train.json; default: built-in)")
+      ->check(CLI::ExistingFile);
+  app.add_option("-p,--problems", o->problems, "Training problem set(s) (atrs-problems/1 JSON)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("-o,--out", o->out, "Output directory (log.csv, checkpoint.pt, k_base.csv)")->required();
+  app.add_option("-n,--episodes", o->episodes, "Episodes (overrides the config)")->check(CLI::Range(1, 10000000));
+  app.add_option("-s,--seed", o->seed, "Seed (overrides the config)")->check(CLI::NonNegativeNumber);
+  app.add_flag("--resume", o->resume, "Continue from OUT/checkpoint.pt");
+  app.add_option("-t,--threads", o->threads, "Threads for environments and networks (0 = all cores)")
+      ->check(CLI::Range(0, 256));
+  return [o]() {
+    rl::TrainSettings st = o->config.empty() ? rl::TrainSettings{} : rl::load_train_settings(o->config);
+    if (o->episodes > 0) st.episodes = o->episodes;
+    if (o->seed >= 0) st.seed = static_cast<std::uint64_t>(o->seed);
+    std::vector<Problem> problems;
+    for (const auto& f : o->problems) {
+      auto set = load_problem_set(f);
+      problems.insert(problems.end(), set.begin(), set.end());
+    }
+    rl::TrainOptions opt;
+    opt.out_dir = o->out;
+    opt.resume = o->resume;
+    opt.threads = o->threads;
+    opt.interrupt = &g_stop;
+    opt.progress = [](const rl::TrainProgress& p) {
+      std::fprintf(stderr,
+                   "train: %6d/%d episodes  success %5.1f%%  iterations %7.1f (fixed %7.1f, ratio %.3f)  reward %8.3f  "
+                   "elapsed %s  eta %s\n",
+                   p.episodes, p.total, 100.0 * p.success_rate, p.iterations_mean, p.k_base_mean,
+                   p.k_base_mean > 0 ? p.iterations_mean / p.k_base_mean : 0.0, p.reward_mean, hms(p.elapsed).c_str(),
+                   hms(p.eta).c_str());
+    };
+    std::fprintf(stderr, "train: %zu problems, %d episodes, seed %llu%s\n", problems.size(), st.episodes,
+                 static_cast<unsigned long long>(st.seed), o->resume ? ", resuming" : "");
+    g_stop.store(false);
+    auto previous = std::signal(SIGINT, on_train_sigint);
+    auto previous_term = std::signal(SIGTERM, on_train_sigint);
+    const rl::TrainSummary s = rl::train(st, problems, opt);
+    std::signal(SIGINT, previous);
+    std::signal(SIGTERM, previous_term);
+    std::fprintf(stderr,
+                 "train: %s after %d episodes in %.1f s (baseline %.1f s, rollouts %.1f s, networks %.1f s, %lld "
+                 "updates); checkpoint %s\n",
+                 s.interrupted ? "interrupted" : "done", s.episodes, s.wall_time, s.baseline_time, s.rollout_time,
+                 s.network_time, static_cast<long long>(s.updates), s.checkpoint.c_str());
+    return s.interrupted ? 130 : 0;
+  };
+}
+
+Command register_export(CLI::App& app) {
+  auto ckpt = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  app.add_option("--checkpoint", *ckpt, "Training checkpoint (DIR/checkpoint.pt of atrs train)")->required();
+  app.add_option("-o,--out", *out, "TorchScript policy file to write")->required();
+  return [ckpt, out]() {
+    rl::export_checkpoint(*ckpt, *out);
+    std::fprintf(stderr, "export: wrote %s\n", out->c_str());
+    return 0;
+  };
+}
+
+}  // namespace atrs::apps

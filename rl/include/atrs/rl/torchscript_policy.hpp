@@ -1,0 +1,48 @@
+#pragma once
+// The learned policy as a TorchScript file, behind the torch-free Policy interface.
+//
+// File layout (written by `atrs export` / export_checkpoint): a TorchScript module whose
+// forward(obs: Tensor[B, 11] float32) -> Tensor[B, 4] in [-1, 1] is the actor (columns gate, ratio,
+// bias, inflation), with the extra file "atrs_policy.json":
+//   {"format": "atrs-policy/1", "obs_dim": 11, "act_dim": 4,
+//    "observation": ["log10_eps", ...], "action": ["gate", "ratio", "bias", "inflation"],
+//    "hidden": 256, "source": "<checkpoint>", ...}
+// Loading refuses a file without that record or with a different format, dimension or layout.
+// Python: torch.jit.load(path, _extra_files={"atrs_policy.json": ""}) loads the same file.
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "atrs/rl/policy.hpp"
+
+namespace atrs::rl {
+
+/// Names of the 11 observation features and 4 action components, in order (the layout record).
+const std::vector<std::string>& observation_layout();
+const std::vector<std::string>& action_layout();
+
+class TorchScriptPolicy final : public Policy {
+ public:
+  /// Throws std::invalid_argument naming the file and the problem (unreadable, not TorchScript,
+  /// missing or mismatched layout record, wrong output shape on a probe input).
+  explicit TorchScriptPolicy(const std::string& path);
+  ~TorchScriptPolicy() override;
+  TorchScriptPolicy(TorchScriptPolicy&&) noexcept;
+  TorchScriptPolicy& operator=(TorchScriptPolicy&&) noexcept;
+
+  /// One batched forward pass over all observations (no autograd).
+  std::vector<Action> act(const std::vector<Observation>& obs) override;
+
+  /// The layout record (JSON text) stored with the policy.
+  const std::string& metadata() const;
+  /// Total time spent in act() so far (s) and the number of calls.
+  double inference_time() const;
+  long calls() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace atrs::rl

@@ -1,0 +1,74 @@
+#pragma once
+// TD3 training of the shared re-splitting policy on a problem set (`atrs train`). Torch-free
+// interface; the implementation (atrs_rl) owns the networks.
+//
+// Rollouts run in rounds of `parallel_envs` episodes stepped in lockstep: at every decision step
+// the observations of all agents of all running environments are stacked into one (sum N_e, 11)
+// tensor and the actor runs once on it (batched inference); then the environments advance their
+// ADMM iterations concurrently with OpenMP, each solver single-threaded (num_threads = 1), so
+// OpenMP across environments and TBB inside the solver never oversubscribe the cores; LibTorch's
+// intra-op threads (same count) run the network between the parallel sections. After each
+// lockstep step the agent makes `updates_per_step` TD3 updates once the buffer holds
+// max(batch_size, warmup_transitions) transitions (uniformly random actions until then).
+//
+// Transitions: agent i of a step gives (s_i, a_i, r_i, s'_i, done) with s'_i the observation of the
+// same segment after the step; a split segment continues as its child with the larger residual
+// (ResplitEnv::StepResult::next_index). K_base (the fixed structure's iterations) is computed once
+// per instance before training.
+//
+// Files in the output directory (all written atomically: temp file + rename):
+//   checkpoint.pt   networks, targets, optimizers, replay buffer, generators, log: a resume
+//                   continues exactly where the checkpoint was taken (same seed and thread count
+//                   give the same weights as an uninterrupted run);
+//   log.csv         one row per logged batch of episodes (columns in docs/FORMATS.md);
+//   k_base.csv      the fixed-structure iterations of every training instance.
+// Checkpoints are written every `checkpoint_every` episodes, at the end, and on interruption.
+
+#include <atomic>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "atrs/rl/train_settings.hpp"
+#include "atrs/solver/problem.hpp"
+
+namespace atrs::rl {
+
+struct TrainProgress {
+  int episodes = 0, total = 0;
+  double success_rate = 0;     ///< over the last logged batch
+  double iterations_mean = 0;  ///< ditto
+  double k_base_mean = 0;      ///< fixed-structure iterations of the same episodes
+  double reward_mean = 0;      ///< episode return (sum over steps of the mean agent reward)
+  double elapsed = 0, eta = 0; ///< s
+};
+
+struct TrainOptions {
+  std::string out_dir;
+  bool resume = false;          ///< continue from out_dir/checkpoint.pt
+  int threads = 0;              ///< OpenMP and LibTorch threads; 0 = all cores
+  std::function<void(const TrainProgress&)> progress;  ///< called after every log row
+  const std::atomic<bool>* interrupt = nullptr;          ///< set: checkpoint at the next round, stop
+};
+
+struct TrainSummary {
+  int episodes = 0;              ///< episodes done in total (resumed ones included)
+  bool interrupted = false;
+  double wall_time = 0;          ///< s, this run
+  double rollout_time = 0;       ///< s, environment steps (ADMM iterations, splits)
+  double network_time = 0;       ///< s, batched inference and TD3 updates
+  double baseline_time = 0;      ///< s, K_base computation
+  std::int64_t updates = 0;
+  std::string checkpoint;        ///< path of the last checkpoint
+};
+
+/// Throws std::invalid_argument on bad settings, an empty problem set, an unusable output
+/// directory (checked by writing a probe file before any work) or a checkpoint that cannot be read
+/// or whose settings differ from `settings` (other than `episodes`).
+TrainSummary train(const TrainSettings& settings, const std::vector<Problem>& problems, const TrainOptions& options);
+
+/// Writes the actor of a training checkpoint as a TorchScript policy file (see
+/// torchscript_policy.hpp). Throws std::invalid_argument naming the file when it cannot be read.
+void export_checkpoint(const std::string& checkpoint_path, const std::string& policy_path);
+
+}  // namespace atrs::rl

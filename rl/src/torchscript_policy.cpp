@@ -1,0 +1,140 @@
+// TorchScript export of the actor and the TorchScript policy. The C++ frontend cannot script a
+// module, so the actor is rebuilt as a torch::jit::Module: its weights registered as parameters
+// and forward() written in TorchScript with define() (checked with Debian's LibTorch 1.13).
+#include <torch/script.h>
+
+#include <chrono>
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "atrs/rl/networks.hpp"
+#include "atrs/rl/torchscript_policy.hpp"
+
+namespace atrs::rl {
+
+namespace {
+
+constexpr const char* kPolicyFormat = "atrs-policy/1";
+constexpr const char* kMetaFile = "atrs_policy.json";
+
+std::string name_of(const std::string& dotted) {
+  std::string s = dotted;
+  for (char& c : s)
+    if (c == '.') c = '_';
+  return s;
+}
+
+}  // namespace
+
+const std::vector<std::string>& observation_layout() {
+  static const std::vector<std::string> v = {"log10_eps",       "log10_dual_norm", "log10_energy_density",
+                                             "tanh_eps_slope",  "duration",        "tanh_log_eps_right_minus_left",
+                                             "log10_max_eps",   "log10_max_dual_norm", "max_log10_energy_density",
+                                             "log10_mean_eps",  "segments_over_n_max"};
+  return v;
+}
+
+const std::vector<std::string>& action_layout() {
+  static const std::vector<std::string> v = {"gate", "ratio", "bias", "inflation"};
+  return v;
+}
+
+void save_actor_torchscript(Actor& actor, const std::string& path, const std::string& source) {
+  torch::NoGradGuard ng;
+  torch::jit::Module m("AtrsPolicy");
+  for (const auto& p : actor->named_parameters()) m.register_parameter(name_of(p.key()), p.value().detach().clone(), false);
+  const auto hidden = actor->gate->weight.size(1);
+  const std::string h = std::to_string(hidden);
+  m.define(R"(
+def forward(self, obs: Tensor) -> Tensor:
+    x = torch.linear(obs, self.encoder_0_weight, self.encoder_0_bias)
+    x = torch.relu(torch.layer_norm(x, [)" + h + R"(], self.encoder_1_weight, self.encoder_1_bias, 1e-05, False))
+    x = torch.linear(x, self.encoder_3_weight, self.encoder_3_bias)
+    x = torch.relu(torch.layer_norm(x, [)" + h + R"(], self.encoder_4_weight, self.encoder_4_bias, 1e-05, False))
+    g = torch.linear(x, self.gate_weight, self.gate_bias)
+    r = torch.linear(x, self.ratio_weight, self.ratio_bias)
+    b = torch.linear(x, self.bias_weight, self.bias_bias)
+    i = torch.linear(x, self.inflation_weight, self.inflation_bias)
+    return torch.tanh(torch.cat([g, r, b, i], 1))
+)");
+  nlohmann::json meta = {{"format", kPolicyFormat},          {"obs_dim", kObsDim},
+                         {"act_dim", kActDim},               {"observation", observation_layout()},
+                         {"action", action_layout()},        {"hidden", hidden},
+                         {"source", source}};
+  torch::jit::ExtraFilesMap extra{{kMetaFile, meta.dump(2)}};
+  const std::string tmp = path + ".tmp";
+  m.save(tmp, extra);
+  std::filesystem::rename(tmp, path);
+}
+
+struct TorchScriptPolicy::Impl {
+  torch::jit::Module module;
+  std::string meta;
+  double time = 0;
+  long calls = 0;
+};
+
+TorchScriptPolicy::TorchScriptPolicy(const std::string& path) : impl_(std::make_unique<Impl>()) {
+  auto fail = [&](const std::string& why) { throw std::invalid_argument("policy " + path + ": " + why); };
+  if (!std::filesystem::is_regular_file(path)) fail("no such file");
+  torch::jit::ExtraFilesMap extra{{kMetaFile, ""}};
+  try {
+    impl_->module = torch::jit::load(path, c10::nullopt, extra);
+  } catch (const c10::Error& e) {
+    fail("not a readable TorchScript file (" + std::string(e.what_without_backtrace()).substr(0, 160) + ")");
+  }
+  impl_->meta = extra[kMetaFile];
+  if (impl_->meta.empty()) fail("no " + std::string(kMetaFile) + " layout record (not exported by atrs export?)");
+  nlohmann::json meta;
+  try {
+    meta = nlohmann::json::parse(impl_->meta);
+  } catch (const nlohmann::json::exception&) {
+    fail(std::string(kMetaFile) + " is not valid JSON");
+  }
+  auto field = [&](const char* key) -> const nlohmann::json& {
+    if (!meta.is_object() || !meta.contains(key)) fail(std::string(kMetaFile) + ": missing field '" + key + "'");
+    return meta[key];
+  };
+  if (field("format") != kPolicyFormat) fail("field 'format' is not " + std::string(kPolicyFormat));
+  if (field("obs_dim") != kObsDim) fail("field 'obs_dim' is " + field("obs_dim").dump() + ", expected " + std::to_string(kObsDim));
+  if (field("act_dim") != kActDim) fail("field 'act_dim' is " + field("act_dim").dump() + ", expected " + std::to_string(kActDim));
+  if (field("observation") != nlohmann::json(observation_layout()))
+    fail("field 'observation': the policy was trained on a different observation layout");
+  if (field("action") != nlohmann::json(action_layout())) fail("field 'action': different action layout");
+  impl_->module.eval();
+  try {
+    torch::InferenceMode guard;
+    const torch::Tensor out = impl_->module.forward({torch::zeros({2, kObsDim})}).toTensor();
+    if (out.dim() != 2 || out.size(0) != 2 || out.size(1) != kActDim) fail("forward() does not map (B, 11) to (B, 4)");
+  } catch (const c10::Error& e) {
+    fail("forward() fails on a probe input (" + std::string(e.what_without_backtrace()).substr(0, 160) + ")");
+  }
+}
+
+TorchScriptPolicy::~TorchScriptPolicy() = default;
+TorchScriptPolicy::TorchScriptPolicy(TorchScriptPolicy&&) noexcept = default;
+TorchScriptPolicy& TorchScriptPolicy::operator=(TorchScriptPolicy&&) noexcept = default;
+
+std::vector<Action> TorchScriptPolicy::act(const std::vector<Observation>& obs) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<Action> out(obs.size());
+  if (!obs.empty()) {
+    torch::InferenceMode guard;
+    torch::Tensor x = torch::empty({static_cast<std::int64_t>(obs.size()), kObsDim});
+    float* p = x.data_ptr<float>();
+    for (const Observation& o : obs) p = std::copy(o.begin(), o.end(), p);
+    const torch::Tensor y = impl_->module.forward({x}).toTensor().contiguous();
+    const float* q = y.data_ptr<float>();
+    for (std::size_t i = 0; i < obs.size(); ++i) std::copy_n(q + i * kActDim, kActDim, out[i].begin());
+  }
+  impl_->time += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ++impl_->calls;
+  return out;
+}
+
+const std::string& TorchScriptPolicy::metadata() const { return impl_->meta; }
+double TorchScriptPolicy::inference_time() const { return impl_->time; }
+long TorchScriptPolicy::calls() const { return impl_->calls; }
+
+}  // namespace atrs::rl

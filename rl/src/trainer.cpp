@@ -1,0 +1,586 @@
+#include "atrs/rl/trainer.hpp"
+
+#include <dlfcn.h>
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <condition_variable>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <utility>
+#include <memory>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+
+#include "atrs/rl/policy.hpp"
+#include "atrs/rl/td3.hpp"
+#include "atrs/solver/json_io.hpp"
+
+namespace atrs::rl {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr const char* kCheckpointFormat = "atrs-checkpoint/1";
+constexpr const char* kLogHeader =
+    "episodes,wall_s,batch_episodes,success_rate,iterations_mean,k_base_mean,iteration_ratio,reward_mean,"
+    "splits_mean,critic_loss,actor_loss,exploration_noise,buffer_size,rollout_s,network_s";
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+std::int64_t to_i64(std::uint64_t v) {
+  std::int64_t r;
+  std::memcpy(&r, &v, sizeof r);
+  return r;
+}
+std::uint64_t to_u64(std::int64_t v) {
+  std::uint64_t r;
+  std::memcpy(&r, &v, sizeof r);
+  return r;
+}
+
+/// Instance of episode k: epoch-wise permutations of the set, fixed by the seed.
+int instance_of_episode(int k, int n, std::uint64_t seed) {
+  const int epoch = k / n;
+  std::vector<int> perm(n);
+  std::iota(perm.begin(), perm.end(), 0);
+  SplitMix64 rng(splitmix64_mix(seed + 0x51ed270b27a3ULL * static_cast<std::uint64_t>(epoch + 1)));
+  for (int i = n - 1; i > 0; --i) std::swap(perm[i], perm[rng.below(static_cast<std::uint64_t>(i + 1))]);
+  return perm[k % n];
+}
+
+/// Accumulates the episodes of one log row.
+struct LogBatch {
+  int episodes = 0, successes = 0;
+  double iterations = 0, k_base = 0, reward = 0, splits = 0;
+  double critic_loss = 0, actor_loss = 0;
+  int critic_updates = 0, actor_updates = 0;
+};
+
+struct Checkpointed {
+  int episodes = 0;
+  double wall_time = 0;  ///< summed over runs
+  std::uint64_t action_rng = 0, sample_rng = 0;
+  std::string log;       ///< log.csv rows so far (without header)
+};
+
+std::string settings_json_for_compare(TrainSettings s) {
+  s.episodes = 0;
+  return train_settings_to_json(s, -1);
+}
+
+void write_checkpoint(const std::string& path, const TrainSettings& st, const Td3Agent& agent,
+                      const ReplayBuffer& buffer, const Checkpointed& c) {
+  torch::serialize::OutputArchive ar;
+  ar.write("format", c10::IValue(std::string(kCheckpointFormat)));
+  ar.write("settings", c10::IValue(train_settings_to_json(st, -1)));
+  torch::serialize::OutputArchive agent_ar;
+  agent.save(agent_ar);
+  ar.write("agent", agent_ar);
+  const auto n = static_cast<std::int64_t>(buffer.size());
+  torch::Tensor obs = torch::empty({n, kObsDim}), act = torch::empty({n, kActDim}), rew = torch::empty({n}),
+                next = torch::empty({n, kObsDim}), done = torch::empty({n});
+  for (std::int64_t k = 0; k < n; ++k) {
+    const Transition& t = buffer.at(static_cast<std::size_t>(k));
+    std::copy(t.obs.begin(), t.obs.end(), obs.data_ptr<float>() + k * kObsDim);
+    std::copy(t.action.begin(), t.action.end(), act.data_ptr<float>() + k * kActDim);
+    rew.data_ptr<float>()[k] = t.reward;
+    std::copy(t.next_obs.begin(), t.next_obs.end(), next.data_ptr<float>() + k * kObsDim);
+    done.data_ptr<float>()[k] = t.done ? 1.0f : 0.0f;
+  }
+  ar.write("buffer_obs", obs);
+  ar.write("buffer_act", act);
+  ar.write("buffer_reward", rew);
+  ar.write("buffer_next_obs", next);
+  ar.write("buffer_done", done);
+  ar.write("episodes", torch::tensor(static_cast<std::int64_t>(c.episodes), torch::kInt64));
+  ar.write("wall_time", torch::tensor(c.wall_time, torch::kFloat64));
+  ar.write("action_rng", torch::tensor(to_i64(c.action_rng), torch::kInt64));
+  ar.write("sample_rng", torch::tensor(to_i64(c.sample_rng), torch::kInt64));
+  ar.write("log", c10::IValue(c.log));
+  const std::string tmp = path + ".tmp";
+  ar.save_to(tmp);
+  fs::rename(tmp, path);
+}
+
+std::string read_string(torch::serialize::InputArchive& ar, const std::string& key) {
+  c10::IValue v;
+  ar.read(key, v);
+  if (!v.isString()) throw std::invalid_argument("field '" + key + "' is not a string");
+  return v.toStringRef();
+}
+
+torch::serialize::InputArchive open_checkpoint(const std::string& path, TrainSettings* settings) {
+  torch::serialize::InputArchive ar;
+  try {
+    if (!fs::is_regular_file(path)) throw std::invalid_argument("no such file");
+    ar.load_from(path);
+    if (read_string(ar, "format") != kCheckpointFormat) throw std::invalid_argument("field 'format' is not " + std::string(kCheckpointFormat));
+    *settings = train_settings_from_json(read_string(ar, "settings"));
+  } catch (const c10::Error& e) {
+    throw std::invalid_argument("checkpoint " + path + ": not a readable ATRS checkpoint (" +
+                                std::string(e.what_without_backtrace()).substr(0, 200) + ")");
+  } catch (const std::exception& e) {
+    throw std::invalid_argument("checkpoint " + path + ": " + e.what());
+  }
+  return ar;
+}
+
+void load_checkpoint_state(const std::string& path, torch::serialize::InputArchive& ar, Td3Agent& agent,
+                           ReplayBuffer& buffer, Checkpointed& c) {
+  try {
+    torch::serialize::InputArchive agent_ar;
+    ar.read("agent", agent_ar);
+    agent.load(agent_ar);
+    torch::Tensor obs, act, rew, next, done, t;
+    ar.read("buffer_obs", obs);
+    ar.read("buffer_act", act);
+    ar.read("buffer_reward", rew);
+    ar.read("buffer_next_obs", next);
+    ar.read("buffer_done", done);
+    const std::int64_t n = obs.size(0);
+    if (obs.size(1) != kObsDim || act.size(0) != n || act.size(1) != kActDim || rew.size(0) != n ||
+        next.size(0) != n || done.size(0) != n)
+      throw std::invalid_argument("replay buffer tensors have inconsistent shapes");
+    obs = obs.contiguous(), act = act.contiguous(), rew = rew.contiguous(), next = next.contiguous(), done = done.contiguous();
+    for (std::int64_t k = 0; k < n; ++k) {
+      Transition tr;
+      std::copy_n(obs.data_ptr<float>() + k * kObsDim, kObsDim, tr.obs.begin());
+      std::copy_n(act.data_ptr<float>() + k * kActDim, kActDim, tr.action.begin());
+      tr.reward = rew.data_ptr<float>()[k];
+      std::copy_n(next.data_ptr<float>() + k * kObsDim, kObsDim, tr.next_obs.begin());
+      tr.done = done.data_ptr<float>()[k] > 0.5f;
+      buffer.push(tr);
+    }
+    ar.read("episodes", t);
+    c.episodes = static_cast<int>(t.item<std::int64_t>());
+    ar.read("wall_time", t);
+    c.wall_time = t.item<double>();
+    ar.read("action_rng", t);
+    c.action_rng = to_u64(t.item<std::int64_t>());
+    ar.read("sample_rng", t);
+    c.sample_rng = to_u64(t.item<std::int64_t>());
+    c.log = read_string(ar, "log");
+  } catch (const c10::Error& e) {
+    throw std::invalid_argument("checkpoint " + path + ": corrupt (" +
+                                std::string(e.what_without_backtrace()).substr(0, 200) + ")");
+  } catch (const std::exception& e) {
+    throw std::invalid_argument("checkpoint " + path + ": " + e.what());
+  }
+}
+
+/// OpenBLAS (Debian's libblas alternative) runs its own thread pool inside every GEMM; the learner
+/// thread must stay on one core so that it does not fight the environment threads. Looked up at
+/// run time: with another BLAS the call is simply skipped.
+void set_blas_threads(int n) {
+  using Fn = void (*)(int);
+  if (auto fn = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) fn(n);
+}
+
+void check_writable_dir(const std::string& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw std::invalid_argument("--out " + dir + ": cannot create directory (" + ec.message() + ")");
+  const std::string probe = (fs::path(dir) / ".write_probe").string();
+  {
+    std::ofstream f(probe, std::ios::binary);
+    std::string block(1 << 20, '\0');  // 1 MiB: a full disk fails here, before any work
+    f.write(block.data(), static_cast<std::streamsize>(block.size()));
+    f.flush();
+    if (!f) {
+      fs::remove(probe, ec);
+      throw std::invalid_argument("--out " + dir + ": directory is not writable (or the disk is full)");
+    }
+  }
+  fs::remove(probe, ec);
+}
+
+/// K_base of every instance: the fixed structure's iterations (its cap when it fails).
+std::vector<int> compute_k_base(const std::vector<Problem>& problems, const EnvSettings& env) {
+  std::vector<int> k(problems.size(), env.solver.max_iterations);
+  std::vector<std::exception_ptr> errors(problems.size());
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < static_cast<int>(problems.size()); ++i) {
+    try {
+      ResplitEnv e(problems[i], 0, env);
+      NonePolicy none;
+      k[i] = run_episode(e, none).iterations;
+    } catch (...) {
+      errors[i] = std::current_exception();
+    }
+  }
+  for (std::size_t i = 0; i < errors.size(); ++i)
+    if (errors[i]) {
+      try {
+        std::rethrow_exception(errors[i]);
+      } catch (const std::exception& e) {
+        throw std::invalid_argument("problem " + std::to_string(i) + ": " + e.what());
+      }
+    }
+  return k;
+}
+
+/// One persistent thread that runs jobs handed to it (the TD3 learner). A fresh std::async thread
+/// per step cost ~6 ms per update in LibTorch's per-thread set-up (measured: 16.4 vs 10.2 ms).
+class Worker {
+ public:
+  Worker() : thread_([this] { loop(); }) {}
+  ~Worker() {
+    {
+      std::lock_guard<std::mutex> lk(m_);
+      quit_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+  void start(std::function<void()> job) {
+    {
+      std::lock_guard<std::mutex> lk(m_);
+      job_ = std::move(job);
+      busy_ = true;
+      error_ = nullptr;
+    }
+    cv_.notify_all();
+  }
+  /// Waits for the job; rethrows its exception.
+  void wait() {
+    std::unique_lock<std::mutex> lk(m_);
+    cv_.wait(lk, [this] { return !busy_; });
+    if (error_) std::rethrow_exception(std::exchange(error_, nullptr));
+  }
+
+ private:
+  void loop() {
+    std::unique_lock<std::mutex> lk(m_);
+    for (;;) {
+      cv_.wait(lk, [this] { return quit_ || busy_; });
+      if (quit_) return;
+      auto job = std::move(job_);
+      lk.unlock();
+      std::exception_ptr err;
+      try {
+        job();
+      } catch (...) {
+        err = std::current_exception();
+      }
+      lk.lock();
+      error_ = err;
+      busy_ = false;
+      cv_.notify_all();
+    }
+  }
+  std::mutex m_;
+  std::condition_variable cv_;
+  std::function<void()> job_;
+  bool busy_ = false, quit_ = false;
+  std::exception_ptr error_;
+  std::thread thread_;
+};
+
+struct Slot {
+  std::unique_ptr<ResplitEnv> env;
+  int instance = 0;
+  double ret = 0;
+  int splits = 0;
+  StepResult last;
+  std::exception_ptr error;
+};
+
+}  // namespace
+
+TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>& problems, const TrainOptions& opt) {
+  const auto t_start = Clock::now();
+  TrainSettings st = settings_in;
+  st.env.solver.num_threads = 1;  // parallelism is across environments (see the header)
+  st.validate();
+  if (problems.empty()) throw std::invalid_argument("train: the problem set is empty");
+  if (opt.out_dir.empty()) throw std::invalid_argument("--out: an output directory is required");
+  for (std::size_t i = 0; i < problems.size(); ++i) {
+    try {
+      validate(problems[i]);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument("problem " + std::to_string(i) + ": " + e.what());
+    }
+  }
+  check_writable_dir(opt.out_dir);
+  const std::string ckpt_path = (fs::path(opt.out_dir) / "checkpoint.pt").string();
+  const std::string log_path = (fs::path(opt.out_dir) / "log.csv").string();
+
+  const int threads = opt.threads > 0 ? opt.threads : std::max(1, omp_get_num_procs());
+  omp_set_num_threads(threads);
+  // One intra-op thread for the networks: a batch-512 TD3 update takes 8.4 ms on one thread and
+  // 23 ms on two of this 2-core machine (atrs_bench_td3); the other cores step environments.
+  torch::set_num_threads(1);
+  set_blas_threads(1);
+  const int env_threads = std::max(1, threads - 1);
+
+  Td3Agent agent(st.td3, st.seed);
+  ReplayBuffer buffer(static_cast<std::size_t>(st.td3.buffer_size));
+  Checkpointed c;
+  c.action_rng = splitmix64_mix(st.seed ^ 0xac710aULL);
+  c.sample_rng = splitmix64_mix(st.seed ^ 0x5a3b1eULL);
+  if (opt.resume) {
+    TrainSettings saved;
+    auto ar = open_checkpoint(ckpt_path, &saved);
+    saved.env.solver.num_threads = 1;
+    if (settings_json_for_compare(saved) != settings_json_for_compare(st))
+      throw std::invalid_argument("--resume: the settings differ from those of " + ckpt_path +
+                                  " (only 'episodes' may change)");
+    load_checkpoint_state(ckpt_path, ar, agent, buffer, c);
+  }
+  SplitMix64 action_rng(c.action_rng), sample_rng(c.sample_rng);
+
+  TrainSummary sum;
+  const auto t_base = Clock::now();
+  const std::vector<int> k_base = compute_k_base(problems, st.env);
+  sum.baseline_time = seconds_since(t_base);
+  {
+    std::ostringstream os;
+    os << "instance,k_base\n";
+    for (std::size_t i = 0; i < k_base.size(); ++i) os << i << ',' << k_base[i] << '\n';
+    write_text_file((fs::path(opt.out_dir) / "k_base.csv").string(), os.str());
+  }
+
+  const int n_inst = static_cast<int>(problems.size());
+  const std::size_t learn_start = static_cast<std::size_t>(std::max(st.td3.batch_size, st.td3.warmup_transitions));
+  LogBatch batch;
+  int episodes = c.episodes;
+  const int episodes_at_start = episodes;
+  double next_log = (episodes / st.log_every + 1) * st.log_every;
+  double next_ckpt = (episodes / st.checkpoint_every + 1) * st.checkpoint_every;
+  const double wall_before = c.wall_time;
+  auto noise_std = [&](int ep) {
+    const double f = st.episodes > 1 ? std::min(1.0, static_cast<double>(ep) / (st.episodes - 1)) : 1.0;
+    return st.td3.exploration_noise_start + f * (st.td3.exploration_noise_end - st.td3.exploration_noise_start);
+  };
+
+  auto save_all = [&] {
+    c.episodes = episodes;
+    c.wall_time = wall_before + seconds_since(t_start);
+    c.action_rng = action_rng.state();
+    c.sample_rng = sample_rng.state();
+    write_checkpoint(ckpt_path, st, agent, buffer, c);
+    sum.checkpoint = ckpt_path;
+  };
+  auto write_log = [&] {
+    write_text_file(log_path, std::string(kLogHeader) + "\n" + c.log);
+  };
+  auto flush_log_row = [&] {
+    if (batch.episodes == 0) return;
+    const double n = batch.episodes;
+    char row[512];
+    std::snprintf(row, sizeof row, "%d,%.3f,%d,%.4f,%.2f,%.2f,%.4f,%.4f,%.3f,%.6g,%.6g,%.4f,%zu,%.3f,%.3f\n", episodes,
+                  wall_before + seconds_since(t_start), batch.episodes, batch.successes / n, batch.iterations / n,
+                  batch.k_base / n, batch.k_base > 0 ? batch.iterations / batch.k_base : 0.0, batch.reward / n,
+                  batch.splits / n, batch.critic_updates ? batch.critic_loss / batch.critic_updates : 0.0,
+                  batch.actor_updates ? batch.actor_loss / batch.actor_updates : 0.0, noise_std(episodes),
+                  buffer.size(), sum.rollout_time, sum.network_time);
+    c.log += row;
+    write_log();
+    if (opt.progress) {
+      TrainProgress p;
+      p.episodes = episodes;
+      p.total = st.episodes;
+      p.success_rate = batch.successes / n;
+      p.iterations_mean = batch.iterations / n;
+      p.k_base_mean = batch.k_base / n;
+      p.reward_mean = batch.reward / n;
+      p.elapsed = wall_before + seconds_since(t_start);
+      const double rate = (episodes - episodes_at_start) / std::max(1e-9, seconds_since(t_start));
+      p.eta = rate > 0 ? (st.episodes - episodes) / rate : 0.0;
+      opt.progress(p);
+    }
+    batch = LogBatch{};
+  };
+
+  std::vector<Slot> slots(static_cast<std::size_t>(st.parallel_envs));
+  Worker learner;
+  learner.start([] { torch::set_num_threads(1); });  // LibTorch's thread count is per thread too
+  learner.wait();
+  while (episodes < st.episodes) {
+    if (opt.interrupt && opt.interrupt->load()) {
+      sum.interrupted = true;
+      break;
+    }
+    // One round: up to parallel_envs episodes in lockstep.
+    const int round = std::min(st.parallel_envs, st.episodes - episodes);
+    const double zeta = std::max(0.0, 1.0 - episodes / std::max(1.0, st.guidance_decay_episodes));
+    const double sigma = noise_std(episodes);
+    for (int e = 0; e < round; ++e) {
+      Slot& s = slots[e];
+      s.instance = instance_of_episode(episodes + e, n_inst, st.seed);
+      s.env = std::make_unique<ResplitEnv>(problems[s.instance], k_base[s.instance], st.env);
+      s.ret = 0;
+      s.splits = 0;
+      s.error = nullptr;
+    }
+    std::vector<int> active;
+    for (int e = 0; e < round; ++e)
+      if (!slots[e].env->done()) active.push_back(e);
+    std::vector<std::vector<Observation>> obs_before(round);
+    std::vector<std::vector<Action>> actions(round);
+    while (!active.empty()) {
+      // Batched inference over every agent of every running environment.
+      const auto t_net = Clock::now();
+      std::int64_t total = 0;
+      for (int e : active) total += slots[e].env->num_segments();
+      const bool random_phase = buffer.size() < learn_start;
+      torch::Tensor out;
+      if (!random_phase) {
+        torch::Tensor obs = torch::empty({total, kObsDim});
+        float* p = obs.data_ptr<float>();
+        for (int e : active)
+          for (const Observation& o : slots[e].env->observations()) p = std::copy(o.begin(), o.end(), p);
+        out = agent.act(obs).contiguous();
+      }
+      std::int64_t row = 0;
+      for (int e : active) {
+        obs_before[e] = slots[e].env->observations();
+        actions[e].resize(obs_before[e].size());
+        for (Action& a : actions[e]) {
+          for (int d = 0; d < kActDim; ++d) {
+            const double v = random_phase ? action_rng.uniform(-1.0, 1.0)
+                                          : out.data_ptr<float>()[row * kActDim + d] + sigma * action_rng.normal();
+            a[d] = static_cast<float>(std::clamp(v, -1.0, 1.0));
+          }
+          ++row;
+        }
+      }
+      sum.network_time += seconds_since(t_net);
+
+      // TD3 updates (on the buffer as it was before this step) run on their own thread while the
+      // environments advance, so the result does not depend on timing: the buffer is only
+      // appended to after both finish.
+      const bool learning = buffer.size() >= learn_start;
+      if (learning) {
+        learner.start([&] {
+          const auto t_upd = Clock::now();
+          for (int u = 0; u < st.td3.updates_per_step; ++u) {
+            const UpdateInfo ui = agent.update(
+                make_batch(buffer, buffer.sample_indices(static_cast<std::size_t>(st.td3.batch_size), sample_rng)));
+            batch.critic_loss += ui.critic_loss;
+            batch.critic_updates += 1;
+            if (ui.actor_updated) {
+              batch.actor_loss += ui.actor_loss;
+              batch.actor_updates += 1;
+            }
+          }
+          sum.network_time += seconds_since(t_upd);
+        });
+      }
+      const auto t_roll = Clock::now();
+#pragma omp parallel for schedule(dynamic, 1) num_threads(env_threads)
+      for (int k = 0; k < static_cast<int>(active.size()); ++k) {
+        Slot& s = slots[active[k]];
+        try {
+          s.last = s.env->step(actions[active[k]], zeta);
+        } catch (...) {
+          s.error = std::current_exception();
+        }
+      }
+      sum.rollout_time += seconds_since(t_roll);
+      if (learning) learner.wait();
+
+      std::vector<int> still;
+      for (int e : active) {
+        Slot& s = slots[e];
+        if (s.error) std::rethrow_exception(s.error);
+        const StepResult& r = s.last;
+        const auto& next = s.env->observations();
+        double mean_r = 0;
+        for (std::size_t j = 0; j < obs_before[e].size(); ++j) {
+          Transition t;
+          t.obs = obs_before[e][j];
+          t.action = actions[e][j];
+          t.reward = r.rewards[j];
+          t.next_obs = next[static_cast<std::size_t>(r.next_index[j])];
+          t.done = r.done;
+          buffer.push(t);
+          mean_r += r.rewards[j];
+        }
+        s.ret += mean_r / static_cast<double>(obs_before[e].size());
+        s.splits += r.split ? 1 : 0;
+        if (r.done) {
+          batch.episodes += 1;
+          batch.successes += r.success ? 1 : 0;
+          batch.iterations += s.env->iterations();
+          batch.k_base += k_base[s.instance];
+          batch.reward += s.ret;
+          batch.splits += s.splits;
+        } else {
+          still.push_back(e);
+        }
+      }
+      active.swap(still);
+
+    }
+    // Episodes solved within their first interval (before any decision) still count.
+    for (int e = 0; e < round; ++e) {
+      Slot& s = slots[e];
+      if (obs_before[e].empty()) {
+        batch.episodes += 1;
+        batch.successes += s.env->solver().info().status == SolverStatus::solved && s.env->solver().result().success;
+        batch.iterations += s.env->iterations();
+        batch.k_base += k_base[s.instance];
+      }
+      s.env.reset();
+    }
+    episodes += round;
+    const bool last = episodes >= st.episodes;
+    if (episodes >= next_log || last) {
+      flush_log_row();
+      while (next_log <= episodes) next_log += st.log_every;
+    }
+    if (episodes >= next_ckpt || last) {
+      flush_log_row();
+      save_all();
+      while (next_ckpt <= episodes) next_ckpt += st.checkpoint_every;
+    }
+  }
+  if (sum.interrupted) {
+    flush_log_row();
+    save_all();
+  }
+  if (c.log.empty()) write_log();
+  sum.episodes = episodes;
+  sum.updates = agent.updates();
+  sum.wall_time = seconds_since(t_start);
+  return sum;
+}
+
+}  // namespace atrs::rl
+
+namespace atrs::rl {
+
+void export_checkpoint(const std::string& checkpoint_path, const std::string& policy_path) {
+  TrainSettings st;
+  auto ar = open_checkpoint(checkpoint_path, &st);
+  Actor actor(st.td3.hidden);
+  try {
+    torch::serialize::InputArchive agent_ar, actor_ar;
+    ar.read("agent", agent_ar);
+    agent_ar.read("actor", actor_ar);
+    actor->load(actor_ar);
+  } catch (const c10::Error& e) {
+    throw std::invalid_argument("checkpoint " + checkpoint_path + ": corrupt actor (" +
+                                std::string(e.what_without_backtrace()).substr(0, 200) + ")");
+  }
+  try {
+    save_actor_torchscript(actor, policy_path, fs::path(checkpoint_path).filename().string());
+  } catch (const std::exception& e) {
+    throw std::runtime_error("--out " + policy_path + ": cannot write the policy (" + std::string(e.what()) + ")");
+  }
+}
+
+}  // namespace atrs::rl
