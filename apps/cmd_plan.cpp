@@ -17,7 +17,24 @@ struct PlanOptions {
   std::string out;
   int index = -1;
   int threads = 0;
+  std::string trace;
 };
+
+/// Solves with the step-wise API, recording the residuals of every iteration (CSV).
+CadmmResult solve_traced(const Problem& pb, const CadmmSettings& st, std::string* csv) {
+  CadmmSolver solver(st);
+  solver.setup(pb);
+  *csv += "iteration,primal_residual,eps_primal,dual_residual,eps_dual\n";
+  char row[160];
+  while (solver.info().status == SolverStatus::unsolved && solver.info().iterations < st.max_iterations) {
+    solver.step(1);
+    const CadmmInfo& in = solver.info();
+    std::snprintf(row, sizeof row, "%d,%.6e,%.6e,%.6e,%.6e\n", in.iterations, in.primal_residual, in.eps_primal,
+                  in.dual_residual, in.eps_dual);
+    *csv += row;
+  }
+  return solver.result();
+}
 
 void print_result(int index, const Problem& pb, const CadmmResult& r) {
   const CadmmInfo& in = r.info;
@@ -42,6 +59,7 @@ Command register_plan(CLI::App& app) {
   app.add_option("-i,--index", opt->index, "Solve only this problem (default: all)");
   app.add_option("-c,--config", opt->config, "Solver settings JSON (default: built-in defaults)")->check(CLI::ExistingFile);
   app.add_option("-o,--out", opt->out, "Write the trajectory of the (last) solved problem as JSON");
+  app.add_option("--trace", opt->trace, "Write the residuals of every iteration of the (last) problem as CSV");
   app.add_option("-t,--threads", opt->threads, "Worker threads (0 = all)")->check(CLI::NonNegativeNumber);
   return [opt]() {
     CadmmSettings settings = opt->config.empty() ? CadmmSettings{} : load_settings(opt->config);
@@ -54,7 +72,10 @@ Command register_plan(CLI::App& app) {
     long iterations = 0, success_iterations = 0;
     for (int i = 0; i < static_cast<int>(problems.size()); ++i) {
       if (opt->index >= 0 && i != opt->index) continue;
-      const CadmmResult r = solve_problem(problems[i], settings);
+      std::string trace;
+      const CadmmResult r = opt->trace.empty() ? solve_problem(problems[i], settings)
+                                               : solve_traced(problems[i], settings, &trace);
+      if (!opt->trace.empty()) write_text_file(opt->trace, trace);
       if (r.info.status == SolverStatus::invalid_input)
         throw std::invalid_argument("problems[" + std::to_string(i) + "]: " + r.info.message);
       print_result(i, problems[i], r);

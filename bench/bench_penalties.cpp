@@ -4,6 +4,7 @@
 // the successful solves against a tightly converged reference (eps 1e-7, cap 100000).
 //   atrs_bench_penalties                 six synthetic 10-segment chains
 //   atrs_bench_penalties PROBLEMS.json   a generated problem set (atrs generate)
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -16,12 +17,13 @@ using namespace atrs::testing;
 
 int main(int argc, char** argv) {
   struct Candidate {
-    double rz, rc, eps;
-    bool adaptive = false;
+    double rz, rc, eps, rel;
+    bool adaptive;
   };
-  const Candidate candidates[] = {{10, 3, 1e-4},  {10, 1, 1e-4},  {10, 10, 1e-4}, {30, 3, 1e-4},
-                                  {30, 10, 1e-4}, {30, 30, 1e-4}, {100, 30, 1e-4}, {10, 3, 3e-4},
-                                  {30, 30, 3e-4}, {10, 3, 1e-4, true}};
+  const Candidate candidates[] = {
+      {10, 3, 1e-4, 1e-2, false}, {30, 30, 1e-4, 1e-2, false}, {10, 3, 1e-4, 1e-2, true}, {10, 3, 3e-4, 1e-2, true},
+      {10, 3, 1e-4, 3e-2, true},  {10, 3, 3e-4, 3e-2, true},   {10, 3, 1e-3, 3e-2, true}, {10, 3, 3e-4, 1e-1, true},
+      {10, 3, 1e-3, 1e-1, true}};
   std::vector<Problem> problems;
   if (argc > 1) {
     problems = load_problem_set(argv[1]);
@@ -33,32 +35,46 @@ int main(int argc, char** argv) {
       problems.push_back(make_chain(opt));
     }
   }
+  // Reference: the same solver run to eps 1e-7 with adaptive rho (which gets there far sooner
+  // than fixed rho on map instances), cap 100000; instances it does not solve are left out.
   std::vector<double> reference;
+  int referenced = 0;
   for (const Problem& pb : problems) {
     CadmmSettings ref;
     ref.eps_abs = 1e-7;
-    ref.eps_rel = 1e-7;
+    ref.eps_dual_abs = 1e-7;
+    ref.eps_rel = 1e-5;
+    ref.adaptive_rho = true;
     ref.max_iterations = 100000;
-    reference.push_back(solve_problem(pb, ref).trajectory.energy());
+    const CadmmResult r = solve_problem(pb, ref);
+    reference.push_back(r.success ? r.trajectory.energy() : std::nan(""));
+    referenced += r.success ? 1 : 0;
   }
-  std::printf("| rho consensus | rho constraints | eps_abs | adaptive | mean iterations | successes | worst energy error (successes) |\n");
-  std::printf("|---|---|---|---|---|---|---|\n");
+  std::printf("Reference solved for %d of %zu instances.\n\n", referenced, problems.size());
+  std::printf("| rho consensus | rho constraints | eps_abs | eps_rel | adaptive | mean iterations | successes | "
+              "median / worst energy error | successes > 1 %% off |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|\n");
   for (const Candidate& c : candidates) {
-    int total = 0, ok = 0;
-    double worst = 0;
+    int total = 0, ok = 0, off = 0;
+    std::vector<double> errs;
     for (size_t k = 0; k < problems.size(); ++k) {
       CadmmSettings st;
       st.rho = {c.rz, c.rc, c.rc, c.rc};
       st.eps_abs = c.eps;
+      st.eps_rel = c.rel;
       st.adaptive_rho = c.adaptive;
       const CadmmResult r = solve_problem(problems[k], st);
       total += r.info.iterations;
       ok += r.success ? 1 : 0;
-      if (r.success) worst = std::max(worst, std::abs(r.trajectory.energy() / reference[k] - 1.0));
+      if (r.success && std::isfinite(reference[k])) {
+        errs.push_back(std::abs(r.trajectory.energy() / reference[k] - 1.0));
+        off += errs.back() > 0.01 ? 1 : 0;
+      }
     }
-    std::printf("| %g | %g | %g | %s | %.0f | %d/%zu | %.2e |\n", c.rz, c.rc, c.eps, c.adaptive ? "yes" : "no",
-                static_cast<double>(total) / problems.size(), ok, problems.size(), worst);
-    std::fflush(stdout);
+    std::sort(errs.begin(), errs.end());
+    std::printf("| %g | %g | %g | %g | %s | %.0f | %d/%zu | %.2e / %.2e | %d |\n", c.rz, c.rc, c.eps, c.rel,
+                c.adaptive ? "yes" : "no", static_cast<double>(total) / problems.size(), ok, problems.size(),
+                errs.empty() ? 0.0 : errs[errs.size() / 2], errs.empty() ? 0.0 : errs.back(), off);
   }
   return 0;
 }

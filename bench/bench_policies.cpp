@@ -3,7 +3,10 @@
 //   atrs_bench_policies PROBLEMS.json [decision_interval]
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "atrs/rl/env.hpp"
 #include "atrs/rl/policy.hpp"
@@ -11,6 +14,36 @@
 
 using namespace atrs;
 using namespace atrs::rl;
+
+namespace {
+
+/// A fixed rule for comparison: split the segment with the largest residual when its residual
+/// history is flat (tanh slope above `slope`) and its log10 eps is above `min_log_eps`, with
+/// spatial/time ratio 0.5 and inflation `eta`, at most `max_splits` times.
+class StagnationRule final : public Policy {
+ public:
+  StagnationRule(double slope, double min_log_eps, double eta, int max_splits)
+      : slope_(slope), min_log_eps_(min_log_eps), eta_(eta), max_splits_(max_splits) {}
+  std::vector<Action> act(const std::vector<Observation>& obs) override {
+    std::vector<Action> a = NonePolicy().act(obs);
+    if (obs.empty() || splits_ >= max_splits_) return a;
+    int w = 0;
+    for (int i = 1; i < static_cast<int>(obs.size()); ++i)
+      if (obs[i][0] > obs[w][0]) w = i;
+    if (obs[w][3] > slope_ && obs[w][0] > min_log_eps_) {
+      a[w] = Action{1.0f, 0.0f, 0.0f, static_cast<float>(eta_ / 0.3)};
+      ++splits_;
+    }
+    return a;
+  }
+  void reset() { splits_ = 0; }
+
+ private:
+  double slope_, min_log_eps_, eta_;
+  int max_splits_, splits_ = 0;
+};
+
+}  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 2) {
@@ -25,10 +58,32 @@ int main(int argc, char** argv) {
   std::printf("| policy | decision interval | successes | mean iterations | mean splits | mean energy |\n|---|---|---|---|---|---|\n");
   NonePolicy none;
   HeuristicPolicy heuristic;
-  for (auto [name, policy] : {std::pair<const char*, Policy*>{"none (TOP)", &none}, {"heuristic", &heuristic}}) {
+  std::vector<std::pair<std::string, Policy*>> policies = {{"none (TOP)", &none}, {"heuristic", &heuristic}};
+  std::vector<std::unique_ptr<StagnationRule>> rules;
+  // Rules: ATRS_RULES="slope,min_log_eps,eta,max_splits;..." (for example "-0.1,-6,0.2,3").
+  if (const char* env_rules = std::getenv("ATRS_RULES")) {
+    std::string all = env_rules;
+    std::size_t pos = 0;
+    while (pos < all.size()) {
+      const std::size_t end = std::min(all.find(';', pos), all.size());
+      const std::string item = all.substr(pos, end - pos);
+      double sl = 0, le = 0, eta = 0;
+      int ms = 0;
+      if (std::sscanf(item.c_str(), "%lf,%lf,%lf,%d", &sl, &le, &eta, &ms) == 4) {
+        rules.push_back(std::make_unique<StagnationRule>(sl, le, eta, ms));
+        policies.emplace_back("rule slope>" + std::to_string(sl).substr(0, 5) + " logeps>" + std::to_string(le).substr(0, 5) +
+                                  " eta " + std::to_string(eta).substr(0, 4) + " max " + std::to_string(ms),
+                              rules.back().get());
+      }
+      pos = end + 1;
+    }
+  }
+  for (auto& [name, policy] : policies) {
     int ok = 0;
     double its = 0, splits = 0, energy = 0;
     for (size_t k = 0; k < problems.size(); ++k) {
+      for (auto& r : rules)
+        if (r.get() == policy) r->reset();
       ResplitEnv env(problems[k], k_base[k], st);
       const EpisodeResult r = run_episode(env, *policy);
       ok += r.success;
@@ -37,7 +92,7 @@ int main(int argc, char** argv) {
       energy += r.energy;
     }
     const double n = static_cast<double>(problems.size());
-    std::printf("| %s | %d | %d/%zu | %.0f | %.1f | %.3f |\n", name, st.decision_interval, ok, problems.size(), its / n,
+    std::printf("| %s | %d | %d/%zu | %.0f | %.1f | %.3f |\n", name.c_str(), st.decision_interval, ok, problems.size(), its / n,
                 splits / n, energy / n);
   }
   return 0;

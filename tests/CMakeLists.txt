@@ -16,7 +16,8 @@ catch_discover_tests(atrs_tests)
 
 if(TARGET atrs_rl)
   # LibTorch tests in their own binary: the main suite stays torch-free and fast to build.
-  add_executable(atrs_rl_tests main.cpp test_rl_networks.cpp)
-  target_link_libraries(atrs_rl_tests PRIVATE atrs_rl Catch2::Catch2)
+  add_executable(atrs_rl_tests main.cpp test_rl_networks.cpp test_rl_train.cpp)
+  target_link_libraries(atrs_rl_tests PRIVATE atrs_rl atrs_solver_io Catch2::Catch2)
+  target_compile_definitions(atrs_rl_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   catch_discover_tests(atrs_rl_tests)
 endif()

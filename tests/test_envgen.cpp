@@ -136,9 +136,9 @@ TEST_CASE("the fixed-structure solver on 50 short Map A instances at density 0.2
   REQUIRE(set.size() == 50);
   int ok = 0;
   for (const auto& in : set) ok += solve_problem(in.problem).success ? 1 : 0;
-  // Measured 43/50 for these seeds with the default settings (docs/BENCHMARKS.md). The issue's
-  // target of 95 % is not reached by the fixed structure (open, see BENCHMARKS); this guards the
-  // measured level against regressions.
+  // The target: at least 95 % (48 of 50; measured 48/50 with the default settings, adaptive rho
+  // on, docs/BENCHMARKS.md). The energies of these solves are checked against tight references in
+  // the penalty benchmark and against Ipopt in test_oracles.
   CAPTURE(ok);
-  CHECK(ok >= 40);
+  CHECK(ok >= 48);
 }

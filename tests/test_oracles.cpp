@@ -49,3 +49,29 @@ TEST_CASE("oracle 2: CADMM matches Ipopt on instances with active constraints", 
   CHECK(def.success);
   CHECK(def.trajectory.energy() == Approx(ref.energy).epsilon(0.01));
 }
+
+TEST_CASE("adaptive rho rebalances badly chosen penalties and keeps the Ipopt optimum", "[cadmm][oracle][ipopt][adaptive]") {
+  const std::uint64_t seed = GENERATE(21, 22, 23);
+  CAPTURE(seed);
+  ChainOptions opt;
+  opt.segments = 6;
+  opt.seed = seed;
+  opt.speed = 2.0;
+  const Problem pb = make_chain(opt);
+  const IpoptReferenceResult ref = solve_with_ipopt(pb, CadmmSettings{}.samples_per_segment);
+  REQUIRE(ref.ok);
+  CadmmSettings st = tight_settings();
+  st.eps_abs = 1e-6;
+  st.eps_rel = 1e-6;
+  st.rho = Penalties{300.0, 300.0, 300.0, 300.0};  // 10x too stiff for these chains
+  st.adaptive_rho = false;
+  CadmmSettings adaptive = st;
+  adaptive.adaptive_rho = true;
+  const CadmmResult fixed = solve_problem(pb, st);
+  const CadmmResult r = solve_problem(pb, adaptive);
+  CAPTURE(fixed.info.iterations, r.info.iterations, r.info.rho.consensus);
+  REQUIRE(r.success);
+  CHECK(r.info.rho.consensus != 300.0);  // the rule fired
+  CHECK(r.info.iterations < fixed.info.iterations);
+  CHECK(r.trajectory.energy() == Approx(ref.energy).epsilon(kIpoptEnergyRel));
+}

@@ -396,8 +396,9 @@ struct CadmmSolver::Impl {
     // rho *= sqrt((r / eps_pri) / (d / eps_dual))); act only on a change beyond a factor mu,
     // and by at most tau per update.
     const double ratio = (info.primal_residual / info.eps_primal) / std::max(info.dual_residual / info.eps_dual, 1e-300);
-    const double f = std::clamp(std::sqrt(ratio), 1.0 / st.adaptive_rho_tau, st.adaptive_rho_tau);
-    if (f < st.adaptive_rho_mu && f > 1.0 / st.adaptive_rho_mu) return;
+    const double raw = std::sqrt(ratio);
+    if (raw < st.adaptive_rho_mu && raw > 1.0 / st.adaptive_rho_mu) return;
+    const double f = std::clamp(raw, 1.0 / st.adaptive_rho_tau, st.adaptive_rho_tau);
     info.rho.consensus *= f;
     info.rho.corridor *= f;
     info.rho.velocity *= f;

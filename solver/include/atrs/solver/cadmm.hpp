@@ -54,13 +54,13 @@ struct CadmmSettings {
   int samples_per_segment = 10;     ///< K constraint samples per segment, endpoints included, >= 2
   Penalties rho;                    ///< initial penalties
   double relaxation = 1.6;          ///< over-relaxation alpha (Boyd 3.4.3), in (0, 2)
-  bool adaptive_rho = false;        ///< rescale all penalties by sqrt((r/eps_pri)/(d/eps_dual)) (OSQP rule)
+  bool adaptive_rho = true;         ///< rescale all penalties by sqrt((r/eps_pri)/(d/eps_dual)) (OSQP rule)
   int adaptive_rho_interval = 25;   ///< iterations between adaptive-rho checks, >= 1
   double adaptive_rho_mu = 10.0;    ///< act only when that factor leaves [1/mu, mu], > 1
   double adaptive_rho_tau = 2.0;    ///< and change rho by at most this factor per update, > 1
-  double eps_abs = 1e-4;            ///< primal tolerance: max continuity/constraint residual (m), > 0
+  double eps_abs = 5e-4;            ///< primal tolerance: max continuity/constraint residual (m), > 0
   double eps_dual_abs = 1e-4;       ///< absolute part of the dual tolerance (energy-gradient units), > 0
-  double eps_rel = 1e-2;            ///< relative part of the per-segment dual tolerance (-), >= 0
+  double eps_rel = 2e-2;            ///< relative part of the per-segment dual tolerance (-), >= 0
   int max_iterations = 2000;        ///< iteration cap of solve(), >= 1
   int check_interval = 1;           ///< test the stopping criteria every this many iterations
   double time_scale = 0.0;          ///< T_c (s) in E = diag(1, T_c, T_c^2); <= 0: mean initial T_i

@@ -1,0 +1,329 @@
+// TD3 updates, TorchScript export and the training loop (smoke run, resume, bad checkpoints).
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <torch/script.h>
+
+#include "atrs/rl/td3.hpp"
+#include "atrs/rl/torchscript_policy.hpp"
+#include "atrs/rl/trainer.hpp"
+#include "atrs/solver/json_io.hpp"
+
+#define CATCH_CONFIG_PREFIX_ALL
+#include <catch2/catch.hpp>
+
+using namespace atrs;
+using namespace atrs::rl;
+namespace fs = std::filesystem;
+
+namespace {
+
+ReplayBuffer toy_buffer(int n, std::uint64_t seed) {
+  ReplayBuffer buf(static_cast<std::size_t>(n));
+  SplitMix64 rng(seed);
+  for (int k = 0; k < n; ++k) {
+    Transition t;
+    for (auto& v : t.obs) v = static_cast<float>(rng.uniform(-2, 2));
+    for (auto& v : t.action) v = static_cast<float>(rng.uniform(-1, 1));
+    for (auto& v : t.next_obs) v = static_cast<float>(rng.uniform(-2, 2));
+    t.reward = t.obs[0] - 0.5f * t.action[0];  // a learnable function of (s, a)
+    t.done = k % 7 == 0;
+    buf.push(t);
+  }
+  return buf;
+}
+
+std::vector<std::size_t> all_indices(const ReplayBuffer& b) {
+  std::vector<std::size_t> idx(b.size());
+  for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = i;
+  return idx;
+}
+
+double critic_loss(Td3Agent& ag, const Batch& b, double gamma) {
+  torch::NoGradGuard ng;
+  const torch::Tensor a2 = ag.actor_target()->forward(b.next_obs);
+  const torch::Tensor qt = torch::min(ag.critic1_target()->forward(b.next_obs, a2), ag.critic2_target()->forward(b.next_obs, a2));
+  const torch::Tensor y = b.reward + gamma * (1.0 - b.done) * qt;
+  return (torch::mse_loss(ag.critic1()->forward(b.obs, b.act), y) + torch::mse_loss(ag.critic2()->forward(b.obs, b.act), y))
+      .item<double>();
+}
+
+fs::path temp_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("atrs_test_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::vector<Problem> small_problems(int count) {
+  auto set = load_problem_set(std::string(ATRS_SOURCE_DIR) + "/data/problems/perlin_0.2_short.json");
+  set.resize(static_cast<std::size_t>(count));
+  return set;
+}
+
+TrainSettings smoke_settings() {
+  TrainSettings st;
+  st.episodes = 16;
+  st.parallel_envs = 4;
+  st.td3.batch_size = 64;
+  st.td3.warmup_transitions = 256;
+  st.td3.buffer_size = 4000;
+  st.td3.hidden = 64;
+  st.log_every = 4;
+  st.checkpoint_every = 8;
+  st.seed = 7;
+  return st;
+}
+
+std::vector<torch::Tensor> actor_params(const std::string& checkpoint) {
+  torch::serialize::InputArchive ar, agent, actor;
+  ar.load_from(checkpoint);
+  ar.read("agent", agent);
+  agent.read("actor", actor);
+  Actor a(64);
+  a->load(actor);
+  std::vector<torch::Tensor> out;
+  for (const auto& p : a->parameters()) out.push_back(p.detach().clone());
+  return out;
+}
+
+}  // namespace
+
+CATCH_TEST_CASE("one TD3 update lowers the critic loss on a fixed batch", "[rl][torch][td3]") {
+  Td3Settings st;
+  st.target_noise = 0.0;  // deterministic targets: the loss before and after is the same function
+  const ReplayBuffer buf = toy_buffer(512, 5);
+  const Batch b = make_batch(buf, all_indices(buf));
+  {
+    // Adam's first step moves every weight by about lr along -sign(gradient): a descent step for a
+    // small lr (with the paper's 4e-3 one step can overshoot, so the paper's rate is checked below
+    // over many updates).
+    Td3Settings small = st;
+    small.critic_lr = 1e-4;
+    Td3Agent ag(small, 3);
+    const double before = critic_loss(ag, b, st.gamma);
+    const UpdateInfo ui = ag.update(b);
+    CATCH_CHECK(ui.critic_loss == Approx(before).epsilon(1e-5));
+    CATCH_CHECK_FALSE(ui.actor_updated);  // policy delay 4: the first update moves only the critics
+    CATCH_CHECK(critic_loss(ag, b, st.gamma) < before);
+  }
+  Td3Agent ag(st, 3);
+  const double before = critic_loss(ag, b, st.gamma);
+  for (int k = 0; k < 60; ++k) ag.update(b);
+  CATCH_CHECK(critic_loss(ag, b, st.gamma) < 0.5 * before);
+}
+
+CATCH_TEST_CASE("targets move by tau after an actor update; policy delay is respected", "[rl][torch][td3]") {
+  Td3Settings st;
+  st.policy_delay = 2;
+  st.tau = 0.25;
+  const ReplayBuffer buf = toy_buffer(128, 9);
+  const Batch b = make_batch(buf, all_indices(buf));
+  Td3Agent ag(st, 4);
+  auto snapshot = [](torch::nn::Module& m) {
+    std::vector<torch::Tensor> v;
+    for (const auto& p : m.parameters()) v.push_back(p.detach().clone());
+    return v;
+  };
+  const auto t0 = snapshot(*ag.actor_target());
+  CATCH_CHECK_FALSE(ag.update(b).actor_updated);
+  const auto t1 = snapshot(*ag.actor_target());
+  for (std::size_t k = 0; k < t0.size(); ++k) CATCH_CHECK(torch::equal(t0[k], t1[k]));
+  CATCH_CHECK(ag.update(b).actor_updated);
+  const auto src = snapshot(*ag.actor());
+  const auto t2 = snapshot(*ag.actor_target());
+  double worst = 0;
+  for (std::size_t k = 0; k < t0.size(); ++k)
+    worst = std::max(worst, (t2[k] - (0.75 * t1[k] + 0.25 * src[k])).abs().max().item<double>());
+  CATCH_CHECK(worst < 1e-6);
+  CATCH_CHECK(ag.updates() == 2);
+}
+
+CATCH_TEST_CASE("TorchScript export round trip in C++ and Python", "[rl][torch][export]") {
+  torch::manual_seed(11);
+  Actor actor(256);
+  const fs::path dir = temp_dir("export");
+  const std::string path = (dir / "policy.pt").string();
+  save_actor_torchscript(actor, path, "test");
+  TorchScriptPolicy policy(path);
+  CATCH_CHECK(policy.metadata().find("\"format\": \"atrs-policy/1\"") != std::string::npos);
+
+  std::vector<Observation> obs(37);
+  SplitMix64 rng(2);
+  for (auto& o : obs)
+    for (auto& v : o) v = static_cast<float>(rng.uniform(-6, 2));
+  const auto a = policy.act(obs);
+  torch::Tensor x = torch::empty({37, kObsDim});
+  for (int i = 0; i < 37; ++i)
+    for (int d = 0; d < kObsDim; ++d) x[i][d] = obs[i][d];
+  torch::NoGradGuard ng;
+  const torch::Tensor ref = actor->forward(x);
+  double worst = 0;
+  for (int i = 0; i < 37; ++i)
+    for (int d = 0; d < kActDim; ++d) worst = std::max(worst, std::abs(a[i][d] - ref[i][d].item<double>()));
+  CATCH_CHECK(worst <= 1e-6);
+
+  // Python (python3-torch from Debian): same file, same outputs.
+  if (std::system("/usr/bin/python3 -c 'import torch' >/dev/null 2>&1") == 0) {
+    const fs::path in = dir / "obs.txt", out = dir / "act.txt";
+    {
+      std::ofstream f(in);
+      f.precision(9);
+      for (const auto& o : obs) {
+        for (float v : o) f << v << ' ';
+        f << '\n';
+      }
+    }
+    const std::string cmd = "/usr/bin/python3 " + std::string(ATRS_SOURCE_DIR) + "/scripts/check_policy.py " + path +
+                            " --obs " + in.string() + " --out " + out.string() + " >/dev/null";
+    CATCH_REQUIRE(std::system(cmd.c_str()) == 0);
+    std::ifstream f(out);
+    double worst_py = 0;
+    for (int i = 0; i < 37; ++i)
+      for (int d = 0; d < kActDim; ++d) {
+        double v = 0;
+        f >> v;
+        worst_py = std::max(worst_py, std::abs(v - ref[i][d].item<double>()));
+      }
+    CATCH_REQUIRE(f.good());
+    CATCH_CHECK(worst_py <= 1e-6);
+  } else {
+    CATCH_WARN("python3-torch not installed: Python half of the round trip skipped");
+  }
+  fs::remove_all(dir);
+}
+
+CATCH_TEST_CASE("policies with a wrong layout or no layout record are refused", "[rl][torch][export]") {
+  const fs::path dir = temp_dir("badpolicy");
+  auto write_module = [&](const std::string& name, const std::string& meta) {
+    torch::jit::Module m("Other");
+    m.register_parameter("w", torch::zeros({4, 11}), false);
+    m.define("def forward(self, x: Tensor) -> Tensor:\n    return torch.tanh(torch.linear(x, self.w))\n");
+    torch::jit::ExtraFilesMap extra;
+    if (!meta.empty()) extra["atrs_policy.json"] = meta;
+    const std::string p = (dir / name).string();
+    m.save(p, extra);
+    return p;
+  };
+  auto message = [](const std::string& path) {
+    try {
+      TorchScriptPolicy p(path);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  CATCH_CHECK_THAT(message(write_module("plain.pt", "")), Catch::Contains("layout record"));
+  CATCH_CHECK_THAT(message(write_module("dim.pt", R"({"format":"atrs-policy/1","obs_dim":12,"act_dim":4})")),
+                   Catch::Contains("obs_dim"));
+  CATCH_CHECK_THAT(message(write_module("fmt.pt", R"({"format":"other/1"})")), Catch::Contains("format"));
+  {
+    std::ofstream f(dir / "junk.pt");
+    f << "not a zip";
+  }
+  CATCH_CHECK_THAT(message((dir / "junk.pt").string()), Catch::Contains("not a readable TorchScript"));
+  CATCH_CHECK_THAT(message((dir / "missing.pt").string()), Catch::Contains("no such file"));
+  fs::remove_all(dir);
+}
+
+CATCH_TEST_CASE("smoke training run: log, checkpoint, export, and the exported policy drives the solver",
+                "[rl][torch][train]") {
+  const fs::path dir = temp_dir("smoke");
+  const auto problems = small_problems(4);
+  TrainOptions opt;
+  opt.out_dir = dir.string();
+  opt.threads = 2;
+  const TrainSummary s = train(smoke_settings(), problems, opt);
+  CATCH_CHECK(s.episodes == 16);
+  CATCH_CHECK_FALSE(s.interrupted);
+  CATCH_CHECK(s.updates > 0);
+  std::ifstream log(dir / "log.csv");
+  std::string line;
+  int rows = 0;
+  std::getline(log, line);
+  CATCH_CHECK(line.rfind("episodes,wall_s,", 0) == 0);
+  while (std::getline(log, line)) ++rows;
+  CATCH_CHECK(rows == 4);  // every 4 episodes
+  CATCH_REQUIRE(fs::exists(dir / "checkpoint.pt"));
+  CATCH_CHECK_FALSE(fs::exists(dir / "checkpoint.pt.tmp"));
+
+  const std::string policy_path = (dir / "policy.pt").string();
+  export_checkpoint((dir / "checkpoint.pt").string(), policy_path);
+  TorchScriptPolicy policy(policy_path);
+  ResplitEnv env(problems[0], 2000);
+  const EpisodeResult r = run_episode(env, policy);
+  CATCH_CHECK(r.iterations > 0);
+  CATCH_CHECK(policy.calls() > 0);
+  CATCH_CHECK(r.segments >= problems[0].num_segments());
+  fs::remove_all(dir);
+}
+
+CATCH_TEST_CASE("resuming from a checkpoint gives the weights of an uninterrupted run", "[rl][torch][train]") {
+  const auto problems = small_problems(4);
+  const fs::path a = temp_dir("straight"), b = temp_dir("resumed");
+  TrainOptions opt;
+  opt.threads = 2;
+  opt.out_dir = a.string();
+  train(smoke_settings(), problems, opt);
+  // Interrupted after 8 episodes (as Ctrl-C does: checkpoint at the end of the round), then resumed.
+  std::atomic<bool> stop{false};
+  opt.out_dir = b.string();
+  opt.interrupt = &stop;
+  opt.progress = [&](const TrainProgress& p) {
+    if (p.episodes >= 8) stop = true;
+  };
+  const TrainSummary first = train(smoke_settings(), problems, opt);
+  CATCH_CHECK(first.interrupted);
+  CATCH_CHECK(first.episodes == 8);
+  stop = false;
+  opt.progress = nullptr;
+  opt.resume = true;
+  const TrainSummary s = train(smoke_settings(), problems, opt);
+  CATCH_CHECK(s.episodes == 16);
+  const auto pa = actor_params((a / "checkpoint.pt").string());
+  const auto pb = actor_params((b / "checkpoint.pt").string());
+  CATCH_REQUIRE(pa.size() == pb.size());
+  for (std::size_t k = 0; k < pa.size(); ++k) CATCH_CHECK(torch::equal(pa[k], pb[k]));
+  // The log is continued, not restarted: rows for 4, 8, 12, 16 episodes.
+  std::ifstream log(b / "log.csv");
+  std::string line, first_col;
+  std::vector<std::string> eps;
+  std::getline(log, line);
+  while (std::getline(log, line)) eps.push_back(line.substr(0, line.find(',')));
+  CATCH_CHECK(eps == std::vector<std::string>{"4", "8", "12", "16"});
+
+  // A changed setting (other than episodes) is refused on resume, naming the reason.
+  TrainSettings other = smoke_settings();
+  other.td3.gamma = 0.9;
+  CATCH_CHECK_THROWS_WITH(train(other, problems, opt), Catch::Contains("settings differ"));
+  fs::remove_all(a);
+  fs::remove_all(b);
+}
+
+CATCH_TEST_CASE("truncated or foreign checkpoints give a clear error", "[rl][torch][train]") {
+  const fs::path dir = temp_dir("badckpt");
+  const auto problems = small_problems(2);
+  TrainSettings st = smoke_settings();
+  st.episodes = 4;
+  TrainOptions opt;
+  opt.out_dir = dir.string();
+  opt.threads = 2;
+  train(st, problems, opt);
+  const fs::path ck = dir / "checkpoint.pt";
+  const auto size = fs::file_size(ck);
+  fs::resize_file(ck, size / 2);
+  opt.resume = true;
+  CATCH_CHECK_THROWS_WITH(train(st, problems, opt), Catch::Contains("checkpoint") && Catch::Contains("checkpoint.pt"));
+  CATCH_CHECK_THROWS_WITH(export_checkpoint(ck.string(), (dir / "p.pt").string()), Catch::Contains("checkpoint.pt"));
+  {
+    std::ofstream f(ck, std::ios::trunc);
+    f << "{}";
+  }
+  CATCH_CHECK_THROWS_AS(train(st, problems, opt), std::invalid_argument);
+  CATCH_CHECK_THROWS_WITH(export_checkpoint((dir / "none.pt").string(), (dir / "p.pt").string()),
+                          Catch::Contains("no such file"));
+  fs::remove_all(dir);
+}
