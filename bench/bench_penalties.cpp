@@ -23,7 +23,7 @@ int main(int argc, char** argv) {
   const Candidate candidates[] = {
       {10, 3, 1e-4, 1e-2, false}, {30, 30, 1e-4, 1e-2, false}, {10, 3, 1e-4, 1e-2, true}, {10, 3, 3e-4, 1e-2, true},
       {10, 3, 1e-4, 3e-2, true},  {10, 3, 3e-4, 3e-2, true},   {10, 3, 1e-3, 3e-2, true}, {10, 3, 3e-4, 1e-1, true},
-      {10, 3, 1e-3, 1e-1, true}};
+      {10, 3, 1e-3, 1e-1, true},  {10, 3, 5e-4, 1e-2, true},   {10, 3, 5e-4, 2e-2, true}};
   std::vector<Problem> problems;
   if (argc > 1) {
     problems = load_problem_set(argv[1]);

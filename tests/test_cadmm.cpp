@@ -205,3 +205,35 @@ TEST_CASE("invalid problems are rejected with the bad field named", "[cadmm][err
   CHECK_THROWS_WITH(bad.validate(), Catch::Contains("settings.rho.corridor"));
   CHECK_THROWS_AS(CadmmSolver().step(), std::logic_error);
 }
+
+TEST_CASE("a trajectory-preserving split of a converged chain stays near its fixed point", "[cadmm][split][warmstart]") {
+  const std::uint64_t seed = GENERATE(1, 2, 3, 4);
+  CAPTURE(seed);
+  ChainOptions opt;
+  opt.segments = 8;
+  opt.seed = seed;
+  const Problem pb = make_chain(opt);
+  CadmmSettings st;
+  st.max_iterations = 20000;
+  CadmmSolver solver(st);
+  solver.setup(pb);
+  REQUIRE(solver.solve().success);
+  const int first = solver.info().iterations;
+  const Trajectory before = solver.trajectory();
+  const int seg = 4;
+  const double tau = solver.split_time_fraction(seg, 0.5);
+  CHECK(tau > 0.05);
+  CHECK(tau < 0.95);
+  solver.split({seg, 0.5, tau, 0.0});
+  // Same durations, same polynomial pieces: the trajectory is unchanged (up to the solver's
+  // continuity tolerance at the copies it starts the children from).
+  CHECK(max_position_gap(before, solver.trajectory()) < 2e-3);
+  // With the children's duals warm-started from the parent's forces the chain re-converges in a
+  // fraction of the first solve.
+  while (solver.info().status == SolverStatus::unsolved && solver.info().iterations < 20000) solver.step(1);
+  const int again = solver.info().iterations - first;
+  CAPTURE(first, again);
+  CHECK(solver.result().success);
+  CHECK(again < first / 2);
+  CHECK(solver.trajectory().energy() <= before.energy() * (1 + 1e-3));
+}

@@ -32,7 +32,8 @@ SplitParams decode_action(const Action& raw) {
   auto c = [](float v) { return std::clamp(static_cast<double>(v), -1.0, 1.0); };
   SplitParams p;
   p.spatial_ratio = std::clamp(0.4 * c(raw[1]) + 0.5, 0.1, 0.9);  // clamp: 0.4 * -1 + 0.5 < 0.1 in floating point
-  p.time_ratio = std::clamp(p.spatial_ratio + 0.2 * c(raw[2]), 0.1, 0.9);
+  p.time_offset = 0.2 * c(raw[2]);
+  p.time_ratio = std::clamp(p.spatial_ratio + p.time_offset, 0.1, 0.9);
   p.inflation = std::max(0.0, 0.3 * c(raw[3]));
   return p;
 }
@@ -100,6 +101,13 @@ ResplitEnv::ResplitEnv(const Problem& problem, int k_base, EnvSettings settings)
   observe();
 }
 
+SplitParams ResplitEnv::resolve(int segment, const Action& a) const {
+  SplitParams p = decode_action(a);
+  if (st_.time_ratio_from_arc)
+    p.time_ratio = std::clamp(solver_.split_time_fraction(segment, p.spatial_ratio) + p.time_offset, 0.1, 0.9);
+  return p;
+}
+
 void ResplitEnv::observe() { obs_ = build_observations(solver_.segment_metrics(), n_max_, st_.decision_interval); }
 
 StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_decay) {
@@ -122,7 +130,8 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
     std::vector<Action> eligible = actions;
     const auto& metrics = solver_.segment_metrics();
     for (int j = 0; j < n; ++j) {
-      const SplitParams p = decode_action(actions[j]);
+      if (!(actions[j][0] > st_.gate_threshold)) continue;
+      const SplitParams p = resolve(j, actions[j]);
       const double T = (1.0 + p.inflation) * metrics[j].duration;
       if (std::min(p.time_ratio, 1.0 - p.time_ratio) * T < st_.min_split_duration) eligible[j][0] = -1.0f;
     }
@@ -130,7 +139,7 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
   }
   if (res.split) {
     const int i = *res.split;
-    const SplitParams p = decode_action(actions[i]);
+    const SplitParams p = resolve(i, actions[i]);
     solver_.split({i, p.spatial_ratio, p.time_ratio, p.inflation});
     const auto& m = solver_.segment_metrics();
     const double balance = std::abs(energy_density(m[i]) - energy_density(m[i + 1]));

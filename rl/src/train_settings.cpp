@@ -4,6 +4,7 @@
 #include <functional>
 #include <map>
 #include <stdexcept>
+#include <type_traits>
 
 #include <nlohmann/json.hpp>
 
@@ -26,7 +27,10 @@ template <typename T, typename Getter>
 Field field(Getter ref) {
   return {[ref](const TrainSettings& s) { return json(ref(const_cast<TrainSettings&>(s))); },
           [ref](TrainSettings& s, const json& j, const std::string& path) {
-            if constexpr (std::is_integral_v<T>) {
+            if constexpr (std::is_same_v<T, bool>) {
+              if (!j.is_boolean()) fail(path, "expected true or false");
+              ref(s) = j.get<bool>();
+            } else if constexpr (std::is_integral_v<T>) {
               if (!j.is_number_integer()) fail(path, "expected an integer");
               ref(s) = j.get<T>();
             } else {
@@ -59,6 +63,7 @@ const std::map<std::string, Field>& fields() {
       ATRS_FIELD(double, "env.n_max_factor", s.env.n_max_factor),
       ATRS_FIELD(double, "env.hard_cap_factor", s.env.hard_cap_factor),
       ATRS_FIELD(double, "env.min_split_duration", s.env.min_split_duration),
+      ATRS_FIELD(bool, "env.time_ratio_from_arc", s.env.time_ratio_from_arc),
       ATRS_FIELD(double, "env.reward.progress", s.env.reward.progress),
       ATRS_FIELD(double, "env.reward.step", s.env.reward.step),
       ATRS_FIELD(double, "env.reward.iteration_bonus", s.env.reward.iteration_bonus),

@@ -11,7 +11,12 @@
 // (the paper writes tanh(eps_right - eps_left); raw residuals of 1e-6..1e-2 would make that
 // feature constant, so the log difference is used), eps_left/right = squared boundary residuals.
 // Actions a_i in [-1, 1]^4 = [gate, ratio, bias, inflation] map to r_s = 0.4 a_ratio + 0.5,
-// r_t = clip(r_s + 0.2 a_bias, 0.1, 0.9), eta = max(0, 0.3 a_inf). Election: at most one split per
+// r_t = clip(r_s + 0.2 a_bias, 0.1, 0.9), eta = max(0, 0.3 a_inf). The paper's r_s inside r_t is
+// the neutral time split under constant speed; with time_ratio_from_arc (default) the neutral is
+// the actual time fraction tau(r_s) at which the segment's polynomial reaches the arc-length point
+// r_s, so that a_bias = 0 and a_inf <= 0 split without changing the trajectory (and the solver's
+// dual warm start then keeps a converged chain converged: a split only perturbs by what it
+// changes). Measured: docs/BENCHMARKS.md. Election: at most one split per
 // step, the highest gate above gate_threshold (ties: lowest index) among the segments whose
 // children would both last at least min_split_duration.
 // Reward of agent i: r = r_prog - lambda2 + r_term + [i split] r_act with
@@ -52,6 +57,9 @@ struct EnvSettings {
   double gate_threshold = 0.3;      ///< delta_gate
   double n_max_factor = 1.5;        ///< soft budget N_max = ceil(n_max_factor * N_0), >= 1
   double hard_cap_factor = 2.0;     ///< no split once N >= ceil(hard_cap_factor * N_max)
+  bool time_ratio_from_arc = true;  ///< neutral time ratio = the time fraction of the arc-length
+                                    ///< point (CadmmSolver::split_time_fraction); false: r_s as in
+                                    ///< the paper's formula (exact only at constant speed)
   double min_split_duration = 0.1;  ///< (s) a segment is not split if a child would be shorter: the
                                     ///< x-update scales like T^-5, so tiny segments are ill-conditioned
   RewardWeights reward;
@@ -63,6 +71,7 @@ struct EnvSettings {
 /// Decoded split action of one agent.
 struct SplitParams {
   double spatial_ratio = 0.5, time_ratio = 0.5, inflation = 0.0;
+  double time_offset = 0.0;  ///< 0.2 a_bias: time_ratio = clip(neutral + time_offset, 0.1, 0.9)
 };
 SplitParams decode_action(const Action& a);
 /// Index of the elected agent (highest gate > threshold, lowest index on ties), or none.
@@ -103,6 +112,7 @@ class ResplitEnv {
 
  private:
   void observe();
+  SplitParams resolve(int segment, const Action& a) const;
   EnvSettings st_;
   CadmmSolver solver_;
   int k_base_ = 0;

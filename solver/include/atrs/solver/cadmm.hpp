@@ -147,6 +147,11 @@ class CadmmSolver {
   /// Splits one segment; only the two new segments are factorized, all other state is kept.
   /// Throws std::invalid_argument on an out-of-range segment or ratio.
   void split(const SplitAction& action);
+  /// Normalized time in [0.05, 0.95] of the point at the fraction spatial_ratio of segment's
+  /// current arc length (where split() puts the new knot). A split with time_ratio equal to this
+  /// and no inflation keeps the trajectory (and, through the dual warm start, a converged chain)
+  /// as it is.
+  double split_time_fraction(int segment, double spatial_ratio) const;
 
   const CadmmInfo& info() const;
   const CadmmSettings& settings() const;
