@@ -27,6 +27,10 @@ int main(int argc, char** argv) {
     CLI::App* sub = app.add_subcommand("export", "Export a training checkpoint's actor as a TorchScript policy");
     add(sub, atrs::apps::register_export(*sub));
   }
+  {
+    CLI::App* sub = app.add_subcommand("evaluate", "Compare top, heuristic and the learned policy on problem sets");
+    add(sub, atrs::apps::register_evaluate(*sub));
+  }
 #endif
   {
     CLI::App* sub = app.add_subcommand("config", "Print the default solver (or --train: training) settings");

@@ -16,5 +16,6 @@ Command register_generate(CLI::App& app);
 // Only with ATRS_WITH_TORCH (atrs_rl).
 Command register_train(CLI::App& app);
 Command register_export(CLI::App& app);
+Command register_evaluate(CLI::App& app);
 
 }  // namespace atrs::apps

@@ -1,6 +1,7 @@
 // TorchScript export of the actor and the TorchScript policy. The C++ frontend cannot script a
 // module, so the actor is rebuilt as a torch::jit::Module: its weights registered as parameters
 // and forward() written in TorchScript with define() (checked with Debian's LibTorch 1.13).
+#include <dlfcn.h>
 #include <torch/script.h>
 
 #include <chrono>
@@ -26,6 +27,14 @@ std::string name_of(const std::string& dotted) {
 }
 
 }  // namespace
+
+void set_network_threads(int n) {
+  torch::set_num_threads(std::max(1, n));
+  // OpenBLAS (Debian's libblas alternative) runs its own pool inside every GEMM; looked up at run
+  // time so that another BLAS simply skips the call.
+  using Fn = void (*)(int);
+  if (auto fn = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) fn(std::max(1, n));
+}
 
 const std::vector<std::string>& observation_layout() {
   static const std::vector<std::string> v = {"log10_eps",       "log10_dual_norm", "log10_energy_density",

@@ -1,6 +1,5 @@
 #include "atrs/rl/trainer.hpp"
 
-#include <dlfcn.h>
 #include <omp.h>
 
 #include <algorithm>
@@ -23,6 +22,7 @@
 
 #include "atrs/rl/policy.hpp"
 #include "atrs/rl/td3.hpp"
+#include "atrs/rl/torchscript_policy.hpp"
 #include "atrs/solver/json_io.hpp"
 
 namespace atrs::rl {
@@ -180,14 +180,6 @@ void load_checkpoint_state(const std::string& path, torch::serialize::InputArchi
   }
 }
 
-/// OpenBLAS (Debian's libblas alternative) runs its own thread pool inside every GEMM; the learner
-/// thread must stay on one core so that it does not fight the environment threads. Looked up at
-/// run time: with another BLAS the call is simply skipped.
-void set_blas_threads(int n) {
-  using Fn = void (*)(int);
-  if (auto fn = reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) fn(n);
-}
-
 void check_writable_dir(const std::string& dir) {
   std::error_code ec;
   fs::create_directories(dir, ec);
@@ -321,8 +313,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   omp_set_num_threads(threads);
   // One intra-op thread for the networks: a batch-512 TD3 update takes 8.4 ms on one thread and
   // 23 ms on two of this 2-core machine (atrs_bench_td3); the other cores step environments.
-  torch::set_num_threads(1);
-  set_blas_threads(1);
+  set_network_threads(1);
   const int env_threads = std::max(1, threads - 1);
 
   Td3Agent agent(st.td3, st.seed);
@@ -406,7 +397,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
 
   std::vector<Slot> slots(static_cast<std::size_t>(st.parallel_envs));
   Worker learner;
-  learner.start([] { torch::set_num_threads(1); });  // LibTorch's thread count is per thread too
+  learner.start([] { set_network_threads(1); });  // LibTorch's thread count is per thread too
   learner.wait();
   while (episodes < st.episodes) {
     if (opt.interrupt && opt.interrupt->load()) {

@@ -22,6 +22,11 @@ namespace atrs::rl {
 const std::vector<std::string>& observation_layout();
 const std::vector<std::string>& action_layout();
 
+/// Threads of LibTorch's intra-op pool and of OpenBLAS (when it is the BLAS) for the calling
+/// thread's network work. One is fastest for the batch sizes of inference and of a 512-batch TD3
+/// update on the 2-core machine (atrs_bench_td3, atrs_bench_inference).
+void set_network_threads(int n);
+
 class TorchScriptPolicy final : public Policy {
  public:
   /// Throws std::invalid_argument naming the file and the problem (unreadable, not TorchScript,

@@ -1,0 +1,278 @@
+// atrs evaluate: every method on every instance of one or more problem sets, same solver settings,
+// same decision cadence and budget; results.json (per method, per group and overall),
+// instances.csv (one row per method x instance) and table.md (the paper's Table II layout).
+//
+// Methods: top (fixed structure), heuristic (largest residual, 0.5 / 0.5, no inflation), atrs
+// (the TorchScript policy), atrs-noinflation (the same policy with its inflation head forced to
+// 0: the ablation). Instances run one after another on one solver thread by default, so that
+// wall times compare like with like; the policy runs on one LibTorch thread.
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "atrs/rl/env.hpp"
+#include "atrs/rl/policy.hpp"
+#include "atrs/rl/torchscript_policy.hpp"
+#include "atrs/rl/train_settings.hpp"
+#include "atrs/solver/json_io.hpp"
+#include "commands.hpp"
+
+namespace atrs::apps {
+
+namespace {
+
+std::atomic<bool> g_eval_stop{false};
+extern "C" void on_eval_sigint(int) { g_eval_stop.store(true); }
+
+struct EvaluateOptions {
+  std::vector<std::string> problems;
+  std::string methods = "top,heuristic,atrs";
+  std::string policy;
+  std::string config;
+  std::string out;
+  int threads = 1;
+  int limit = 0;
+};
+
+/// The policy with its inflation head forced to "no inflation" (ablation).
+class NoInflation final : public rl::Policy {
+ public:
+  explicit NoInflation(rl::Policy& inner) : inner_(inner) {}
+  std::vector<rl::Action> act(const std::vector<rl::Observation>& obs) override {
+    auto a = inner_.act(obs);
+    for (auto& x : a) x[3] = -1.0f;
+    return a;
+  }
+
+ private:
+  rl::Policy& inner_;
+};
+
+struct Run {
+  std::string group;
+  std::string file;
+  int index = 0;
+  bool success = false;
+  int iterations = 0, segments = 0, splits = 0;
+  double time_ms = 0, inference_ms = 0, energy = 0, duration = 0;
+};
+
+std::string group_of(const Problem& pb) {
+  try {
+    const auto m = nlohmann::json::parse(pb.meta);
+    std::ostringstream g;
+    const auto& map = m.at("map");
+    g << map.value("kind", std::string("unknown"));
+    if (map.contains("density") && map.value("kind", std::string()) == "perlin") g << '/' << map["density"].get<double>();
+    g << '/' << m.value("length_class", std::string("unknown"));
+    return g.str();
+  } catch (const std::exception&) {
+    return "unknown";
+  }
+}
+
+nlohmann::json summarize(const std::vector<const Run*>& runs) {
+  nlohmann::json j;
+  const auto n = static_cast<double>(runs.size());
+  int ok = 0;
+  double its = 0, time = 0, inf = 0, energy = 0, duration = 0;
+  std::vector<int> all_its;
+  for (const Run* r : runs) {
+    all_its.push_back(r->iterations);
+    its += r->iterations;
+    time += r->time_ms;
+    inf += r->inference_ms;
+    if (r->success) {
+      ++ok;
+      energy += r->energy;
+      duration += r->duration;
+    }
+  }
+  std::sort(all_its.begin(), all_its.end());
+  const double median = all_its.empty() ? 0.0
+                        : all_its.size() % 2 ? all_its[all_its.size() / 2]
+                                             : 0.5 * (all_its[all_its.size() / 2 - 1] + all_its[all_its.size() / 2]);
+  j["count"] = runs.size();
+  j["success_rate"] = n > 0 ? ok / n : 0.0;
+  j["iterations_mean"] = n > 0 ? its / n : 0.0;
+  j["iterations_median"] = median;
+  j["time_ms_mean"] = n > 0 ? time / n : 0.0;
+  j["inference_ms_mean"] = n > 0 ? inf / n : 0.0;
+  j["energy_mean"] = ok > 0 ? nlohmann::json(energy / ok) : nlohmann::json(nullptr);
+  j["duration_mean"] = ok > 0 ? nlohmann::json(duration / ok) : nlohmann::json(nullptr);
+  return j;
+}
+
+void progress_bar(int done, int total) {
+  const int width = 40;
+  const int filled = total > 0 ? done * width / total : width;
+  std::fprintf(stderr, "\r  [%.*s%*s] %d/%d", filled, "########################################", width - filled, "",
+               done, total);
+  if (done == total) std::fprintf(stderr, "\n");
+  std::fflush(stderr);
+}
+
+}  // namespace
+
+Command register_evaluate(CLI::App& app) {
+  auto o = std::make_shared<EvaluateOptions>();
+  app.add_option("-p,--problems", o->problems, "Problem set(s) (atrs-problems/1 JSON)")->required()->check(CLI::ExistingFile);
+  app.add_option("-m,--methods", o->methods, "Comma-separated: top, heuristic, atrs, atrs-noinflation");
+  app.add_option("--policy", o->policy, "TorchScript policy (atrs export) for atrs and atrs-noinflation");
+  app.add_option("-c,--config", o->config, "Training settings JSON whose env (solver, cadence) is used (default: built-in)")
+      ->check(CLI::ExistingFile);
+  app.add_option("-o,--out", o->out, "Output directory (results.json, instances.csv, table.md)")->required();
+  app.add_option("-t,--threads", o->threads, "Solver threads per instance")->check(CLI::Range(0, 256));
+  app.add_option("--limit", o->limit, "Use only the first N instances of each set (0: all)")->check(CLI::NonNegativeNumber);
+  return [o]() {
+    std::vector<std::string> methods;
+    {
+      std::stringstream ss(o->methods);
+      std::string m;
+      while (std::getline(ss, m, ','))
+        if (!m.empty()) methods.push_back(m);
+    }
+    bool needs_policy = false;
+    for (const auto& m : methods) {
+      if (m != "top" && m != "heuristic" && m != "atrs" && m != "atrs-noinflation")
+        throw std::invalid_argument("--methods: unknown method '" + m + "' (top, heuristic, atrs, atrs-noinflation)");
+      needs_policy |= m == "atrs" || m == "atrs-noinflation";
+    }
+    if (methods.empty()) throw std::invalid_argument("--methods: no method given");
+    if (needs_policy && o->policy.empty()) throw std::invalid_argument("--policy: required by the atrs methods");
+    rl::TrainSettings ts = o->config.empty() ? rl::TrainSettings{} : rl::load_train_settings(o->config);
+    rl::EnvSettings env = ts.env;
+    env.solver.num_threads = o->threads;
+    std::unique_ptr<rl::TorchScriptPolicy> learned;
+    if (needs_policy) {
+      rl::set_network_threads(1);
+      learned = std::make_unique<rl::TorchScriptPolicy>(o->policy);
+    }
+
+    struct Item {
+      Problem problem;
+      std::string file;
+      int index;
+    };
+    std::vector<Item> items;
+    for (const auto& f : o->problems) {
+      auto set = load_problem_set(f);
+      if (o->limit > 0 && static_cast<int>(set.size()) > o->limit) set.resize(static_cast<std::size_t>(o->limit));
+      for (std::size_t i = 0; i < set.size(); ++i) items.push_back({std::move(set[i]), f, static_cast<int>(i)});
+    }
+    std::filesystem::create_directories(o->out);
+
+    std::map<std::string, std::vector<Run>> runs;
+    const int total = static_cast<int>(items.size() * methods.size());
+    int done = 0;
+    g_eval_stop.store(false);
+    auto previous = std::signal(SIGINT, on_eval_sigint);
+    std::fprintf(stderr, "evaluate: %zu instances x %zu methods\n", items.size(), methods.size());
+    for (const Item& it : items) {
+      if (g_eval_stop.load()) break;
+      for (const auto& m : methods) {
+        rl::NonePolicy none;
+        rl::HeuristicPolicy heuristic;
+        std::unique_ptr<NoInflation> noinf;
+        rl::Policy* policy = &none;
+        if (m == "heuristic") policy = &heuristic;
+        if (m == "atrs") policy = learned.get();
+        if (m == "atrs-noinflation") policy = (noinf = std::make_unique<NoInflation>(*learned)).get();
+        const double inf0 = learned ? learned->inference_time() : 0.0;
+        const auto t0 = std::chrono::steady_clock::now();
+        rl::ResplitEnv e(it.problem, 0, env);
+        const rl::EpisodeResult r = rl::run_episode(e, *policy);
+        const double wall = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        Run run;
+        run.group = group_of(it.problem);
+        run.file = it.file;
+        run.index = it.index;
+        run.success = r.success;
+        run.iterations = r.iterations;
+        run.segments = r.segments;
+        run.splits = r.splits;
+        run.time_ms = wall;
+        run.inference_ms = learned && m.rfind("atrs", 0) == 0 ? 1e3 * (learned->inference_time() - inf0) : 0.0;
+        run.energy = r.energy;
+        run.duration = e.solver().trajectory().total_duration();
+        runs[m].push_back(run);
+        progress_bar(++done, total);
+      }
+    }
+    std::signal(SIGINT, previous);
+    if (done < total) std::fprintf(stderr, "\nevaluate: interrupted, writing the %d runs done\n", done);
+
+    nlohmann::json res;
+    res["format"] = "atrs-evaluation/1";
+    res["note"] =
+        "iterations_* and time_ms_mean are over all runs (a failure counts with its iteration cap and its time); "
+        "energy_mean and duration_mean are over successful runs only (null when none)";
+    res["problems"] = o->problems;
+    res["policy"] = o->policy;
+    res["solver_threads"] = o->threads;
+    std::vector<std::string> groups;
+    for (const auto& m : methods) {
+      std::vector<const Run*> all;
+      std::map<std::string, std::vector<const Run*>> by_group;
+      for (const Run& r : runs[m]) {
+        all.push_back(&r);
+        by_group[r.group].push_back(&r);
+      }
+      res["methods"][m]["overall"] = summarize(all);
+      for (const auto& [g, v] : by_group) {
+        res["methods"][m]["groups"][g] = summarize(v);
+        if (std::find(groups.begin(), groups.end(), g) == groups.end()) groups.push_back(g);
+      }
+    }
+    namespace fs = std::filesystem;
+    write_text_file((fs::path(o->out) / "results.json").string(), res.dump(2) + "\n");
+    std::ostringstream csv;
+    csv << "method,file,index,group,success,iterations,time_ms,inference_ms,energy,duration,segments,splits\n";
+    for (const auto& m : methods)
+      for (const Run& r : runs[m]) {
+        char row[512];
+        std::snprintf(row, sizeof row, "%s,%s,%d,%s,%d,%d,%.4f,%.4f,%.8g,%.6f,%d,%d\n", m.c_str(), r.file.c_str(), r.index,
+                      r.group.c_str(), r.success ? 1 : 0, r.iterations, r.time_ms, r.inference_ms, r.energy, r.duration,
+                      r.segments, r.splits);
+        csv << row;
+      }
+    write_text_file((fs::path(o->out) / "instances.csv").string(), csv.str());
+    std::ostringstream md;
+    md << "| setting |";
+    for (const auto& m : methods) md << ' ' << m << " Iter. | Time (ms) | Cost | SR |";
+    md << "\n|---|";
+    for (std::size_t k = 0; k < methods.size(); ++k) md << "---|---|---|---|";
+    md << '\n';
+    std::sort(groups.begin(), groups.end());
+    groups.push_back("overall");
+    for (const auto& g : groups) {
+      md << "| " << g << " |";
+      for (const auto& m : methods) {
+        const auto& s = g == "overall" ? res["methods"][m]["overall"] : res["methods"][m]["groups"][g];
+        char cell[200];
+        const double energy = s["energy_mean"].is_null() ? NAN : s["energy_mean"].get<double>();
+        std::snprintf(cell, sizeof cell, " %.0f | %.1f | %.3f | %.2f |", s["iterations_mean"].get<double>(),
+                      s["time_ms_mean"].get<double>(), energy, s["success_rate"].get<double>());
+        md << cell;
+      }
+      md << '\n';
+    }
+    md << "\nIter. and Time: means over all runs (failures at the cap); Cost = mean energy of the successful runs; "
+          "SR = success rate.\n";
+    write_text_file((fs::path(o->out) / "table.md").string(), md.str());
+    std::printf("%s", md.str().c_str());
+    return done < total ? 130 : 0;
+  };
+}
+
+}  // namespace atrs::apps
