@@ -16,8 +16,9 @@ catch_discover_tests(atrs_tests)
 
 if(TARGET atrs_rl)
   # LibTorch tests in their own binary: the main suite stays torch-free and fast to build.
-  add_executable(atrs_rl_tests main.cpp test_rl_networks.cpp test_rl_train.cpp)
-  target_link_libraries(atrs_rl_tests PRIVATE atrs_rl atrs_solver_io Catch2::Catch2)
-  target_compile_definitions(atrs_rl_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_executable(atrs_rl_tests main.cpp test_rl_networks.cpp test_rl_train.cpp test_cli_rl.cpp)
+  target_link_libraries(atrs_rl_tests PRIVATE atrs_rl atrs_solver_io Catch2::Catch2 nlohmann_json::nlohmann_json)
+  target_compile_definitions(atrs_rl_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ATRS_BINARY="$<TARGET_FILE:atrs>")
+  add_dependencies(atrs_rl_tests atrs)
   catch_discover_tests(atrs_rl_tests)
 endif()
