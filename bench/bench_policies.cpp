@@ -88,6 +88,7 @@ int main(int argc, char** argv) {
       const EpisodeResult r = run_episode(env, *policy);
       ok += r.success;
       its += r.iterations;
+      if (std::getenv("ATRS_PER_INSTANCE")) std::fprintf(stderr, "%s\t%zu\t%d\t%d\n", name.c_str(), k, r.iterations, r.success ? 1 : 0);
       splits += r.splits;
       energy += r.energy;
     }

@@ -1,4 +1,5 @@
-// Cost of one TD3 update (batch and hidden width of configs/train.json) at 1 and 2 threads.
+// Cost of one TD3 update (batch and hidden width of configs/train.json) for LibTorch and OpenBLAS
+// thread counts of 1 and 2.
 // Prints a markdown table (median of 30 updates after 5 warm-up updates).
 //   atrs_bench_td3 [batch]
 #include <algorithm>
@@ -7,7 +8,10 @@
 #include <cstdlib>
 #include <vector>
 
+#include <string>
+
 #include "atrs/rl/td3.hpp"
+#include "atrs/rl/torchscript_policy.hpp"
 
 int main(int argc, char** argv) {
   atrs::rl::Td3Settings st;
@@ -22,9 +26,13 @@ int main(int argc, char** argv) {
     t.reward = static_cast<float>(rng.uniform(-1, 1));
     buf.push(t);
   }
-  std::printf("| threads | batch | ms per update (median) |\n|---|---|---|\n");
-  for (int threads : {1, 2}) {
-    torch::set_num_threads(threads);
+  std::printf("| LibTorch threads | OpenBLAS threads | batch | ms per update (median) |\n|---|---|---|---|\n");
+  struct Config {
+    int torch_threads, blas_threads;  // blas 0: OpenBLAS's default (all cores)
+  };
+  for (const Config c : {Config{1, 1}, Config{1, 0}, Config{2, 0}, Config{2, 1}}) {
+    atrs::rl::set_network_threads(c.blas_threads > 0 ? c.blas_threads : 2);
+    torch::set_num_threads(c.torch_threads);
     atrs::rl::Td3Agent agent(st, 1);
     std::vector<double> ms;
     for (int r = 0; r < 35; ++r) {
@@ -34,7 +42,8 @@ int main(int argc, char** argv) {
       if (r >= 5) ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
     std::nth_element(ms.begin(), ms.begin() + ms.size() / 2, ms.end());
-    std::printf("| %d | %d | %.2f |\n", threads, st.batch_size, ms[ms.size() / 2]);
+    std::printf("| %d | %s | %d | %.2f |\n", c.torch_threads, c.blas_threads > 0 ? std::to_string(c.blas_threads).c_str() : "default (2)",
+                st.batch_size, ms[ms.size() / 2]);
   }
   return 0;
 }
