@@ -12,6 +12,7 @@
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <sstream>
@@ -42,6 +43,7 @@ struct EvaluateOptions {
   std::string out;
   int threads = 1;
   int limit = 0;
+  int trace_instance = 0;
 };
 
 /// The policy with its inflation head forced to "no inflation" (ablation).
@@ -133,6 +135,9 @@ Command register_evaluate(CLI::App& app) {
       ->check(CLI::ExistingFile);
   app.add_option("-o,--out", o->out, "Output directory (results.json, instances.csv, table.md)")->required();
   app.add_option("-t,--threads", o->threads, "Solver threads per instance")->check(CLI::Range(0, 256));
+  app.add_option("--trace-instance", o->trace_instance,
+                 "Instance (index over all sets, in order) whose convergence every method records in convergence.csv")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--limit", o->limit, "Use only the first N instances of each set (0: all)")->check(CLI::NonNegativeNumber);
   return [o]() {
     std::vector<std::string> methods;
@@ -178,7 +183,10 @@ Command register_evaluate(CLI::App& app) {
     g_eval_stop.store(false);
     auto previous = std::signal(SIGINT, on_eval_sigint);
     std::fprintf(stderr, "evaluate: %zu instances x %zu methods\n", items.size(), methods.size());
-    for (const Item& it : items) {
+    std::ostringstream trace;
+    trace << "method,iteration,max_eps,primal_residual,segments\n";
+    for (std::size_t item = 0; item < items.size(); ++item) {
+      const Item& it = items[item];
       if (g_eval_stop.load()) break;
       for (const auto& m : methods) {
         rl::NonePolicy none;
@@ -191,7 +199,16 @@ Command register_evaluate(CLI::App& app) {
         const double inf0 = learned ? learned->inference_time() : 0.0;
         const auto t0 = std::chrono::steady_clock::now();
         rl::ResplitEnv e(it.problem, 0, env);
-        const rl::EpisodeResult r = rl::run_episode(e, *policy);
+        std::function<void(const rl::ResplitEnv&)> record;
+        if (static_cast<int>(item) == o->trace_instance)
+          record = [&](const rl::ResplitEnv& env_now) {
+            char row[200];
+            std::snprintf(row, sizeof row, "%s,%d,%.6e,%.6e,%d\n", m.c_str(), env_now.iterations(),
+                          std::pow(10.0, env_now.observations().front()[6]), env_now.solver().info().primal_residual,
+                          env_now.num_segments());
+            trace << row;
+          };
+        const rl::EpisodeResult r = rl::run_episode(e, *policy, record);
         const double wall = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
         Run run;
         run.group = group_of(it.problem);
@@ -247,6 +264,7 @@ Command register_evaluate(CLI::App& app) {
         csv << row;
       }
     write_text_file((fs::path(o->out) / "instances.csv").string(), csv.str());
+    write_text_file((fs::path(o->out) / "convergence.csv").string(), trace.str());
     std::ostringstream md;
     md << "| setting |";
     for (const auto& m : methods) md << ' ' << m << " Iter. | Time (ms) | Cost | SR |";

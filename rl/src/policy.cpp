@@ -16,12 +16,14 @@ std::vector<Action> HeuristicPolicy::act(const std::vector<Observation>& obs) {
   return a;
 }
 
-EpisodeResult run_episode(ResplitEnv& env, Policy& policy) {
+EpisodeResult run_episode(ResplitEnv& env, Policy& policy, const std::function<void(const ResplitEnv&)>& on_step) {
   EpisodeResult r;
+  if (on_step) on_step(env);
   while (!env.done()) {
     const StepResult s = env.step(policy.act(env.observations()));
     r.splits += s.split ? 1 : 0;
     r.success = s.success;
+    if (on_step) on_step(env);
   }
   const CadmmSolver& solver = env.solver();
   r.iterations = solver.info().iterations;

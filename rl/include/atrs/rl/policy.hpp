@@ -3,6 +3,7 @@
 // segment with the largest residual at 0.5 / 0.5 without inflation at every decision step), and,
 // in atrs_rl, the learned TorchScript policy. All share the env's cadence and iteration budget.
 
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -38,7 +39,8 @@ struct EpisodeResult {
   double solve_time = 0.0;  ///< s, solver time of the episode
 };
 
-/// Runs the env to its end with the policy.
-EpisodeResult run_episode(ResplitEnv& env, Policy& policy);
+/// Runs the env to its end with the policy; `on_step` (optional) sees the env after its first
+/// interval and after every decision step.
+EpisodeResult run_episode(ResplitEnv& env, Policy& policy, const std::function<void(const ResplitEnv&)>& on_step = {});
 
 }  // namespace atrs::rl
