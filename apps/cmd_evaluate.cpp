@@ -27,6 +27,7 @@
 #include "atrs/rl/train_settings.hpp"
 #include "atrs/solver/json_io.hpp"
 #include "commands.hpp"
+#include "progress.hpp"
 
 namespace atrs::apps {
 
@@ -113,15 +114,6 @@ nlohmann::json summarize(const std::vector<const Run*>& runs) {
   j["energy_mean"] = ok > 0 ? nlohmann::json(energy / ok) : nlohmann::json(nullptr);
   j["duration_mean"] = ok > 0 ? nlohmann::json(duration / ok) : nlohmann::json(nullptr);
   return j;
-}
-
-void progress_bar(int done, int total) {
-  const int width = 40;
-  const int filled = total > 0 ? done * width / total : width;
-  std::fprintf(stderr, "\r  [%.*s%*s] %d/%d", filled, "########################################", width - filled, "",
-               done, total);
-  if (done == total) std::fprintf(stderr, "\n");
-  std::fflush(stderr);
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include "atrs/envgen/generator.hpp"
 #include "atrs/solver/json_io.hpp"
 #include "commands.hpp"
+#include "progress.hpp"
 
 namespace atrs::apps {
 
@@ -30,15 +31,6 @@ struct GenerateOptions {
   std::string out;
   std::string map_out;
 };
-
-void progress_bar(int done, int total) {
-  const int width = 40;
-  const int filled = total > 0 ? done * width / total : width;
-  std::fprintf(stderr, "\r  [%.*s%*s] %d/%d", filled, "########################################", width - filled, "",
-               done, total);
-  if (done == total) std::fprintf(stderr, "\n");
-  std::fflush(stderr);
-}
 
 }  // namespace
 

@@ -4,8 +4,6 @@
 
 namespace atrs::rl {
 
-namespace {
-
 std::int64_t to_i64(std::uint64_t v) {
   std::int64_t r;
   std::memcpy(&r, &v, sizeof r);
@@ -16,6 +14,8 @@ std::uint64_t to_u64(std::int64_t v) {
   std::memcpy(&r, &v, sizeof r);
   return r;
 }
+
+namespace {
 
 void save_module(torch::serialize::OutputArchive& ar, const std::string& key, const torch::nn::Module& m) {
   torch::serialize::OutputArchive sub;
@@ -112,13 +112,14 @@ UpdateInfo Td3Agent::update(const Batch& batch) {
   return info;
 }
 
+std::vector<std::pair<std::string, torch::nn::Module*>> Td3Agent::modules() {
+  return {{"actor", actor_.get()},       {"actor_target", actor_t_.get()},     {"critic1", q1_.get()},
+          {"critic2", q2_.get()},        {"critic1_target", q1_t_.get()},      {"critic2_target", q2_t_.get()}};
+}
+
 void Td3Agent::save(torch::serialize::OutputArchive& ar) const {
-  save_module(ar, "actor", *actor_);
-  save_module(ar, "actor_target", *actor_t_);
-  save_module(ar, "critic1", *q1_);
-  save_module(ar, "critic2", *q2_);
-  save_module(ar, "critic1_target", *q1_t_);
-  save_module(ar, "critic2_target", *q2_t_);
+  // modules() hands out mutable pointers for load(); saving only reads through them.
+  for (const auto& [key, m] : const_cast<Td3Agent*>(this)->modules()) save_module(ar, key, *m);
   torch::serialize::OutputArchive ao, co;
   actor_opt_->save(ao);
   critic_opt_->save(co);
@@ -129,12 +130,7 @@ void Td3Agent::save(torch::serialize::OutputArchive& ar) const {
 }
 
 void Td3Agent::load(torch::serialize::InputArchive& ar) {
-  load_module(ar, "actor", *actor_);
-  load_module(ar, "actor_target", *actor_t_);
-  load_module(ar, "critic1", *q1_);
-  load_module(ar, "critic2", *q2_);
-  load_module(ar, "critic1_target", *q1_t_);
-  load_module(ar, "critic2_target", *q2_t_);
+  for (const auto& [key, m] : modules()) load_module(ar, key, *m);
   torch::serialize::InputArchive ao, co;
   ar.read("actor_optimizer", ao);
   ar.read("critic_optimizer", co);

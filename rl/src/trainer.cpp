@@ -39,16 +39,6 @@ constexpr const char* kLogHeader =
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-std::int64_t to_i64(std::uint64_t v) {
-  std::int64_t r;
-  std::memcpy(&r, &v, sizeof r);
-  return r;
-}
-std::uint64_t to_u64(std::int64_t v) {
-  std::uint64_t r;
-  std::memcpy(&r, &v, sizeof r);
-  return r;
-}
 
 /// Instance of episode k: epoch-wise permutations of the set, fixed by the seed.
 int instance_of_episode(int k, int n, std::uint64_t seed) {

@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <torch/torch.h>
@@ -22,6 +23,10 @@
 #include "atrs/rl/train_settings.hpp"
 
 namespace atrs::rl {
+
+/// Bit-exact uint64 <-> int64 (LibTorch archives hold int64 tensors; generator states are uint64).
+std::int64_t to_i64(std::uint64_t v);
+std::uint64_t to_u64(std::int64_t v);
 
 /// A batch as tensors: obs (B, 11), act (B, 4), reward (B, 1), next_obs (B, 11), done (B, 1).
 struct Batch {
@@ -57,6 +62,8 @@ class Td3Agent {
   void load(torch::serialize::InputArchive& archive);
 
  private:
+  /// The six networks with their archive keys.
+  std::vector<std::pair<std::string, torch::nn::Module*>> modules();
   Td3Settings st_;
   Actor actor_{nullptr}, actor_t_{nullptr};
   Critic q1_{nullptr}, q2_{nullptr}, q1_t_{nullptr}, q2_t_{nullptr};
