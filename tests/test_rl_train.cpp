@@ -294,6 +294,18 @@ CATCH_TEST_CASE("resuming from a checkpoint gives the weights of an uninterrupte
   std::getline(log, line);
   while (std::getline(log, line)) eps.push_back(line.substr(0, line.find(',')));
   CATCH_CHECK(eps == std::vector<std::string>{"4", "8", "12", "16"});
+  // wall_s keeps counting across the resume (a plausible number of seconds, not garbage).
+  {
+    std::ifstream again(b / "log.csv");
+    std::getline(again, line);
+    double last_wall = 0;
+    while (std::getline(again, line)) {
+      const auto c1 = line.find(',');
+      last_wall = std::stod(line.substr(c1 + 1, line.find(',', c1 + 1) - c1 - 1));
+    }
+    CATCH_CHECK(last_wall > 0.0);
+    CATCH_CHECK(last_wall < 600.0);
+  }
 
   // A changed setting (other than episodes) is refused on resume, naming the reason.
   TrainSettings other = smoke_settings();

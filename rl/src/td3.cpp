@@ -15,6 +15,12 @@ std::uint64_t to_u64(std::int64_t v) {
   return r;
 }
 
+torch::Tensor read_tensor(torch::serialize::InputArchive& ar, const std::string& key) {
+  torch::Tensor t;
+  ar.read(key, t);
+  return t;
+}
+
 namespace {
 
 void save_module(torch::serialize::OutputArchive& ar, const std::string& key, const torch::nn::Module& m) {
@@ -136,11 +142,8 @@ void Td3Agent::load(torch::serialize::InputArchive& ar) {
   ar.read("critic_optimizer", co);
   actor_opt_->load(ao);
   critic_opt_->load(co);
-  torch::Tensor t;
-  ar.read("updates", t);
-  updates_ = t.item<std::int64_t>();
-  ar.read("noise_rng", t);
-  noise_rng_.set_state(to_u64(t.item<std::int64_t>()));
+  updates_ = read_tensor(ar, "updates").item<std::int64_t>();
+  noise_rng_.set_state(to_u64(read_tensor(ar, "noise_rng").item<std::int64_t>()));
 }
 
 }  // namespace atrs::rl

@@ -133,12 +133,9 @@ void load_checkpoint_state(const std::string& path, torch::serialize::InputArchi
     torch::serialize::InputArchive agent_ar;
     ar.read("agent", agent_ar);
     agent.load(agent_ar);
-    torch::Tensor obs, act, rew, next, done, t;
-    ar.read("buffer_obs", obs);
-    ar.read("buffer_act", act);
-    ar.read("buffer_reward", rew);
-    ar.read("buffer_next_obs", next);
-    ar.read("buffer_done", done);
+    torch::Tensor obs = read_tensor(ar, "buffer_obs"), act = read_tensor(ar, "buffer_act"),
+                  rew = read_tensor(ar, "buffer_reward"), next = read_tensor(ar, "buffer_next_obs"),
+                  done = read_tensor(ar, "buffer_done");
     const std::int64_t n = obs.size(0);
     if (obs.size(1) != kObsDim || act.size(0) != n || act.size(1) != kActDim || rew.size(0) != n ||
         next.size(0) != n || done.size(0) != n)
@@ -153,14 +150,10 @@ void load_checkpoint_state(const std::string& path, torch::serialize::InputArchi
       tr.done = done.data_ptr<float>()[k] > 0.5f;
       buffer.push(tr);
     }
-    ar.read("episodes", t);
-    c.episodes = static_cast<int>(t.item<std::int64_t>());
-    ar.read("wall_time", t);
-    c.wall_time = t.item<double>();
-    ar.read("action_rng", t);
-    c.action_rng = to_u64(t.item<std::int64_t>());
-    ar.read("sample_rng", t);
-    c.sample_rng = to_u64(t.item<std::int64_t>());
+    c.episodes = static_cast<int>(read_tensor(ar, "episodes").item<std::int64_t>());
+    c.wall_time = read_tensor(ar, "wall_time").item<double>();
+    c.action_rng = to_u64(read_tensor(ar, "action_rng").item<std::int64_t>());
+    c.sample_rng = to_u64(read_tensor(ar, "sample_rng").item<std::int64_t>());
     c.log = read_string(ar, "log");
   } catch (const c10::Error& e) {
     throw std::invalid_argument("checkpoint " + path + ": corrupt (" +

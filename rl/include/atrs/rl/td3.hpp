@@ -28,6 +28,11 @@ namespace atrs::rl {
 std::int64_t to_i64(std::uint64_t v);
 std::uint64_t to_u64(std::int64_t v);
 
+/// Reads one tensor into a fresh tensor. (InputArchive::read into a defined tensor calls set_(),
+/// which keeps the old dtype and reinterprets the bits: a double read into an int64 tensor came
+/// back as its bit pattern.)
+torch::Tensor read_tensor(torch::serialize::InputArchive& ar, const std::string& key);
+
 /// A batch as tensors: obs (B, 11), act (B, 4), reward (B, 1), next_obs (B, 11), done (B, 1).
 struct Batch {
   torch::Tensor obs, act, reward, next_obs, done;
