@@ -5,20 +5,19 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
-#include <cstring>
 #include <exception>
 #include <filesystem>
 #include <fstream>
-#include <condition_variable>
 #include <functional>
-#include <mutex>
-#include <thread>
-#include <utility>
 #include <memory>
+#include <mutex>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
+#include <utility>
 
 #include "atrs/rl/policy.hpp"
 #include "atrs/rl/td3.hpp"
@@ -294,8 +293,9 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
 
   const int threads = opt.threads > 0 ? opt.threads : std::max(1, omp_get_num_procs());
   omp_set_num_threads(threads);
-  // One intra-op thread for the networks: a batch-512 TD3 update takes 8.4 ms on one thread and
-  // 23 ms on two of this 2-core machine (atrs_bench_td3); the other cores step environments.
+  // One LibTorch and one OpenBLAS thread for the networks: with two LibTorch threads a batch-512
+  // TD3 update is 3-4x slower on the 2-core machine (atrs_bench_td3, docs/BENCHMARKS.md); the
+  // other cores step environments.
   set_network_threads(1);
   const int env_threads = std::max(1, threads - 1);
 
