@@ -11,14 +11,15 @@ policy=${2:-data/models/atrs_policy.pt}
 atrs=build/apps/atrs
 dir=runs/paper_table
 mkdir -p "$dir"
-sets=()
+sets_a=()
+sets_bc=()
 seed=201
 for density in 0.2 0.3 0.4; do
   for length in short medium long; do
     f="$dir/perlin_${density}_${length}.json"
     [ -f "$f" ] || "$atrs" generate --map perlin --density "$density" --length "$length" --count "$count" \
       --seed "$seed" --out "$f" 2>/dev/null
-    sets+=("$f")
+    sets_a+=("$f")
     seed=$((seed + 1))
   done
 done
@@ -28,10 +29,14 @@ for kind in forest:211 maze:221; do
   for length in short medium long; do
     f="$dir/${k}_${length}.json"
     [ -f "$f" ] || "$atrs" generate --map "$k" --length "$length" --count "$count" --seed "$s" --out "$f" 2>/dev/null
-    sets+=("$f")
+    sets_bc+=("$f")
     s=$((s + 1))
   done
 done
-"$atrs" evaluate --problems "${sets[@]}" --methods top,heuristic,atrs,atrs-noinflation --policy "$policy" \
-  --out "$dir/eval"
-/usr/bin/python3 scripts/plot_eval.py "$dir/eval" --out "$dir/eval/fig"
+# Two single-threaded evaluations side by side (Map A; Maps B and C), one per core.
+methods=top,heuristic,atrs,atrs-noinflation
+"$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --out "$dir/eval_a" 2>"$dir/eval_a.log" &
+"$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --out "$dir/eval_bc" 2>"$dir/eval_bc.log" &
+wait
+/usr/bin/python3 scripts/plot_eval.py "$dir/eval_a" --out "$dir/eval_a/fig" --title "Map A (held-out)"
+/usr/bin/python3 scripts/plot_eval.py "$dir/eval_bc" --out "$dir/eval_bc/fig" --title "Maps B and C (never seen in training)"
