@@ -125,13 +125,16 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
 
   const int hard_cap = static_cast<int>(std::ceil(st_.hard_cap_factor * n_max_));
   double r_act = 0.0;
+  std::vector<SplitParams> params;
   if (n < hard_cap) {
     // Agents whose split would create a too-short child do not take part in the election.
     std::vector<Action> eligible = actions;
+    params.resize(n);
     const auto& metrics = solver_.segment_metrics();
     for (int j = 0; j < n; ++j) {
       if (!(actions[j][0] > st_.gate_threshold)) continue;
-      const SplitParams p = resolve(j, actions[j]);
+      params[j] = resolve(j, actions[j]);
+      const SplitParams& p = params[j];
       const double T = (1.0 + p.inflation) * metrics[j].duration;
       if (std::min(p.time_ratio, 1.0 - p.time_ratio) * T < st_.min_split_duration) eligible[j][0] = -1.0f;
     }
@@ -139,7 +142,7 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
   }
   if (res.split) {
     const int i = *res.split;
-    const SplitParams p = resolve(i, actions[i]);
+    const SplitParams p = params[i];  // resolved above: the elected gate is above the threshold
     solver_.split({i, p.spatial_ratio, p.time_ratio, p.inflation});
     const auto& m = solver_.segment_metrics();
     const double balance = std::abs(energy_density(m[i]) - energy_density(m[i + 1]));

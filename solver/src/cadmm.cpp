@@ -563,10 +563,18 @@ void CadmmSolver::split(const SplitAction& a) {
   // New knot at the fraction r_s of the current polynomial's arc length.
   const double tau = arc_fraction_to_time(old_d.C, a.spatial_ratio);
   const double grow = 1.0 + a.inflation;
-  State knot;
-  knot.p = (basis_derivative(tau, 0) * old_d.C).transpose();
-  knot.v = (basis_derivative(tau, 1) * old_d.C).transpose() / (T * grow);
-  knot.a = (basis_derivative(tau, 2) * old_d.C).transpose() / (T * T * grow * grow);
+  // The parent's physical state at normalized time t (duration T).
+  auto parent_state = [&](double t) {
+    State st;
+    st.p = (basis_derivative(t, 0) * old_d.C).transpose();
+    st.v = (basis_derivative(t, 1) * old_d.C).transpose() / T;
+    st.a = (basis_derivative(t, 2) * old_d.C).transpose() / (T * T);
+    return st;
+  };
+  const State exact_knot = parent_state(tau);
+  State knot = exact_knot;  // velocity and acceleration rescaled for the inflated durations
+  knot.v /= grow;
+  knot.a /= grow * grow;
   const double TL = grow * T * a.time_ratio, TR = grow * T * (1.0 - a.time_ratio);
 
   // Outer boundary states of the old segment (unscaled from its knot copies).
@@ -614,17 +622,6 @@ void CadmmSolver::split(const SplitAction& a) {
     const int k = std::min(K - 2, static_cast<int>(x));
     const double f = x - k;
     return ((1.0 - f) * W.row(k) + f * W.row(k + 1)).eval();
-  };
-  State exact_knot;
-  exact_knot.p = knot.p;
-  exact_knot.v = (basis_derivative(tau, 1) * old_d.C).transpose() / T;
-  exact_knot.a = (basis_derivative(tau, 2) * old_d.C).transpose() / (T * T);
-  auto parent_state = [&](double t) {
-    State st;
-    st.p = (basis_derivative(t, 0) * old_d.C).transpose();
-    st.v = (basis_derivative(t, 1) * old_d.C).transpose() / T;
-    st.a = (basis_derivative(t, 2) * old_d.C).transpose() / (T * T);
-    return st;
   };
   const State p0 = parent_state(0.0), p1 = parent_state(1.0);
   const NormalizedCorridor& nc = I.corridors[old_m.corridor];
