@@ -4,7 +4,9 @@
 //
 // Methods: top (fixed structure), heuristic (largest residual, 0.5 / 0.5, no inflation), atrs
 // (the TorchScript policy), atrs-noinflation (the same policy with its inflation head forced to
-// 0: the ablation). Instances run one after another on one solver thread by default, so that
+// 0: the ablation), rule (the fixed rule rl::RulePolicy: split the segment of highest energy
+// density at its midpoint with full inflation while N < N_max; the trainer's demonstration
+// teacher, so ATRS can be compared with the rule it started from). Instances run one after another on one solver thread by default, so that
 // wall times compare like with like; the policy runs on one LibTorch thread.
 #include <atomic>
 #include <chrono>
@@ -121,7 +123,7 @@ nlohmann::json summarize(const std::vector<const Run*>& runs) {
 Command register_evaluate(CLI::App& app) {
   auto o = std::make_shared<EvaluateOptions>();
   app.add_option("-p,--problems", o->problems, "Problem set(s) (atrs-problems/1 JSON)")->required()->check(CLI::ExistingFile);
-  app.add_option("-m,--methods", o->methods, "Comma-separated: top, heuristic, atrs, atrs-noinflation");
+  app.add_option("-m,--methods", o->methods, "Comma-separated: top, heuristic, rule, atrs, atrs-noinflation");
   app.add_option("--policy", o->policy, "TorchScript policy (atrs export) for atrs and atrs-noinflation");
   app.add_option("-c,--config", o->config, "Training settings JSON whose env (solver, cadence) is used (default: built-in)")
       ->check(CLI::ExistingFile);
@@ -141,8 +143,8 @@ Command register_evaluate(CLI::App& app) {
     }
     bool needs_policy = false;
     for (const auto& m : methods) {
-      if (m != "top" && m != "heuristic" && m != "atrs" && m != "atrs-noinflation")
-        throw std::invalid_argument("--methods: unknown method '" + m + "' (top, heuristic, atrs, atrs-noinflation)");
+      if (m != "top" && m != "heuristic" && m != "rule" && m != "atrs" && m != "atrs-noinflation")
+        throw std::invalid_argument("--methods: unknown method '" + m + "' (top, heuristic, rule, atrs, atrs-noinflation)");
       needs_policy |= m == "atrs" || m == "atrs-noinflation";
     }
     if (methods.empty()) throw std::invalid_argument("--methods: no method given");
@@ -183,9 +185,11 @@ Command register_evaluate(CLI::App& app) {
       for (const auto& m : methods) {
         rl::NonePolicy none;
         rl::HeuristicPolicy heuristic;
+        rl::RulePolicy rule;
         std::unique_ptr<NoInflation> noinf;
         rl::Policy* policy = &none;
         if (m == "heuristic") policy = &heuristic;
+        if (m == "rule") policy = &rule;
         if (m == "atrs") policy = learned.get();
         if (m == "atrs-noinflation") policy = (noinf = std::make_unique<NoInflation>(*learned)).get();
         const double inf0 = learned ? learned->inference_time() : 0.0;

@@ -63,6 +63,7 @@ Command register_train(CLI::App& app) {
     opt.resume = o->resume;
     opt.threads = o->threads;
     opt.interrupt = &g_stop;
+    opt.on_message = [](const std::string& m) { std::fprintf(stderr, "\ntrain: %s\n", m.c_str()); };
     opt.progress = [](const rl::TrainProgress& p) {
       std::fprintf(stderr,
                    "train: %6d/%d episodes  success %5.1f%%  iterations %7.1f (fixed %7.1f, ratio %.3f)  reward %8.3f  "

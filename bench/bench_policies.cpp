@@ -22,14 +22,14 @@ namespace {
 /// spatial/time ratio 0.5 and inflation `eta`, at most `max_splits` times.
 class StagnationRule final : public Policy {
  public:
-  StagnationRule(double slope, double min_log_eps, double eta, int max_splits)
-      : slope_(slope), min_log_eps_(min_log_eps), eta_(eta), max_splits_(max_splits) {}
+  StagnationRule(double slope, double min_log_eps, double eta, int max_splits, int key = 0)
+      : slope_(slope), min_log_eps_(min_log_eps), eta_(eta), max_splits_(max_splits), key_(key) {}
   std::vector<Action> act(const std::vector<Observation>& obs) override {
     std::vector<Action> a = NonePolicy().act(obs);
     if (obs.empty() || splits_ >= max_splits_) return a;
     int w = 0;
     for (int i = 1; i < static_cast<int>(obs.size()); ++i)
-      if (obs[i][0] > obs[w][0]) w = i;
+      if (obs[i][key_] > obs[w][key_]) w = i;
     if (obs[w][3] > slope_ && obs[w][0] > min_log_eps_) {
       a[w] = Action{1.0f, 0.0f, 0.0f, static_cast<float>(eta_ / 0.3)};
       ++splits_;
@@ -40,7 +40,7 @@ class StagnationRule final : public Policy {
 
  private:
   double slope_, min_log_eps_, eta_;
-  int max_splits_, splits_ = 0;
+  int max_splits_, key_, splits_ = 0;
 };
 
 }  // namespace
@@ -58,9 +58,13 @@ int main(int argc, char** argv) {
   std::printf("| policy | decision interval | successes | mean iterations | mean splits | mean energy |\n|---|---|---|---|---|---|\n");
   NonePolicy none;
   HeuristicPolicy heuristic;
-  std::vector<std::pair<std::string, Policy*>> policies = {{"none (TOP)", &none}, {"heuristic", &heuristic}};
+  RulePolicy rule;  // the trainer's teacher (defaults: energy density, eta 0.3, until N_max)
+  std::vector<std::pair<std::string, Policy*>> policies = {
+      {"none (TOP)", &none}, {"heuristic", &heuristic}, {"rule (RulePolicy defaults)", &rule}};
   std::vector<std::unique_ptr<StagnationRule>> rules;
-  // Rules: ATRS_RULES="slope,min_log_eps,eta,max_splits;..." (for example "-0.1,-6,0.2,3").
+  // Rules: ATRS_RULES="slope,min_log_eps,eta,max_splits[,key];..." (for example "-0.1,-6,0.2,3"):
+  // key is the observation entry that elects the segment (0 = log10 eps_i, 1 = log10 ||y_i||,
+  // 2 = energy density J_i/T_i).
   if (const char* env_rules = std::getenv("ATRS_RULES")) {
     std::string all = env_rules;
     std::size_t pos = 0;
@@ -68,11 +72,12 @@ int main(int argc, char** argv) {
       const std::size_t end = std::min(all.find(';', pos), all.size());
       const std::string item = all.substr(pos, end - pos);
       double sl = 0, le = 0, eta = 0;
-      int ms = 0;
-      if (std::sscanf(item.c_str(), "%lf,%lf,%lf,%d", &sl, &le, &eta, &ms) == 4) {
-        rules.push_back(std::make_unique<StagnationRule>(sl, le, eta, ms));
+      int ms = 0, key = 0;
+      if (std::sscanf(item.c_str(), "%lf,%lf,%lf,%d,%d", &sl, &le, &eta, &ms, &key) >= 4) {
+        rules.push_back(std::make_unique<StagnationRule>(sl, le, eta, ms, key));
         policies.emplace_back("rule slope>" + std::to_string(sl).substr(0, 5) + " logeps>" + std::to_string(le).substr(0, 5) +
-                                  " eta " + std::to_string(eta).substr(0, 4) + " max " + std::to_string(ms),
+                                  " eta " + std::to_string(eta).substr(0, 4) + " max " + std::to_string(ms) +
+                                  " key " + std::to_string(key),
                               rules.back().get());
       }
       pos = end + 1;

@@ -4,12 +4,17 @@
 # every method in one `atrs evaluate` run, then the pictures. Seeds 201-209 (Map A), 211-213
 # (forest), 221-223 (maze) are not used by any training command in the docs.
 # Usage: scripts/eval_paper_table.sh [COUNT] [POLICY]   (after scripts/build.sh)
+# Environment: SPEED_FACTOR (initial durations, cruise speed as a fraction of v_max; default the
+# generator's 0.6; the tight regime of docs/BENCHMARKS.md uses 0.9), DIR (output directory,
+# default runs/paper_table).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 count=${1:-100}
 policy=${2:-data/models/atrs_policy.pt}
 atrs=build/apps/atrs
-dir=runs/paper_table
+dir=${DIR:-runs/paper_table}
+sf=()
+if [ -n "${SPEED_FACTOR:-}" ]; then sf=(--speed-factor "$SPEED_FACTOR"); fi
 mkdir -p "$dir"
 sets_a=()
 sets_bc=()
@@ -18,7 +23,7 @@ for density in 0.2 0.3 0.4; do
   for length in short medium long; do
     f="$dir/perlin_${density}_${length}.json"
     [ -f "$f" ] || "$atrs" generate --map perlin --density "$density" --length "$length" --count "$count" \
-      --seed "$seed" --out "$f" 2>/dev/null
+      --seed "$seed" "${sf[@]}" --out "$f" 2>/dev/null
     sets_a+=("$f")
     seed=$((seed + 1))
   done
@@ -28,7 +33,7 @@ for kind in forest:211 maze:221; do
   s=${kind##*:}
   for length in short medium long; do
     f="$dir/${k}_${length}.json"
-    [ -f "$f" ] || "$atrs" generate --map "$k" --length "$length" --count "$count" --seed "$s" --out "$f" 2>/dev/null
+    [ -f "$f" ] || "$atrs" generate --map "$k" --length "$length" --count "$count" --seed "$s" "${sf[@]}" --out "$f" 2>/dev/null
     sets_bc+=("$f")
     s=$((s + 1))
   done

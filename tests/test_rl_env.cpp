@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <optional>
 
 #include "atrs/rl/env.hpp"
 #include "atrs/rl/policy.hpp"
@@ -197,6 +198,37 @@ TEST_CASE("replay buffer wraps around, keeps the newest and samples reproducibly
 #include "atrs/rl/train_settings.hpp"
 #include "atrs/solver/json_io.hpp"
 
+TEST_CASE("the rule policy elects the largest key entry, inflates fully, and stops at N_max", "[rl]") {
+  std::vector<Observation> obs(3);
+  for (auto& o : obs) o.fill(0.0f);
+  obs[0][2] = 1.0f;
+  obs[1][2] = 3.0f;  // highest energy density
+  obs[2][0] = 5.0f;  // highest residual
+  for (auto& o : obs) o[10] = 0.5f;
+  RulePolicy rule;
+  auto a = rule.act(obs);
+  REQUIRE(a.size() == 3);
+  CHECK(elect(a, 0.3) == std::optional<int>(1));
+  const SplitParams p = decode_action(a[1]);
+  CHECK(p.spatial_ratio == Approx(0.5));
+  CHECK(p.time_offset == Approx(0.0));
+  CHECK(p.inflation == Approx(0.3));
+  RuleSettings by_residual;
+  by_residual.key = 0;
+  by_residual.eta = 0.15;
+  a = RulePolicy(by_residual).act(obs);
+  CHECK(elect(a, 0.3) == std::optional<int>(2));
+  CHECK(decode_action(a[2]).inflation == Approx(0.15));
+  for (auto& o : obs) o[10] = 1.0f;  // N = N_max
+  CHECK_FALSE(elect(rule.act(obs), 0.3).has_value());
+  RuleSettings bad;
+  bad.key = 4;
+  CHECK_THROWS_WITH(RulePolicy(bad), Catch::Contains("rule.key"));
+  bad = RuleSettings{};
+  bad.eta = 0.5;
+  CHECK_THROWS_WITH(RulePolicy(bad), Catch::Contains("rule.eta"));
+}
+
 TEST_CASE("training configuration: defaults file, round trip, bad fields named", "[rl][io]") {
   const TrainSettings file = load_train_settings(ATRS_SOURCE_DIR "/configs/train.json");
   CHECK(train_settings_to_json(file) == train_settings_to_json(TrainSettings{}));
@@ -219,4 +251,12 @@ TEST_CASE("training configuration: defaults file, round trip, bad fields named",
   CHECK_THROWS_WITH(train_settings_from_json(R"({"td3": {"batch_size": 2.5}})"), Catch::Contains("train.td3.batch_size"));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"solver": {"eps_abs": -1}}})"), Catch::Contains("settings.eps_abs"));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"decision_interval": 0}})"), Catch::Contains("env.decision_interval"));
+  CHECK_THROWS_WITH(train_settings_from_json(R"({"demo": {"rule": {"key": 7}}})"), Catch::Contains("train.demo.rule.key"));
+  CHECK_THROWS_WITH(train_settings_from_json(R"({"td3": {"bc_alpha": -1}})"), Catch::Contains("train.td3.bc_alpha"));
+  // The demonstration config of the shipped policy.
+  const TrainSettings demo = load_train_settings(ATRS_SOURCE_DIR "/configs/train_demo.json");
+  CHECK(demo.demo.enabled);
+  CHECK(demo.demo.rule.key == 2);
+  CHECK(demo.td3.bc_alpha == 2.5);
+  CHECK(demo.td3.actor_lr == file.td3.actor_lr);
 }

@@ -7,6 +7,7 @@
 
 #include <torch/script.h>
 
+#include "atrs/rl/policy.hpp"
 #include "atrs/rl/td3.hpp"
 #include "atrs/rl/torchscript_policy.hpp"
 #include "atrs/rl/trainer.hpp"
@@ -140,6 +141,83 @@ CATCH_TEST_CASE("targets move by tau after an actor update; policy delay is resp
     worst = std::max(worst, (t2[k] - (0.75 * t1[k] + 0.25 * src[k])).abs().max().item<double>());
   CATCH_CHECK(worst < 1e-6);
   CATCH_CHECK(ag.updates() == 2);
+}
+
+CATCH_TEST_CASE("no actor step before actor_start_updates; TD3+BC pulls the actor to the buffer actions",
+                "[rl][torch][td3]") {
+  const ReplayBuffer buf = toy_buffer(256, 11);
+  const Batch b = make_batch(buf, all_indices(buf));
+  Td3Settings st;
+  st.policy_delay = 2;
+  st.actor_start_updates = 4;
+  Td3Agent ag(st, 5);
+  for (int k = 1; k <= 4; ++k) CATCH_CHECK_FALSE(ag.update(b).actor_updated);  // 2 and 4 are delayed
+  CATCH_CHECK_FALSE(ag.update(b).actor_updated);                             // 5: odd
+  CATCH_CHECK(ag.update(b).actor_updated);                                   // 6
+  // With a large bc_alpha the Q term dominates; with a tiny one the loss is the imitation MSE,
+  // so many actor steps bring the actor close to the buffer actions' mean behaviour.
+  auto mse = [&](Td3Agent& a) {
+    torch::NoGradGuard ng;
+    return torch::mse_loss(a.actor()->forward(b.obs), b.act).item<double>();
+  };
+  Td3Settings bc = st;
+  bc.actor_start_updates = 0;
+  bc.policy_delay = 1;
+  bc.bc_alpha = 1e-6;
+  bc.actor_lr = 1e-3;
+  Td3Agent imitator(bc, 5);
+  const double before = mse(imitator);
+  for (int k = 0; k < 150; ++k) imitator.update(b);
+  CATCH_CHECK(mse(imitator) < 0.8 * before);
+}
+
+CATCH_TEST_CASE("behaviour cloning of the rule teacher reproduces its elections", "[rl][torch][td3]") {
+  // Teacher transitions from real episodes, as in the trainer's warm-up.
+  const auto problems = small_problems(4);
+  EnvSettings env;
+  env.solver.num_threads = 1;
+  RulePolicy teacher;
+  ReplayBuffer buf(20000);
+  std::vector<std::vector<Observation>> steps;
+  for (const Problem& pb : problems) {
+    ResplitEnv e(pb, 0, env);
+    while (!e.done()) {
+      const auto obs = e.observations();
+      const auto act = teacher.act(obs);
+      steps.push_back(obs);
+      e.step(act);
+      for (std::size_t j = 0; j < obs.size(); ++j) {
+        Transition t;
+        t.obs = obs[j];
+        t.action = act[j];
+        buf.push(t);
+      }
+    }
+  }
+  CATCH_REQUIRE(buf.size() > 500);
+  Td3Settings st;
+  st.batch_size = 256;
+  Td3Agent ag(st, 2);
+  SplitMix64 rng(3);
+  const double loss = ag.behaviour_clone(buf, 600, 1e-3, rng);
+  CATCH_CHECK(loss < 0.05);
+  // The cloned actor elects the teacher's segment (or, like it, none) at almost every step.
+  int agree = 0;
+  for (const auto& obs : steps) {
+    const auto want = elect(teacher.act(obs), env.gate_threshold);
+    torch::Tensor x = torch::empty({static_cast<std::int64_t>(obs.size()), kObsDim});
+    for (std::size_t j = 0; j < obs.size(); ++j)
+      for (int d = 0; d < kObsDim; ++d) x[static_cast<std::int64_t>(j)][d] = obs[j][static_cast<std::size_t>(d)];
+    const torch::Tensor y = ag.act(x);
+    std::vector<Action> got(obs.size());
+    for (std::size_t j = 0; j < obs.size(); ++j)
+      for (int d = 0; d < kActDim; ++d) got[j][static_cast<std::size_t>(d)] = y[static_cast<std::int64_t>(j)][d].item<float>();
+    agree += elect(got, env.gate_threshold) == want;
+  }
+  CATCH_CHECK(agree >= static_cast<int>(0.9 * static_cast<double>(steps.size())));
+  // The target actor equals the cloned actor.
+  const auto a = ag.actor()->parameters(), t = ag.actor_target()->parameters();
+  for (std::size_t k = 0; k < a.size(); ++k) CATCH_CHECK(torch::equal(a[k], t[k]));
 }
 
 CATCH_TEST_CASE("TorchScript export round trip in C++ and Python", "[rl][torch][export]") {

@@ -1,6 +1,7 @@
 #include "atrs/rl/policy.hpp"
 
 #include <algorithm>
+#include <stdexcept>
 
 namespace atrs::rl {
 
@@ -13,6 +14,26 @@ std::vector<Action> HeuristicPolicy::act(const std::vector<Observation>& obs) {
   if (obs.empty()) return a;
   const auto worst = std::max_element(obs.begin(), obs.end(), [](const Observation& x, const Observation& y) { return x[0] < y[0]; });
   a[static_cast<size_t>(worst - obs.begin())][0] = 1.0f;
+  return a;
+}
+
+void RuleSettings::validate() const {
+  if (key < 0 || key > 2) throw std::invalid_argument("rule.key: must be 0, 1 or 2");
+  if (!(slope >= -1.0 && slope <= 1.0)) throw std::invalid_argument("rule.slope: must be in [-1, 1]");
+  if (!(eta >= 0.0 && eta <= 0.3)) throw std::invalid_argument("rule.eta: must be in [0, 0.3]");
+}
+
+RulePolicy::RulePolicy(RuleSettings settings) : st_(settings) { st_.validate(); }
+
+std::vector<Action> RulePolicy::act(const std::vector<Observation>& obs) {
+  std::vector<Action> a = NonePolicy().act(obs);
+  if (obs.empty()) return a;
+  const std::size_t k = static_cast<std::size_t>(st_.key);
+  const auto w = static_cast<std::size_t>(
+      std::max_element(obs.begin(), obs.end(), [k](const Observation& x, const Observation& y) { return x[k] < y[k]; }) -
+      obs.begin());
+  if (obs[w][10] < 1.0f && (st_.slope <= -1.0 || obs[w][3] > st_.slope))
+    a[w] = Action{1.0f, 0.0f, 0.0f, static_cast<float>(st_.eta / 0.3)};
   return a;
 }
 

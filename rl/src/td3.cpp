@@ -104,8 +104,16 @@ UpdateInfo Td3Agent::update(const Batch& batch) {
   critic_opt_->step();
   info.critic_loss = critic_loss.item<double>();
   ++updates_;
-  if (updates_ % st_.policy_delay == 0) {
-    const torch::Tensor actor_loss = -q1_->forward(batch.obs, actor_->forward(batch.obs)).mean();
+  if (updates_ % st_.policy_delay == 0 && updates_ > st_.actor_start_updates) {
+    const torch::Tensor pi = actor_->forward(batch.obs);
+    const torch::Tensor q = q1_->forward(batch.obs, pi);
+    torch::Tensor actor_loss;
+    if (st_.bc_alpha > 0) {  // TD3+BC: -lambda Q + (pi(s) - a)^2, lambda = alpha / mean |Q|
+      const torch::Tensor lambda = st_.bc_alpha / (q.abs().mean().detach() + 1e-6);
+      actor_loss = -lambda * q.mean() + torch::mse_loss(pi, batch.act);
+    } else {
+      actor_loss = -q.mean();
+    }
     actor_opt_->zero_grad();
     actor_loss.backward();
     actor_opt_->step();
@@ -116,6 +124,22 @@ UpdateInfo Td3Agent::update(const Batch& batch) {
     soft_update(*q2_t_, *q2_, st_.tau);
   }
   return info;
+}
+
+double Td3Agent::behaviour_clone(const ReplayBuffer& buffer, int steps, double lr, SplitMix64& rng) {
+  if (buffer.size() == 0 || steps <= 0) return 0.0;
+  torch::optim::Adam opt(actor_->parameters(), torch::optim::AdamOptions(lr));
+  double loss_v = 0.0;
+  for (int k = 0; k < steps; ++k) {
+    const Batch b = make_batch(buffer, buffer.sample_indices(static_cast<std::size_t>(st_.batch_size), rng));
+    const torch::Tensor loss = torch::mse_loss(actor_->forward(b.obs), b.act);
+    opt.zero_grad();
+    loss.backward();
+    opt.step();
+    loss_v = loss.item<double>();
+  }
+  soft_update(*actor_t_, *actor_, 1.0);
+  return loss_v;
 }
 
 std::vector<std::pair<std::string, torch::nn::Module*>> Td3Agent::modules() {

@@ -58,6 +58,14 @@ const std::map<std::string, Field>& fields() {
       ATRS_FIELD(int, "td3.hidden", s.td3.hidden),
       ATRS_FIELD(int, "td3.warmup_transitions", s.td3.warmup_transitions),
       ATRS_FIELD(int, "td3.updates_per_step", s.td3.updates_per_step),
+      ATRS_FIELD(int, "td3.actor_start_updates", s.td3.actor_start_updates),
+      ATRS_FIELD(double, "td3.bc_alpha", s.td3.bc_alpha),
+      ATRS_FIELD(bool, "demo.enabled", s.demo.enabled),
+      ATRS_FIELD(int, "demo.rule.key", s.demo.rule.key),
+      ATRS_FIELD(double, "demo.rule.slope", s.demo.rule.slope),
+      ATRS_FIELD(double, "demo.rule.eta", s.demo.rule.eta),
+      ATRS_FIELD(int, "demo.bc_steps", s.demo.bc_steps),
+      ATRS_FIELD(double, "demo.bc_lr", s.demo.bc_lr),
       ATRS_FIELD(int, "env.decision_interval", s.env.decision_interval),
       ATRS_FIELD(double, "env.gate_threshold", s.env.gate_threshold),
       ATRS_FIELD(double, "env.n_max_factor", s.env.n_max_factor),
@@ -118,6 +126,15 @@ void TrainSettings::validate() const {
   if (td3.hidden < 1) bad("td3.hidden", "must be >= 1");
   if (td3.warmup_transitions < 0) bad("td3.warmup_transitions", "must be >= 0");
   if (td3.updates_per_step < 1) bad("td3.updates_per_step", "must be >= 1");
+  if (td3.actor_start_updates < 0) bad("td3.actor_start_updates", "must be >= 0");
+  if (!(td3.bc_alpha >= 0)) bad("td3.bc_alpha", "must be >= 0");
+  try {
+    demo.rule.validate();
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument("train.demo." + std::string(e.what()));  // "rule.<field>: why"
+  }
+  if (demo.bc_steps < 0) bad("demo.bc_steps", "must be >= 0");
+  if (!(demo.bc_lr > 0)) bad("demo.bc_lr", "must be positive");
   env.validate();
   if (episodes < 1) bad("episodes", "must be >= 1");
   if (parallel_envs < 1) bad("parallel_envs", "must be >= 1");

@@ -329,6 +329,8 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   const int n_inst = static_cast<int>(problems.size());
   const std::size_t learn_start = static_cast<std::size_t>(std::max(st.td3.batch_size, st.td3.warmup_transitions));
   LogBatch batch;
+  RulePolicy teacher(st.demo.rule);
+  bool cloned = false;  // behaviour cloning done (it happens before the first TD3 update)
   int episodes = c.episodes;
   const int episodes_at_start = episodes;
   double next_log = (episodes / st.log_every + 1) * st.log_every;
@@ -422,10 +424,15 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       for (int e : active) {
         obs_before[e] = slots[e].env->observations();
         actions[e].resize(obs_before[e].size());
-        for (Action& a : actions[e]) {
+        // Warm-up: uniformly random actions, or the teacher's with exploration noise.
+        const std::vector<Action> demo =
+            random_phase && st.demo.enabled ? teacher.act(obs_before[e]) : std::vector<Action>();
+        for (std::size_t j = 0; j < actions[e].size(); ++j) {
+          Action& a = actions[e][j];
           for (int d = 0; d < kActDim; ++d) {
-            const double v = random_phase ? action_rng.uniform(-1.0, 1.0)
-                                          : out.data_ptr<float>()[row * kActDim + d] + sigma * action_rng.normal();
+            const double v = !random_phase     ? out.data_ptr<float>()[row * kActDim + d] + sigma * action_rng.normal()
+                             : st.demo.enabled ? demo[j][static_cast<std::size_t>(d)] + sigma * action_rng.normal()
+                                               : action_rng.uniform(-1.0, 1.0);
             a[d] = static_cast<float>(std::clamp(v, -1.0, 1.0));
           }
           ++row;
@@ -437,6 +444,16 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       // environments advance, so the result does not depend on timing: the buffer is only
       // appended to after both finish.
       const bool learning = buffer.size() >= learn_start;
+      if (learning && st.demo.enabled && agent.updates() == 0 && !cloned) {
+        // Once, when the warm-up buffer (the teacher's transitions) is full: clone the teacher.
+        const auto t_bc = Clock::now();
+        sum.bc_loss = agent.behaviour_clone(buffer, st.demo.bc_steps, st.demo.bc_lr, sample_rng);
+        sum.network_time += seconds_since(t_bc);
+        cloned = true;
+        if (opt.on_message)
+          opt.on_message("behaviour cloning: " + std::to_string(st.demo.bc_steps) + " steps on " +
+                         std::to_string(buffer.size()) + " teacher transitions, loss " + std::to_string(sum.bc_loss));
+      }
       if (learning) {
         learner.start([&] {
           const auto t_upd = Clock::now();

@@ -30,6 +30,28 @@ class HeuristicPolicy final : public Policy {
   std::vector<Action> act(const std::vector<Observation>& obs) override;
 };
 
+/// A fixed re-splitting rule, used as the trainer's demonstration teacher and as a baseline.
+/// At every decision step: elect the segment with the largest observation entry `key`
+/// (0 = log10 eps_i, 1 = log10 ||y_i||, 2 = energy density J_i/T_i), and split it at its
+/// arc-length midpoint (r_s = 0.5, time ratio at that point) with inflation `eta` if its residual
+/// history slope (entry 3) is above `slope` and N < N_max (entry 10 below 1). A pure function of
+/// the observations, so a network can represent it.
+struct RuleSettings {
+  int key = 2;          ///< observation entry that elects the segment, in {0, 1, 2}
+  double slope = -1.0;  ///< split only if tanh(slope of log eps history) > this; -1 = always
+  double eta = 0.3;     ///< inflation, in [0, 0.3]
+  /// Throws std::invalid_argument naming the bad field.
+  void validate() const;
+};
+class RulePolicy final : public Policy {
+ public:
+  explicit RulePolicy(RuleSettings settings = {});
+  std::vector<Action> act(const std::vector<Observation>& obs) override;
+
+ private:
+  RuleSettings st_;
+};
+
 struct EpisodeResult {
   bool success = false;
   int iterations = 0;

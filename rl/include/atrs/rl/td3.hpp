@@ -7,7 +7,11 @@
 //   y   = r + gamma (1 - d) min(Q1_t(s', a'), Q2_t(s', a'))               (clipped double Q)
 //   L_Q = mean (Q1(s, a) - y)^2 + mean (Q2(s, a) - y)^2                    (one Adam step, both critics)
 // and every `policy_delay` updates
-//   L_pi = -mean Q1(s, actor(s))  (Adam step on the actor), then every target moves by tau.
+//   L_pi = -mean Q1(s, actor(s))  (Adam step on the actor), then every target moves by tau;
+//   with bc_alpha > 0 (TD3+BC, Fujimoto & Gu 2021): L_pi = -lambda mean Q1 + mean (actor(s) - a)^2,
+//   lambda = bc_alpha / mean |Q1|, which keeps the actor near the actions in the buffer.
+// No actor step before actor_start_updates critic updates (the critics first learn the
+// demonstrations' values).
 // The target noise comes from a SplitMix64 owned by the agent, so a seed fixes every update and a
 // checkpoint restores it exactly.
 
@@ -51,6 +55,9 @@ class Td3Agent {
   Td3Agent(const Td3Settings& settings, std::uint64_t seed);
 
   UpdateInfo update(const Batch& batch);
+  /// Behaviour cloning: `steps` Adam steps (learning rate lr) of mean (actor(s) - a)^2 on batches
+  /// drawn from the buffer, then the target actor is set to the actor. Returns the last loss.
+  double behaviour_clone(const ReplayBuffer& buffer, int steps, double lr, SplitMix64& rng);
   /// Deterministic actions for a (B, 11) observation tensor (no grad).
   torch::Tensor act(const torch::Tensor& obs);
 

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "atrs/rl/env.hpp"
+#include "atrs/rl/policy.hpp"
 
 namespace atrs::rl {
 
@@ -24,11 +25,24 @@ struct Td3Settings {
   int hidden = 256;                ///< hidden width of every network
   int warmup_transitions = 2048;   ///< random actions until the buffer holds this many
   int updates_per_step = 1;        ///< gradient updates per environment decision step
+  int actor_start_updates = 0;     ///< no actor step during the first this many updates
+  double bc_alpha = 0.0;           ///< TD3+BC weight alpha (0: the plain TD3 actor loss)
+};
+
+/// Demonstrations: the warm-up transitions come from a fixed rule (RulePolicy, with exploration
+/// noise) instead of uniformly random actions, and the actor is behaviour-cloned on them before
+/// the TD3 updates begin.
+struct DemoSettings {
+  bool enabled = false;
+  RuleSettings rule;               ///< the teacher
+  int bc_steps = 3000;             ///< behaviour-cloning Adam steps on the warm-up buffer, >= 0
+  double bc_lr = 1e-3;             ///< their learning rate, > 0
 };
 
 struct TrainSettings {
   Td3Settings td3;
   EnvSettings env;                 ///< env.solver holds the solver settings used in training
+  DemoSettings demo;
   int episodes = 10000;            ///< training episodes
   int parallel_envs = 8;           ///< environments stepped together per round (OpenMP), >= 1
   double guidance_decay_episodes = 3000;  ///< zeta(k) = max(0, 1 - k / this): the guidance fades out

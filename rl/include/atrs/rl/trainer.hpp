@@ -9,7 +9,9 @@
 // OpenMP across environments and TBB inside the solver never oversubscribe the cores; LibTorch's
 // intra-op threads (same count) run the network between the parallel sections. After each
 // lockstep step the agent makes `updates_per_step` TD3 updates once the buffer holds
-// max(batch_size, warmup_transitions) transitions (uniformly random actions until then).
+// max(batch_size, warmup_transitions) transitions (uniformly random actions until then, or with
+// demo.enabled the teacher RulePolicy's actions plus exploration noise; the actor is then
+// behaviour-cloned on that warm-up buffer once, before the first TD3 update).
 //
 // Transitions: agent i of a step gives (s_i, a_i, r_i, s'_i, done) with s'_i the observation of the
 // same segment after the step; a split segment continues as its child with the larger residual
@@ -49,6 +51,7 @@ struct TrainOptions {
   int threads = 0;              ///< OpenMP and LibTorch threads; 0 = all cores
   std::function<void(const TrainProgress&)> progress;  ///< called after every log row
   const std::atomic<bool>* interrupt = nullptr;          ///< set: checkpoint at the next round, stop
+  std::function<void(const std::string&)> on_message;    ///< one-off events (behaviour cloning)
 };
 
 struct TrainSummary {
@@ -59,6 +62,7 @@ struct TrainSummary {
   double network_time = 0;       ///< s, batched inference and TD3 updates
   double baseline_time = 0;      ///< s, K_base computation
   std::int64_t updates = 0;
+  double bc_loss = 0;            ///< last behaviour-cloning loss (0: no cloning in this run)
   std::string checkpoint;        ///< path of the last checkpoint
 };
 
