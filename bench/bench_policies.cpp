@@ -55,12 +55,16 @@ int main(int argc, char** argv) {
   if (argc > 2) st.decision_interval = std::atoi(argv[2]);
   std::vector<int> k_base;
   for (const Problem& pb : problems) k_base.push_back(solve_problem(pb, st.solver).info.iterations);
-  std::printf("| policy | decision interval | successes | mean iterations | mean splits | mean energy |\n|---|---|---|---|---|---|\n");
+  std::printf("| policy | decision interval | successes | mean iterations | mean splits | mean energy | solve time (ms) |\n|---|---|---|---|---|---|---|\n");
   NonePolicy none;
   HeuristicPolicy heuristic;
-  RulePolicy rule;  // the trainer's teacher (defaults: energy density, eta 0.3, until N_max)
+  // The trainer's teacher (defaults: energy density, eta 0.3, until N_max); ATRS_RULE="key,slope,eta[,max_fill]"
+  // overrides its settings.
+  RuleSettings rule_st;
+  if (const char* r = std::getenv("ATRS_RULE")) std::sscanf(r, "%d,%lf,%lf,%lf", &rule_st.key, &rule_st.slope, &rule_st.eta, &rule_st.max_fill);
+  RulePolicy rule(rule_st);
   std::vector<std::pair<std::string, Policy*>> policies = {
-      {"none (TOP)", &none}, {"heuristic", &heuristic}, {"rule (RulePolicy defaults)", &rule}};
+      {"none (TOP)", &none}, {"heuristic", &heuristic}, {"rule (RulePolicy)", &rule}};
   std::vector<std::unique_ptr<StagnationRule>> rules;
   // Rules: ATRS_RULES="slope,min_log_eps,eta,max_splits[,key];..." (for example "-0.1,-6,0.2,3"):
   // key is the observation entry that elects the segment (0 = log10 eps_i, 1 = log10 ||y_i||,
@@ -85,7 +89,7 @@ int main(int argc, char** argv) {
   }
   for (auto& [name, policy] : policies) {
     int ok = 0;
-    double its = 0, splits = 0, energy = 0;
+    double its = 0, splits = 0, energy = 0, time = 0;
     for (size_t k = 0; k < problems.size(); ++k) {
       for (auto& r : rules)
         if (r.get() == policy) r->reset();
@@ -96,10 +100,11 @@ int main(int argc, char** argv) {
       if (std::getenv("ATRS_PER_INSTANCE")) std::fprintf(stderr, "%s\t%zu\t%d\t%d\n", name.c_str(), k, r.iterations, r.success ? 1 : 0);
       splits += r.splits;
       energy += r.energy;
+      time += r.solve_time;
     }
     const double n = static_cast<double>(problems.size());
-    std::printf("| %s | %d | %d/%zu | %.0f | %.1f | %.3f |\n", name.c_str(), st.decision_interval, ok, problems.size(), its / n,
-                splits / n, energy / n);
+    std::printf("| %s | %d | %d/%zu | %.0f | %.1f | %.3f | %.1f |\n", name.c_str(), st.decision_interval, ok, problems.size(),
+                its / n, splits / n, energy / n, 1e3 * time / n);
   }
   return 0;
 }

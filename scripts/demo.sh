@@ -1,16 +1,22 @@
 #!/usr/bin/env bash
-# Fresh machine to the main job: installs dependencies, builds, then on a bundled Map A problem set
-# compares the fixed structure (top), the heuristic re-splitter and the shipped learned policy
-# (data/models/atrs_policy.pt) with `atrs evaluate`, prints the table, and solves one instance with
-# the fixed structure to write a trajectory.
+# Fresh machine to the main job: installs dependencies, builds, then on two bundled Map A problem
+# sets (20 short instances each: tight initial durations, where re-splitting with inflation pays,
+# and the generator's default generous ones) compares the fixed structure (top), the heuristic
+# re-splitter, the fixed rule and the shipped learned policy (data/models/atrs_policy.pt) with
+# `atrs evaluate`, prints the tables, and solves one instance with the fixed structure to write a
+# trajectory.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 scripts/build.sh
 mkdir -p runs/demo
-build/apps/atrs evaluate --problems data/problems/perlin_0.2_short.json data/problems/perlin_0.2_medium.json \
-  --methods top,heuristic,atrs --policy data/models/atrs_policy.pt --out runs/demo/eval
-echo "demo: results in runs/demo/eval/{results.json,instances.csv,table.md,convergence.csv}"
+for set in tight:perlin_0.2_short_tight generous:perlin_0.2_short; do
+  name=${set%%:*}
+  echo "demo: $name initial durations (data/problems/${set##*:}.json)"
+  build/apps/atrs evaluate --problems "data/problems/${set##*:}.json" \
+    --methods top,heuristic,rule,atrs --policy data/models/atrs_policy.pt --out "runs/demo/eval_$name"
+done
+echo "demo: results in runs/demo/eval_{tight,generous}/{results.json,instances.csv,table.md,convergence.csv}"
 status=0
 build/apps/atrs plan --problem data/problems/perlin_0.2_short.json --index 0 --config configs/solver.json \
   --out runs/demo/trajectory.json >/dev/null || status=$?

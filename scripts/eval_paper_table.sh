@@ -6,7 +6,8 @@
 # Usage: scripts/eval_paper_table.sh [COUNT] [POLICY]   (after scripts/build.sh)
 # Environment: SPEED_FACTOR (initial durations, cruise speed as a fraction of v_max; default the
 # generator's 0.6; the tight regime of docs/BENCHMARKS.md uses 0.9), DIR (output directory,
-# default runs/paper_table).
+# default runs/paper_table), LIMIT (evaluate only the first LIMIT instances of each set), METHODS (default top,heuristic,rule,atrs,atrs-noinflation).
+# The Map A evaluation starts as soon as its sets exist, while Maps B and C are generated.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 count=${1:-100}
@@ -28,6 +29,10 @@ for density in 0.2 0.3 0.4; do
     seed=$((seed + 1))
   done
 done
+# Two single-threaded evaluations side by side (Map A; Maps B and C), one per core.
+methods=${METHODS:-top,heuristic,rule,atrs,atrs-noinflation}
+limit=${LIMIT:-0}
+"$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --limit "$limit" --out "$dir/eval_a" 2>"$dir/eval_a.log" &
 for kind in forest:211 maze:221; do
   k=${kind%%:*}
   s=${kind##*:}
@@ -38,10 +43,7 @@ for kind in forest:211 maze:221; do
     s=$((s + 1))
   done
 done
-# Two single-threaded evaluations side by side (Map A; Maps B and C), one per core.
-methods=top,heuristic,atrs,atrs-noinflation
-"$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --out "$dir/eval_a" 2>"$dir/eval_a.log" &
-"$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --out "$dir/eval_bc" 2>"$dir/eval_bc.log" &
+"$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --limit "$limit" --out "$dir/eval_bc" 2>"$dir/eval_bc.log" &
 wait
 /usr/bin/python3 scripts/plot_eval.py "$dir/eval_a" --out "$dir/eval_a/fig" --title "Map A (held-out)"
 /usr/bin/python3 scripts/plot_eval.py "$dir/eval_bc" --out "$dir/eval_bc/fig" --title "Maps B and C (never seen in training)"

@@ -209,6 +209,12 @@ TEST_CASE("the rule policy elects the largest key entry, inflates fully, and sto
   auto a = rule.act(obs);
   REQUIRE(a.size() == 3);
   CHECK(elect(a, 0.3) == std::optional<int>(1));
+  CHECK(a[1][0] == 1.0f);
+  CHECK(a[0][0] == Approx(-1.0f));  // two decades below: clipped
+  obs[0][2] = 2.75f;
+  CHECK(rule.act(obs)[0][0] == Approx(0.5f));  // a quarter decade below: 1 - 2 * 0.25
+  CHECK(elect(rule.act(obs), 0.3) == std::optional<int>(1));
+  obs[0][2] = 1.0f;
   const SplitParams p = decode_action(a[1]);
   CHECK(p.spatial_ratio == Approx(0.5));
   CHECK(p.time_offset == Approx(0.0));
@@ -219,6 +225,9 @@ TEST_CASE("the rule policy elects the largest key entry, inflates fully, and sto
   a = RulePolicy(by_residual).act(obs);
   CHECK(elect(a, 0.3) == std::optional<int>(2));
   CHECK(decode_action(a[2]).inflation == Approx(0.15));
+  RuleSettings partial;
+  partial.max_fill = 0.4;  // N / N_max = 0.5: already past this fill
+  CHECK_FALSE(elect(RulePolicy(partial).act(obs), 0.3).has_value());
   for (auto& o : obs) o[10] = 1.0f;  // N = N_max
   CHECK_FALSE(elect(rule.act(obs), 0.3).has_value());
   RuleSettings bad;
@@ -253,10 +262,12 @@ TEST_CASE("training configuration: defaults file, round trip, bad fields named",
   CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"decision_interval": 0}})"), Catch::Contains("env.decision_interval"));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"demo": {"rule": {"key": 7}}})"), Catch::Contains("train.demo.rule.key"));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"td3": {"bc_alpha": -1}})"), Catch::Contains("train.td3.bc_alpha"));
-  // The demonstration config of the shipped policy.
-  const TrainSettings demo = load_train_settings(ATRS_SOURCE_DIR "/configs/train_demo.json");
+  // The config of the shipped policy: demonstrations, cloned, no actor step afterwards.
+  const TrainSettings demo = load_train_settings(ATRS_SOURCE_DIR "/configs/train_bc.json");
   CHECK(demo.demo.enabled);
   CHECK(demo.demo.rule.key == 2);
-  CHECK(demo.td3.bc_alpha == 2.5);
+  CHECK(demo.demo.bc_steps > 0);
+  CHECK(demo.td3.warmup_transitions <= demo.td3.buffer_size);
+  CHECK(demo.td3.actor_start_updates > 1000000);
   CHECK(demo.td3.actor_lr == file.td3.actor_lr);
 }

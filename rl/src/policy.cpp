@@ -21,19 +21,27 @@ void RuleSettings::validate() const {
   if (key < 0 || key > 2) throw std::invalid_argument("rule.key: must be 0, 1 or 2");
   if (!(slope >= -1.0 && slope <= 1.0)) throw std::invalid_argument("rule.slope: must be in [-1, 1]");
   if (!(eta >= 0.0 && eta <= 0.3)) throw std::invalid_argument("rule.eta: must be in [0, 0.3]");
+  if (!(max_fill > 0.0 && max_fill <= 1.0)) throw std::invalid_argument("rule.max_fill: must be in (0, 1]");
 }
 
 RulePolicy::RulePolicy(RuleSettings settings) : st_(settings) { st_.validate(); }
 
 std::vector<Action> RulePolicy::act(const std::vector<Observation>& obs) {
+  // Graded gates: 1 at the largest key entry, falling by 2 per decade below it (clipped at -1), so
+  // the election picks the rule's segment (or, if that one is too short to split, the next in
+  // line); ratio, bias and inflation are the same for every agent. Smooth targets make the rule
+  // easy to clone; only the elected agent's split parameters matter.
   std::vector<Action> a = NonePolicy().act(obs);
   if (obs.empty()) return a;
   const std::size_t k = static_cast<std::size_t>(st_.key);
   const auto w = static_cast<std::size_t>(
       std::max_element(obs.begin(), obs.end(), [k](const Observation& x, const Observation& y) { return x[k] < y[k]; }) -
       obs.begin());
-  if (obs[w][10] < 1.0f && (st_.slope <= -1.0 || obs[w][3] > st_.slope))
-    a[w] = Action{1.0f, 0.0f, 0.0f, static_cast<float>(st_.eta / 0.3)};
+  if (!(obs[w][10] < static_cast<float>(st_.max_fill) && (st_.slope <= -1.0 || obs[w][3] > st_.slope))) return a;
+  for (std::size_t j = 0; j < obs.size(); ++j) {
+    const float gate = std::clamp(1.0f - 2.0f * (obs[w][k] - obs[j][k]), -1.0f, 1.0f);
+    a[j] = Action{gate, 0.0f, 0.0f, static_cast<float>(st_.eta / 0.3)};
+  }
   return a;
 }
 
