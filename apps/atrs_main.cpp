@@ -31,6 +31,10 @@ int main(int argc, char** argv) {
     CLI::App* sub = app.add_subcommand("evaluate", "Compare top, heuristic and the learned policy on problem sets");
     add(sub, atrs::apps::register_evaluate(*sub));
   }
+  {
+    CLI::App* sub = app.add_subcommand("replan", "Receding-horizon replanning along a global route through a generated map");
+    add(sub, atrs::apps::register_replan(*sub));
+  }
 #endif
   {
     CLI::App* sub = app.add_subcommand("config", "Print the default solver (or --train: training) settings");

@@ -17,5 +17,6 @@ Command register_generate(CLI::App& app);
 Command register_train(CLI::App& app);
 Command register_export(CLI::App& app);
 Command register_evaluate(CLI::App& app);
+Command register_replan(CLI::App& app);
 
 }  // namespace atrs::apps

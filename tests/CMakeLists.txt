@@ -22,3 +22,19 @@ if(TARGET atrs_rl)
   add_dependencies(atrs_rl_tests atrs)
   catch_discover_tests(atrs_rl_tests)
 endif()
+
+if(TARGET atrs_planner AND TARGET atrs_rl)
+  # The deployment library as users link it: the shared atrs::planner only.
+  add_executable(atrs_planner_tests main.cpp test_planner.cpp)
+  target_link_libraries(atrs_planner_tests PRIVATE atrs::planner Catch2::Catch2 nlohmann_json::nlohmann_json)
+  target_include_directories(atrs_planner_tests PRIVATE ${PROJECT_SOURCE_DIR}/rl/include)
+  target_compile_definitions(atrs_planner_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ATRS_BINARY="$<TARGET_FILE:atrs>")
+  add_dependencies(atrs_planner_tests atrs)
+  catch_discover_tests(atrs_planner_tests)
+
+  # cmake --install of this build tree, then examples/minimal configured and built against it.
+  add_test(NAME install_and_build_example
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_example.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+            ${PROJECT_BINARY_DIR}/install_example_test)
+  set_tests_properties(install_and_build_example PROPERTIES TIMEOUT 600)
+endif()

@@ -1,0 +1,369 @@
+// atrs replan: online receding-horizon replanning along a global route through a generated map,
+// plus the offline plan of the whole route (TOP vs heuristic vs ATRS).
+//
+// Global route: the front-end path of one ProblemGenerator instance on the map (A* + line-of-sight
+// shortening, pieces <= max_piece), the first instance whose route length is within 15 % of
+// --route-length. Online, at cycle k (time t_k = k * period) the vehicle is in the state x_k of
+// the trajectory it is executing (start: at rest at the route start). The cycle
+//   1. projects x_k.p onto the route (arc length s_k, never moving backwards),
+//   2. takes the local goal g_k = route(s_k + horizon) (the route's end if closer), at rest,
+//   3. builds the local problem from x_k (p, v, a) to g_k: local A*, corridors (atrs::build_problem),
+//   4. solves it with the chosen method (atrs::Planner),
+// and, if the solve succeeds, the vehicle switches to the new trajectory at t_k; otherwise it keeps
+// the previous one (a failed cycle). It then executes [t_k, t_k + period]. Latency = wall time of
+// steps 1-4, split into A* (with shortening and piece splitting), corridors (with durations),
+// solve (setup, iterations, splits) and inference.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <numeric>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "atrs/envgen/generator.hpp"
+#include "atrs/planner.hpp"
+#include "atrs/solver/json_io.hpp"
+#include "commands.hpp"
+
+namespace atrs::apps {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+struct ReplanOptions {
+  std::string map = "perlin";
+  double density = 0.2;
+  std::uint64_t seed = 1;
+  double route_length = 85.0;
+  double horizon = 10.0;
+  int cycles = 80;
+  double period = 0.25;
+  std::string method;
+  std::string policy;
+  std::string config;
+  int threads = 1;
+  double max_piece = 4.5;
+  double rate = 50.0;
+  std::string out;
+};
+
+/// Polyline with arc-length parametrization.
+struct Route {
+  std::vector<Eigen::Vector3d> p;
+  std::vector<double> s;
+
+  explicit Route(std::vector<Eigen::Vector3d> pts) : p(std::move(pts)), s(p.size(), 0.0) {
+    for (size_t i = 1; i < p.size(); ++i) s[i] = s[i - 1] + (p[i] - p[i - 1]).norm();
+  }
+  double length() const { return s.back(); }
+  Eigen::Vector3d at(double x) const {
+    x = std::clamp(x, 0.0, length());
+    const size_t i = static_cast<size_t>(std::upper_bound(s.begin(), s.end(), x) - s.begin());
+    if (i >= p.size()) return p.back();
+    const double L = s[i] - s[i - 1];
+    return L > 0 ? p[i - 1] + (x - s[i - 1]) / L * (p[i] - p[i - 1]) : p[i];
+  }
+  /// Arc length of the closest route point to q among arc lengths in [lo, hi].
+  double project(const Eigen::Vector3d& q, double lo, double hi) const {
+    double best_s = lo, best_d = 1e300;
+    for (size_t i = 1; i < p.size(); ++i) {
+      if (s[i] < lo || s[i - 1] > hi) continue;
+      const Eigen::Vector3d d = p[i] - p[i - 1];
+      const double L2 = d.squaredNorm();
+      double u = L2 > 0 ? (q - p[i - 1]).dot(d) / L2 : 0.0;
+      u = std::clamp(u, 0.0, 1.0);
+      const double dist = (p[i - 1] + u * d - q).norm();
+      const double si = std::clamp(s[i - 1] + u * (s[i] - s[i - 1]), lo, hi);
+      if (dist < best_d) best_d = dist, best_s = si;
+    }
+    return best_s;
+  }
+};
+
+/// Nearest-rank percentile (q in [0, 100]) of a non-empty sample.
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const auto rank = static_cast<size_t>(std::ceil(q / 100.0 * static_cast<double>(v.size())));
+  return v[std::clamp<size_t>(rank, 1, v.size()) - 1];
+}
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+/// Column occupancy of the raw map over the route's bounding box (grown by margin) as a binary
+/// PGM: grey value 255 * (fraction of occupied voxels in the column), rows from +y down.
+nlohmann::json write_map_slice(const std::string& path, const envgen::VoxelMap& map, const Route& route, double margin) {
+  Eigen::Vector3d lo = route.p.front(), hi = route.p.front();
+  for (const auto& q : route.p) lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
+  const Eigen::Vector3i a = map.voxel_of(lo - Eigen::Vector3d::Constant(margin)).cwiseMax(Eigen::Vector3i::Zero());
+  const Eigen::Vector3i b = map.voxel_of(hi + Eigen::Vector3d::Constant(margin))
+                                .cwiseMin(Eigen::Vector3i(map.nx() - 1, map.ny() - 1, map.nz() - 1));
+  const int w = b.x() - a.x() + 1, h = b.y() - a.y() + 1;
+  std::vector<unsigned char> img(static_cast<size_t>(w) * static_cast<size_t>(h));
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      int occ = 0;
+      for (int k = 0; k < map.nz(); ++k) occ += map.occupied(a.x() + i, a.y() + j, k) ? 1 : 0;
+      img[static_cast<size_t>(h - 1 - j) * static_cast<size_t>(w) + static_cast<size_t>(i)] =
+          static_cast<unsigned char>(255 * occ / std::max(1, map.nz()));
+    }
+  std::ofstream f(path, std::ios::binary | std::ios::trunc);
+  if (!f) throw std::runtime_error(path + ": cannot open for writing");
+  f << "P5\n" << w << ' ' << h << "\n255\n";
+  f.write(reinterpret_cast<const char*>(img.data()), static_cast<std::streamsize>(img.size()));
+  const Eigen::Vector3d origin = map.origin() + map.resolution() * a.cast<double>();
+  return {{"file", std::filesystem::path(path).filename().string()},
+          {"origin", {origin.x(), origin.y()}},
+          {"resolution", map.resolution()},
+          {"width", w},
+          {"height", h},
+          {"value", "fraction of occupied voxels over the map height, 0-255; first row = largest y"}};
+}
+
+nlohmann::json plan_summary(const PlanResult& r) {
+  return {{"success", r.success},       {"status", to_string(r.status)}, {"iterations", r.iterations},
+          {"splits", r.num_splits},     {"segments", r.trajectory.num_segments()},
+          {"solve_ms", r.solve_ms},     {"inference_ms", r.inference_ms}, {"total_ms", r.total_ms},
+          {"energy", r.trajectory.num_segments() ? r.trajectory.energy() : 0.0},
+          {"duration", r.trajectory.total_duration()}};
+}
+
+}  // namespace
+
+Command register_replan(CLI::App& app) {
+  auto o = std::make_shared<ReplanOptions>();
+  app.add_option("--map", o->map, "Map kind")->check(CLI::IsMember({"perlin", "forest", "maze"}));
+  app.add_option("--density", o->density, "Occupied fraction of a perlin map, in [0, 0.9]")->check(CLI::Range(0.0, 0.9));
+  app.add_option("--seed", o->seed, "Seed of the map and of the route");
+  app.add_option("--route-length", o->route_length, "Length of the global route (m), within 15 %")
+      ->check(CLI::Range(15.0, 400.0));
+  app.add_option("--horizon", o->horizon, "Local planning horizon along the route (m)")->check(CLI::Range(2.0, 100.0));
+  app.add_option("--cycles", o->cycles, "Replanning cycles")->check(CLI::Range(1, 100000));
+  app.add_option("--period", o->period, "Time executed between two cycles (s)")->check(CLI::Range(0.01, 10.0));
+  app.add_option("--method", o->method, "none (TOP), heuristic or atrs (default: atrs with --policy, else heuristic)")
+      ->check(CLI::IsMember({"none", "top", "heuristic", "atrs"}));
+  app.add_option("--policy", o->policy, "TorchScript policy (atrs export)")->check(CLI::ExistingFile);
+  app.add_option("-c,--config", o->config, "Solver settings JSON (default: built-in defaults)")->check(CLI::ExistingFile);
+  app.add_option("-t,--threads", o->threads, "Solver threads")->check(CLI::Range(0, 256));
+  app.add_option("--max-piece", o->max_piece, "Front-end pieces are at most this long (m)")->check(CLI::Range(0.5, 50.0));
+  app.add_option("--rate", o->rate, "Sample rate of executed.csv (Hz)")->check(CLI::Range(1.0, 10000.0));
+  app.add_option("-o,--out", o->out, "Output directory")->required();
+  return [o]() {
+    if (o->method.empty()) o->method = o->policy.empty() ? "heuristic" : "atrs";
+    if (o->method == "atrs" && o->policy.empty()) throw std::invalid_argument("--policy: required by --method atrs");
+    PlannerOptions popt;
+    popt.method = planner_method_from_string(o->method);
+    if (popt.method == PlannerMethod::policy) popt.policy_path = o->policy;
+    if (!o->config.empty()) popt.solver = load_settings(o->config);
+    popt.threads = o->threads;
+    popt.front_end.max_piece_length = o->max_piece;
+    // Local A*: a small box around start and goal and a bounded search keep the front end's
+    // latency bounded; a cycle whose A* fails keeps the previous trajectory.
+    popt.front_end.astar.search_margin = 5.0;
+    popt.front_end.astar.max_expansions = 400000;
+    Planner planner(popt);
+
+    envgen::GeneratorSettings gs;
+    gs.map.kind = envgen::map_kind_from_string(o->map);
+    gs.map.seed = o->seed;
+    gs.map.density = o->density;
+    gs.max_piece_length = o->max_piece;
+    gs.length = envgen::classify_length(o->route_length);
+    if (gs.length == envgen::LengthClass::short_) gs.min_start_goal_distance = std::min(10.0, 0.6 * o->route_length);
+    std::fprintf(stderr, "replan: building %s map (seed %llu)...\n", o->map.c_str(),
+                 static_cast<unsigned long long>(o->seed));
+    const envgen::ProblemGenerator gen(gs, o->seed);
+    PlanningMap pmap{gen.inflated_map(), gen.clearance_map()};
+    std::optional<envgen::GeneratedInstance> inst;
+    std::uint64_t index = 0;
+    for (; index < 400; ++index) {
+      inst = gen.generate(index);
+      if (inst && std::abs(inst->length - o->route_length) <= 0.15 * o->route_length) break;
+      inst.reset();
+    }
+    if (!inst) throw std::runtime_error("no route within 15 % of --route-length in 400 draws");
+    const Route route(inst->problem.knots);
+    std::fprintf(stderr, "replan: route %.1f m, %d segments (instance %llu); map %.2f s\n", route.length(),
+                 inst->problem.num_segments(), static_cast<unsigned long long>(index), gen.map_time());
+
+    namespace fs = std::filesystem;
+    fs::create_directories(o->out);
+    auto out_path = [&](const char* name) { return (fs::path(o->out) / name).string(); };
+
+    // Offline: the whole route with every method (same solver settings and budget).
+    nlohmann::json global;
+    global["length_m"] = route.length();
+    global["segments"] = inst->problem.num_segments();
+    {
+      PlannerOptions g = popt;
+      for (const char* m : {"none", "heuristic", "atrs"}) {
+        if (std::string(m) == "atrs" && o->policy.empty()) continue;
+        g.method = planner_method_from_string(m);
+        g.policy_path = g.method == PlannerMethod::policy ? o->policy : "";
+        Planner p(g);
+        const PlanResult r = p.plan(inst->problem);
+        global[std::string(m) == "none" ? "top" : m] = plan_summary(r);
+        if (std::string(m) == "atrs" || (o->policy.empty() && std::string(m) == "heuristic"))
+          write_trajectory_json(out_path("global_trajectory.json"), r.trajectory);
+      }
+    }
+
+    // Online.
+    State x;
+    x.p = route.p.front();
+    const Eigen::Vector3d goal = route.p.back();
+    Trajectory active;
+    bool has_active = false;
+    double active_t0 = 0, t = 0, s_cur = 0;
+    std::vector<TrajectoryPiece> executed;
+    std::vector<double> latency, lat_astar, lat_corr, lat_solve, lat_inf;
+    int failed = 0, splits = 0, clamped = 0, run = 0;
+    nlohmann::json local = nlohmann::json::array();
+    std::ostringstream csv;
+    csv << "cycle,t,success,front_end,status,segments_initial,segments,splits,iterations,astar_ms,corridor_ms,"
+           "solve_ms,inference_ms,total_ms,route_s,px,py,pz,speed\n";
+    bool reached = false;
+    for (int c = 0; c < o->cycles; ++c) {
+      if ((x.p - goal).norm() < 0.1 && x.v.norm() < 0.05) {
+        reached = true;
+        break;
+      }
+      const auto t0 = Clock::now();
+      s_cur = std::max(s_cur, route.project(x.p, s_cur - 1.0, s_cur + o->horizon));
+      const double s_goal = std::min(s_cur + o->horizon, route.length());
+      State g;
+      g.p = route.at(s_goal);
+      // The executed trajectory meets the limits to the feasibility tolerances only; a start
+      // state outside them would make the local problem infeasible.
+      State x0 = x;
+      const double vmax = popt.front_end.limits.v_max, amax = popt.front_end.limits.a_max;
+      if (x0.v.norm() > vmax) x0.v *= 0.999 * vmax / x0.v.norm(), ++clamped;
+      if (x0.a.norm() > amax) x0.a *= 0.999 * amax / x0.a.norm(), ++clamped;
+      const FrontEndResult fe = build_problem(pmap, x0, g, popt.front_end);
+      PlanResult r;
+      if (fe.status == FrontEndStatus::ok) r = planner.plan(fe.problem);
+      const double total = ms_since(t0);
+      ++run;
+      const bool ok = fe.status == FrontEndStatus::ok && r.success;
+      latency.push_back(total);
+      lat_astar.push_back(fe.astar_ms);
+      lat_corr.push_back(fe.corridor_ms);
+      lat_solve.push_back(r.solve_ms);
+      lat_inf.push_back(r.inference_ms);
+      splits += r.num_splits;
+      if (!ok) ++failed;
+      char row[512];
+      std::snprintf(row, sizeof row, "%d,%.4f,%d,%s,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f\n",
+                    c, t, ok ? 1 : 0, to_string(fe.status), to_string(r.status), fe.problem.num_segments(),
+                    r.trajectory.num_segments(), r.num_splits, r.iterations, fe.astar_ms, fe.corridor_ms, r.solve_ms,
+                    r.inference_ms, total, s_cur, x.p.x(), x.p.y(), x.p.z(), x.v.norm());
+      csv << row;
+      nlohmann::json lc = {{"cycle", c}, {"t", t}, {"success", ok}, {"front_end", to_string(fe.status)},
+                           {"start", vec(x.p)}, {"local_goal", vec(g.p)}, {"splits", r.num_splits}};
+      if (fe.status != FrontEndStatus::ok) lc["message"] = fe.message;
+      if (r.trajectory.num_segments() > 0) {
+        lc["trajectory"] = nlohmann::json::parse(trajectory_to_json(r.trajectory));
+        lc["piece_split"] = r.piece_split;
+      }
+      local.push_back(std::move(lc));
+      if (ok) {
+        active = r.trajectory;
+        active_t0 = t;
+        has_active = true;
+      }
+      // Execute one period: the active trajectory, then rest at its end (or at the start).
+      double done = 0;
+      if (has_active) {
+        const Trajectory part = slice_trajectory(active, t - active_t0, t - active_t0 + o->period);
+        for (const auto& p : part.pieces()) executed.push_back(p), done += p.duration;
+      }
+      if (o->period - done > 1e-9) {
+        TrajectoryPiece hold;
+        hold.duration = o->period - done;
+        hold.coeffs.row(0) = (has_active ? active.position(active.total_duration()) : x.p).transpose();
+        executed.push_back(hold);
+      }
+      t += o->period;
+      if (has_active) x = state_at(active, t - active_t0);
+    }
+    const Trajectory exec(executed);
+    write_trajectory_json(out_path("executed.json"), exec);
+    write_trajectory_csv(out_path("executed.csv"), exec, o->rate);
+    write_text_file(out_path("cycles.csv"), csv.str());
+    write_text_file(out_path("local.json"),
+                    nlohmann::json({{"format", "atrs-replan-local/1"}, {"cycles", local}}).dump() + "\n");
+    nlohmann::json rj = {{"format", "atrs-replan-route/1"}, {"points", nlohmann::json::array()}};
+    for (const auto& q : route.p) rj["points"].push_back(vec(q));
+    rj["map_slice"] = write_map_slice(out_path("map.pgm"), gen.map(), route, o->horizon);
+    rj["meta"] = nlohmann::json::parse(inst->problem.meta);
+    write_text_file(out_path("route.json"), rj.dump() + "\n");
+
+    double travelled = 0;
+    for (int k = 1; k <= 200 * static_cast<int>(std::ceil(exec.total_duration())); ++k) {
+      const double dt = exec.total_duration() / (200 * std::ceil(exec.total_duration()));
+      travelled += (exec.position(k * dt) - exec.position((k - 1) * dt)).norm();
+    }
+    nlohmann::json s;
+    s["format"] = "atrs-replan/1";
+    s["map"] = {{"kind", o->map}, {"seed", o->seed}, {"density", o->map == "perlin" ? nlohmann::json(o->density) : nlohmann::json(gen.map().density())}};
+    s["method"] = o->method;
+    s["policy"] = o->policy;
+    s["horizon_m"] = o->horizon;
+    s["period_s"] = o->period;
+    s["solver_threads"] = o->threads;
+    s["cycles"] = run;
+    s["failed_cycles"] = failed;
+    s["splits"] = splits;
+    s["start_state_clamped"] = clamped;
+    s["reached_goal"] = reached;
+    s["latency_ms_median"] = median(latency);
+    s["latency_ms_p99"] = percentile(latency, 99);
+    s["latency_ms_mean"] = latency.empty() ? 0.0 : std::accumulate(latency.begin(), latency.end(), 0.0) / latency.size();
+    s["latency_ms_max"] = percentile(latency, 100);
+    s["stage_ms_median"] = {{"astar", median(lat_astar)},
+                            {"corridor", median(lat_corr)},
+                            {"solve", median(lat_solve)},
+                            {"inference", median(lat_inf)}};
+    s["stage_ms_p99"] = {{"astar", percentile(lat_astar, 99)},
+                         {"corridor", percentile(lat_corr, 99)},
+                         {"solve", percentile(lat_solve, 99)},
+                         {"inference", percentile(lat_inf, 99)}};
+    s["route_length_m"] = route.length();
+    s["route_progress_m"] = s_cur;
+    s["executed_duration_s"] = exec.total_duration();
+    s["executed_length_m"] = travelled;
+    s["global"] = global;
+    s["note"] = "latency = wall time of a cycle (projection, local A*, corridors, solve incl. inference); "
+                "p99 is the nearest-rank percentile";
+    write_text_file(out_path("summary.json"), s.dump(2) + "\n");
+    std::printf("replan: %d cycles, %d failed, %d splits; latency median %.2f ms, p99 %.2f ms (A* %.2f, corridors "
+                "%.2f, solve %.2f, inference %.2f ms median)\n",
+                run, failed, splits, s["latency_ms_median"].get<double>(), s["latency_ms_p99"].get<double>(),
+                median(lat_astar), median(lat_corr), median(lat_solve), median(lat_inf));
+    std::printf("global route %.1f m, %d segments:", route.length(), inst->problem.num_segments());
+    for (const auto& [k, v] : global.items())
+      if (v.is_object())
+        std::printf(" %s %d iterations (%s, %d splits);", k.c_str(), v["iterations"].get<int>(),
+                    v["success"].get<bool>() ? "success" : "no success", v["splits"].get<int>());
+    std::printf("\n");
+    return 0;
+  };
+}
+
+}  // namespace atrs::apps

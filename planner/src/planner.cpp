@@ -1,0 +1,371 @@
+#include "atrs/planner.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+#include "atrs/rl/env.hpp"
+#include "atrs/rl/policy.hpp"
+#ifdef ATRS_PLANNER_WITH_TORCH
+#include "atrs/rl/torchscript_policy.hpp"
+#endif
+
+namespace atrs {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+// Time at arc length x of a profile that goes from speed v0 to the cruise speed vp with |acc| = a,
+// cruises, and brakes to rest at S with deceleration a (vp lowered when the path is too short;
+// if even braking from v0 does not fit, a uniform deceleration from v0 to rest over S).
+struct SpeedProfile {
+  struct Phase {
+    double length, v_start, v_end;
+  };
+  std::vector<Phase> phases;
+
+  SpeedProfile(double S, double v0, double v, double a) {
+    v0 = std::max(0.0, v0);
+    if (S <= 0) return;
+    if (v0 * v0 / (2 * a) >= S) {  // cannot brake at a: brake uniformly
+      phases.push_back({S, std::max(v0, 1e-3), 0.0});
+      return;
+    }
+    double vp = std::max(v, 1e-3);
+    auto d_change = [&](double vp_) { return std::abs(vp_ * vp_ - v0 * v0) / (2 * a); };
+    if (d_change(vp) + vp * vp / (2 * a) > S) {
+      // Triangular: accelerate (or brake) to vp then brake to rest. For v0 <= vp:
+      // (vp^2 - v0^2) / 2a + vp^2 / 2a = S.
+      vp = std::sqrt((2 * a * S + v0 * v0) / 2);
+      if (vp < v0) vp = v0;  // unreachable given the braking test above, kept for safety
+    }
+    const double d1 = d_change(vp), d3 = vp * vp / (2 * a);
+    if (d1 > 0) phases.push_back({d1, v0, vp});
+    if (S - d1 - d3 > 1e-12) phases.push_back({S - d1 - d3, vp, vp});
+    phases.push_back({d3, vp, 0.0});
+  }
+
+  double time_at(double x) const {
+    double t = 0;
+    for (const Phase& ph : phases) {
+      const double d = std::clamp(x, 0.0, ph.length);
+      if (std::abs(ph.v_end - ph.v_start) < 1e-12) {
+        t += d / ph.v_start;
+      } else {
+        const double alpha = (ph.v_end * ph.v_end - ph.v_start * ph.v_start) / (2 * ph.length);
+        const double vd = std::sqrt(std::max(0.0, ph.v_start * ph.v_start + 2 * alpha * d));
+        t += (vd - ph.v_start) / alpha;
+      }
+      x -= ph.length;
+      if (x <= 0) break;
+    }
+    return t;
+  }
+};
+
+std::vector<double> profile_durations(const std::vector<Eigen::Vector3d>& knots, double v0, double v, double a) {
+  std::vector<double> s(knots.size(), 0.0);
+  for (size_t i = 1; i < knots.size(); ++i) s[i] = s[i - 1] + (knots[i] - knots[i - 1]).norm();
+  const SpeedProfile prof(s.back(), v0, v, a);
+  std::vector<double> T(knots.size() - 1);
+  for (size_t i = 0; i + 1 < knots.size(); ++i) T[i] = std::max(0.05, prof.time_at(s[i + 1]) - prof.time_at(s[i]));
+  return T;
+}
+
+// Physical coefficients of piece c re-expanded around local time a: c'_k = sum_{j>=k} C(j,k) c_j a^(j-k).
+Coeffs shift_coeffs(const Coeffs& c, double a) {
+  Coeffs out = Coeffs::Zero();
+  static const double binom[6][6] = {{1, 0, 0, 0, 0, 0},  {1, 1, 0, 0, 0, 0},  {1, 2, 1, 0, 0, 0},
+                                     {1, 3, 3, 1, 0, 0},  {1, 4, 6, 4, 1, 0},  {1, 5, 10, 10, 5, 1}};
+  for (int k = 0; k < kNumCoeffs; ++k)
+    for (int j = k; j < kNumCoeffs; ++j) out.row(k) += binom[j][k] * std::pow(a, j - k) * c.row(j);
+  return out;
+}
+
+}  // namespace
+
+const char* to_string(PlannerMethod m) {
+  switch (m) {
+    case PlannerMethod::none: return "none";
+    case PlannerMethod::heuristic: return "heuristic";
+    case PlannerMethod::policy: return "policy";
+  }
+  return "?";
+}
+
+PlannerMethod planner_method_from_string(const std::string& s) {
+  if (s == "none" || s == "top") return PlannerMethod::none;
+  if (s == "heuristic") return PlannerMethod::heuristic;
+  if (s == "policy" || s == "atrs") return PlannerMethod::policy;
+  throw std::invalid_argument("planner method '" + s + "': expected none (top), heuristic or policy (atrs)");
+}
+
+const char* to_string(FrontEndStatus s) {
+  switch (s) {
+    case FrontEndStatus::ok: return "ok";
+    case FrontEndStatus::start_blocked: return "start_blocked";
+    case FrontEndStatus::goal_blocked: return "goal_blocked";
+    case FrontEndStatus::no_path: return "no_path";
+    case FrontEndStatus::corridor_failed: return "corridor_failed";
+  }
+  return "?";
+}
+
+void PlannerOptions::validate() const {
+  auto bad = [](const std::string& f, const std::string& why) { throw std::invalid_argument("planner." + f + ": " + why); };
+  if (method == PlannerMethod::policy && policy_path.empty()) bad("policy_path", "required by method policy");
+  if (method != PlannerMethod::policy && !policy_path.empty())
+    bad("policy_path", std::string("given, but method is ") + to_string(method) + " (set method = policy)");
+  if (threads < 0) bad("threads", "must be >= 0");
+  if (decision_interval < 1) bad("decision_interval", "must be >= 1");
+  if (!(gate_threshold > -1 && gate_threshold < 1)) bad("gate_threshold", "must be in (-1, 1)");
+  if (!(n_max_factor >= 1)) bad("n_max_factor", "must be >= 1");
+  if (!(hard_cap_factor >= 1)) bad("hard_cap_factor", "must be >= 1");
+  if (!(min_split_duration >= 0)) bad("min_split_duration", "must be >= 0");
+  const FrontEndSettings& f = front_end;
+  if (!(f.max_piece_length > 0)) bad("front_end.max_piece_length", "must be positive");
+  if (!(f.speed_factor > 0 && f.speed_factor <= 1)) bad("front_end.speed_factor", "must be in (0, 1]");
+  if (!(f.accel_factor > 0 && f.accel_factor <= 1)) bad("front_end.accel_factor", "must be in (0, 1]");
+  if (!(f.limits.v_max > 0 && f.limits.a_max > 0)) bad("front_end.limits", "v_max and a_max must be positive");
+  if (!(f.astar.heuristic_weight >= 1)) bad("front_end.astar.heuristic_weight", "must be >= 1");
+  if (!(f.corridor.box_margin > 0)) bad("front_end.corridor.box_margin", "must be positive");
+  solver.validate();
+}
+
+PlanningMap PlanningMap::from_raw(const envgen::VoxelMap& raw, double robot_radius, double path_clearance) {
+  if (!(robot_radius >= 0 && std::isfinite(robot_radius))) throw std::invalid_argument("robot_radius: must be finite and >= 0");
+  if (!(path_clearance >= 0 && std::isfinite(path_clearance)))
+    throw std::invalid_argument("path_clearance: must be finite and >= 0");
+  PlanningMap m;
+  m.inflated = raw.inflated(robot_radius);
+  m.clearance = path_clearance > 0 ? m.inflated.inflated(path_clearance) : m.inflated;
+  return m;
+}
+
+PlanningMap PlanningMap::from_settings(const envgen::MapSettings& settings, double robot_radius, double path_clearance) {
+  settings.validate();
+  return from_raw(envgen::make_map(settings), robot_radius, path_clearance);
+}
+
+FrontEndResult build_problem(const PlanningMap& map, const State& start, const State& goal,
+                             const FrontEndSettings& st) {
+  FrontEndResult out;
+  const auto t0 = Clock::now();
+  if (map.inflated.occupied_at(start.p)) {
+    out.status = FrontEndStatus::start_blocked;
+    out.message = "start in an inflated obstacle or outside the map";
+    return out;
+  }
+  if (map.inflated.occupied_at(goal.p)) {
+    out.status = FrontEndStatus::goal_blocked;
+    out.message = "goal in an inflated obstacle or outside the map";
+    return out;
+  }
+  // Prefer the clearance map (wider corridors, fewer short pieces), as atrs generate does.
+  const bool use_clearance = !map.clearance.occupied_at(start.p) && !map.clearance.occupied_at(goal.p);
+  envgen::AStarResult path;
+  if (use_clearance) path = envgen::astar(map.clearance, start.p, goal.p, st.astar);
+  const envgen::VoxelMap& planning = path.found ? map.clearance : map.inflated;
+  if (!path.found) {
+    const long used = path.expansions;
+    path = envgen::astar(map.inflated, start.p, goal.p, st.astar);
+    path.expansions += used;
+  }
+  out.expansions = path.expansions;
+  if (!path.found) {
+    out.status = FrontEndStatus::no_path;
+    out.message = "A* found no path (" + std::to_string(path.expansions) + " expansions)";
+    out.astar_ms = ms_since(t0);
+    return out;
+  }
+  out.path = envgen::shorten_path(planning, path.path);
+  const std::vector<Eigen::Vector3d> knots = envgen::split_long_pieces(out.path, st.max_piece_length);
+  out.astar_ms = ms_since(t0);
+
+  const auto t1 = Clock::now();
+  Problem& pb = out.problem;
+  pb.start = start;
+  pb.goal = goal;
+  pb.knots = knots;
+  pb.limits = st.limits;
+  const std::vector<double> T = profile_durations(knots, std::min(start.v.norm(), st.limits.v_max),
+                                                  st.speed_factor * st.limits.v_max, st.accel_factor * st.limits.a_max);
+  for (size_t i = 0; i + 1 < knots.size(); ++i) {
+    Segment seg;
+    seg.duration = T[i];
+    try {
+      seg.corridor = envgen::segment_corridor(map.inflated, knots[i], knots[i + 1], st.corridor);
+    } catch (const std::runtime_error& e) {
+      out.status = FrontEndStatus::corridor_failed;
+      out.message = "piece " + std::to_string(i) + ": " + e.what();
+      out.corridor_ms = ms_since(t1);
+      return out;
+    }
+    pb.segments.push_back(std::move(seg));
+  }
+  out.corridor_ms = ms_since(t1);
+  try {
+    validate(pb);
+  } catch (const ProblemError& e) {
+    out.status = FrontEndStatus::corridor_failed;
+    out.message = e.what();
+    return out;
+  }
+  out.status = FrontEndStatus::ok;
+  return out;
+}
+
+struct Planner::Impl {
+  PlannerOptions opt;
+  rl::EnvSettings env;
+  rl::NonePolicy none;
+  rl::HeuristicPolicy heuristic;
+#ifdef ATRS_PLANNER_WITH_TORCH
+  std::unique_ptr<rl::TorchScriptPolicy> learned;
+#endif
+  rl::Policy* policy = nullptr;
+};
+
+Planner::Planner(PlannerOptions options) : impl_(std::make_unique<Impl>()) {
+  Impl& I = *impl_;
+  options.validate();
+  I.opt = std::move(options);
+  I.env.solver = I.opt.solver;
+  I.env.solver.num_threads = I.opt.threads;
+  I.env.decision_interval = I.opt.decision_interval;
+  I.env.gate_threshold = I.opt.gate_threshold;
+  I.env.n_max_factor = I.opt.n_max_factor;
+  I.env.hard_cap_factor = I.opt.hard_cap_factor;
+  I.env.min_split_duration = I.opt.min_split_duration;
+  I.env.validate();
+  switch (I.opt.method) {
+    case PlannerMethod::none: I.policy = &I.none; break;
+    case PlannerMethod::heuristic: I.policy = &I.heuristic; break;
+    case PlannerMethod::policy:
+#ifdef ATRS_PLANNER_WITH_TORCH
+      rl::set_network_threads(1);
+      I.learned = std::make_unique<rl::TorchScriptPolicy>(I.opt.policy_path);
+      I.policy = I.learned.get();
+#else
+      throw std::invalid_argument("planner.method: policy needs ATRS built with LibTorch (ATRS_WITH_TORCH)");
+#endif
+      break;
+  }
+}
+
+Planner::~Planner() = default;
+Planner::Planner(Planner&&) noexcept = default;
+Planner& Planner::operator=(Planner&&) noexcept = default;
+
+const PlannerOptions& Planner::options() const { return impl_->opt; }
+
+PlanResult Planner::plan(const Problem& problem) {
+  Impl& I = *impl_;
+#ifdef ATRS_PLANNER_WITH_TORCH
+  // LibTorch's intra-op pool size is per calling thread: set it in whichever thread plans.
+  thread_local bool threads_set = false;
+  if (I.learned && !threads_set) {
+    rl::set_network_threads(1);
+    threads_set = true;
+  }
+#endif
+  const auto t0 = Clock::now();
+  PlanResult r;
+  rl::ResplitEnv env(problem, 0, I.env);  // validates the problem (throws ProblemError)
+  r.piece_origin.resize(static_cast<size_t>(problem.num_segments()));
+  for (int i = 0; i < problem.num_segments(); ++i) r.piece_origin[static_cast<size_t>(i)] = i;
+  r.piece_split.assign(r.piece_origin.size(), false);
+  double inference = 0;
+  while (!env.done()) {
+    const auto ti = Clock::now();
+    const std::vector<rl::Action> actions = I.policy->act(env.observations());
+    inference += ms_since(ti);
+    const rl::StepResult s = env.step(actions);
+    if (s.split) {
+      const auto i = static_cast<size_t>(*s.split);
+      r.piece_origin.insert(r.piece_origin.begin() + static_cast<long>(i) + 1, r.piece_origin[i]);
+      r.piece_split[i] = true;
+      r.piece_split.insert(r.piece_split.begin() + static_cast<long>(i) + 1, true);
+      ++r.num_splits;
+    }
+  }
+  CadmmResult cr = env.solver().result();
+  r.total_ms = ms_since(t0);
+  r.success = cr.success;
+  r.status = cr.info.status;
+  r.trajectory = std::move(cr.trajectory);
+  r.info = cr.info;
+  r.feasibility = cr.feasibility;
+  r.iterations = cr.info.iterations;
+  r.inference_ms = inference;
+  r.solve_ms = 1e3 * (cr.info.setup_time + cr.info.solve_time);
+  return r;
+}
+
+MapPlanResult Planner::plan(const PlanningMap& map, const State& start, const State& goal) {
+  MapPlanResult out;
+  out.front_end = build_problem(map, start, goal, impl_->opt.front_end);
+  if (out.front_end.status != FrontEndStatus::ok) return out;
+  out.plan = plan(out.front_end.problem);
+  out.success = out.plan.success;
+  return out;
+}
+
+std::string trajectory_to_csv(const Trajectory& traj, double rate_hz) {
+  if (!(std::isfinite(rate_hz) && rate_hz > 0))
+    throw std::invalid_argument("rate_hz: must be finite and positive (got " + std::to_string(rate_hz) + ")");
+  std::string out = "t,px,py,pz,vx,vy,vz,ax,ay,az,jx,jy,jz\n";
+  const double T = traj.total_duration();
+  // k / rate, not a running sum, so that the time column is exactly uniform; 1e-9 keeps an end
+  // point that lies on the grid despite rounding.
+  const long n = static_cast<long>(std::floor(T * rate_hz + 1e-9));
+  char row[512];
+  for (long k = 0; k <= n; ++k) {
+    const double t = static_cast<double>(k) / rate_hz;
+    const Vec3 p = traj.evaluate(t, 0), v = traj.evaluate(t, 1), a = traj.evaluate(t, 2), j = traj.evaluate(t, 3);
+    std::snprintf(row, sizeof row, "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n", t, p.x(),
+                  p.y(), p.z(), v.x(), v.y(), v.z(), a.x(), a.y(), a.z(), j.x(), j.y(), j.z());
+    out += row;
+  }
+  return out;
+}
+
+void write_trajectory_csv(const std::string& path, const Trajectory& traj, double rate_hz) {
+  write_text_file(path, trajectory_to_csv(traj, rate_hz));
+}
+
+void write_trajectory_json(const std::string& path, const Trajectory& traj) {
+  write_text_file(path, trajectory_to_json(traj, 1) + "\n");
+}
+
+Trajectory slice_trajectory(const Trajectory& traj, double t0, double t1) {
+  const double T = traj.total_duration();
+  t0 = std::clamp(t0, 0.0, T);
+  t1 = std::clamp(t1, t0, T);
+  std::vector<TrajectoryPiece> pieces;
+  const std::vector<double> knots = traj.knot_times();
+  for (int i = 0; i < traj.num_segments(); ++i) {
+    const double a = std::max(t0, knots[static_cast<size_t>(i)]);
+    const double b = std::min(t1, knots[static_cast<size_t>(i) + 1]);
+    if (b - a <= 1e-12) continue;
+    TrajectoryPiece p;
+    p.duration = b - a;
+    p.coeffs = shift_coeffs(traj.pieces()[static_cast<size_t>(i)].coeffs, a - knots[static_cast<size_t>(i)]);
+    pieces.push_back(p);
+  }
+  return Trajectory(std::move(pieces));
+}
+
+State state_at(const Trajectory& traj, double t) {
+  State s;
+  s.p = traj.evaluate(t, 0);
+  s.v = traj.evaluate(t, 1);
+  s.a = traj.evaluate(t, 2);
+  return s;
+}
+
+}  // namespace atrs

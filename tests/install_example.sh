@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Installs the already-built tree into a scratch prefix, builds examples/minimal out of tree against
+# it with find_package(atrs), and plans a bundled problem with the shipped policy.
+# Usage: install_example.sh BUILD_DIR SOURCE_DIR WORK_DIR
+set -euo pipefail
+build=$1 src=$2 work=$3
+rm -rf "$work"
+mkdir -p "$work"
+cmake --install "$build" --prefix "$work/prefix" > "$work/install.log"
+# The public headers must not pull in LibTorch, oneTBB or nlohmann.
+if grep -rEn '#include *[<"](torch|ATen|c10|tbb|oneapi|nlohmann)' "$work/prefix/include"; then
+  echo "install_example: a heavy dependency leaks into the installed headers" >&2
+  exit 1
+fi
+# Only Eigen may be needed at find_package time: no Torch/TBB/nlohmann prefix is passed here.
+cmake -S "$src/examples/minimal" -B "$work/build" -DCMAKE_BUILD_TYPE=Release \
+  -DCMAKE_PREFIX_PATH="$work/prefix" > "$work/configure.log" || { cat "$work/configure.log"; exit 1; }
+cmake --build "$work/build" > "$work/build.log" || { cat "$work/build.log"; exit 1; }
+cd "$work"
+./build/atrs_minimal prefix/share/atrs/problems/perlin_0.2_short.json 0 prefix/share/atrs/models/atrs_policy.pt
+test "$(head -1 trajectory.csv)" = "t,px,py,pz,vx,vy,vz,ax,ay,az,jx,jy,jz"
+test "$(wc -l < trajectory.csv)" -gt 10
+grep -q '"format": *"atrs-trajectory/1"' trajectory.json
+echo "install_example: ok"

@@ -1,0 +1,273 @@
+// The deployment library (atrs::planner, linked as the shared library users get) and atrs replan.
+// Oracles: CadmmSolver on the same problem, Trajectory evaluation, the dense feasibility check
+// against the input corridors, and the input problem's boundary states.
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
+
+#include "atrs/planner.hpp"
+#include "atrs/rl/env.hpp"
+
+namespace fs = std::filesystem;
+using namespace atrs;
+
+namespace {
+
+const std::string kData = std::string(ATRS_SOURCE_DIR) + "/data";
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+std::vector<const Polytope*> corridors_of(const Problem& pb, const std::vector<int>& origin) {
+  std::vector<const Polytope*> out;
+  for (int o : origin) out.push_back(&pb.segments.at(static_cast<size_t>(o)).corridor);
+  return out;
+}
+
+double max_coeff_diff(const Trajectory& a, const Trajectory& b) {
+  double d = 0;
+  for (int i = 0; i < a.num_segments(); ++i) {
+    d = std::max(d, (a.pieces()[i].coeffs - b.pieces()[i].coeffs).cwiseAbs().maxCoeff());
+    d = std::max(d, std::abs(a.pieces()[i].duration - b.pieces()[i].duration));
+  }
+  return d;
+}
+
+}  // namespace
+
+TEST_CASE("planner method none gives CadmmSolver's result on the same problem", "[planner]") {
+  // Short instances converge, the first medium one of the set hits the iteration cap.
+  const auto shorts = load_problem_set(kData + "/problems/perlin_0.2_short.json");
+  const auto mediums = load_problem_set(kData + "/problems/forest_medium.json");
+  const int which = GENERATE(0, 1, 2, 3, 100);
+  const Problem& pb = which < 100 ? shorts.at(static_cast<size_t>(which)) : mediums.at(0);
+  CAPTURE(which, pb.num_segments());
+  CadmmSettings st;
+  st.num_threads = 1;
+  CadmmSolver solver(st);
+  solver.setup(pb);
+  const CadmmResult ref = solver.solve();
+
+  PlannerOptions opt;
+  opt.method = PlannerMethod::none;
+  opt.threads = 1;
+  Planner planner(opt);
+  const PlanResult r = planner.plan(pb);
+  CHECK(r.status == ref.info.status);
+  CHECK(r.success == ref.success);
+  CHECK(r.iterations == ref.info.iterations);
+  CHECK(r.num_splits == 0);
+  REQUIRE(r.trajectory.num_segments() == ref.trajectory.num_segments());
+  CHECK(max_coeff_diff(r.trajectory, ref.trajectory) == 0.0);
+  CHECK(r.inference_ms >= 0.0);
+  CHECK(r.solve_ms > 0.0);
+  CHECK(r.total_ms >= r.solve_ms);
+}
+
+TEST_CASE("planner with splits: piece origins map every piece to its input corridor", "[planner]") {
+  const auto set = load_problem_set(kData + "/problems/perlin_0.2_medium.json");
+  PlannerOptions opt;
+  opt.method = PlannerMethod::heuristic;
+  Planner planner(opt);
+  const Problem& pb = set.at(0);
+  const PlanResult r = planner.plan(pb);
+  REQUIRE(r.num_splits > 0);
+  REQUIRE(static_cast<int>(r.piece_origin.size()) == r.trajectory.num_segments());
+  CHECK(r.trajectory.num_segments() == pb.num_segments() + r.num_splits);
+  int split_pieces = 0;
+  for (size_t i = 0; i < r.piece_origin.size(); ++i) {
+    if (i > 0) CHECK(r.piece_origin[i] >= r.piece_origin[i - 1]);
+    split_pieces += r.piece_split[i] ? 1 : 0;
+  }
+  CHECK(split_pieces >= 2);
+  CHECK(split_pieces <= 2 * r.num_splits);
+  // Independent re-check: the same dense report against the *input* corridors via the origins.
+  const FeasibilityReport fr = check_feasibility(r.trajectory, corridors_of(pb, r.piece_origin), pb.limits, pb.start,
+                                                 pb.goal, r.feasibility.samples_per_segment);
+  CHECK(fr.max_corridor_violation == Approx(r.feasibility.max_corridor_violation).margin(1e-12));
+  CHECK(fr.max_continuity_gap == Approx(r.feasibility.max_continuity_gap).margin(1e-12));
+}
+
+TEST_CASE("planner decision-loop defaults are the environment's (the policy's training settings)", "[planner]") {
+  const PlannerOptions p;
+  const rl::EnvSettings e;
+  CHECK(p.decision_interval == e.decision_interval);
+  CHECK(p.gate_threshold == e.gate_threshold);
+  CHECK(p.n_max_factor == e.n_max_factor);
+  CHECK(p.hard_cap_factor == e.hard_cap_factor);
+  CHECK(p.min_split_duration == e.min_split_duration);
+}
+
+TEST_CASE("planner with the shipped policy reports inference apart from solve", "[planner][policy]") {
+  const auto set = load_problem_set(kData + "/problems/perlin_0.2_short.json");
+  PlannerOptions opt;
+  opt.method = PlannerMethod::policy;
+  opt.policy_path = kData + "/models/atrs_policy.pt";
+  Planner planner(opt);
+  int successes = 0;
+  for (int i = 0; i < 3; ++i) {
+    const PlanResult r = planner.plan(set.at(static_cast<size_t>(i)));
+    successes += r.success ? 1 : 0;
+    CHECK(r.inference_ms > 0.0);
+    CHECK(r.solve_ms > 0.0);
+    CHECK(r.total_ms + 1e-6 >= r.solve_ms + r.inference_ms);
+  }
+  CHECK(successes >= 2);
+}
+
+TEST_CASE("planner options are validated with the field named", "[planner]") {
+  PlannerOptions opt;
+  opt.method = PlannerMethod::policy;
+  CHECK_THROWS_WITH(Planner(opt), Catch::Contains("planner.policy_path"));
+  opt.policy_path = kData + "/problems/perlin_0.2_short.json";  // not TorchScript
+  CHECK_THROWS_WITH(Planner(opt), Catch::Contains("perlin_0.2_short.json"));
+  opt = PlannerOptions{};
+  opt.policy_path = "x.pt";
+  CHECK_THROWS_WITH(Planner(opt), Catch::Contains("method is none"));
+  opt = PlannerOptions{};
+  opt.decision_interval = 0;
+  CHECK_THROWS_WITH(Planner(opt), Catch::Contains("planner.decision_interval"));
+  opt = PlannerOptions{};
+  opt.solver.eps_abs = -1;
+  CHECK_THROWS_AS(Planner(opt), std::invalid_argument);
+  CHECK_THROWS_AS(planner_method_from_string("tops"), std::invalid_argument);
+}
+
+TEST_CASE("CSV samples agree with Trajectory evaluation on a uniform time grid", "[planner][csv]") {
+  const auto set = load_problem_set(kData + "/problems/perlin_0.2_short.json");
+  Planner planner;
+  const Trajectory traj = planner.plan(set.at(0)).trajectory;
+  const double rate = GENERATE(7.0, 50.0, 200.0);
+  CAPTURE(rate);
+  std::istringstream csv(trajectory_to_csv(traj, rate));
+  std::string line;
+  std::getline(csv, line);
+  CHECK(line == "t,px,py,pz,vx,vy,vz,ax,ay,az,jx,jy,jz");
+  long k = 0;
+  double max_err = 0;
+  while (std::getline(csv, line)) {
+    std::vector<double> v;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) v.push_back(std::stod(cell));
+    REQUIRE(v.size() == 13);
+    CHECK(v[0] == Approx(static_cast<double>(k) / rate).margin(1e-9));
+    for (int r = 0; r < 4; ++r) {
+      const Vec3 e = traj.evaluate(v[0], r);
+      for (int c = 0; c < 3; ++c) max_err = std::max(max_err, std::abs(v[1 + 3 * r + c] - e[c]) / (1.0 + std::abs(e[c])));
+    }
+    ++k;
+  }
+  CHECK(k == static_cast<long>(std::floor(traj.total_duration() * rate + 1e-9)) + 1);
+  CHECK((k - 1) / rate <= traj.total_duration() + 1e-12);
+  CHECK(max_err < 1e-7);
+  CHECK_THROWS_AS(trajectory_to_csv(traj, 0.0), std::invalid_argument);
+  CHECK_THROWS_AS(trajectory_to_csv(traj, NAN), std::invalid_argument);
+}
+
+TEST_CASE("slice_trajectory reproduces the original between the cut times", "[planner]") {
+  const auto set = load_problem_set(kData + "/problems/perlin_0.2_short.json");
+  Planner planner;
+  const Trajectory traj = planner.plan(set.at(1)).trajectory;
+  const double T = traj.total_duration();
+  const double t0 = GENERATE(0.0, 0.37, 2.5), len = GENERATE(0.25, 3.0, 1e3);
+  CAPTURE(t0, len);
+  const Trajectory s = slice_trajectory(traj, t0, t0 + len);
+  CHECK(s.total_duration() == Approx(std::min(T, t0 + len) - t0).margin(1e-12));
+  for (int k = 0; k <= 50; ++k) {
+    const double tau = s.total_duration() * k / 50.0;
+    for (int r = 0; r < 4; ++r) {
+      const Vec3 a = s.evaluate(tau, r), b = traj.evaluate(t0 + tau, r);
+      CHECK((a - b).norm() <= 1e-8 * (1.0 + b.norm()));
+    }
+  }
+  const State x = state_at(traj, t0);
+  CHECK((x.v - traj.velocity(t0)).norm() == 0.0);
+}
+
+TEST_CASE("plan from a map: front end and solve from a moving start state", "[planner][map]") {
+  envgen::MapSettings ms;
+  ms.kind = envgen::MapKind::forest;
+  ms.size = {40, 20, 5};
+  ms.forest_cubes = 40;
+  ms.seed = 3;
+  const PlanningMap map = PlanningMap::from_settings(ms);
+  State start, goal;
+  start.p = {2, 10, 2};
+  goal.p = {36, 10, 2};
+  start.v = {1.5, 0.2, 0};
+  start.a = {0.5, 0, 0};
+  // Move the ends to free space if the draw put an obstacle there (deterministic: seed 3).
+  for (State* s : {&start, &goal})
+    for (int k = 0; k < 20 && map.clearance.occupied_at(s->p); ++k) s->p.y() += 0.5;
+  PlannerOptions opt;
+  opt.method = PlannerMethod::heuristic;
+  Planner planner(opt);
+  const MapPlanResult m = planner.plan(map, start, goal);
+  REQUIRE(m.front_end.status == FrontEndStatus::ok);
+  const Problem& pb = m.front_end.problem;
+  CHECK(pb.num_segments() >= 8);  // >= 34 m in pieces of <= 4.5 m
+  CHECK(m.front_end.astar_ms > 0.0);
+  CHECK(m.front_end.corridor_ms > 0.0);
+  for (const auto& seg : pb.segments) CHECK(seg.duration > 0.0);
+  REQUIRE(m.success);
+  // The trajectory leaves from the given state and arrives at rest at the goal.
+  const Trajectory& tr = m.plan.trajectory;
+  CHECK((tr.evaluate(0, 0) - start.p).norm() < 1e-3);
+  CHECK((tr.evaluate(0, 1) - start.v).norm() < 1e-3);
+  CHECK((tr.evaluate(0, 2) - start.a).norm() < 1e-2);
+  CHECK((tr.evaluate(tr.total_duration(), 0) - goal.p).norm() < 1e-3);
+  CHECK(tr.evaluate(tr.total_duration(), 1).norm() < 1e-3);
+  // Densely inside the corridors, which hold no inflated obstacle: check the map directly too.
+  int blocked = 0;
+  for (int k = 0; k <= 2000; ++k)
+    blocked += map.inflated.occupied_at(tr.position(tr.total_duration() * k / 2000.0)) ? 1 : 0;
+  CHECK(blocked <= 20);  // corridors exclude obstacle voxel centres, not whole voxels
+  State blocked_start = start;
+  blocked_start.p = {-1, 10, 2};
+  CHECK(planner.plan(map, blocked_start, goal).front_end.status == FrontEndStatus::start_blocked);
+}
+
+TEST_CASE("atrs replan writes summary.json with the cycle figures", "[planner][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("atrs_replan_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const std::string cmd = std::string(ATRS_BINARY) + " replan --map forest --seed 2 --route-length 40 --horizon 8 "
+                          "--cycles 4 --method heuristic --out " + dir.string() + " >/dev/null 2>&1";
+  REQUIRE(std::system(cmd.c_str()) == 0);
+  const auto s = nlohmann::json::parse(slurp(dir / "summary.json"));
+  for (const char* k : {"cycles", "failed_cycles", "latency_ms_median", "latency_ms_p99", "splits"}) {
+    CAPTURE(k);
+    CHECK(s.contains(k));
+  }
+  CHECK(s.at("cycles") == 4);
+  CHECK(s.at("failed_cycles").get<int>() >= 0);
+  CHECK(s.at("failed_cycles").get<int>() <= 4);
+  CHECK(s.at("latency_ms_median").get<double>() > 0.0);
+  CHECK(s.at("latency_ms_p99").get<double>() >= s.at("latency_ms_median").get<double>());
+  CHECK(s.at("global").at("top").at("iterations").get<int>() > 0);
+  // One CSV row per cycle; the executed trajectory covers cycles x period and is continuous.
+  std::ifstream csv(dir / "cycles.csv");
+  std::string line;
+  int rows = -1;
+  while (std::getline(csv, line)) ++rows;
+  CHECK(rows == 4);
+  const Trajectory exec = trajectory_from_json(slurp(dir / "executed.json"));
+  CHECK(exec.total_duration() == Approx(4 * 0.25));
+  const std::vector<double> kt = exec.knot_times();
+  for (int i = 1; i < exec.num_segments(); ++i)
+    for (int r = 0; r < 3; ++r)
+      CHECK((exec.evaluate_piece(i - 1, exec.pieces()[i - 1].duration, r) - exec.evaluate_piece(i, 0, r)).norm() < 1e-6);
+  CHECK(s.at("failed_cycles").get<int>() == 0);
+  fs::remove_all(dir);
+}
