@@ -51,7 +51,7 @@ set(ATRS_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/atrs)
 install(EXPORT atrsTargets NAMESPACE atrs:: DESTINATION ${ATRS_CMAKE_DIR})
 include(CMakePackageConfigHelpers)
 configure_package_config_file(cmake/atrsConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/atrsConfig.cmake
-  INSTALL_DESTINATION ${ATRS_CMAKE_DIR})
+  INSTALL_DESTINATION ${ATRS_CMAKE_DIR} PATH_VARS CMAKE_INSTALL_INCLUDEDIR)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/atrsConfigVersion.cmake
   VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/atrsConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/atrsConfigVersion.cmake

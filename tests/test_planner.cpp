@@ -9,6 +9,8 @@
 #include <sstream>
 #include <string>
 
+#include <unistd.h>
+
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
@@ -121,7 +123,9 @@ TEST_CASE("planner with the shipped policy reports inference apart from solve", 
     successes += r.success ? 1 : 0;
     CHECK(r.inference_ms > 0.0);
     CHECK(r.solve_ms > 0.0);
-    CHECK(r.total_ms + 1e-6 >= r.solve_ms + r.inference_ms);
+    // The solver's own timers (setup, iterations, splits) lie inside the non-inference part.
+    CHECK(r.solve_ms + 1e-6 >= 1e3 * (r.info.setup_time + r.info.solve_time));
+    CHECK(r.solve_ms + r.inference_ms == Approx(r.total_ms));
   }
   CHECK(successes >= 2);
 }
@@ -264,10 +268,14 @@ TEST_CASE("atrs replan writes summary.json with the cycle figures", "[planner][c
   CHECK(rows == 4);
   const Trajectory exec = trajectory_from_json(slurp(dir / "executed.json"));
   CHECK(exec.total_duration() == Approx(4 * 0.25));
-  const std::vector<double> kt = exec.knot_times();
+  // Joints are continuous to the solver's accepted continuity gap (a new local trajectory meets the
+  // state it starts from to that tolerance, as do its own knots).
+  const double gap = FeasibilityTolerances{}.continuity;
   for (int i = 1; i < exec.num_segments(); ++i)
-    for (int r = 0; r < 3; ++r)
-      CHECK((exec.evaluate_piece(i - 1, exec.pieces()[i - 1].duration, r) - exec.evaluate_piece(i, 0, r)).norm() < 1e-6);
+    for (int r = 0; r < 3; ++r) {
+      CAPTURE(i, r);
+      CHECK((exec.evaluate_piece(i - 1, exec.pieces()[i - 1].duration, r) - exec.evaluate_piece(i, 0, r)).cwiseAbs().maxCoeff() <= gap);
+    }
   CHECK(s.at("failed_cycles").get<int>() == 0);
   fs::remove_all(dir);
 }

@@ -250,6 +250,9 @@ Planner::Planner(PlannerOptions options) : impl_(std::make_unique<Impl>()) {
       rl::set_network_threads(1);
       I.learned = std::make_unique<rl::TorchScriptPolicy>(I.opt.policy_path);
       I.policy = I.learned.get();
+      // TorchScript's profiling executor optimizes the graph over the first calls (the first takes
+      // milliseconds): warm up here so that the first plan() is not the slow one.
+      for (int k = 0; k < 3; ++k) I.policy->act(std::vector<rl::Observation>(4, rl::Observation{}));
 #else
       throw std::invalid_argument("planner.method: policy needs ATRS built with LibTorch (ATRS_WITH_TORCH)");
 #endif
@@ -302,7 +305,7 @@ PlanResult Planner::plan(const Problem& problem) {
   r.feasibility = cr.feasibility;
   r.iterations = cr.info.iterations;
   r.inference_ms = inference;
-  r.solve_ms = 1e3 * (cr.info.setup_time + cr.info.solve_time);
+  r.solve_ms = r.total_ms - inference;
   return r;
 }
 

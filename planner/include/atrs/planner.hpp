@@ -81,7 +81,8 @@ struct PlanResult {
   std::vector<int> piece_origin;  ///< per trajectory piece: the input segment it descends from
   std::vector<bool> piece_split;  ///< per trajectory piece: true if it was created by a split
   double inference_ms = 0;        ///< time in the method's act() (policy forward passes)
-  double solve_ms = 0;            ///< solver setup + iterations + splits (inference excluded)
+  double solve_ms = 0;            ///< total_ms - inference_ms: solver setup, iterations, splits, observations,
+                                  ///< final dense feasibility check
   double total_ms = 0;            ///< wall time of plan(problem)
 };
 
