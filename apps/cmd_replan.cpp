@@ -6,7 +6,8 @@
 // --route-length. Online, at cycle k (time t_k = k * period) the vehicle is in the state x_k of
 // the trajectory it is executing (start: at rest at the route start). The cycle
 //   1. projects x_k.p onto the route (arc length s_k, never moving backwards),
-//   2. takes the local goal g_k = route(s_k + horizon) (the route's end if closer), at rest,
+//   2. takes the local goal g_k = route(s_k + horizon) (the route's end if closer), passed at --end-speed
+//      along the route (at rest at the route's end),
 //   3. builds the local problem from x_k (p, v, a) to g_k: local A*, corridors (atrs::build_problem),
 //   4. solves it with the chosen method (atrs::Planner),
 // and, if the solve succeeds, the vehicle switches to the new trajectory at t_k; otherwise it keeps
@@ -26,6 +27,8 @@
 #include <string>
 #include <vector>
 
+#include <time.h>
+
 #include <nlohmann/json.hpp>
 
 #include "atrs/envgen/generator.hpp"
@@ -39,6 +42,12 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+/// CPU time of the calling thread (ms): a cycle's cost without the time other processes took the core.
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
+}
 
 struct ReplanOptions {
   std::string map = "perlin";
@@ -54,6 +63,7 @@ struct ReplanOptions {
   int threads = 1;
   double max_piece = 4.5;
   double rate = 50.0;
+  double end_speed = -1;  // < 0: the front end's cruise speed
   std::string out;
 };
 
@@ -66,6 +76,14 @@ struct Route {
     for (size_t i = 1; i < p.size(); ++i) s[i] = s[i - 1] + (p[i] - p[i - 1]).norm();
   }
   double length() const { return s.back(); }
+  /// Unit direction of the route at arc length x.
+  Eigen::Vector3d tangent(double x) const {
+    x = std::clamp(x, 0.0, length());
+    size_t i = static_cast<size_t>(std::upper_bound(s.begin(), s.end(), x) - s.begin());
+    i = std::clamp<size_t>(i, 1, p.size() - 1);
+    const Eigen::Vector3d d = p[i] - p[i - 1];
+    return d.norm() > 0 ? Eigen::Vector3d(d.normalized()) : Eigen::Vector3d::UnitX();
+  }
   Eigen::Vector3d at(double x) const {
     x = std::clamp(x, 0.0, length());
     const size_t i = static_cast<size_t>(std::upper_bound(s.begin(), s.end(), x) - s.begin());
@@ -163,6 +181,10 @@ Command register_replan(CLI::App& app) {
   app.add_option("-t,--threads", o->threads, "Solver threads")->check(CLI::Range(0, 256));
   app.add_option("--max-piece", o->max_piece, "Front-end pieces are at most this long (m)")->check(CLI::Range(0.5, 50.0));
   app.add_option("--rate", o->rate, "Sample rate of executed.csv (Hz)")->check(CLI::Range(1.0, 10000.0));
+  app.add_option("--end-speed", o->end_speed,
+                 "Speed at a local goal along the route (m/s; default: the cruise speed 0.6 v_max; 0: stop at every "
+                 "local goal); lowered so that the vehicle can brake for the route's end")
+      ->check(CLI::Range(0.0, 100.0));
   app.add_option("-o,--out", o->out, "Output directory")->required();
   return [o]() {
     if (o->method.empty()) o->method = o->policy.empty() ? "heuristic" : "atrs";
@@ -190,13 +212,20 @@ Command register_replan(CLI::App& app) {
                  static_cast<unsigned long long>(o->seed));
     const envgen::ProblemGenerator gen(gs, o->seed);
     PlanningMap pmap{gen.inflated_map(), gen.clearance_map()};
+    // The first route within 5 % of the requested length, else the closest one within 15 %.
     std::optional<envgen::GeneratedInstance> inst;
-    std::uint64_t index = 0;
-    for (; index < 400; ++index) {
-      inst = gen.generate(index);
-      if (inst && std::abs(inst->length - o->route_length) <= 0.15 * o->route_length) break;
-      inst.reset();
+    std::uint64_t index = 0, best_index = 0;
+    for (std::uint64_t i = 0; i < 400; ++i) {
+      auto cand = gen.generate(i);
+      if (!cand) continue;
+      const double err = std::abs(cand->length - o->route_length);
+      if (err <= 0.15 * o->route_length && (!inst || err < std::abs(inst->length - o->route_length))) {
+        inst = std::move(cand);
+        best_index = i;
+      }
+      if (inst && std::abs(inst->length - o->route_length) <= 0.05 * o->route_length) break;
     }
+    index = best_index;
     if (!inst) throw std::runtime_error("no route within 15 % of --route-length in 400 draws");
     const Route route(inst->problem.knots);
     std::fprintf(stderr, "replan: route %.1f m, %d segments (instance %llu); map %.2f s\n", route.length(),
@@ -225,6 +254,8 @@ Command register_replan(CLI::App& app) {
     }
 
     // Online.
+    const double end_speed = o->end_speed >= 0 ? o->end_speed
+                                                : popt.front_end.speed_factor * popt.front_end.limits.v_max;
     State x;
     x.p = route.p.front();
     const Eigen::Vector3d goal = route.p.back();
@@ -232,12 +263,12 @@ Command register_replan(CLI::App& app) {
     bool has_active = false;
     double active_t0 = 0, t = 0, s_cur = 0;
     std::vector<TrajectoryPiece> executed;
-    std::vector<double> latency, lat_astar, lat_corr, lat_solve, lat_inf;
+    std::vector<double> latency, latency_cpu, lat_astar, lat_corr, lat_solve, lat_inf;
     int failed = 0, splits = 0, clamped = 0, run = 0;
     nlohmann::json local = nlohmann::json::array();
     std::ostringstream csv;
     csv << "cycle,t,success,front_end,status,segments_initial,segments,splits,iterations,astar_ms,corridor_ms,"
-           "solve_ms,inference_ms,total_ms,route_s,px,py,pz,speed\n";
+           "solve_ms,inference_ms,total_ms,cpu_ms,route_s,px,py,pz,speed\n";
     bool reached = false;
     for (int c = 0; c < o->cycles; ++c) {
       if ((x.p - goal).norm() < 0.1 && x.v.norm() < 0.05) {
@@ -245,10 +276,15 @@ Command register_replan(CLI::App& app) {
         break;
       }
       const auto t0 = Clock::now();
+      const double cpu0 = thread_cpu_ms();
       s_cur = std::max(s_cur, route.project(x.p, s_cur - 1.0, s_cur + o->horizon));
       const double s_goal = std::min(s_cur + o->horizon, route.length());
+      // The local goal is passed at the cruise speed along the route (so that the plan has no reason to
+      // overshoot it and brake), slow enough to stop at the route's end; at the end, rest.
       State g;
       g.p = route.at(s_goal);
+      const double brake = popt.front_end.accel_factor * popt.front_end.limits.a_max;
+      g.v = std::min(end_speed, std::sqrt(2 * brake * (route.length() - s_goal))) * route.tangent(s_goal);
       // The executed trajectory meets the limits to the feasibility tolerances only; a start
       // state outside them would make the local problem infeasible.
       State x0 = x;
@@ -259,6 +295,8 @@ Command register_replan(CLI::App& app) {
       PlanResult r;
       if (fe.status == FrontEndStatus::ok) r = planner.plan(fe.problem);
       const double total = ms_since(t0);
+      const double cpu = thread_cpu_ms() - cpu0;
+      latency_cpu.push_back(cpu);
       ++run;
       const bool ok = fe.status == FrontEndStatus::ok && r.success;
       latency.push_back(total);
@@ -269,10 +307,10 @@ Command register_replan(CLI::App& app) {
       splits += r.num_splits;
       if (!ok) ++failed;
       char row[512];
-      std::snprintf(row, sizeof row, "%d,%.4f,%d,%s,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f\n",
+      std::snprintf(row, sizeof row, "%d,%.4f,%d,%s,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f\n",
                     c, t, ok ? 1 : 0, to_string(fe.status), to_string(r.status), fe.problem.num_segments(),
                     r.trajectory.num_segments(), r.num_splits, r.iterations, fe.astar_ms, fe.corridor_ms, r.solve_ms,
-                    r.inference_ms, total, s_cur, x.p.x(), x.p.y(), x.p.z(), x.v.norm());
+                    r.inference_ms, total, cpu, s_cur, x.p.x(), x.p.y(), x.p.z(), x.v.norm());
       csv << row;
       nlohmann::json lc = {{"cycle", c}, {"t", t}, {"success", ok}, {"front_end", to_string(fe.status)},
                            {"start", vec(x.p)}, {"local_goal", vec(g.p)}, {"splits", r.num_splits}};
@@ -326,6 +364,7 @@ Command register_replan(CLI::App& app) {
     s["policy"] = o->policy;
     s["horizon_m"] = o->horizon;
     s["period_s"] = o->period;
+    s["end_speed_mps"] = end_speed;
     s["solver_threads"] = o->threads;
     s["cycles"] = run;
     s["failed_cycles"] = failed;
@@ -336,6 +375,8 @@ Command register_replan(CLI::App& app) {
     s["latency_ms_p99"] = percentile(latency, 99);
     s["latency_ms_mean"] = latency.empty() ? 0.0 : std::accumulate(latency.begin(), latency.end(), 0.0) / latency.size();
     s["latency_ms_max"] = percentile(latency, 100);
+    s["latency_cpu_ms_median"] = median(latency_cpu);
+    s["latency_cpu_ms_p99"] = percentile(latency_cpu, 99);
     s["stage_ms_median"] = {{"astar", median(lat_astar)},
                             {"corridor", median(lat_corr)},
                             {"solve", median(lat_solve)},
@@ -350,7 +391,8 @@ Command register_replan(CLI::App& app) {
     s["executed_length_m"] = travelled;
     s["global"] = global;
     s["note"] = "latency = wall time of a cycle (projection, local A*, corridors, solve incl. inference); "
-                "p99 is the nearest-rank percentile";
+                "p99 is the nearest-rank percentile; latency_cpu_* = CPU time of the planning thread in the cycle "
+                "(what the cycle costs without preemption by other processes)";
     write_text_file(out_path("summary.json"), s.dump(2) + "\n");
     std::printf("replan: %d cycles, %d failed, %d splits; latency median %.2f ms, p99 %.2f ms (A* %.2f, corridors "
                 "%.2f, solve %.2f, inference %.2f ms median)\n",

@@ -20,33 +20,33 @@ using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 // Time at arc length x of a profile that goes from speed v0 to the cruise speed vp with |acc| = a,
-// cruises, and brakes to rest at S with deceleration a (vp lowered when the path is too short;
-// if even braking from v0 does not fit, a uniform deceleration from v0 to rest over S).
+// cruises, and changes to the end speed v1 at S with |acc| = a (vp lowered when the path is too
+// short; if even the change from v0 to v1 does not fit, one uniform change from v0 to v1 over S).
 struct SpeedProfile {
   struct Phase {
     double length, v_start, v_end;
   };
   std::vector<Phase> phases;
 
-  SpeedProfile(double S, double v0, double v, double a) {
+  SpeedProfile(double S, double v0, double v, double a, double v1) {
     v0 = std::max(0.0, v0);
+    v1 = std::max(0.0, v1);
     if (S <= 0) return;
-    if (v0 * v0 / (2 * a) >= S) {  // cannot brake at a: brake uniformly
-      phases.push_back({S, std::max(v0, 1e-3), 0.0});
-      return;
+    double vp = std::max({v, v1, 1e-3});
+    auto change = [&](double from, double to) { return std::abs(to * to - from * from) / (2 * a); };
+    if (change(v0, vp) + change(vp, v1) > S) {
+      // Triangular: (vp^2 - v0^2) / 2a + (vp^2 - v1^2) / 2a = S.
+      const double vp2 = a * S + 0.5 * (v0 * v0 + v1 * v1);
+      if (vp2 <= std::max(v0, v1) * std::max(v0, v1)) {
+        phases.push_back({S, std::max(v0, 1e-3), v1});
+        return;
+      }
+      vp = std::sqrt(vp2);
     }
-    double vp = std::max(v, 1e-3);
-    auto d_change = [&](double vp_) { return std::abs(vp_ * vp_ - v0 * v0) / (2 * a); };
-    if (d_change(vp) + vp * vp / (2 * a) > S) {
-      // Triangular: accelerate (or brake) to vp then brake to rest. For v0 <= vp:
-      // (vp^2 - v0^2) / 2a + vp^2 / 2a = S.
-      vp = std::sqrt((2 * a * S + v0 * v0) / 2);
-      if (vp < v0) vp = v0;  // unreachable given the braking test above, kept for safety
-    }
-    const double d1 = d_change(vp), d3 = vp * vp / (2 * a);
+    const double d1 = change(v0, vp), d3 = change(vp, v1);
     if (d1 > 0) phases.push_back({d1, v0, vp});
     if (S - d1 - d3 > 1e-12) phases.push_back({S - d1 - d3, vp, vp});
-    phases.push_back({d3, vp, 0.0});
+    if (d3 > 0) phases.push_back({d3, vp, v1});
   }
 
   double time_at(double x) const {
@@ -67,10 +67,11 @@ struct SpeedProfile {
   }
 };
 
-std::vector<double> profile_durations(const std::vector<Eigen::Vector3d>& knots, double v0, double v, double a) {
+std::vector<double> profile_durations(const std::vector<Eigen::Vector3d>& knots, double v0, double v, double a,
+                                      double v1) {
   std::vector<double> s(knots.size(), 0.0);
   for (size_t i = 1; i < knots.size(); ++i) s[i] = s[i - 1] + (knots[i] - knots[i - 1]).norm();
-  const SpeedProfile prof(s.back(), v0, v, a);
+  const SpeedProfile prof(s.back(), v0, v, a, v1);
   std::vector<double> T(knots.size() - 1);
   for (size_t i = 0; i + 1 < knots.size(); ++i) T[i] = std::max(0.05, prof.time_at(s[i + 1]) - prof.time_at(s[i]));
   return T;
@@ -193,7 +194,8 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
   pb.knots = knots;
   pb.limits = st.limits;
   const std::vector<double> T = profile_durations(knots, std::min(start.v.norm(), st.limits.v_max),
-                                                  st.speed_factor * st.limits.v_max, st.accel_factor * st.limits.a_max);
+                                                  st.speed_factor * st.limits.v_max, st.accel_factor * st.limits.a_max,
+                                                  std::min(goal.v.norm(), st.limits.v_max));
   for (size_t i = 0; i + 1 < knots.size(); ++i) {
     Segment seg;
     seg.duration = T[i];

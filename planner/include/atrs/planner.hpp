@@ -43,7 +43,8 @@ PlannerMethod planner_method_from_string(const std::string& s);
 /// Front end of plan(map, start, goal): A* on the map inflated by robot_radius + path_clearance
 /// (fallback: robot_radius only), line-of-sight shortening, pieces <= max_piece_length, one convex
 /// corridor per piece on the map inflated by robot_radius, durations from a trapezoidal speed
-/// profile that starts at the start speed and ends at rest. Same defaults as `atrs generate`.
+/// profile from the start speed through the cruise speed to the goal speed. Same defaults as
+/// `atrs generate`.
 struct FrontEndSettings {
   double max_piece_length = 4.5;  ///< front-end pieces are at most this long (m), > 0
   double speed_factor = 0.6;      ///< initial durations: cruise speed = speed_factor * v_max, in (0, 1]
