@@ -64,6 +64,7 @@ struct ReplanOptions {
   double max_piece = 4.5;
   double rate = 50.0;
   double end_speed = -1;  // < 0: the front end's cruise speed
+  double hard_cap_factor = 1.0;
   std::string out;
 };
 
@@ -185,6 +186,10 @@ Command register_replan(CLI::App& app) {
                  "Speed at a local goal along the route (m/s; default: the cruise speed 0.6 v_max; 0: stop at every "
                  "local goal); lowered so that the vehicle can brake for the route's end")
       ->check(CLI::Range(0.0, 100.0));
+  app.add_option("--hard-cap-factor", o->hard_cap_factor,
+                 "No split once a local chain has ceil(this * N_max) segments (N_max = ceil(1.5 N_0)); bounds the "
+                 "latency (training used 2)")
+      ->check(CLI::Range(1.0, 10.0));
   app.add_option("-o,--out", o->out, "Output directory")->required();
   return [o]() {
     if (o->method.empty()) o->method = o->policy.empty() ? "heuristic" : "atrs";
@@ -194,6 +199,7 @@ Command register_replan(CLI::App& app) {
     if (popt.method == PlannerMethod::policy) popt.policy_path = o->policy;
     if (!o->config.empty()) popt.solver = load_settings(o->config);
     popt.threads = o->threads;
+    popt.hard_cap_factor = o->hard_cap_factor;
     popt.front_end.max_piece_length = o->max_piece;
     // Local A*: a small box around start and goal and a bounded search keep the front end's
     // latency bounded; a cycle whose A* fails keeps the previous trajectory.
@@ -215,7 +221,7 @@ Command register_replan(CLI::App& app) {
     // The first route within 5 % of the requested length, else the closest one within 15 %.
     std::optional<envgen::GeneratedInstance> inst;
     std::uint64_t index = 0, best_index = 0;
-    for (std::uint64_t i = 0; i < 400; ++i) {
+    for (std::uint64_t i = 0; i < 40; ++i) {  // maze instances cost ~2 s each (docs/BENCHMARKS.md)
       auto cand = gen.generate(i);
       if (!cand) continue;
       const double err = std::abs(cand->length - o->route_length);
@@ -226,7 +232,7 @@ Command register_replan(CLI::App& app) {
       if (inst && std::abs(inst->length - o->route_length) <= 0.05 * o->route_length) break;
     }
     index = best_index;
-    if (!inst) throw std::runtime_error("no route within 15 % of --route-length in 400 draws");
+    if (!inst) throw std::runtime_error("no route within 15 % of --route-length in 40 draws");
     const Route route(inst->problem.knots);
     std::fprintf(stderr, "replan: route %.1f m, %d segments (instance %llu); map %.2f s\n", route.length(),
                  inst->problem.num_segments(), static_cast<unsigned long long>(index), gen.map_time());
@@ -241,6 +247,7 @@ Command register_replan(CLI::App& app) {
     global["segments"] = inst->problem.num_segments();
     {
       PlannerOptions g = popt;
+      g.hard_cap_factor = PlannerOptions{}.hard_cap_factor;  // offline: the training setting
       for (const char* m : {"none", "heuristic", "atrs"}) {
         if (std::string(m) == "atrs" && o->policy.empty()) continue;
         g.method = planner_method_from_string(m);
@@ -315,6 +322,8 @@ Command register_replan(CLI::App& app) {
       nlohmann::json lc = {{"cycle", c}, {"t", t}, {"success", ok}, {"front_end", to_string(fe.status)},
                            {"start", vec(x.p)}, {"local_goal", vec(g.p)}, {"splits", r.num_splits}};
       if (fe.status != FrontEndStatus::ok) lc["message"] = fe.message;
+      if (fe.start_snapped) lc["start_snapped"] = true;
+      if (fe.status == FrontEndStatus::ok && !ok) lc["problem"] = nlohmann::json::parse(problem_to_json(fe.problem));
       if (r.trajectory.num_segments() > 0) {
         lc["trajectory"] = nlohmann::json::parse(trajectory_to_json(r.trajectory));
         lc["piece_split"] = r.piece_split;
@@ -366,6 +375,7 @@ Command register_replan(CLI::App& app) {
     s["period_s"] = o->period;
     s["end_speed_mps"] = end_speed;
     s["solver_threads"] = o->threads;
+    s["hard_cap_factor"] = o->hard_cap_factor;
     s["cycles"] = run;
     s["failed_cycles"] = failed;
     s["splits"] = splits;

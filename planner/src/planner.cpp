@@ -87,6 +87,28 @@ Coeffs shift_coeffs(const Coeffs& c, double a) {
   return out;
 }
 
+// Drops interior points that bound a piece shorter than min_length when the straight segment
+// between their neighbours is free on the map: line-of-sight shortening on the clearance map
+// leaves short pieces around voxel corners, and a short piece is a short, ill-conditioned segment
+// (the x-update scales like T^-5).
+std::vector<Eigen::Vector3d> merge_short_pieces(const envgen::VoxelMap& map, std::vector<Eigen::Vector3d> path,
+                                                double min_length) {
+  if (min_length <= 0) return path;
+  bool changed = true;
+  while (changed && path.size() > 2) {
+    changed = false;
+    for (size_t k = 1; k + 1 < path.size(); ++k) {
+      const bool short_piece = (path[k] - path[k - 1]).norm() < min_length || (path[k + 1] - path[k]).norm() < min_length;
+      if (short_piece && map.segment_free(path[k - 1], path[k + 1])) {
+        path.erase(path.begin() + static_cast<long>(k));
+        changed = true;
+        break;
+      }
+    }
+  }
+  return path;
+}
+
 }  // namespace
 
 const char* to_string(PlannerMethod m) {
@@ -156,10 +178,27 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
                              const FrontEndSettings& st) {
   FrontEndResult out;
   const auto t0 = Clock::now();
+  // A trajectory that grazes a corridor face can be inside an inflated obstacle *voxel* (corridors
+  // exclude obstacle voxel centres, not whole voxels): A* then leaves from the nearest free voxel
+  // within two voxels, and the path still starts at the start.
+  Eigen::Vector3d search_start = start.p;
   if (map.inflated.occupied_at(start.p)) {
-    out.status = FrontEndStatus::start_blocked;
-    out.message = "start in an inflated obstacle or outside the map";
-    return out;
+    const Eigen::Vector3i v0 = map.inflated.voxel_of(start.p);
+    double best = 1e300;
+    for (int dz = -2; dz <= 2; ++dz)
+      for (int dy = -2; dy <= 2; ++dy)
+        for (int dx = -2; dx <= 2; ++dx) {
+          const Eigen::Vector3i v = v0 + Eigen::Vector3i(dx, dy, dz);
+          if (!map.inflated.in_bounds(v.x(), v.y(), v.z()) || map.inflated.occupied(v.x(), v.y(), v.z())) continue;
+          const Eigen::Vector3d c = map.inflated.center(v.x(), v.y(), v.z());
+          if ((c - start.p).norm() < best) best = (c - start.p).norm(), search_start = c;
+        }
+    if (best == 1e300) {
+      out.status = FrontEndStatus::start_blocked;
+      out.message = "start in an inflated obstacle (no free voxel within two voxels) or outside the map";
+      return out;
+    }
+    out.start_snapped = true;
   }
   if (map.inflated.occupied_at(goal.p)) {
     out.status = FrontEndStatus::goal_blocked;
@@ -167,13 +206,13 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
     return out;
   }
   // Prefer the clearance map (wider corridors, fewer short pieces), as atrs generate does.
-  const bool use_clearance = !map.clearance.occupied_at(start.p) && !map.clearance.occupied_at(goal.p);
+  const bool use_clearance = !map.clearance.occupied_at(search_start) && !map.clearance.occupied_at(goal.p);
   envgen::AStarResult path;
-  if (use_clearance) path = envgen::astar(map.clearance, start.p, goal.p, st.astar);
+  if (use_clearance) path = envgen::astar(map.clearance, search_start, goal.p, st.astar);
   const envgen::VoxelMap& planning = path.found ? map.clearance : map.inflated;
   if (!path.found) {
     const long used = path.expansions;
-    path = envgen::astar(map.inflated, start.p, goal.p, st.astar);
+    path = envgen::astar(map.inflated, search_start, goal.p, st.astar);
     path.expansions += used;
   }
   out.expansions = path.expansions;
@@ -183,7 +222,8 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
     out.astar_ms = ms_since(t0);
     return out;
   }
-  out.path = envgen::shorten_path(planning, path.path);
+  out.path = merge_short_pieces(map.inflated, envgen::shorten_path(planning, path.path), st.min_piece_length);
+  out.path.front() = start.p;
   const std::vector<Eigen::Vector3d> knots = envgen::split_long_pieces(out.path, st.max_piece_length);
   out.astar_ms = ms_since(t0);
 

@@ -41,12 +41,15 @@ const char* to_string(PlannerMethod m);
 PlannerMethod planner_method_from_string(const std::string& s);
 
 /// Front end of plan(map, start, goal): A* on the map inflated by robot_radius + path_clearance
-/// (fallback: robot_radius only), line-of-sight shortening, pieces <= max_piece_length, one convex
+/// (fallback: robot_radius only), line-of-sight shortening, short pieces merged, pieces <=
+/// max_piece_length, one convex
 /// corridor per piece on the map inflated by robot_radius, durations from a trapezoidal speed
 /// profile from the start speed through the cruise speed to the goal speed. Same defaults as
 /// `atrs generate`.
 struct FrontEndSettings {
   double max_piece_length = 4.5;  ///< front-end pieces are at most this long (m), > 0
+  double min_piece_length = 1.0;  ///< a shortened-path point bounding a shorter piece is dropped when the
+                                  ///< segment that replaces it is free on the inflated map (m); 0 = off
   double speed_factor = 0.6;      ///< initial durations: cruise speed = speed_factor * v_max, in (0, 1]
   double accel_factor = 0.5;      ///< ... and acceleration = accel_factor * a_max, in (0, 1]
   Limits limits{3.0, 5.0};        ///< dynamic limits of the planned problem
@@ -58,7 +61,8 @@ struct PlannerOptions {
   PlannerMethod method = PlannerMethod::none;
   std::string policy_path;        ///< TorchScript policy (`atrs export`); required iff method == policy
   CadmmSettings solver;           ///< solver settings; solver.max_iterations is the iteration budget
-  int threads = 1;                ///< solver worker threads (0 = all); inference always runs on 1 thread
+  int threads = 1;                ///< solver worker threads (0 = all; overrides solver.num_threads);
+                                  ///< inference always runs on 1 thread
   // Decision loop; the defaults are those the shipped policy was trained with (configs/train.json).
   int decision_interval = 20;     ///< ADMM iterations per decision step, >= 1
   double gate_threshold = 0.3;    ///< a segment bids for a split when its gate exceeds this, in (-1, 1)
@@ -101,7 +105,7 @@ struct PlanningMap {
 
 enum class FrontEndStatus {
   ok,
-  start_blocked,    ///< the start lies in an inflated obstacle
+  start_blocked,    ///< the start lies in an inflated obstacle, no free voxel within two voxels
   goal_blocked,     ///< the goal lies in an inflated obstacle
   no_path,          ///< A* found no path (within its box and expansion cap)
   corridor_failed,  ///< a piece could not get a corridor containing it
@@ -113,6 +117,8 @@ struct FrontEndResult {
   Problem problem;                       ///< valid iff status == ok
   std::vector<Eigen::Vector3d> path;     ///< shortened front-end path (start ... goal)
   long expansions = 0;                   ///< A* node expansions
+  bool start_snapped = false;            ///< the start was in an inflated obstacle voxel: A* left from the
+                                         ///< nearest free voxel (within two), the path from the start
   double astar_ms = 0;                   ///< A*, shortening and piece splitting
   double corridor_ms = 0;                ///< corridors and durations
   std::string message;                   ///< detail when status != ok
