@@ -65,6 +65,7 @@ struct ReplanOptions {
   double rate = 50.0;
   double end_speed = -1;  // < 0: the front end's cruise speed
   double hard_cap_factor = 1.0;
+  double min_duration = 0.05;
   std::string out;
 };
 
@@ -190,6 +191,8 @@ Command register_replan(CLI::App& app) {
                  "No split once a local chain has ceil(this * N_max) segments (N_max = ceil(1.5 N_0)); bounds the "
                  "latency (training used 2)")
       ->check(CLI::Range(1.0, 10.0));
+  app.add_option("--min-duration", o->min_duration, "Initial duration of a local segment at least this (s)")
+      ->check(CLI::Range(0.01, 10.0));
   app.add_option("-o,--out", o->out, "Output directory")->required();
   return [o]() {
     if (o->method.empty()) o->method = o->policy.empty() ? "heuristic" : "atrs";
@@ -200,6 +203,7 @@ Command register_replan(CLI::App& app) {
     if (!o->config.empty()) popt.solver = load_settings(o->config);
     popt.threads = o->threads;
     popt.hard_cap_factor = o->hard_cap_factor;
+    popt.front_end.min_duration = o->min_duration;
     popt.front_end.max_piece_length = o->max_piece;
     // Local A*: a small box around start and goal and a bounded search keep the front end's
     // latency bounded; a cycle whose A* fails keeps the previous trajectory.
@@ -376,6 +380,7 @@ Command register_replan(CLI::App& app) {
     s["end_speed_mps"] = end_speed;
     s["solver_threads"] = o->threads;
     s["hard_cap_factor"] = o->hard_cap_factor;
+    s["min_duration_s"] = o->min_duration;
     s["cycles"] = run;
     s["failed_cycles"] = failed;
     s["splits"] = splits;

@@ -68,12 +68,13 @@ struct SpeedProfile {
 };
 
 std::vector<double> profile_durations(const std::vector<Eigen::Vector3d>& knots, double v0, double v, double a,
-                                      double v1) {
+                                      double v1, double min_duration) {
   std::vector<double> s(knots.size(), 0.0);
   for (size_t i = 1; i < knots.size(); ++i) s[i] = s[i - 1] + (knots[i] - knots[i - 1]).norm();
   const SpeedProfile prof(s.back(), v0, v, a, v1);
   std::vector<double> T(knots.size() - 1);
-  for (size_t i = 0; i + 1 < knots.size(); ++i) T[i] = std::max(0.05, prof.time_at(s[i + 1]) - prof.time_at(s[i]));
+  for (size_t i = 0; i + 1 < knots.size(); ++i)
+    T[i] = std::max(min_duration, prof.time_at(s[i + 1]) - prof.time_at(s[i]));
   return T;
 }
 
@@ -151,6 +152,9 @@ void PlannerOptions::validate() const {
   if (!(min_split_duration >= 0)) bad("min_split_duration", "must be >= 0");
   const FrontEndSettings& f = front_end;
   if (!(f.max_piece_length > 0)) bad("front_end.max_piece_length", "must be positive");
+  if (!(f.min_piece_length >= 0 && f.min_piece_length < f.max_piece_length))
+    bad("front_end.min_piece_length", "must be in [0, max_piece_length)");
+  if (!(f.min_duration > 0 && std::isfinite(f.min_duration))) bad("front_end.min_duration", "must be positive");
   if (!(f.speed_factor > 0 && f.speed_factor <= 1)) bad("front_end.speed_factor", "must be in (0, 1]");
   if (!(f.accel_factor > 0 && f.accel_factor <= 1)) bad("front_end.accel_factor", "must be in (0, 1]");
   if (!(f.limits.v_max > 0 && f.limits.a_max > 0)) bad("front_end.limits", "v_max and a_max must be positive");
@@ -235,7 +239,7 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
   pb.limits = st.limits;
   const std::vector<double> T = profile_durations(knots, std::min(start.v.norm(), st.limits.v_max),
                                                   st.speed_factor * st.limits.v_max, st.accel_factor * st.limits.a_max,
-                                                  std::min(goal.v.norm(), st.limits.v_max));
+                                                  std::min(goal.v.norm(), st.limits.v_max), st.min_duration);
   for (size_t i = 0; i + 1 < knots.size(); ++i) {
     Segment seg;
     seg.duration = T[i];

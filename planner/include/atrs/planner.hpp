@@ -42,15 +42,15 @@ PlannerMethod planner_method_from_string(const std::string& s);
 
 /// Front end of plan(map, start, goal): A* on the map inflated by robot_radius + path_clearance
 /// (fallback: robot_radius only), line-of-sight shortening, short pieces merged, pieces <=
-/// max_piece_length, one convex
-/// corridor per piece on the map inflated by robot_radius, durations from a trapezoidal speed
-/// profile from the start speed through the cruise speed to the goal speed. Same defaults as
-/// `atrs generate`.
+/// max_piece_length, one convex corridor per piece on the map inflated by robot_radius, durations
+/// from a trapezoidal speed profile from the start speed through the cruise speed to the goal
+/// speed. Defaults as in `atrs generate` (which does not merge short pieces).
 struct FrontEndSettings {
   double max_piece_length = 4.5;  ///< front-end pieces are at most this long (m), > 0
   double min_piece_length = 1.0;  ///< a shortened-path point bounding a shorter piece is dropped when the
                                   ///< segment that replaces it is free on the inflated map (m); 0 = off
   double speed_factor = 0.6;      ///< initial durations: cruise speed = speed_factor * v_max, in (0, 1]
+  double min_duration = 0.05;     ///< ... and no segment shorter than this (s), > 0
   double accel_factor = 0.5;      ///< ... and acceleration = accel_factor * a_max, in (0, 1]
   Limits limits{3.0, 5.0};        ///< dynamic limits of the planned problem
   envgen::AStarSettings astar;    ///< A* settings (search box margin, expansion cap, weight)
