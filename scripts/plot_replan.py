@@ -92,11 +92,11 @@ def main():
         for xy, i in sample_pieces(cyc["trajectory"]):
             was_split = i < len(split) and split[i]
             ax.plot(xy[:, 0], xy[:, 1], color="tab:red" if was_split else "tab:blue",
-                    lw=1.0 if was_split else 0.6, alpha=0.8 if was_split else 0.35)
+                    lw=1.4 if was_split else 0.6, alpha=0.9 if was_split else 0.35, zorder=3 if was_split else 2)
         if not cyc["success"]:
             ax.plot(*cyc["start"][:2], "rx", ms=6)
     ex = np.vstack([xy for xy, _ in sample_pieces(executed, 10)])
-    ax.plot(ex[:, 0], ex[:, 1], color="tab:green", lw=2.0)
+    ax.plot(ex[:, 0], ex[:, 1], color="tab:green", lw=2.5, alpha=0.6, zorder=1)
     # Zoom on the travelled part of the route plus the last horizon.
     lo = ex[:, :2].min(axis=0) - summary["horizon_m"]
     hi = ex[:, :2].max(axis=0) + summary["horizon_m"]
