@@ -279,3 +279,16 @@ TEST_CASE("atrs replan writes summary.json with the cycle figures", "[planner][c
   CHECK(s.at("failed_cycles").get<int>() == 0);
   fs::remove_all(dir);
 }
+
+TEST_CASE("atrs replan rejects bad input with exit status 2", "[planner][cli]") {
+  auto status = [](const std::string& args) {
+    const int rc = std::system((std::string(ATRS_BINARY) + " replan " + args + " >/dev/null 2>&1").c_str());
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  };
+  const std::string out = (fs::temp_directory_path() / ("atrs_replan_bad_" + std::to_string(::getpid()))).string();
+  CHECK(status("--method atrs --out " + out) == 2);                       // atrs needs --policy
+  CHECK(status("--policy /nonexistent/policy.pt --out " + out) == 2);     // missing file
+  CHECK(status("--map moon --out " + out) == 2);                           // unknown map kind
+  CHECK(status("--horizon -3 --out " + out) == 2);                         // out of range
+  CHECK_FALSE(fs::exists(fs::path(out) / "summary.json"));
+}
