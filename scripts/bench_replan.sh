@@ -6,12 +6,12 @@
 #      takes up to minutes: maze A* is slow); horizon 10 m, period 0.25 s, the shipped policy.
 #   2. The whole ~85 m route of each run (first draw within 5 % of 85 m) with TOP, the heuristic and
 #      ATRS, same solver settings (cap 2000 iterations).
-# Usage: scripts/bench_replan.sh            SEEDS="1 2 3 4 5" scripts/bench_replan.sh
+# Usage: scripts/bench_replan.sh     SEEDS="1 2 3 4 5" POLICY=other.pt DIR=runs/other scripts/bench_replan.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 atrs=build/apps/atrs
-policy=data/models/atrs_policy.pt
-dir=runs/bench_replan
+policy=${POLICY:-data/models/atrs_policy.pt}
+dir=${DIR:-runs/bench_replan}
 seeds=${SEEDS:-1 2 3}
 mkdir -p "$dir"
 for setting in "perlin 0.2" "forest -" "maze -"; do
