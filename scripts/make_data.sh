@@ -16,4 +16,8 @@ for kind in perlin forest maze; do
       --out "$out/${name}_${length}.json"
   done
 done
+# Tight initial durations (cruise at 0.9 v_max): the regime where re-splitting with inflation pays.
+echo "== perlin_0.2 short, tight (20)"
+"$atrs" generate --map perlin --density 0.2 --length short --count 20 --seed 51 --speed-factor 0.9 \
+  --out "$out/perlin_0.2_short_tight.json"
 du -sh "$out"
