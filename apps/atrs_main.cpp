@@ -2,8 +2,21 @@
 #include <cstdio>
 #include <exception>
 #include <map>
+#include <string>
 
 #include "commands.hpp"
+
+namespace {
+
+/// Errors are one line: LibTorch messages carry newlines (and backtraces).
+std::string one_line(std::string s) {
+  while (!s.empty() && (s.back() == '\n' || s.back() == ' ')) s.pop_back();
+  for (char& c : s)
+    if (c == '\n' || c == '\r') c = ' ';
+  return s;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"ATRS: long-horizon quadrotor trajectory optimization with adaptive re-splitting"};
@@ -39,17 +52,25 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    app.exit(e);
-    return e.get_exit_code() == 0 ? 0 : 2;  // bad command-line input: exit status 2
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help
+    // Bad command-line input: the message, the usage of the (sub)command, exit status 2.
+    const CLI::App* where = &app;
+    for (const auto& entry : commands)
+      if (entry.first->parsed()) where = entry.first;
+    std::fprintf(stderr, "atrs: error: %s\n%s", one_line(e.what()).c_str(), where->help().c_str());
+    return 2;
   }
   try {
     for (auto& [sub, run] : commands)
       if (sub->parsed()) return run();
   } catch (const std::invalid_argument& e) {  // bad input (files, fields, values)
-    std::fprintf(stderr, "atrs: error: %s\n", e.what());
+    std::fprintf(stderr, "atrs: error: %s\n", one_line(e.what()).c_str());
     return 2;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "atrs: error: %s\n", e.what());
+  } catch (const std::exception& e) {  // runtime failures (I/O, resources)
+    std::fprintf(stderr, "atrs: error: %s\n", one_line(e.what()).c_str());
+    return 1;
+  } catch (...) {
+    std::fprintf(stderr, "atrs: error: unknown exception\n");
     return 1;
   }
   return 0;

@@ -147,6 +147,7 @@ Command register_evaluate(CLI::App& app) {
     }
     if (methods.empty()) throw std::invalid_argument("--methods: no method given");
     if (needs_policy && o->policy.empty()) throw std::invalid_argument("--policy: required by the atrs methods");
+    check_writable_directory(o->out, "--out");  // before any work
     rl::TrainSettings ts = o->config.empty() ? rl::TrainSettings{} : rl::load_train_settings(o->config);
     rl::EnvSettings env = ts.env;
     env.solver.num_threads = o->threads;
@@ -167,7 +168,6 @@ Command register_evaluate(CLI::App& app) {
       if (o->limit > 0 && static_cast<int>(set.size()) > o->limit) set.resize(static_cast<std::size_t>(o->limit));
       for (std::size_t i = 0; i < set.size(); ++i) items.push_back({std::move(set[i]), f, static_cast<int>(i)});
     }
-    std::filesystem::create_directories(o->out);
 
     std::map<std::string, std::vector<Run>> runs;
     const int total = static_cast<int>(items.size() * methods.size());

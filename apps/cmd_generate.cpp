@@ -50,6 +50,8 @@ Command register_generate(CLI::App& app) {
   app.add_option("--out", o->out, "Problem set to write (atrs-problems/1 JSON)")->required();
   app.add_option("--map-out", o->map_out, "Also write the map's occupied voxel centres as binary PLY");
   return [o]() {
+    check_writable_file(o->out, "--out");
+    if (!o->map_out.empty()) check_writable_file(o->map_out, "--map-out");
     envgen::GeneratorSettings st;
     st.map.kind = envgen::map_kind_from_string(o->map);
     st.map.seed = o->map_seed ? o->map_seed : o->seed;
@@ -64,7 +66,8 @@ Command register_generate(CLI::App& app) {
     const envgen::ProblemGenerator gen(st, o->seed);
     std::fprintf(stderr, "generate: map %dx%dx%d voxels, occupied %.4f, inflated %.4f (%.2f s)\n", gen.map().nx(),
                  gen.map().ny(), gen.map().nz(), gen.map().density(), gen.inflated_map().density(), gen.map_time());
-    if (!o->map_out.empty()) gen.map().write_ply(o->map_out);
+    if (!o->map_out.empty())
+      write_file_atomically(o->map_out, [&](const std::string& tmp) { gen.map().write_ply(tmp); });
     g_interrupted.store(false);
     auto previous = std::signal(SIGINT, on_sigint);
     int failures = 0;

@@ -53,7 +53,7 @@ void print_result(int index, const Problem& pb, const CadmmResult& r) {
 
 Command register_plan(CLI::App& app) {
   auto opt = std::make_shared<PlanOptions>();
-  app.add_option("-p,--problem,problems", opt->problems, "Problem set (atrs-problems/1 JSON)")
+  app.add_option("-p,--problem,--problems,problems", opt->problems, "Problem set (atrs-problems/1 JSON)")
       ->required()
       ->check(CLI::ExistingFile);
   app.add_option("-i,--index", opt->index, "Solve only this problem (default: all)");
@@ -65,6 +65,9 @@ Command register_plan(CLI::App& app) {
     CadmmSettings settings = opt->config.empty() ? CadmmSettings{} : load_settings(opt->config);
     settings.num_threads = opt->threads;
     const std::vector<Problem> problems = load_problem_set(opt->problems);
+    // Unwritable outputs fail here, before any solve.
+    if (!opt->out.empty()) check_writable_file(opt->out, "--out");
+    if (!opt->trace.empty()) check_writable_file(opt->trace, "--trace");
     if (opt->index >= static_cast<int>(problems.size()))
       throw std::invalid_argument("--index: " + std::to_string(opt->index) + " out of range, the set has " +
                                   std::to_string(problems.size()) + " problems");

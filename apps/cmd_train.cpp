@@ -51,6 +51,7 @@ Command register_train(CLI::App& app) {
       ->check(CLI::Range(0, 256));
   return [o]() {
     rl::TrainSettings st = o->config.empty() ? rl::TrainSettings{} : rl::load_train_settings(o->config);
+    check_writable_directory(o->out, "--out");  // before any work (train() checks again)
     if (o->episodes > 0) st.episodes = o->episodes;
     if (o->seed >= 0) st.seed = static_cast<std::uint64_t>(o->seed);
     std::vector<Problem> problems;
@@ -94,6 +95,7 @@ Command register_export(CLI::App& app) {
   app.add_option("--checkpoint", *ckpt, "Training checkpoint (DIR/checkpoint.pt of atrs train)")->required();
   app.add_option("-o,--out", *out, "TorchScript policy file to write")->required();
   return [ckpt, out]() {
+    check_writable_file(*out, "--out");
     rl::export_checkpoint(*ckpt, *out);
     std::fprintf(stderr, "export: wrote %s\n", out->c_str());
     return 0;

@@ -11,6 +11,7 @@ PACKAGES=(
   libtorch-dev libopenblas-dev
   libnoise-dev
   python3 python3-numpy python3-matplotlib python3-torch
+  clang libclang-rt-14-dev
 )
 
 missing=()

@@ -9,9 +9,12 @@ add_executable(atrs_tests
   test_io.cpp
   test_envgen_maps.cpp
   test_envgen.cpp
-  test_rl_env.cpp)
+  test_rl_env.cpp
+  test_bad_input.cpp
+  test_robustness.cpp)
 target_link_libraries(atrs_tests PRIVATE atrs_solver atrs_solver_io atrs_envgen atrs_rl_env atrs_testsupport Catch2::Catch2 nlohmann_json::nlohmann_json)
-target_compile_definitions(atrs_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(atrs_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ATRS_BINARY="$<TARGET_FILE:atrs>")
+add_dependencies(atrs_tests atrs)  # test_bad_input.cpp runs the tool
 catch_discover_tests(atrs_tests)
 
 if(TARGET atrs_rl)

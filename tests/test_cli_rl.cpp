@@ -1,15 +1,25 @@
 // The atrs tool's learning subcommands end to end: evaluate (results.json shape, CSV rows, table),
-// export, and the exit status on bad input.
+// export, the exit status on bad input, kill -9 during training and --resume, determinism.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "atrs/rl/networks.hpp"
+#include "atrs/rl/train_settings.hpp"
+#include "atrs/solver/json_io.hpp"
 
 #define CATCH_CONFIG_PREFIX_ALL
 #include <catch2/catch.hpp>
@@ -79,5 +89,166 @@ CATCH_TEST_CASE("atrs evaluate writes results.json, instances.csv and table.md",
                   (dir / "x").string()) == 2);
   CATCH_CHECK(run("export --checkpoint " + (dir / "none.pt").string() + " --out " + (dir / "p.pt").string()) == 2);
   CATCH_CHECK(run("train --problems " + set + " --out " + (dir / "t").string() + " --episodes 0") == 2);
+  fs::remove_all(dir);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Faults and determinism through the real tool.
+
+namespace {
+
+std::vector<torch::Tensor> checkpoint_actor(const fs::path& checkpoint, int hidden) {
+  torch::serialize::InputArchive ar, agent, actor;
+  ar.load_from(checkpoint.string());
+  ar.read("agent", agent);
+  agent.read("actor", actor);
+  atrs::rl::Actor a(hidden);
+  a->load(actor);
+  std::vector<torch::Tensor> out;
+  for (const auto& p : a->parameters()) out.push_back(p.detach().clone());
+  return out;
+}
+
+bool same_weights(const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t k = 0; k < a.size(); ++k)
+    if (!torch::equal(a[k], b[k])) return false;
+  return true;
+}
+
+std::int64_t checkpoint_episodes(const fs::path& checkpoint) {
+  torch::serialize::InputArchive ar;
+  ar.load_from(checkpoint.string());
+  torch::Tensor t;
+  ar.read("episodes", t);
+  return t.item<std::int64_t>();
+}
+
+/// A short training configuration whose exploration noise does not depend on the episode total,
+/// so that runs to the same episode count are comparable whatever total they were started with.
+std::string write_train_config(const fs::path& dir) {
+  atrs::rl::TrainSettings st;
+  st.parallel_envs = 2;
+  st.td3.batch_size = 32;
+  st.td3.warmup_transitions = 64;
+  st.td3.buffer_size = 4000;
+  st.td3.hidden = 32;
+  st.td3.exploration_noise_start = st.td3.exploration_noise_end = 0.2;
+  st.log_every = 2;
+  st.checkpoint_every = 2;
+  st.seed = 11;
+  const std::string path = (dir / "train.json").string();
+  atrs::write_text_file(path, atrs::rl::train_settings_to_json(st));
+  return path;
+}
+
+std::string write_train_set(const fs::path& dir) {
+  auto set = atrs::load_problem_set(std::string(ATRS_SOURCE_DIR) + "/data/problems/perlin_0.2_short.json");
+  set.resize(3);
+  const std::string path = (dir / "set.json").string();
+  atrs::save_problem_set(path, set);
+  return path;
+}
+
+/// Drops the named CSV columns (timings) from every row.
+std::string drop_columns(const std::string& csv, const std::vector<std::string>& names) {
+  std::stringstream in(csv);
+  std::string line, out;
+  std::vector<bool> keep;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::stringstream ls(line);
+    for (std::string c; std::getline(ls, c, ',');) cells.push_back(c);
+    if (keep.empty())
+      for (const auto& c : cells) keep.push_back(std::find(names.begin(), names.end(), c) == names.end());
+    for (std::size_t k = 0; k < cells.size(); ++k)
+      if (k >= keep.size() || keep[k]) out += cells[k] + ",";
+    out += "\n";
+  }
+  return out;
+}
+
+/// results.json without its wall-time fields (time_ms_mean, inference_ms_mean).
+nlohmann::json without_timings(nlohmann::json j) {
+  if (j.is_object()) {
+    j.erase("time_ms_mean");
+    j.erase("inference_ms_mean");
+    for (auto& [k, v] : j.items()) v = without_timings(v);
+  }
+  return j;
+}
+
+}  // namespace
+
+CATCH_TEST_CASE("kill -9 during atrs train, then --resume: no corrupt file, the weights of an uninterrupted run",
+                "[cli][train][faults][determinism]") {
+  const fs::path dir = fs::temp_directory_path() / ("atrs_cli_kill_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string cfg = write_train_config(dir), set = write_train_set(dir);
+  const fs::path killed = dir / "killed";
+  const std::string train = "train --config " + cfg + " --problems " + set + " --threads 2";
+
+  // Start a long run and SIGKILL it right after its first checkpoint, while it keeps writing.
+  const pid_t pid = ::fork();
+  CATCH_REQUIRE(pid >= 0);
+  if (pid == 0) {
+    std::freopen("/dev/null", "w", stdout);
+    std::freopen("/dev/null", "w", stderr);
+    ::execl(ATRS_BINARY, "atrs", "train", "--config", cfg.c_str(), "--problems", set.c_str(), "--threads", "2",
+            "--episodes", "100000", "--out", killed.string().c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!fs::exists(killed / "checkpoint.pt") && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(600))
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  CATCH_REQUIRE(WIFSIGNALED(status));
+  CATCH_REQUIRE(WTERMSIG(status) == SIGKILL);
+  CATCH_REQUIRE(fs::exists(killed / "checkpoint.pt"));
+
+  // The checkpoint left behind is complete, and so is the log (atomic writes).
+  const std::int64_t e0 = checkpoint_episodes(killed / "checkpoint.pt");
+  CATCH_CAPTURE(e0);
+  CATCH_REQUIRE(e0 >= 2);
+  CATCH_CHECK(slurp(killed / "log.csv").rfind("episodes,wall_s,", 0) == 0);
+
+  // Resume to e0 + 6 episodes; a straight run to the same count must give the same weights.
+  const std::string total = std::to_string(e0 + 6);
+  CATCH_REQUIRE(run(train + " --episodes " + total + " --out " + killed.string() + " --resume") == 0);
+  CATCH_CHECK(checkpoint_episodes(killed / "checkpoint.pt") == e0 + 6);
+  for (const auto& entry : fs::directory_iterator(killed))  // stale temporaries of the killed run are gone
+    CATCH_CHECK(entry.path().filename().string().find(".tmp") == std::string::npos);
+  const fs::path straight = dir / "straight", again = dir / "again";
+  CATCH_REQUIRE(run(train + " --episodes " + total + " --out " + straight.string()) == 0);
+  CATCH_REQUIRE(run(train + " --episodes " + total + " --out " + again.string()) == 0);
+  const auto w_resumed = checkpoint_actor(killed / "checkpoint.pt", 32);
+  const auto w_straight = checkpoint_actor(straight / "checkpoint.pt", 32);
+  const auto w_again = checkpoint_actor(again / "checkpoint.pt", 32);
+  CATCH_CHECK(same_weights(w_straight, w_again));    // same seed and threads: identical weights
+  CATCH_CHECK(same_weights(w_resumed, w_straight));  // killed + resumed = uninterrupted
+  fs::remove_all(dir);
+}
+
+CATCH_TEST_CASE("atrs evaluate is deterministic: identical results files apart from wall-time fields",
+                "[cli][evaluate][determinism]") {
+  const fs::path dir = fs::temp_directory_path() / ("atrs_cli_det_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const std::string set = std::string(ATRS_SOURCE_DIR) + "/data/problems/forest_short.json";
+  const std::string policy = std::string(ATRS_SOURCE_DIR) + "/data/models/atrs_policy.pt";
+  for (const char* name : {"a", "b"})
+    CATCH_REQUIRE(run("evaluate --problems " + set + " --limit 3 --threads 1 --methods top,heuristic,atrs --policy " +
+                      policy + " --out " + (dir / name).string()) == 0);
+  const auto ra = nlohmann::json::parse(slurp(dir / "a" / "results.json"));
+  const auto rb = nlohmann::json::parse(slurp(dir / "b" / "results.json"));
+  CATCH_CHECK(without_timings(ra) == without_timings(rb));
+  CATCH_CHECK(ra.at("methods").at("atrs").at("overall").at("count") == 3);
+  const std::vector<std::string> timings = {"time_ms", "inference_ms"};
+  CATCH_CHECK(drop_columns(slurp(dir / "a" / "instances.csv"), timings) ==
+              drop_columns(slurp(dir / "b" / "instances.csv"), timings));
+  CATCH_CHECK(slurp(dir / "a" / "convergence.csv") == slurp(dir / "b" / "convergence.csv"));
   fs::remove_all(dir);
 }

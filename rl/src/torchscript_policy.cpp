@@ -11,6 +11,7 @@
 
 #include "atrs/rl/networks.hpp"
 #include "atrs/rl/torchscript_policy.hpp"
+#include "atrs/solver/json_io.hpp"
 
 namespace atrs::rl {
 
@@ -72,9 +73,7 @@ def forward(self, obs: Tensor) -> Tensor:
                          {"action", action_layout()},        {"hidden", hidden},
                          {"source", source}};
   torch::jit::ExtraFilesMap extra{{kMetaFile, meta.dump(2)}};
-  const std::string tmp = path + ".tmp";
-  m.save(tmp, extra);
-  std::filesystem::rename(tmp, path);
+  write_file_atomically(path, [&](const std::string& tmp) { m.save(tmp, extra); });
 }
 
 struct TorchScriptPolicy::Impl {

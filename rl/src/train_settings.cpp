@@ -31,8 +31,7 @@ Field field(Getter ref) {
               if (!j.is_boolean()) fail(path, "expected true or false");
               ref(s) = j.get<bool>();
             } else if constexpr (std::is_integral_v<T>) {
-              if (!j.is_number_integer()) fail(path, "expected an integer");
-              ref(s) = j.get<T>();
+              ref(s) = integer<T>(j, path);
             } else {
               if (!j.is_number() || !std::isfinite(j.get<double>())) fail(path, "expected a finite number");
               ref(s) = j.get<double>();
@@ -92,7 +91,9 @@ void read(TrainSettings& s, const json& j, const std::string& prefix) {
       s.env.solver = settings_from_json(it.value().dump());
       continue;
     }
-    if (it.value().is_object()) {
+    // Recurse only into objects that can hold a known field: bounds the recursion depth.
+    const auto below = fields().lower_bound(name + ".");
+    if (it.value().is_object() && below != fields().end() && below->first.rfind(name + ".", 0) == 0) {
       read(s, it.value(), name);
       continue;
     }
@@ -113,14 +114,16 @@ void TrainSettings::validate() const {
   if (!(td3.exploration_noise_start >= 0 && td3.exploration_noise_end >= 0)) bad("td3.exploration_noise_start", "noise must be >= 0");
   if (!(td3.target_noise >= 0 && td3.target_noise_clip >= 0)) bad("td3.target_noise", "must be >= 0");
   if (td3.policy_delay < 1) bad("td3.policy_delay", "must be >= 1");
-  if (td3.batch_size < 1) bad("td3.batch_size", "must be >= 1");
-  if (td3.buffer_size < td3.batch_size) bad("td3.buffer_size", "must be >= td3.batch_size");
-  if (td3.hidden < 1) bad("td3.hidden", "must be >= 1");
+  // Upper caps refuse absurd sizes before anything is allocated (docs/ROBUSTNESS.md).
+  if (td3.batch_size < 1 || td3.batch_size > 65536) bad("td3.batch_size", "must be in [1, 65536]");
+  if (td3.buffer_size < td3.batch_size || td3.buffer_size > 10000000)
+    bad("td3.buffer_size", "must be in [td3.batch_size, 10000000]");
+  if (td3.hidden < 1 || td3.hidden > 4096) bad("td3.hidden", "must be in [1, 4096]");
   if (td3.warmup_transitions < 0) bad("td3.warmup_transitions", "must be >= 0");
-  if (td3.updates_per_step < 1) bad("td3.updates_per_step", "must be >= 1");
+  if (td3.updates_per_step < 1 || td3.updates_per_step > 1000) bad("td3.updates_per_step", "must be in [1, 1000]");
   env.validate();
   if (episodes < 1) bad("episodes", "must be >= 1");
-  if (parallel_envs < 1) bad("parallel_envs", "must be >= 1");
+  if (parallel_envs < 1 || parallel_envs > 4096) bad("parallel_envs", "must be in [1, 4096]");
   if (!(guidance_decay_episodes > 0)) bad("guidance_decay_episodes", "must be positive");
   if (log_every < 1) bad("log_every", "must be >= 1");
   if (checkpoint_every < 1) bad("checkpoint_every", "must be >= 1");
@@ -144,8 +147,13 @@ std::string train_settings_to_json(const TrainSettings& s, int indent) {
 TrainSettings train_settings_from_json(const std::string& text) {
   json j;
   try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
+    // env.solver is re-serialized (dump() recurses): bound the nesting while parsing.
+    j = json::parse(text, [](int depth, json::parse_event_t, json&) {
+      if (depth > kMaxJsonDepth)
+        throw JsonError("train settings: JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+      return true;
+    });
+  } catch (const json::exception& e) {  // parse_error, out_of_range (1e999)
     throw JsonError(std::string("train settings: invalid JSON (") + e.what() + ")");
   }
   TrainSettings s;

@@ -98,9 +98,7 @@ void write_checkpoint(const std::string& path, const TrainSettings& st, const Td
   ar.write("action_rng", torch::tensor(to_i64(c.action_rng), torch::kInt64));
   ar.write("sample_rng", torch::tensor(to_i64(c.sample_rng), torch::kInt64));
   ar.write("log", c10::IValue(c.log));
-  const std::string tmp = path + ".tmp";
-  ar.save_to(tmp);
-  fs::rename(tmp, path);
+  write_file_atomically(path, [&](const std::string& tmp) { ar.save_to(tmp); });
 }
 
 std::string read_string(torch::serialize::InputArchive& ar, const std::string& key) {
@@ -160,24 +158,6 @@ void load_checkpoint_state(const std::string& path, torch::serialize::InputArchi
   } catch (const std::exception& e) {
     throw std::invalid_argument("checkpoint " + path + ": " + e.what());
   }
-}
-
-void check_writable_dir(const std::string& dir) {
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec) throw std::invalid_argument("--out " + dir + ": cannot create directory (" + ec.message() + ")");
-  const std::string probe = (fs::path(dir) / ".write_probe").string();
-  {
-    std::ofstream f(probe, std::ios::binary);
-    std::string block(1 << 20, '\0');  // 1 MiB: a full disk fails here, before any work
-    f.write(block.data(), static_cast<std::streamsize>(block.size()));
-    f.flush();
-    if (!f) {
-      fs::remove(probe, ec);
-      throw std::invalid_argument("--out " + dir + ": directory is not writable (or the disk is full)");
-    }
-  }
-  fs::remove(probe, ec);
 }
 
 /// K_base of every instance: the fixed structure's iterations (its cap when it fails).
@@ -287,7 +267,17 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       throw std::invalid_argument("problem " + std::to_string(i) + ": " + e.what());
     }
   }
-  check_writable_dir(opt.out_dir);
+  check_writable_directory(opt.out_dir, "--out");
+  // Temporaries of a run that was killed mid-write (write_file_atomically names them FILE.tmp.*);
+  // the files themselves are whole, old or new.
+  for (const auto& entry : fs::directory_iterator(opt.out_dir)) {
+    const std::string name = entry.path().filename().string();
+    for (const char* f : {"checkpoint.pt.tmp.", "log.csv.tmp.", "k_base.csv.tmp."})
+      if (name.rfind(f, 0) == 0) {
+        std::error_code ec;
+        fs::remove(entry.path(), ec);
+      }
+  }
   const std::string ckpt_path = (fs::path(opt.out_dir) / "checkpoint.pt").string();
   const std::string log_path = (fs::path(opt.out_dir) / "log.csv").string();
 

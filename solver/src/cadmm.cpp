@@ -110,6 +110,7 @@ const char* to_string(SolverStatus s) {
     case SolverStatus::solved: return "solved";
     case SolverStatus::max_iterations: return "max_iterations";
     case SolverStatus::diverged: return "diverged";
+    case SolverStatus::time_limit: return "time_limit";
     case SolverStatus::invalid_input: return "invalid_input";
   }
   return "unknown";
@@ -122,7 +123,7 @@ void CadmmSettings::validate() const {
   auto positive = [&](double v, const char* f) {
     if (!(std::isfinite(v) && v > 0)) bad(f, "must be a finite positive number");
   };
-  if (samples_per_segment < 2) bad("samples_per_segment", "must be >= 2");
+  if (samples_per_segment < 2 || samples_per_segment > 1000) bad("samples_per_segment", "must be in [2, 1000]");
   positive(rho.consensus, "rho.consensus");
   positive(rho.corridor, "rho.corridor");
   positive(rho.velocity, "rho.velocity");
@@ -135,13 +136,14 @@ void CadmmSettings::validate() const {
   positive(eps_dual_abs, "eps_dual_abs");
   if (!(std::isfinite(eps_rel) && eps_rel >= 0)) bad("eps_rel", "must be finite and >= 0");
   if (max_iterations < 1) bad("max_iterations", "must be >= 1");
+  if (std::isnan(time_limit)) bad("time_limit", "must be a number (<= 0: no limit)");
   if (check_interval < 1) bad("check_interval", "must be >= 1");
   if (!std::isfinite(time_scale)) bad("time_scale", "must be finite");
   if (num_threads < 0) bad("num_threads", "must be >= 0");
   if (parallel_grain < 1) bad("parallel_grain", "must be >= 1");
   if (history_length < 2 || history_length > 64) bad("history_length", "must be in [2, 64]");
   positive(divergence_threshold, "divergence_threshold");
-  if (dense_samples < 2) bad("dense_samples", "must be >= 2");
+  if (dense_samples < 2 || dense_samples > 100000) bad("dense_samples", "must be in [2, 100000]");
   positive(feasibility.continuity, "feasibility.continuity");
   positive(feasibility.corridor, "feasibility.corridor");
   positive(feasibility.velocity, "feasibility.velocity");
@@ -522,7 +524,9 @@ SolverStatus CadmmSolver::step(int k) {
   if (!I.ready) throw std::logic_error("CadmmSolver::step: setup() has not been called");
   const auto t0 = Clock::now();
   for (int it = 0; it < k; ++it) {
-    if (I.info.status == SolverStatus::solved || I.info.status == SolverStatus::diverged) break;
+    if (I.info.status == SolverStatus::solved || I.info.status == SolverStatus::diverged ||
+        I.info.status == SolverStatus::time_limit)
+      break;
     if (I.info.iterations >= I.st.max_iterations) {
       I.info.status = SolverStatus::max_iterations;
       break;
@@ -531,6 +535,12 @@ SolverStatus CadmmSolver::step(int k) {
     if (I.info.iterations % I.st.check_interval == 0) I.check_convergence();
     if (I.info.status == SolverStatus::unsolved && I.info.iterations >= I.st.max_iterations)
       I.info.status = SolverStatus::max_iterations;
+    // The budget covers every step() call so far (solve_time is only updated on return).
+    if (I.info.status == SolverStatus::unsolved && I.st.time_limit > 0 &&
+        I.info.solve_time + seconds_since(t0) >= I.st.time_limit) {
+      I.info.status = SolverStatus::time_limit;
+      I.info.message = "settings.time_limit of " + std::to_string(I.st.time_limit) + " s reached";
+    }
   }
   I.info.solve_time += seconds_since(t0);
   return I.info.status;

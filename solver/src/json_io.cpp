@@ -1,7 +1,16 @@
 #include "atrs/solver/json_io.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
@@ -73,16 +82,25 @@ Problem problem_from(const json& j, const std::string& path) {
   pb.goal = state_from_json(field(j, "goal", path), path + ".goal");
   const json& knots = field(j, "knots", path);
   if (!knots.is_array()) fail(path + ".knots", "expected an array");
+  if (knots.size() > static_cast<std::size_t>(kMaxSegments) + 1)
+    fail(path + ".knots", std::to_string(knots.size()) + " knots, more than the cap of " +
+                              std::to_string(kMaxSegments + 1));
   for (size_t k = 0; k < knots.size(); ++k)
     pb.knots.push_back(vec3(knots[k], path + ".knots[" + std::to_string(k) + "]"));
   const json& segs = field(j, "segments", path);
   if (!segs.is_array()) fail(path + ".segments", "expected an array");
+  if (segs.size() > static_cast<std::size_t>(kMaxSegments))
+    fail(path + ".segments", std::to_string(segs.size()) + " segments, more than the cap of " +
+                                 std::to_string(kMaxSegments));
   for (size_t i = 0; i < segs.size(); ++i) {
     const std::string sp = path + ".segments[" + std::to_string(i) + "]";
     Segment s;
     s.duration = number(field(segs[i], "duration", sp), sp + ".duration");
     const json& rows = field(segs[i], "corridor", sp);
     if (!rows.is_array()) fail(sp + ".corridor", "expected an array of [a_x, a_y, a_z, b] rows");
+    if (rows.size() > static_cast<std::size_t>(kMaxCorridorRows))
+      fail(sp + ".corridor", std::to_string(rows.size()) + " rows, more than the cap of " +
+                                 std::to_string(kMaxCorridorRows));
     s.corridor.A.resize(static_cast<Eigen::Index>(rows.size()), 3);
     s.corridor.b.resize(static_cast<Eigen::Index>(rows.size()));
     for (size_t r = 0; r < rows.size(); ++r) {
@@ -109,11 +127,23 @@ Problem problem_from(const json& j, const std::string& path) {
 }
 
 json parse(const std::string& text, const std::string& what) {
+  // The parser is iterative, but dump() (meta) recurses: bound the nesting while parsing.
+  const json::parser_callback_t depth_guard = [&what](int depth, json::parse_event_t, json&) {
+    if (depth > kMaxJsonDepth) throw JsonError(what + ": JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+    return true;
+  };
   try {
-    return json::parse(text);
-  } catch (const json::parse_error& e) {
+    return json::parse(text, depth_guard);
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for numbers like 1e999 (found by fuzzing)
     throw JsonError(what + ": invalid JSON (" + std::string(e.what()) + ")");
   }
+}
+
+/// True when some settings field lies under `prefix.` (so recursing into that object can match).
+template <typename Map>
+bool has_prefix(const Map& fields, const std::string& prefix) {
+  auto it = fields.lower_bound(prefix + ".");
+  return it != fields.end() && it->first.compare(0, prefix.size() + 1, prefix + ".") == 0;
 }
 
 // Settings fields, by dotted name: one table drives both reading and writing.
@@ -132,8 +162,7 @@ SettingField make_field(T CadmmSettings::*member) {
               if (!j.is_boolean()) fail(path, "expected true or false");
               s.*member = j.get<bool>();
             } else if constexpr (std::is_integral_v<T>) {
-              if (!j.is_number_integer()) fail(path, "expected an integer");
-              s.*member = j.get<T>();
+              s.*member = integer<T>(j, path);
             } else {
               s.*member = number(j, path);
             }
@@ -162,6 +191,7 @@ const std::map<std::string, SettingField>& settings_fields() {
       {"eps_dual_abs", make_field(&CadmmSettings::eps_dual_abs)},
       {"eps_rel", make_field(&CadmmSettings::eps_rel)},
       {"max_iterations", make_field(&CadmmSettings::max_iterations)},
+      {"time_limit", make_field(&CadmmSettings::time_limit)},
       {"check_interval", make_field(&CadmmSettings::check_interval)},
       {"time_scale", make_field(&CadmmSettings::time_scale)},
       {"num_threads", make_field(&CadmmSettings::num_threads)},
@@ -182,7 +212,7 @@ void read_settings(CadmmSettings& s, const json& j, const std::string& prefix) {
   if (!j.is_object()) fail(prefix.empty() ? "settings" : prefix, "expected an object");
   for (auto it = j.begin(); it != j.end(); ++it) {
     const std::string name = prefix.empty() ? it.key() : prefix + "." + it.key();
-    if (it.value().is_object()) {
+    if (it.value().is_object() && has_prefix(settings_fields(), name)) {
       read_settings(s, it.value(), name);
       continue;
     }
@@ -211,6 +241,8 @@ std::vector<Problem> problem_set_from_json(const std::string& text) {
     fail("format", std::string("expected \"") + kProblemSetFormat + "\"");
   const json& arr = field(j, "problems", "");
   if (!arr.is_array()) fail("problems", "expected an array");
+  if (arr.size() > static_cast<std::size_t>(kMaxProblems))
+    fail("problems", std::to_string(arr.size()) + " problems, more than the cap of " + std::to_string(kMaxProblems));
   std::vector<Problem> out;
   for (size_t i = 0; i < arr.size(); ++i) out.push_back(problem_from(arr[i], "problems[" + std::to_string(i) + "]"));
   return out;
@@ -299,24 +331,115 @@ CadmmSettings load_settings(const std::string& path) {
   }
 }
 
-std::string read_text_file(const std::string& path) {
+std::string read_text_file(const std::string& path, long long max_bytes) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw std::invalid_argument(path + ": is a directory, expected a file");
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": cannot open for reading");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  if (!in) throw std::invalid_argument(path + ": cannot open for reading");
+  in.seekg(0, std::ios::end);
+  const long long size = static_cast<long long>(in.tellg());
+  if (size > max_bytes)
+    throw std::invalid_argument(path + ": file is " + std::to_string(size) + " bytes, more than the cap of " +
+                                std::to_string(max_bytes));
+  in.seekg(0, std::ios::beg);
+  std::string text(static_cast<std::size_t>(std::max(0LL, size)), '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  if (!in) throw std::invalid_argument(path + ": read failed");
+  return text;
+}
+
+namespace {
+
+[[noreturn]] void io_fail(const std::string& path, const std::string& what) {
+  throw std::runtime_error(path + ": " + what + " (" + std::strerror(errno) + ")");
+}
+
+void fsync_path(const std::string& path, int flags, const std::string& what) {
+  const int fd = ::open(path.c_str(), flags);
+  if (fd < 0) io_fail(path, what);
+  const int rc = ::fsync(fd);
+  ::close(fd);
+  if (rc != 0 && flags != O_RDONLY) io_fail(path, what);  // some file systems refuse fsync on directories
+}
+
+std::string parent_dir(const std::string& path) {
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  return parent.empty() ? std::string(".") : parent.string();
+}
+
+/// Temporary name next to `path`, unique per process and call.
+std::string temp_name(const std::string& path) {
+  static std::atomic<unsigned> counter{0};
+  return path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+}
+
+}  // namespace
+
+void write_file_atomically(const std::string& path, const std::function<void(const std::string&)>& write) {
+  const std::string tmp = temp_name(path);
+  try {
+    write(tmp);
+    fsync_path(tmp, O_RDONLY, "cannot sync the temporary file");
+    if (std::rename(tmp.c_str(), path.c_str()) != 0) io_fail(path, "cannot rename the temporary file onto it");
+  } catch (...) {
+    std::remove(tmp.c_str());
+    throw;
+  }
+  fsync_path(parent_dir(path), O_RDONLY | O_DIRECTORY, "cannot sync the directory");
 }
 
 void write_text_file(const std::string& path, const std::string& text) {
-  // Write to a temporary file and rename, so an interrupted write never leaves a torn file.
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(path + ": cannot open for writing");
-    out << text;
-    if (!out) throw std::runtime_error(path + ": write failed");
+  write_file_atomically(path, [&](const std::string& tmp) {
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) io_fail(path, "cannot open for writing");
+    std::size_t done = 0;
+    while (done < text.size()) {
+      const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        const int err = errno;
+        ::close(fd);
+        errno = err;
+        io_fail(path, "write failed");
+      }
+      done += static_cast<std::size_t>(n);
+    }
+    if (::fsync(fd) != 0 || ::close(fd) != 0) io_fail(path, "write failed");
+  });
+}
+
+void check_writable_directory(const std::string& dir, const std::string& what) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw std::invalid_argument(what + " " + dir + ": cannot create directory (" + ec.message() + ")");
+  if (!std::filesystem::is_directory(dir, ec)) throw std::invalid_argument(what + " " + dir + ": not a directory");
+  const std::string probe = (std::filesystem::path(dir) / (".atrs_write_probe." + std::to_string(::getpid()))).string();
+  const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0)
+    throw std::invalid_argument(what + " " + dir + ": directory is not writable (" + std::strerror(errno) + ")");
+  // 1 MiB really written (not a sparse hole): a full disk fails here, before any work.
+  const std::string block(1 << 20, '\0');
+  bool ok = true;
+  std::size_t done = 0;
+  while (ok && done < block.size()) {
+    const ssize_t n = ::write(fd, block.data() + done, block.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    ok = n > 0;
+    if (ok) done += static_cast<std::size_t>(n);
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw std::runtime_error(path + ": cannot rename temporary file");
+  const int err = errno;
+  ok = ok && ::fsync(fd) == 0;
+  ::close(fd);
+  std::remove(probe.c_str());
+  if (!ok)
+    throw std::invalid_argument(what + " " + dir + ": cannot write 1 MiB to the directory (" + std::strerror(err ? err : ENOSPC) +
+                                "; disk full?)");
+}
+
+void check_writable_file(const std::string& file, const std::string& what) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(file, ec)) throw std::invalid_argument(what + " " + file + ": is a directory");
+  check_writable_directory(parent_dir(file), what);
 }
 
 }  // namespace atrs

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include <Eigen/Eigenvalues>
+
 namespace atrs {
 
 double Polytope::violation(const Eigen::Vector3d& p) const {
@@ -43,9 +45,38 @@ void validate_state(const State& s, const std::string& field) {
 
 }  // namespace
 
+bool is_bounded(const Polytope& P) {
+  // Unbounded iff some d != 0 has A d <= 0. If the normals span less than R^3, a d orthogonal to
+  // all of them does. Otherwise the recession cone is pointed, and if it is not {0} it has an
+  // extreme ray on which two independent rows are tight: d = +-(a_i x a_j).
+  const int m = P.rows();
+  Eigen::Matrix<double, Eigen::Dynamic, 3> A(m, 3);
+  for (int r = 0; r < m; ++r) A.row(r) = P.A.row(r).normalized();
+  const Eigen::Matrix3d AtA = A.transpose() * A;
+  const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(AtA, Eigen::EigenvaluesOnly).eigenvalues();
+  if (!(ev(0) > 1e-12 * std::max(1.0, ev(2)))) return false;
+  constexpr double kTol = 1e-9;
+  for (int i = 0; i < m; ++i)
+    for (int j = i + 1; j < m; ++j) {
+      Eigen::Vector3d d = A.row(i).transpose().cross(A.row(j).transpose());
+      const double n = d.norm();
+      if (n < 1e-9) continue;
+      d /= n;
+      for (const double sgn : {1.0, -1.0}) {
+        bool recedes = true;
+        for (int r = 0; r < m && recedes; ++r) recedes = sgn * A.row(r).dot(d) <= kTol;
+        if (recedes) return false;
+      }
+    }
+  return true;
+}
+
 void validate(const Problem& pb) {
   const int N = pb.num_segments();
   if (N < 1) throw ProblemError("segments: at least one segment is required");
+  if (N > kMaxSegments)
+    throw ProblemError("segments: " + std::to_string(N) + " segments, more than the cap of " +
+                       std::to_string(kMaxSegments));
   validate_state(pb.start, "start");
   validate_state(pb.goal, "goal");
   if (!(std::isfinite(pb.limits.v_max) && pb.limits.v_max > 0))
@@ -64,12 +95,16 @@ void validate(const Problem& pb) {
                          std::to_string(s.duration) + ")");
     const Polytope& P = s.corridor;
     if (P.rows() == 0) throw ProblemError(f + ".corridor: empty (no rows)");
+    if (P.rows() > kMaxCorridorRows)
+      throw ProblemError(f + ".corridor: " + std::to_string(P.rows()) + " rows, more than the cap of " +
+                         std::to_string(kMaxCorridorRows));
     if (P.b.size() != P.A.rows()) throw ProblemError(f + ".corridor: A and b row counts differ");
     require_finite(P.A, f + ".corridor");
     require_finite(P.b, f + ".corridor");
     for (int r = 0; r < P.rows(); ++r)
       if (P.A.row(r).norm() < 1e-12)
         throw ProblemError(f + ".corridor[" + std::to_string(r) + "]: zero normal vector");
+    if (!is_bounded(P)) throw ProblemError(f + ".corridor: unbounded (its rows leave a direction free)");
     constexpr double kTol = 1e-6;
     if (i == 0 && !P.contains(pb.start.p, kTol))
       throw ProblemError("start.p: outside the corridor of segments[0] (violation " +
@@ -77,11 +112,17 @@ void validate(const Problem& pb) {
     if (i == N - 1 && !P.contains(pb.goal.p, kTol))
       throw ProblemError("goal.p: outside the corridor of segments[" + std::to_string(i) +
                          "] (violation " + std::to_string(P.violation(pb.goal.p)) + " m)");
-    for (int j : {i, i + 1})
-      if (!P.contains(pb.knots[j], kTol))
-        throw ProblemError(f + ".corridor: empty or misplaced, knots[" + std::to_string(j) +
-                           "] lies outside it (violation " + std::to_string(P.violation(pb.knots[j])) +
+    for (int j : {i, i + 1}) {
+      if (P.contains(pb.knots[j], kTol)) continue;
+      const std::string violation = std::to_string(P.violation(pb.knots[j]));
+      // knots[i] is shared with segment i-1, whose corridor already holds it: no overlap.
+      if (j == i && i > 0)
+        throw ProblemError(f + ".corridor: does not overlap segments[" + std::to_string(i - 1) +
+                           "].corridor at their shared knots[" + std::to_string(j) + "] (violation " + violation +
                            " m)");
+      throw ProblemError(f + ".corridor: empty or misplaced, knots[" + std::to_string(j) +
+                         "] lies outside it (violation " + violation + " m)");
+    }
   }
 }
 

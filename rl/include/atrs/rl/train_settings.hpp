@@ -19,9 +19,9 @@ struct Td3Settings {
   double target_noise = 0.2;       ///< target policy smoothing noise std
   double target_noise_clip = 0.5;  ///< ... clipped to +- this
   int policy_delay = 4;            ///< critic updates per actor update, >= 1
-  int batch_size = 512;            ///< transitions per update, >= 1
-  int buffer_size = 40000;         ///< replay buffer capacity, >= batch_size
-  int hidden = 256;                ///< hidden width of every network
+  int batch_size = 512;            ///< transitions per update, [1, 65536]
+  int buffer_size = 40000;         ///< replay buffer capacity, [batch_size, 10^7]
+  int hidden = 256;                ///< hidden width of every network, [1, 4096]
   int warmup_transitions = 2048;   ///< random actions until the buffer holds this many
   int updates_per_step = 1;        ///< gradient updates per environment decision step
 };
@@ -30,7 +30,7 @@ struct TrainSettings {
   Td3Settings td3;
   EnvSettings env;                 ///< env.solver holds the solver settings used in training
   int episodes = 10000;            ///< training episodes
-  int parallel_envs = 8;           ///< environments stepped together per round (OpenMP), >= 1
+  int parallel_envs = 8;           ///< environments stepped together per round (OpenMP), [1, 4096]
   double guidance_decay_episodes = 3000;  ///< zeta(k) = max(0, 1 - k / this): the guidance fades out
   std::uint64_t seed = 1;          ///< fixes instance order, exploration and network initialization
   int log_every = 20;              ///< episodes between log.csv rows, >= 1

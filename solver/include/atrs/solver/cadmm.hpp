@@ -51,7 +51,7 @@ struct Penalties {
 };
 
 struct CadmmSettings {
-  int samples_per_segment = 10;     ///< K constraint samples per segment, endpoints included, >= 2
+  int samples_per_segment = 10;     ///< K constraint samples per segment, endpoints included, [2, 1000]
   Penalties rho;                    ///< initial penalties
   double relaxation = 1.6;          ///< over-relaxation alpha (Boyd 3.4.3), in (0, 2)
   bool adaptive_rho = true;         ///< rescale all penalties by sqrt((r/eps_pri)/(d/eps_dual)) (OSQP rule)
@@ -62,13 +62,14 @@ struct CadmmSettings {
   double eps_dual_abs = 1e-4;       ///< absolute part of the dual tolerance (energy-gradient units), > 0
   double eps_rel = 2e-2;            ///< relative part of the per-segment dual tolerance (-), >= 0
   int max_iterations = 2000;        ///< iteration cap of solve(), >= 1
+  double time_limit = 0.0;          ///< wall-time budget (s) of step()/solve() calls summed; <= 0: none
   int check_interval = 1;           ///< test the stopping criteria every this many iterations
   double time_scale = 0.0;          ///< T_c (s) in E = diag(1, T_c, T_c^2); <= 0: mean initial T_i
   int num_threads = 0;              ///< oneTBB worker count; 0 = all hardware threads
   int parallel_grain = 8;           ///< segments per TBB task; chains shorter than this run serially
   int history_length = 8;           ///< length of the per-segment log10(eps_i) history, >= 2
   double divergence_threshold = 1e6;   ///< primal residual (m) above which the solve is "diverged"
-  int dense_samples = 100;          ///< samples per segment of the dense feasibility report, >= 2
+  int dense_samples = 100;          ///< samples per segment of the dense feasibility report, [2, 100000]
   FeasibilityTolerances feasibility;  ///< success requires the dense report within these
 
   /// Throws std::invalid_argument naming the bad field.
@@ -80,6 +81,7 @@ enum class SolverStatus {
   solved,          ///< stopping criteria met
   max_iterations,  ///< iteration cap reached without meeting the stopping criteria
   diverged,        ///< residual non-finite or primal residual above divergence_threshold
+  time_limit,      ///< settings.time_limit of solve time spent without meeting the stopping criteria
   invalid_input,   ///< the problem or settings were rejected (see Info::message)
 };
 const char* to_string(SolverStatus s);
@@ -139,9 +141,9 @@ class CadmmSolver {
   /// factorizes every segment, warm-starts the knots from the problem's front-end knots.
   void setup(const Problem& problem);
 
-  /// Runs up to k iterations; stops early once solved or diverged. Returns the status.
+  /// Runs up to k iterations; stops early once solved, diverged or out of time. Returns the status.
   SolverStatus step(int k = 1);
-  /// Runs to termination (solved, max_iterations or diverged) and returns the full result.
+  /// Runs to termination (solved, max_iterations, diverged or time_limit) and returns the full result.
   CadmmResult solve();
 
   /// Splits one segment; only the two new segments are factorized, all other state is kept.

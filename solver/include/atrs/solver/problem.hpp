@@ -62,9 +62,21 @@ class ProblemError : public std::invalid_argument {
   using std::invalid_argument::invalid_argument;
 };
 
-/// Throws ProblemError naming the first bad field: NaN/inf anywhere, no segments, knot count !=
-/// N+1, non-positive duration or limit, empty corridor (no rows, zero row normal, or a knot of
-/// the segment outside it), start or goal outside its corridor.
+/// Size caps, checked by the loaders before they allocate (docs/ROBUSTNESS.md). Generated
+/// instances use at most a few hundred segments and ~30 rows per corridor.
+constexpr int kMaxSegments = 100000;     ///< segments per problem
+constexpr int kMaxCorridorRows = 1000;   ///< halfspace rows per corridor
+constexpr int kMaxProblems = 100000;     ///< problems per problem set
+
+/// Throws ProblemError naming the first bad field: NaN/inf anywhere, no segments or more than
+/// kMaxSegments, knot count != N+1, non-positive duration or limit, empty corridor (no rows, zero
+/// row normal, or a knot of the segment outside it), more than kMaxCorridorRows rows, an
+/// unbounded corridor, start or goal outside its corridor, consecutive corridors that do not
+/// share their common knot.
 void validate(const Problem& problem);
+
+/// True when {p : A p <= b} has no recession direction (A d <= 0 only for d = 0). Rows must have
+/// non-zero normals. O(rows^3) worst case, O(rows^2) typically.
+bool is_bounded(const Polytope& polytope);
 
 }  // namespace atrs

@@ -1,0 +1,217 @@
+// Bad input through the real `atrs` binary: every file of the corpus tests/data/bad/ (listed with
+// its command and the expected field in MANIFEST.tsv), absurd sizes generated on the fly, and
+// command-line errors. Each must end with exit status 2 and, for files, exactly one line on
+// stderr that names the file and the field: never a crash (signal), a hang or a second line.
+#include <catch2/catch.hpp>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kBad = fs::path(ATRS_SOURCE_DIR) / "tests" / "data" / "bad";
+
+struct Outcome {
+  int status = -1;  ///< exit status; 128 + signal when the tool crashed
+  std::string out, err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+fs::path scratch(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("atrs_bad_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+/// Runs `atrs args` with a 120 s watchdog (a hang fails with status 124), after the shell
+/// commands `prefix` (e.g. resource limits).
+Outcome run_atrs(const std::string& args, const fs::path& dir, const std::string& prefix = "") {
+  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
+  const std::string cmd = prefix + "timeout 120 " + std::string(ATRS_BINARY) + " " + args + " >" + out.string() + " 2>" +
+                          err.string();
+  const int rc = std::system(cmd.c_str());
+  Outcome o;
+  o.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : 128 + WTERMSIG(rc);
+  o.out = slurp(out);
+  o.err = slurp(err);
+  return o;
+}
+
+std::string replace_all(std::string s, const std::string& from, const std::string& to) {
+  for (auto p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size())) s.replace(p, from.size(), to);
+  return s;
+}
+
+int lines(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += c == '\n';
+  return n + (!s.empty() && s.back() != '\n');
+}
+
+}  // namespace
+
+TEST_CASE("every file of the bad-input corpus gives exit 2 and one line naming the file and field",
+          "[cli][errors][bad]") {
+  std::ifstream manifest(kBad / "MANIFEST.tsv");
+  REQUIRE(manifest);
+  struct Case {
+    std::string file, args, expect;
+  };
+  std::vector<Case> cases;
+  for (std::string line; std::getline(manifest, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    std::stringstream ss(line);
+    Case c;
+    std::getline(ss, c.file, '\t');
+    std::getline(ss, c.args, '\t');
+    std::getline(ss, c.expect, '\t');
+    cases.push_back(c);
+  }
+  REQUIRE(cases.size() >= 40);
+  const fs::path dir = scratch("corpus");
+  int n = 0;
+  for (const Case& c : cases) {
+    const std::string file = (kBad / c.file).string();
+    const fs::path out = dir / ("out" + std::to_string(n++));
+    std::string args = replace_all(c.args, "{f}", file);
+    args = replace_all(args, "{good}", (kBad / "good_problems.json").string());
+    args = replace_all(args, "{out}", out.string());
+    const Outcome o = run_atrs(args, dir);
+    CAPTURE(c.file, args, o.err);
+    CHECK(o.status == 2);
+    CHECK(lines(o.err) == 1);
+    CHECK(o.err.rfind("atrs: error: ", 0) == 0);
+    CHECK(o.err.find(file) != std::string::npos);
+    CHECK(o.err.find(c.expect) != std::string::npos);
+  }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("absurd sizes are refused by their cap before anything is allocated", "[cli][errors][bad]") {
+  const fs::path dir = scratch("sizes");
+  const std::string good = slurp(kBad / "good_problems.json");
+  struct Case {
+    std::string name, from, to, expect;
+  };
+  // Elements are placeholders: the count is checked before any element is read.
+  std::string ten_million(2 * 10000000, '0');
+  for (std::size_t k = 1; k < ten_million.size(); k += 2) ten_million[k] = ',';
+  ten_million.pop_back();
+  std::string million_rows;
+  million_rows.reserve(10 * 1000000);
+  for (int r = 0; r < 1000000; ++r) million_rows += r ? ",[0,0,1,9]" : "[0,0,1,9]";
+  const auto seg0 = good.find("\"corridor\": [");
+  REQUIRE(seg0 != std::string::npos);
+  const std::vector<std::pair<std::string, std::string>> files = {
+      {"segments_1e7.json",
+       replace_all(good, "\"segments\": [", "\"segments\": [" + ten_million + "], \"unused\": [")},
+      {"halfspaces_1e6.json", good.substr(0, seg0) + "\"corridor\": [" + million_rows + "," + good.substr(seg0 + 13)},
+      {"knots_1e7.json", replace_all(good, "\"knots\": [", "\"knots\": [" + ten_million + "], \"unused\": [")},
+  };
+  const std::vector<std::string> expect = {"problems[0].segments: 10000000 segments, more than the cap of 100000",
+                                           "problems[0].segments[0].corridor: 1000006 rows, more than the cap of 1000",
+                                           "problems[0].knots: 10000000 knots, more than the cap of 100001"};
+  for (std::size_t k = 0; k < files.size(); ++k) {
+    const fs::path f = dir / files[k].first;
+    std::ofstream(f, std::ios::binary) << files[k].second;
+    const Outcome o = run_atrs("plan --problems " + f.string(), dir);
+    CAPTURE(files[k].first, o.err.substr(0, 300));
+    CHECK(o.status == 2);
+    CHECK(lines(o.err) == 1);
+    CHECK(o.err.find(f.string()) != std::string::npos);
+    CHECK(o.err.find(expect[k]) != std::string::npos);
+  }
+  // A file beyond the input cap is refused by its size, unread (a sparse file: no disk used).
+  const fs::path huge = dir / "huge.json";
+  std::ofstream(huge).put('{');
+  fs::resize_file(huge, (256LL << 20) + 1);
+  const Outcome o = run_atrs("plan --problems " + huge.string(), dir);
+  CHECK(o.status == 2);
+  CHECK(o.err.find("more than the cap of") != std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("command-line errors print usage and exit 2", "[cli][errors]") {
+  const fs::path dir = scratch("flags");
+  const std::string good = (kBad / "good_problems.json").string();
+  const std::vector<std::string> bad = {
+      "",                                              // no subcommand
+      "frobnicate",                                    // unknown subcommand
+      "plan --problems " + good + " --bogus",          // unknown flag
+      "plan --problems",                               // missing value
+      "plan",                                          // missing required option
+      "plan --problems " + good + " --threads -3",     // out of range
+      "plan --problems " + good + " --threads many",   // not a number
+      "plan --problems " + (dir / "none.json").string(),  // no such file
+      "train --problems " + good + " --out " + (dir / "t").string() + " --episodes 0",
+      "evaluate --problems " + good + " --out " + (dir / "e").string() + " --threads 100000",
+      "generate --map perlin --out " + (dir / "g.json").string() + " --density 2",
+  };
+  for (const std::string& args : bad) {
+    const Outcome o = run_atrs(args, dir);
+    CAPTURE(args, o.err);
+    CHECK(o.status == 2);
+    CHECK(o.err.find("Usage") != std::string::npos);
+  }
+  // A value error found after parsing is an input error too: one line, no usage.
+  const Outcome o = run_atrs("plan --problems " + good + " --index 7", dir);
+  CHECK(o.status == 2);
+  CHECK(o.err.find("--index") != std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("unwritable or unusable output paths fail before any work", "[cli][errors][io]") {
+  const fs::path dir = scratch("outdirs");
+  const std::string good = (kBad / "good_problems.json").string();
+  const fs::path file = dir / "a_file";
+  std::ofstream(file) << "x";
+  // A regular file where a directory is needed, and a directory below a regular file.
+  for (const std::string& args :
+       {"plan --problems " + good + " --out " + (file / "traj.json").string(),
+        "plan --problems " + good + " --out " + dir.string(),
+        "generate --map perlin --count 1 --out " + (file / "set.json").string(),
+        "evaluate --problems " + good + " --methods top --out " + file.string(),
+        "train --problems " + good + " --episodes 1 --out " + (file / "run").string()}) {
+    const Outcome o = run_atrs(args, dir);
+    CAPTURE(args, o.err);
+    CHECK(o.status == 2);
+    CHECK(lines(o.err) == 1);
+    CHECK(o.err.find("--out") != std::string::npos);
+    CHECK(o.out.find("problem 0") == std::string::npos);  // nothing was solved
+  }
+  if (::geteuid() != 0) {  // root writes anywhere: the permission case only means something for users
+    const fs::path ro = dir / "readonly";
+    fs::create_directories(ro);
+    fs::permissions(ro, fs::perms::owner_read | fs::perms::owner_exec);
+    const Outcome o = run_atrs("evaluate --problems " + good + " --methods top --out " + ro.string(), dir);
+    CHECK(o.status == 2);
+    CHECK(o.err.find("not writable") != std::string::npos);
+    fs::permissions(ro, fs::perms::owner_all);
+  }
+  // A (nearly) full disk, simulated by a 512 KiB file-size limit (SIGXFSZ ignored, so writes
+  // fail with EFBIG as they would with ENOSPC): the 1 MiB probe fails before any work.
+  for (const std::string& args : {"plan --problems " + good + " --out " + (dir / "t.json").string(),
+                                  "train --problems " + good + " --episodes 1 --out " + (dir / "run").string()}) {
+    const Outcome o = run_atrs(args, dir, "trap '' XFSZ; ulimit -f 512; ");
+    CAPTURE(args, o.err);
+    CHECK(o.status == 2);
+    CHECK(lines(o.err) == 1);
+    CHECK(o.err.find("cannot write 1 MiB") != std::string::npos);
+  }
+  fs::remove_all(dir);
+}
