@@ -27,9 +27,9 @@ namespace {
 [[noreturn]] void fail(const std::string& path, const std::string& why) { throw JsonError(path + ": " + why); }
 
 const json& field(const json& obj, const char* key, const std::string& path) {
-  if (!obj.is_object()) fail(path, "expected an object");
+  if (!obj.is_object()) fail(path.empty() ? "top level" : path, "expected an object");
   auto it = obj.find(key);
-  if (it == obj.end()) fail(path + "." + key, "missing");
+  if (it == obj.end()) fail(path.empty() ? std::string(key) : path + "." + key, "missing");
   return *it;
 }
 

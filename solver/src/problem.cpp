@@ -104,6 +104,13 @@ void validate(const Problem& pb) {
     for (int r = 0; r < P.rows(); ++r)
       if (P.A.row(r).norm() < 1e-12)
         throw ProblemError(f + ".corridor[" + std::to_string(r) + "]: zero normal vector");
+    for (int r = 0; r < P.rows(); ++r)  // the common empty case: two opposite rows that exclude each other
+      for (int q = r + 1; q < P.rows(); ++q) {
+        const double nr = P.A.row(r).norm(), nq = P.A.row(q).norm();
+        if (P.A.row(r).dot(P.A.row(q)) < -(1 - 1e-12) * nr * nq && P.b(r) / nr + P.b(q) / nq < -1e-9)
+          throw ProblemError(f + ".corridor: empty (rows " + std::to_string(r) + " and " + std::to_string(q) +
+                             " exclude each other)");
+      }
     if (!is_bounded(P)) throw ProblemError(f + ".corridor: unbounded (its rows leave a direction free)");
     constexpr double kTol = 1e-6;
     if (i == 0 && !P.contains(pb.start.p, kTol))
@@ -119,7 +126,7 @@ void validate(const Problem& pb) {
       if (j == i && i > 0)
         throw ProblemError(f + ".corridor: does not overlap segments[" + std::to_string(i - 1) +
                            "].corridor at their shared knots[" + std::to_string(j) + "] (violation " + violation +
-                           " m)");
+                           " m), or is empty");
       throw ProblemError(f + ".corridor: empty or misplaced, knots[" + std::to_string(j) +
                          "] lies outside it (violation " + violation + " m)");
     }
