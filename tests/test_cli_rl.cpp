@@ -230,6 +230,13 @@ CATCH_TEST_CASE("kill -9 during atrs train, then --resume: no corrupt file, the 
   const auto w_again = checkpoint_actor(again / "checkpoint.pt", 32);
   CATCH_CHECK(same_weights(w_straight, w_again));    // same seed and threads: identical weights
   CATCH_CHECK(same_weights(w_resumed, w_straight));  // killed + resumed = uninterrupted
+
+  // A checkpoint cut short (what a non-atomic write would leave) is refused with exit 2.
+  fs::copy_file(straight / "checkpoint.pt", dir / "cut.pt");
+  fs::resize_file(dir / "cut.pt", fs::file_size(dir / "cut.pt") / 2);
+  CATCH_CHECK(run("export --checkpoint " + (dir / "cut.pt").string() + " --out " + (dir / "p.pt").string()) == 2);
+  fs::copy_file(dir / "cut.pt", straight / "checkpoint.pt", fs::copy_options::overwrite_existing);
+  CATCH_CHECK(run(train + " --episodes " + total + " --out " + straight.string() + " --resume") == 2);
   fs::remove_all(dir);
 }
 
