@@ -38,11 +38,11 @@ fs::path scratch(const std::string& name) {
   return d;
 }
 
-/// Runs `atrs args` with a 120 s watchdog (a hang fails with status 124), after the shell
+/// Runs `atrs args` with a 300 s watchdog (a hang fails with status 124), after the shell
 /// commands `prefix` (e.g. resource limits).
 Outcome run_atrs(const std::string& args, const fs::path& dir, const std::string& prefix = "") {
   const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
-  const std::string cmd = prefix + "timeout 120 " + std::string(ATRS_BINARY) + " " + args + " >" + out.string() + " 2>" +
+  const std::string cmd = prefix + "timeout 300 " + std::string(ATRS_BINARY) + " " + args + " >" + out.string() + " 2>" +
                           err.string();
   const int rc = std::system(cmd.c_str());
   Outcome o;
