@@ -6,7 +6,8 @@
 # Usage: scripts/eval_paper_table.sh [COUNT] [POLICY]   (after scripts/build.sh)
 # Environment: SPEED_FACTOR (initial durations, cruise speed as a fraction of v_max; default the
 # generator's 0.6; the tight regime of docs/BENCHMARKS.md uses 0.9), DIR (output directory,
-# default runs/paper_table), LIMIT (evaluate only the first LIMIT instances of each set), METHODS (default top,heuristic,rule,atrs,atrs-noinflation).
+# default runs/paper_table), LIMIT (evaluate only the first LIMIT instances of each set),
+# METHODS (default top,heuristic,rule,atrs,atrs-noinflation).
 # The Map A evaluation starts as soon as its sets exist, while Maps B and C are generated.
 set -euo pipefail
 cd "$(dirname "$0")/.."
