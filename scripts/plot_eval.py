@@ -42,7 +42,7 @@ def main():
     groups = sorted({g for g, _ in its})
     colors = {m: f"C{i}" for i, m in enumerate(order)}
 
-    fig, ax = plt.subplots(figsize=(max(6, 2.2 * len(groups) * len(order) / 2), 4.5))
+    fig, ax = plt.subplots(figsize=(max(6, 0.42 * len(groups) * (len(order) + 1)), 4.5))
     pos, data, cols, ticks = [], [], [], []
     for gi, g in enumerate(groups):
         for mi, m in enumerate(order):
@@ -55,9 +55,9 @@ def main():
         patch.set_facecolor(c)
         patch.set_alpha(0.6)
     ax.set_xticks(ticks)
-    ax.set_xticklabels(groups)
+    ax.set_xticklabels(groups, rotation=15)
     ax.set_ylabel("ADMM iterations (failures at the cap)")
-    ax.legend([plt.Rectangle((0, 0), 1, 1, color=colors[m], alpha=0.6) for m in order], order, loc="upper left")
+    ax.legend([plt.Rectangle((0, 0), 1, 1, color=colors[m], alpha=0.6) for m in order], order, loc="lower left", ncol=len(order), fontsize="small")
     ax.grid(axis="y", alpha=0.3)
     ax.set_title(args.title or "iterations per method and setting")
     fig.tight_layout()
