@@ -210,6 +210,7 @@ Command register_replan(CLI::App& app) {
     popt.front_end.astar.search_margin = 5.0;
     popt.front_end.astar.max_expansions = 400000;
     Planner planner(popt);
+    check_writable_directory(o->out, "--out");  // before any work, like the other commands
 
     envgen::GeneratorSettings gs;
     gs.map.kind = envgen::map_kind_from_string(o->map);
