@@ -38,6 +38,6 @@ if(TARGET atrs_planner AND TARGET atrs_rl)
   # cmake --install of this build tree, then examples/minimal configured and built against it.
   add_test(NAME install_and_build_example
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_example.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
-            ${PROJECT_BINARY_DIR}/install_example_test)
+            ${PROJECT_BINARY_DIR}/install_example_test "${CMAKE_CXX_FLAGS}" "${CMAKE_EXE_LINKER_FLAGS}")
   set_tests_properties(install_and_build_example PROPERTIES TIMEOUT 600)
 endif()
