@@ -320,7 +320,6 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   const std::size_t learn_start = static_cast<std::size_t>(std::max(st.td3.batch_size, st.td3.warmup_transitions));
   LogBatch batch;
   RulePolicy teacher(st.demo.rule);
-  bool cloned = false;  // behaviour cloning done (it happens before the first TD3 update)
   int episodes = c.episodes;
   const int episodes_at_start = episodes;
   double next_log = (episodes / st.log_every + 1) * st.log_every;
@@ -434,12 +433,13 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       // environments advance, so the result does not depend on timing: the buffer is only
       // appended to after both finish.
       const bool learning = buffer.size() >= learn_start;
-      if (learning && st.demo.enabled && agent.updates() == 0 && !cloned) {
+      if (learning && st.demo.enabled && agent.updates() == 0) {
         // Once, when the warm-up buffer (the teacher's transitions) is full: clone the teacher.
+        // The TD3 updates of this same step follow, so updates() > 0 from then on (and after a
+        // resume): no flag needed.
         const auto t_bc = Clock::now();
         sum.bc_loss = agent.behaviour_clone(buffer, st.demo.bc_steps, st.demo.bc_lr, sample_rng);
         sum.network_time += seconds_since(t_bc);
-        cloned = true;
         if (opt.on_message)
           opt.on_message("behaviour cloning: " + std::to_string(st.demo.bc_steps) + " steps on " +
                          std::to_string(buffer.size()) + " teacher transitions, loss " + std::to_string(sum.bc_loss));
