@@ -43,6 +43,7 @@ struct EvaluateOptions {
   std::string methods = "top,heuristic,atrs";
   std::string policy;
   std::string config;
+  std::string solver;
   std::string out;
   int threads = 1;
   int limit = 0;
@@ -127,6 +128,9 @@ Command register_evaluate(CLI::App& app) {
   app.add_option("--policy", o->policy, "TorchScript policy (atrs export) for atrs and atrs-noinflation");
   app.add_option("-c,--config", o->config, "Training settings JSON whose env (solver, cadence) is used (default: built-in)")
       ->check(CLI::ExistingFile);
+  app.add_option("-s,--solver", o->solver,
+                 "Solver settings JSON (atrs plan -c format) for every method, replacing the config's env.solver")
+      ->check(CLI::ExistingFile);
   app.add_option("-o,--out", o->out, "Output directory (results.json, instances.csv, table.md)")->required();
   app.add_option("-t,--threads", o->threads, "Solver threads per instance")->check(CLI::Range(0, 256));
   app.add_option("--trace-instance", o->trace_instance,
@@ -152,6 +156,7 @@ Command register_evaluate(CLI::App& app) {
     check_writable_directory(o->out, "--out");  // before any work
     rl::TrainSettings ts = o->config.empty() ? rl::TrainSettings{} : rl::load_train_settings(o->config);
     rl::EnvSettings env = ts.env;
+    if (!o->solver.empty()) env.solver = load_settings(o->solver);
     env.solver.num_threads = o->threads;
     std::unique_ptr<rl::TorchScriptPolicy> learned;
     if (needs_policy) {
@@ -233,6 +238,7 @@ Command register_evaluate(CLI::App& app) {
     res["problems"] = o->problems;
     res["policy"] = o->policy;
     res["solver_threads"] = o->threads;
+    res["solver"] = nlohmann::json::parse(settings_to_json(env.solver));
     std::vector<std::string> groups;
     for (const auto& m : methods) {
       std::vector<const Run*> all;

@@ -66,6 +66,7 @@ struct ReplanOptions {
   double end_speed = -1;  // < 0: the front end's cruise speed
   double hard_cap_factor = 1.0;
   double min_duration = 0.05;
+  std::string goal_direction = "path";
   std::string out;
 };
 
@@ -193,6 +194,10 @@ Command register_replan(CLI::App& app) {
       ->check(CLI::Range(1.0, 10.0));
   app.add_option("--min-duration", o->min_duration, "Initial duration of a local segment at least this (s)")
       ->check(CLI::Range(0.01, 10.0));
+  app.add_option("--goal-direction", o->goal_direction,
+                 "Direction of the local goal's velocity: path (the local path's last piece, inside the last "
+                 "corridor) or route (the global route's tangent)")
+      ->check(CLI::IsMember({"path", "route"}));
   app.add_option("-o,--out", o->out, "Output directory")->required();
   return [o]() {
     if (o->method.empty()) o->method = o->policy.empty() ? "heuristic" : "atrs";
@@ -205,6 +210,7 @@ Command register_replan(CLI::App& app) {
     popt.hard_cap_factor = o->hard_cap_factor;
     popt.front_end.min_duration = o->min_duration;
     popt.front_end.max_piece_length = o->max_piece;
+    popt.front_end.goal_velocity_along_path = o->goal_direction == "path";
     // Local A*: a small box around start and goal and a bounded search keep the front end's
     // latency bounded; a cycle whose A* fails keeps the previous trajectory.
     popt.front_end.astar.search_margin = 5.0;
@@ -382,6 +388,7 @@ Command register_replan(CLI::App& app) {
     s["solver_threads"] = o->threads;
     s["hard_cap_factor"] = o->hard_cap_factor;
     s["min_duration_s"] = o->min_duration;
+    s["goal_direction"] = o->goal_direction;
     s["cycles"] = run;
     s["failed_cycles"] = failed;
     s["splits"] = splits;

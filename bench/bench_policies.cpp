@@ -1,6 +1,7 @@
 // Fixed structure (none) vs the heuristic re-splitting policy on a problem set, through the same
 // ResplitEnv cadence and budget. Prints a markdown row per policy.
 //   atrs_bench_policies PROBLEMS.json [decision_interval]
+// ATRS_SOLVER=settings.json: solver settings (atrs plan -c format) instead of the defaults.
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -53,6 +54,7 @@ int main(int argc, char** argv) {
   const std::vector<Problem> problems = load_problem_set(argv[1]);
   EnvSettings st;
   if (argc > 2) st.decision_interval = std::atoi(argv[2]);
+  if (const char* f = std::getenv("ATRS_SOLVER")) st.solver = load_settings(f);
   std::vector<int> k_base;
   for (const Problem& pb : problems) k_base.push_back(solve_problem(pb, st.solver).info.iterations);
   std::printf("| policy | decision interval | successes | mean iterations | mean splits | mean energy | solve time (ms) |\n|---|---|---|---|---|---|---|\n");

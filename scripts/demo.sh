@@ -10,10 +10,12 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh
 scripts/build.sh
 mkdir -p runs/demo
-for set in tight:perlin_0.2_short_tight generous:perlin_0.2_short; do
-  name=${set%%:*}
-  echo "demo: $name initial durations (data/problems/${set##*:}.json)"
-  build/apps/atrs evaluate --problems "data/problems/${set##*:}.json" \
+# Every method runs with the same solver settings: the best fixed ones found for each regime
+# (docs/BENCHMARKS.md): configs/solver_tight.json for tight durations, the defaults otherwise.
+for set in tight:perlin_0.2_short_tight:configs/solver_tight.json generous:perlin_0.2_short:configs/solver.json; do
+  IFS=: read -r name file solver <<<"$set"
+  echo "demo: $name initial durations (data/problems/$file.json, solver settings $solver)"
+  build/apps/atrs evaluate --problems "data/problems/$file.json" --solver "$solver" \
     --methods top,heuristic,rule,atrs --policy data/models/atrs_policy.pt --out "runs/demo/eval_$name"
 done
 echo "demo: results in runs/demo/eval_{tight,generous}/{results.json,instances.csv,table.md,convergence.csv}"

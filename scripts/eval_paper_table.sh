@@ -7,7 +7,8 @@
 # Environment: SPEED_FACTOR (initial durations, cruise speed as a fraction of v_max; default the
 # generator's 0.6; the tight regime of docs/BENCHMARKS.md uses 0.9), DIR (output directory,
 # default runs/paper_table), LIMIT (evaluate only the first LIMIT instances of each set),
-# METHODS (default top,heuristic,rule,atrs,atrs-noinflation).
+# METHODS (default top,heuristic,rule,atrs,atrs-noinflation), SOLVER (solver settings JSON for every
+# method, e.g. configs/solver_tight.json: the best fixed settings found for tight durations).
 # The Map A evaluation starts as soon as its sets exist, while Maps B and C are generated.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,6 +18,8 @@ atrs=build/apps/atrs
 dir=${DIR:-runs/paper_table}
 sf=()
 if [ -n "${SPEED_FACTOR:-}" ]; then sf=(--speed-factor "$SPEED_FACTOR"); fi
+solver=()
+if [ -n "${SOLVER:-}" ]; then solver=(--solver "$SOLVER"); fi
 mkdir -p "$dir"
 sets_a=()
 sets_bc=()
@@ -33,7 +36,7 @@ done
 # Two single-threaded evaluations side by side (Map A; Maps B and C), one per core.
 methods=${METHODS:-top,heuristic,rule,atrs,atrs-noinflation}
 limit=${LIMIT:-0}
-"$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --limit "$limit" --out "$dir/eval_a" 2>"$dir/eval_a.log" &
+"$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --limit "$limit" "${solver[@]}" --out "$dir/eval_a" 2>"$dir/eval_a.log" &
 for kind in forest:211 maze:221; do
   k=${kind%%:*}
   s=${kind##*:}
@@ -44,7 +47,7 @@ for kind in forest:211 maze:221; do
     s=$((s + 1))
   done
 done
-"$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --limit "$limit" --out "$dir/eval_bc" 2>"$dir/eval_bc.log" &
+"$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --limit "$limit" "${solver[@]}" --out "$dir/eval_bc" 2>"$dir/eval_bc.log" &
 wait
 /usr/bin/python3 scripts/plot_eval.py "$dir/eval_a" --out "$dir/eval_a/fig" --title "Map A (held-out)"
 /usr/bin/python3 scripts/plot_eval.py "$dir/eval_bc" --out "$dir/eval_bc/fig" --title "Maps B and C (never seen in training)"

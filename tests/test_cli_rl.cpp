@@ -77,6 +77,28 @@ CATCH_TEST_CASE("atrs evaluate writes results.json, instances.csv and table.md",
   }
   CATCH_CHECK(rows == 12);
   CATCH_CHECK(slurp(dir / "ev" / "table.md").find("| perlin/0.2/short |") != std::string::npos);
+  CATCH_CHECK(res.at("solver").at("max_iterations") == 2000);  // the settings every method ran with
+
+  // --solver replaces the solver settings of every method (and is recorded in results.json).
+  {
+    std::ofstream f(dir / "solver.json");
+    f << R"({"max_iterations": 7, "adaptive_rho_mu": 2.0})";
+  }
+  CATCH_REQUIRE(run("evaluate --problems " + set + " --limit 2 --methods top,heuristic --solver " +
+                    (dir / "solver.json").string() + " --out " + (dir / "ev_solver").string()) == 0);
+  const auto res_s = nlohmann::json::parse(slurp(dir / "ev_solver" / "results.json"));
+  CATCH_CHECK(res_s.at("solver").at("max_iterations") == 7);
+  CATCH_CHECK(res_s.at("solver").at("adaptive_rho_mu").get<double>() == 2.0);
+  for (const char* m : {"top", "heuristic"}) {
+    CATCH_CHECK(res_s.at("methods").at(m).at("overall").at("iterations_median").get<double>() == 7.0);
+    CATCH_CHECK(res_s.at("methods").at(m).at("overall").at("success_rate").get<double>() == 0.0);
+  }
+  {
+    std::ofstream f(dir / "solver_bad.json");
+    f << R"({"adaptive_rho_muu": 2.0})";
+  }
+  CATCH_CHECK(run("evaluate --problems " + set + " --methods top --solver " + (dir / "solver_bad.json").string() +
+                  " --out " + (dir / "x").string()) == 2);
 
   // Bad input: unknown method, missing policy, a broken policy file -> exit status 2.
   CATCH_CHECK(run("evaluate --problems " + set + " --methods top,magic --out " + (dir / "x").string()) == 2);

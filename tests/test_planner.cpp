@@ -243,6 +243,39 @@ TEST_CASE("plan from a map: front end and solve from a moving start state", "[pl
   CHECK(planner.plan(map, blocked_start, goal).front_end.status == FrontEndStatus::start_blocked);
 }
 
+TEST_CASE("front end: goal_velocity_along_path keeps the goal speed along the last piece", "[planner][map]") {
+  envgen::MapSettings ms;
+  ms.kind = envgen::MapKind::forest;
+  ms.size = {40, 20, 5};
+  ms.forest_cubes = 40;
+  ms.seed = 3;
+  const PlanningMap map = PlanningMap::from_settings(ms);
+  State start, goal;
+  start.p = {2, 10, 2};
+  goal.p = {36, 10, 2};
+  for (State* s : {&start, &goal})
+    for (int k = 0; k < 20 && map.clearance.occupied_at(s->p); ++k) s->p.y() += 0.5;
+  goal.v = {0.0, 1.8, 0.0};  // across the route (which runs along +x): as a global route's tangent can
+  FrontEndSettings fs;
+  const FrontEndResult as_given = build_problem(map, start, goal, fs);
+  REQUIRE(as_given.status == FrontEndStatus::ok);
+  CHECK((as_given.problem.goal.v - goal.v).norm() == 0.0);  // default: the goal state as given
+  fs.goal_velocity_along_path = true;
+  const FrontEndResult aligned = build_problem(map, start, goal, fs);
+  REQUIRE(aligned.status == FrontEndStatus::ok);
+  const auto& kn = aligned.problem.knots;
+  const Eigen::Vector3d last = (kn[kn.size() - 1] - kn[kn.size() - 2]).normalized();
+  CHECK(aligned.problem.goal.v.norm() == Approx(1.8).epsilon(1e-12));
+  CHECK(aligned.problem.goal.v.normalized().dot(last) == Approx(1.0).epsilon(1e-12));
+  CHECK(last.x() > 0.5);  // the last piece does head towards the goal, not across
+  // The durations do not depend on the direction (the speed profile uses ||goal.v|| only).
+  for (int i = 0; i < aligned.problem.num_segments(); ++i)
+    CHECK(aligned.problem.segments[i].duration == as_given.problem.segments[i].duration);
+  // A goal at rest stays at rest.
+  goal.v.setZero();
+  CHECK(build_problem(map, start, goal, fs).problem.goal.v.norm() == 0.0);
+}
+
 TEST_CASE("atrs replan writes summary.json with the cycle figures", "[planner][cli]") {
   const fs::path dir = fs::temp_directory_path() / ("atrs_replan_" + std::to_string(::getpid()));
   fs::remove_all(dir);

@@ -235,6 +235,10 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
   Problem& pb = out.problem;
   pb.start = start;
   pb.goal = goal;
+  if (st.goal_velocity_along_path && knots.size() >= 2) {
+    const Eigen::Vector3d last = knots[knots.size() - 1] - knots[knots.size() - 2];
+    if (last.norm() > 0) pb.goal.v = goal.v.norm() * last.normalized();
+  }
   pb.knots = knots;
   pb.limits = st.limits;
   const std::vector<double> T = profile_durations(knots, std::min(start.v.norm(), st.limits.v_max),

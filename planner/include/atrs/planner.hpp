@@ -52,6 +52,11 @@ struct FrontEndSettings {
   double speed_factor = 0.6;      ///< initial durations: cruise speed = speed_factor * v_max, in (0, 1]
   double min_duration = 0.05;     ///< ... and no segment shorter than this (s), > 0
   double accel_factor = 0.5;      ///< ... and acceleration = accel_factor * a_max, in (0, 1]
+  /// The goal keeps its speed ||goal.v|| but moves along the path's last piece (the direction in
+  /// which the last corridor is entered). For receding-horizon local goals passed in motion: a
+  /// direction taken from elsewhere (the global route's tangent) can point 25-50 degrees across the
+  /// local corridor and makes the solve far slower (docs/BENCHMARKS.md, "Deployment").
+  bool goal_velocity_along_path = false;
   Limits limits{3.0, 5.0};        ///< dynamic limits of the planned problem
   envgen::AStarSettings astar;    ///< A* settings (search box margin, expansion cap, weight)
   envgen::CorridorSettings corridor;
