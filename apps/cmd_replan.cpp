@@ -7,7 +7,8 @@
 // the trajectory it is executing (start: at rest at the route start). The cycle
 //   1. projects x_k.p onto the route (arc length s_k, never moving backwards),
 //   2. takes the local goal g_k = route(s_k + horizon) (the route's end if closer), passed at --end-speed
-//      along the route (at rest at the route's end),
+//      (at rest at the route's end) along the local path's last piece (--goal-direction path; the
+//      route's tangent there can point across the local corridor),
 //   3. builds the local problem from x_k (p, v, a) to g_k: local A*, corridors (atrs::build_problem),
 //   4. solves it with the chosen method (atrs::Planner),
 // and, if the solve succeeds, the vehicle switches to the new trajectory at t_k; otherwise it keeps
@@ -389,6 +390,7 @@ Command register_replan(CLI::App& app) {
     s["hard_cap_factor"] = o->hard_cap_factor;
     s["min_duration_s"] = o->min_duration;
     s["goal_direction"] = o->goal_direction;
+    s["solver_config"] = o->config;
     s["cycles"] = run;
     s["failed_cycles"] = failed;
     s["splits"] = splits;

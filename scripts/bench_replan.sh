@@ -6,20 +6,23 @@
 #      takes up to minutes: maze A* is slow); horizon 10 m, period 0.25 s, the shipped policy.
 #   2. The whole ~85 m route of each run (first draw within 5 % of 85 m) with TOP, the heuristic and
 #      ATRS, same solver settings (cap 2000 iterations).
-# Usage: scripts/bench_replan.sh     SEEDS="1 2 3 4 5" POLICY=other.pt DIR=runs/other scripts/bench_replan.sh
+#   SOLVER: solver settings for the local solves and the global routes (default
+#   configs/solver_tight.json, with which no cycle failed; configs/solver.json = the defaults).
+# Usage: scripts/bench_replan.sh     SEEDS="1 2 3 4 5" POLICY=other.pt DIR=runs/other SOLVER=configs/solver.json scripts/bench_replan.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 atrs=build/apps/atrs
 policy=${POLICY:-data/models/atrs_policy.pt}
 dir=${DIR:-runs/bench_replan}
 seeds=${SEEDS:-1 2 3}
+solver=${SOLVER:-configs/solver_tight.json}
 mkdir -p "$dir"
 for setting in "perlin 0.2" "forest -" "maze -"; do
   set -- $setting
   run_seeds=$seeds
   [ "$1" = maze ] && run_seeds=$(echo $seeds | cut -d' ' -f1)
   for seed in $run_seeds; do
-    args=(replan --map "$1" --seed "$seed" --horizon 10 --cycles 80 --policy "$policy" --out "$dir/$1_$seed")
+    args=(replan --map "$1" --seed "$seed" --horizon 10 --cycles 80 --policy "$policy" -c "$solver" --out "$dir/$1_$seed")
     [ "$2" != - ] && args+=(--density "$2")
     "$atrs" "${args[@]}" > /dev/null 2>&1
   done
