@@ -46,6 +46,26 @@ double max_coeff_diff(const Trajectory& a, const Trajectory& b) {
   return d;
 }
 
+/// The 40 m x 20 m forest of the map-planning tests, with start (2, 10, 2) and goal (36, 10, 2)
+/// moved to free space if the draw put an obstacle there (deterministic: seed 3).
+struct ForestScene {
+  PlanningMap map;
+  State start, goal;
+};
+ForestScene forest_scene() {
+  envgen::MapSettings ms;
+  ms.kind = envgen::MapKind::forest;
+  ms.size = {40, 20, 5};
+  ms.forest_cubes = 40;
+  ms.seed = 3;
+  ForestScene sc{PlanningMap::from_settings(ms), {}, {}};
+  sc.start.p = {2, 10, 2};
+  sc.goal.p = {36, 10, 2};
+  for (State* s : {&sc.start, &sc.goal})
+    for (int k = 0; k < 20 && sc.map.clearance.occupied_at(s->p); ++k) s->p.y() += 0.5;
+  return sc;
+}
+
 }  // namespace
 
 TEST_CASE("planner method none gives CadmmSolver's result on the same problem", "[planner]") {
@@ -201,20 +221,11 @@ TEST_CASE("slice_trajectory reproduces the original between the cut times", "[pl
 }
 
 TEST_CASE("plan from a map: front end and solve from a moving start state", "[planner][map]") {
-  envgen::MapSettings ms;
-  ms.kind = envgen::MapKind::forest;
-  ms.size = {40, 20, 5};
-  ms.forest_cubes = 40;
-  ms.seed = 3;
-  const PlanningMap map = PlanningMap::from_settings(ms);
-  State start, goal;
-  start.p = {2, 10, 2};
-  goal.p = {36, 10, 2};
+  ForestScene sc = forest_scene();
+  const PlanningMap& map = sc.map;
+  State start = sc.start, goal = sc.goal;
   start.v = {1.5, 0.2, 0};
   start.a = {0.5, 0, 0};
-  // Move the ends to free space if the draw put an obstacle there (deterministic: seed 3).
-  for (State* s : {&start, &goal})
-    for (int k = 0; k < 20 && map.clearance.occupied_at(s->p); ++k) s->p.y() += 0.5;
   PlannerOptions opt;
   opt.method = PlannerMethod::heuristic;
   Planner planner(opt);
@@ -244,17 +255,10 @@ TEST_CASE("plan from a map: front end and solve from a moving start state", "[pl
 }
 
 TEST_CASE("front end: goal_velocity_along_path keeps the goal speed along the last piece", "[planner][map]") {
-  envgen::MapSettings ms;
-  ms.kind = envgen::MapKind::forest;
-  ms.size = {40, 20, 5};
-  ms.forest_cubes = 40;
-  ms.seed = 3;
-  const PlanningMap map = PlanningMap::from_settings(ms);
-  State start, goal;
-  start.p = {2, 10, 2};
-  goal.p = {36, 10, 2};
-  for (State* s : {&start, &goal})
-    for (int k = 0; k < 20 && map.clearance.occupied_at(s->p); ++k) s->p.y() += 0.5;
+  ForestScene sc = forest_scene();
+  const PlanningMap& map = sc.map;
+  const State start = sc.start;
+  State goal = sc.goal;
   goal.v = {0.0, 1.8, 0.0};  // across the route (which runs along +x): as a global route's tangent can
   FrontEndSettings fs;
   const FrontEndResult as_given = build_problem(map, start, goal, fs);
