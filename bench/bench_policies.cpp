@@ -1,7 +1,8 @@
 // Fixed structure (none) vs the heuristic re-splitting policy on a problem set, through the same
 // ResplitEnv cadence and budget. Prints a markdown row per policy.
 //   atrs_bench_policies PROBLEMS.json [decision_interval]
-// ATRS_SOLVER=settings.json: solver settings (atrs plan -c format) instead of the defaults.
+// ATRS_SOLVER=settings.json: solver settings (atrs plan -c format) instead of the defaults;
+// ATRS_NMAX=F: segment budget N_max = ceil(F * N_0) (EnvSettings::n_max_factor, default 1.5).
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -55,6 +56,8 @@ int main(int argc, char** argv) {
   EnvSettings st;
   if (argc > 2) st.decision_interval = std::atoi(argv[2]);
   if (const char* f = std::getenv("ATRS_SOLVER")) st.solver = load_settings(f);
+  if (const char* f = std::getenv("ATRS_NMAX")) st.n_max_factor = std::atof(f);
+  st.validate();
   std::vector<int> k_base;
   for (const Problem& pb : problems) k_base.push_back(solve_problem(pb, st.solver).info.iterations);
   std::printf("| policy | decision interval | successes | mean iterations | mean splits | mean energy | solve time (ms) |\n|---|---|---|---|---|---|---|\n");
