@@ -1,5 +1,6 @@
-// atrs config: print the built-in settings as JSON: the solver's (configs/solver.json) or, with
-// --train, the training configuration (configs/train.json).
+// atrs config: print the built-in settings as JSON: the solver's (configs/solver.json), with
+// --preset tight the tight-duration solver settings (configs/solver_tight.json), or, with --train,
+// the training configuration (configs/train.json).
 #include <cstdio>
 #include <memory>
 
@@ -11,9 +12,13 @@ namespace atrs::apps {
 
 Command register_config(CLI::App& app) {
   auto train = std::make_shared<bool>(false);
+  auto preset = std::make_shared<std::string>("default");
   app.add_flag("--train", *train, "Print the training configuration instead of the solver settings");
-  return [train] {
-    const std::string text = *train ? rl::train_settings_to_json(rl::TrainSettings{}) : settings_to_json(CadmmSettings{}, 2);
+  app.add_option("--preset", *preset, "Solver settings preset: default, or tight (tight durations, online replanning)")
+      ->check(CLI::IsMember({"default", "tight"}));
+  return [train, preset] {
+    const CadmmSettings solver = *preset == "tight" ? CadmmSettings::tight_durations() : CadmmSettings{};
+    const std::string text = *train ? rl::train_settings_to_json(rl::TrainSettings{}) : settings_to_json(solver, 2);
     std::printf("%s\n", text.c_str());
     return 0;
   };

@@ -181,7 +181,9 @@ Command register_replan(CLI::App& app) {
   app.add_option("--method", o->method, "none (TOP), heuristic or atrs (default: atrs with --policy, else heuristic)")
       ->check(CLI::IsMember({"none", "top", "heuristic", "atrs"}));
   app.add_option("--policy", o->policy, "TorchScript policy (atrs export)")->check(CLI::ExistingFile);
-  app.add_option("-c,--config", o->config, "Solver settings JSON (default: built-in defaults)")->check(CLI::ExistingFile);
+  app.add_option("-c,--config", o->config,
+                 "Solver settings JSON (default: the tight-duration preset, atrs config --preset tight)")
+      ->check(CLI::ExistingFile);
   app.add_option("-t,--threads", o->threads, "Solver threads")->check(CLI::Range(0, 256));
   app.add_option("--max-piece", o->max_piece, "Front-end pieces are at most this long (m)")->check(CLI::Range(0.5, 50.0));
   app.add_option("--rate", o->rate, "Sample rate of executed.csv (Hz)")->check(CLI::Range(1.0, 10000.0));
@@ -206,7 +208,9 @@ Command register_replan(CLI::App& app) {
     PlannerOptions popt;
     popt.method = planner_method_from_string(o->method);
     if (popt.method == PlannerMethod::policy) popt.policy_path = o->policy;
-    if (!o->config.empty()) popt.solver = load_settings(o->config);
+    // Online local problems start in motion and pass their goal at speed: the tight-duration
+    // settings are the default here (no failed cycle on Maps A and B; docs/BENCHMARKS.md).
+    popt.solver = o->config.empty() ? CadmmSettings::tight_durations() : load_settings(o->config);
     popt.threads = o->threads;
     popt.hard_cap_factor = o->hard_cap_factor;
     popt.front_end.min_duration = o->min_duration;
@@ -390,7 +394,7 @@ Command register_replan(CLI::App& app) {
     s["hard_cap_factor"] = o->hard_cap_factor;
     s["min_duration_s"] = o->min_duration;
     s["goal_direction"] = o->goal_direction;
-    s["solver_config"] = o->config;
+    s["solver_config"] = o->config.empty() ? std::string("built-in: CadmmSettings::tight_durations()") : o->config;
     s["cycles"] = run;
     s["failed_cycles"] = failed;
     s["splits"] = splits;

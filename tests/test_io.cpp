@@ -87,3 +87,17 @@ TEST_CASE("configs/solver.json holds exactly the built-in defaults", "[io]") {
   const CadmmSettings file = load_settings(ATRS_SOURCE_DIR "/configs/solver.json");
   CHECK(settings_to_json(file) == settings_to_json(CadmmSettings{}));
 }
+
+TEST_CASE("configs/solver_tight.json holds exactly the tight-duration preset", "[io]") {
+  const CadmmSettings file = load_settings(ATRS_SOURCE_DIR "/configs/solver_tight.json");
+  const CadmmSettings preset = CadmmSettings::tight_durations();
+  CHECK(settings_to_json(file) == settings_to_json(preset));
+  CHECK(settings_to_json(preset) != settings_to_json(CadmmSettings{}));
+  CHECK_NOTHROW(preset.validate());
+  // Only the adaptive-rho rule and the initial penalties differ from the defaults: the stopping
+  // test (and so the accuracy of a "solved" result) is the same.
+  CHECK(preset.eps_abs == CadmmSettings{}.eps_abs);
+  CHECK(preset.eps_dual_abs == CadmmSettings{}.eps_dual_abs);
+  CHECK(preset.eps_rel == CadmmSettings{}.eps_rel);
+  CHECK(preset.max_iterations == CadmmSettings{}.max_iterations);
+}

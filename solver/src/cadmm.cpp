@@ -116,6 +116,15 @@ const char* to_string(SolverStatus s) {
   return "unknown";
 }
 
+CadmmSettings CadmmSettings::tight_durations() {
+  CadmmSettings s;
+  s.rho = {3.0, 1.0, 1.0, 1.0};
+  s.adaptive_rho_interval = 50;
+  s.adaptive_rho_mu = 2.0;
+  s.adaptive_rho_tau = 5.0;
+  return s;
+}
+
 void CadmmSettings::validate() const {
   auto bad = [](const std::string& f, const std::string& why) {
     throw std::invalid_argument("settings." + f + ": " + why);

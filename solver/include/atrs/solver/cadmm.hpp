@@ -74,6 +74,13 @@ struct CadmmSettings {
 
   /// Throws std::invalid_argument naming the bad field.
   void validate() const;
+
+  /// The best fixed settings measured for *tight* problems (front-end durations at 0.9 v_max, and
+  /// the local problems of online replanning, which start in motion): the defaults with the
+  /// adaptive-rho band [1/2, 2], changes of up to x5 every 50 iterations and rho 3 / 1. On the
+  /// generator's default (generous) durations the defaults are better. configs/solver_tight.json
+  /// holds the same settings (a test keeps them equal); docs/BENCHMARKS.md, "Issue 5 result".
+  static CadmmSettings tight_durations();
 };
 
 enum class SolverStatus {
