@@ -65,7 +65,9 @@ struct FrontEndSettings {
 struct PlannerOptions {
   PlannerMethod method = PlannerMethod::none;
   std::string policy_path;        ///< TorchScript policy (`atrs export`); required iff method == policy
-  CadmmSettings solver;           ///< solver settings; solver.max_iterations is the iteration budget
+  CadmmSettings solver;           ///< solver settings; solver.max_iterations is the iteration budget.
+                                  ///< For online replanning (local problems that start in motion) or
+                                  ///< tight durations, CadmmSettings::tight_durations() is better
   int threads = 1;                ///< solver worker threads (0 = all; overrides solver.num_threads);
                                   ///< inference always runs on 1 thread
   // Decision loop; the defaults are those the shipped policy was trained with (configs/train.json).
