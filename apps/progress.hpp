@@ -10,8 +10,6 @@ namespace atrs::apps {
 
 inline void progress_bar(int done, int total) {
   static const bool tty = ::isatty(::fileno(stderr)) != 0;
-  const int width = 40;
-  const int filled = total > 0 ? done * width / total : width;
   if (!tty) {
     const int decile = total > 0 ? done * 10 / total : 10;
     const int before = total > 0 ? (done - 1) * 10 / total : 9;
@@ -19,6 +17,8 @@ inline void progress_bar(int done, int total) {
     std::fflush(stderr);
     return;
   }
+  const int width = 40;
+  const int filled = total > 0 ? done * width / total : width;
   std::fprintf(stderr, "\r  [%.*s%*s] %d/%d", filled, "########################################", width - filled, "",
                done, total);
   if (done == total) std::fprintf(stderr, "\n");
