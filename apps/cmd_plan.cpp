@@ -24,13 +24,14 @@ struct PlanOptions {
 CadmmResult solve_traced(const Problem& pb, const CadmmSettings& st, std::string* csv) {
   CadmmSolver solver(st);
   solver.setup(pb);
-  *csv += "iteration,primal_residual,eps_primal,dual_residual,eps_dual\n";
-  char row[160];
+  // One row per stopping check: the certificate's figures are computed only there.
+  *csv += "iteration,primal_residual,dual_residual,energy,lower_bound,relative_gap,sample_violation\n";
+  char row[200];
   while (solver.info().status == SolverStatus::unsolved && solver.info().iterations < st.max_iterations) {
-    solver.step(1);
+    solver.step(st.check_interval);
     const CadmmInfo& in = solver.info();
-    std::snprintf(row, sizeof row, "%d,%.6e,%.6e,%.6e,%.6e\n", in.iterations, in.primal_residual, in.eps_primal,
-                  in.dual_residual, in.eps_dual);
+    std::snprintf(row, sizeof row, "%d,%.6e,%.6e,%.9e,%.9e,%.6e,%.6e\n", in.iterations, in.primal_residual,
+                  in.dual_residual, in.energy, in.lower_bound, in.relative_gap, in.sample_violation);
     *csv += row;
   }
   return solver.result();
@@ -40,8 +41,8 @@ void print_result(int index, const Problem& pb, const CadmmResult& r) {
   const CadmmInfo& in = r.info;
   std::printf("problem %d: %d segments, status %s, success %s\n", index, pb.num_segments(),
               to_string(in.status), r.success ? "yes" : "no");
-  std::printf("  iterations %d, primal residual %.3e (eps %.3e), dual residual %.3e (eps %.3e)\n",
-              in.iterations, in.primal_residual, in.eps_primal, in.dual_residual, in.eps_dual);
+  std::printf("  iterations %d, energy %.6g, certified gap %.2e (lower bound %.6g), primal residual %.3e\n",
+              in.iterations, in.energy, in.relative_gap, in.lower_bound, in.primal_residual);
   std::printf("  setup %.3f ms, solve %.3f ms (%.2f us/segment-iteration)\n", 1e3 * in.setup_time,
               1e3 * in.solve_time, 1e6 * in.solve_time / std::max(1, in.iterations * in.num_segments));
   std::printf("  trajectory: %d segments, duration %.3f s, energy %.6g\n", r.trajectory.num_segments(),

@@ -18,3 +18,6 @@ if(TARGET atrs_rl)
   add_executable(atrs_bench_td3 bench_td3.cpp)
   target_link_libraries(atrs_bench_td3 PRIVATE atrs_rl)
 endif()
+
+add_executable(atrs_bench_stopping bench_stopping.cpp)
+target_link_libraries(atrs_bench_stopping PRIVATE atrs_solver atrs_solver_io atrs_testsupport nlohmann_json::nlohmann_json)

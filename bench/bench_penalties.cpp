@@ -1,7 +1,7 @@
-// Penalty and tolerance selection: for each candidate (rho_consensus, rho_constraints, eps_abs,
-// adaptive), solve a set of instances with default settings otherwise (iteration cap 2000, the
+// Penalty selection: for each candidate (rho_consensus, rho_constraints, the adaptive-rho balance
+// scales, adaptive), solve a set of instances with default settings otherwise (iteration cap 2000, the
 // paper's budget) and report mean iterations, successes and the worst relative energy error of
-// the successful solves against a tightly converged reference (eps 1e-7, cap 100000).
+// the successful solves against a tightly converged reference (certified gap 1e-5, cap 100000).
 //   atrs_bench_penalties                 six synthetic 10-segment chains
 //   atrs_bench_penalties PROBLEMS.json   a generated problem set (atrs generate)
 #include <algorithm>
@@ -35,15 +35,16 @@ int main(int argc, char** argv) {
       problems.push_back(make_chain(opt));
     }
   }
-  // Reference: the same solver run to eps 1e-7 with adaptive rho (which gets there far sooner
-  // than fixed rho on map instances), cap 100000; instances it does not solve are left out.
+  // Reference: the same solver certified to 1e-5 of the sampled optimum with adaptive rho (which
+  // gets there far sooner than fixed rho on map instances), cap 100000; instances it does not
+  // solve are left out.
   std::vector<double> reference;
   int referenced = 0;
   for (const Problem& pb : problems) {
     CadmmSettings ref;
-    ref.eps_abs = 1e-7;
-    ref.eps_dual_abs = 1e-7;
-    ref.eps_rel = 1e-5;
+    ref.stop.gap_rel = 1e-5;  // certified to 1e-5 of the sampled problem's optimum
+    ref.dense_samples = ref.samples_per_segment;
+    ref.feasibility = {1e-6, 1e-5, 1e-5, 1e-5};
     ref.adaptive_rho = true;
     ref.max_iterations = 100000;
     const CadmmResult r = solve_problem(pb, ref);
@@ -51,7 +52,7 @@ int main(int argc, char** argv) {
     referenced += r.success ? 1 : 0;
   }
   std::printf("Reference solved for %d of %zu instances.\n\n", referenced, problems.size());
-  std::printf("| rho consensus | rho constraints | eps_abs | eps_rel | adaptive | mean iterations | successes | "
+  std::printf("| rho consensus | rho constraints | adaptive_rho_primal_scale | adaptive_rho_dual_rel | adaptive | mean iterations | successes | "
               "median / worst energy error | successes > 1 %% off |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|\n");
   for (const Candidate& c : candidates) {
@@ -60,8 +61,8 @@ int main(int argc, char** argv) {
     for (size_t k = 0; k < problems.size(); ++k) {
       CadmmSettings st;
       st.rho = {c.rz, c.rc, c.rc, c.rc};
-      st.eps_abs = c.eps;
-      st.eps_rel = c.rel;
+      st.adaptive_rho_primal_scale = c.eps;
+      st.adaptive_rho_dual_rel = c.rel;
       st.adaptive_rho = c.adaptive;
       const CadmmResult r = solve_problem(problems[k], st);
       total += r.info.iterations;

@@ -39,8 +39,7 @@ double us_per_segment_iteration(const Problem& pb, int threads, int iterations, 
     CadmmSettings st = chain_settings();
     st.num_threads = threads;
     st.max_iterations = iterations + 1;
-    st.eps_abs = 1e-300;  // never stop early: time exactly `iterations` iterations
-    st.eps_rel = 0;
+    st.stop.gap_rel = st.stop.gap_abs = 1e-300;  // never stop early: time exactly `iterations` iterations
     CadmmSolver solver(st);
     solver.setup(pb);
     const auto t0 = Clock::now();

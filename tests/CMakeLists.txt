@@ -11,7 +11,8 @@ add_executable(atrs_tests
   test_envgen.cpp
   test_rl_env.cpp
   test_bad_input.cpp
-  test_robustness.cpp)
+  test_robustness.cpp
+  test_stopping.cpp)
 target_link_libraries(atrs_tests PRIVATE atrs_solver atrs_solver_io atrs_envgen atrs_rl_env atrs_testsupport Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(atrs_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ATRS_BINARY="$<TARGET_FILE:atrs>")
 add_dependencies(atrs_tests atrs)  # test_bad_input.cpp runs the tool

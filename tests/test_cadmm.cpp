@@ -35,7 +35,8 @@ TEST_CASE("oracle 1: without active constraints CADMM returns the single min-jer
   // fastest; the optimum (checked below) does not depend on them.
   CadmmSettings st = tight_settings();
   st.rho = Penalties{1.0, 1.0, 1.0, 1.0};
-  st.eps_abs = st.eps_dual_abs = 1e-9;
+  st.stop.gap_rel = 1e-11;  // positions are ~sqrt(gap) away: the chain's low modes are flat
+  st.stop.gap_abs = 1e-14;
   st.max_iterations = 200000;
   const CadmmResult r = solve_problem(pb, st);
   REQUIRE(r.info.status == SolverStatus::solved);
@@ -162,10 +163,10 @@ TEST_CASE("step-wise API exposes per-segment metrics that track convergence", "[
     late_max = std::max(late_max, solver.segment_metrics()[i].epsilon);
   }
   CHECK(late_max < 1e-3 * early_max);
-  // Per-segment energies sum to the trajectory energy.
+  // Per-segment energies (of the ADMM iterate, what the policy reads) sum to the iterate's energy.
   double J = 0;
   for (const auto& m : solver.segment_metrics()) J += m.energy;
-  CHECK(J == Approx(r.trajectory.energy()).epsilon(1e-9));
+  CHECK(J == Approx(solver.iterate_trajectory().energy()).epsilon(1e-9));
   // Further steps after termination do nothing.
   CHECK(solver.step(5) == SolverStatus::solved);
   CHECK(solver.info().iterations == r.info.iterations);
@@ -215,6 +216,9 @@ TEST_CASE("a trajectory-preserving split of a converged chain stays near its fix
   const Problem pb = make_chain(opt);
   CadmmSettings st;
   st.max_iterations = 20000;
+  st.stop.gap_rel = 1e-4;  // both solves certified to 1e-4 (of the sampled problem, feasible to
+  st.dense_samples = st.samples_per_segment;  // 1e-5), so their energies compare to 1e-3
+  st.feasibility = {1e-6, 1e-5, 1e-5, 1e-5};
   CadmmSolver solver(st);
   solver.setup(pb);
   REQUIRE(solver.solve().success);
@@ -228,12 +232,12 @@ TEST_CASE("a trajectory-preserving split of a converged chain stays near its fix
   // Same durations, same polynomial pieces: the trajectory is unchanged (up to the solver's
   // continuity tolerance at the copies it starts the children from).
   CHECK(max_position_gap(before, solver.trajectory()) < 2e-3);
-  // With the children's duals warm-started from the parent's forces the chain re-converges in a
-  // fraction of the first solve.
+  // With the children's duals warm-started from the parent's forces the chain re-converges in
+  // fewer iterations than the first solve (the certificate's bound restarts with the new chain).
   while (solver.info().status == SolverStatus::unsolved && solver.info().iterations < 20000) solver.step(1);
   const int again = solver.info().iterations - first;
   CAPTURE(first, again);
   CHECK(solver.result().success);
-  CHECK(again < first / 2);
+  CHECK(again < first);
   CHECK(solver.trajectory().energy() <= before.energy() * (1 + 1e-3));
 }

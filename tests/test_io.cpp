@@ -76,7 +76,11 @@ TEST_CASE("solver settings JSON: defaults, round trip, unknown and bad fields", 
   CHECK(back.rho.corridor == 12.5);
   CHECK(back.max_iterations == 777);
   CHECK(back.adaptive_rho);
-  CHECK(back.eps_abs == s.eps_abs);
+  CHECK(back.stop.gap_rel == s.stop.gap_rel);
+  CHECK(back.margin.corridor == s.margin.corridor);
+  // Fields of the old stopping test are refused with what replaced them.
+  CHECK_THROWS_WITH(settings_from_json(R"({"eps_abs": 1e-3})"), Catch::Contains("adaptive_rho_primal_scale"));
+  CHECK_THROWS_WITH(settings_from_json(R"({"feasibility": {"velocity": 0.05}})"), Catch::Contains("velocity_rel"));
   CHECK(settings_from_json("{}").max_iterations == CadmmSettings{}.max_iterations);
   CHECK_THROWS_WITH(settings_from_json(R"({"rho": {"corrdior": 1}})"), Catch::Contains("settings.rho.corrdior"));
   CHECK_THROWS_WITH(settings_from_json(R"({"max_iterations": 0})"), Catch::Contains("settings.max_iterations"));
@@ -96,8 +100,10 @@ TEST_CASE("configs/solver_tight.json holds exactly the tight-duration preset", "
   CHECK_NOTHROW(preset.validate());
   // Only the adaptive-rho rule and the initial penalties differ from the defaults: the stopping
   // test (and so the accuracy of a "solved" result) is the same.
-  CHECK(preset.eps_abs == CadmmSettings{}.eps_abs);
-  CHECK(preset.eps_dual_abs == CadmmSettings{}.eps_dual_abs);
-  CHECK(preset.eps_rel == CadmmSettings{}.eps_rel);
+  CHECK(preset.stop.gap_rel == CadmmSettings{}.stop.gap_rel);
+  CHECK(preset.stop.gap_abs == CadmmSettings{}.stop.gap_abs);
+  CHECK(preset.check_interval == CadmmSettings{}.check_interval);
+  CHECK(preset.feasibility.corridor == CadmmSettings{}.feasibility.corridor);
+  CHECK(preset.margin.corridor == CadmmSettings{}.margin.corridor);
   CHECK(preset.max_iterations == CadmmSettings{}.max_iterations);
 }

@@ -163,7 +163,7 @@ TEST_CASE("planner options are validated with the field named", "[planner]") {
   opt.decision_interval = 0;
   CHECK_THROWS_WITH(Planner(opt), Catch::Contains("planner.decision_interval"));
   opt = PlannerOptions{};
-  opt.solver.eps_abs = -1;
+  opt.solver.stop.gap_rel = -1;
   CHECK_THROWS_AS(Planner(opt), std::invalid_argument);
   CHECK_THROWS_AS(planner_method_from_string("tops"), std::invalid_argument);
 }

@@ -1,6 +1,7 @@
 #include "atrs/solver/feasibility.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <stdexcept>
 
@@ -8,7 +9,8 @@ namespace atrs {
 
 bool FeasibilityReport::within(const FeasibilityTolerances& tol) const {
   return max_continuity_gap <= tol.continuity && max_corridor_violation <= tol.corridor &&
-         max_velocity_excess <= tol.velocity && max_acceleration_excess <= tol.acceleration;
+         max_velocity_excess <= tol.velocity_rel * limits.v_max &&
+         max_acceleration_excess <= tol.acceleration_rel * limits.a_max;
 }
 
 std::string FeasibilityReport::to_string() const {
@@ -30,8 +32,12 @@ FeasibilityReport check_feasibility(const Trajectory& traj, const std::vector<co
   if (samples_per_segment < 2) throw std::invalid_argument("check_feasibility: samples_per_segment < 2");
   FeasibilityReport rep;
   rep.samples_per_segment = samples_per_segment;
+  rep.limits = limits;
+  // A non-finite value makes its field infinite: a NaN must never pass as feasible.
+  auto raise = [](double& field, double v) { field = std::isfinite(v) ? std::max(field, v) : INFINITY; };
   auto gap = [&](const Vec3& x, const Vec3& y) {
-    rep.max_continuity_gap = std::max(rep.max_continuity_gap, (x - y).cwiseAbs().maxCoeff());
+    const Vec3 d = x - y;
+    raise(rep.max_continuity_gap, d.allFinite() ? d.cwiseAbs().maxCoeff() : INFINITY);
   };
   if (N == 0) return rep;
   gap(traj.evaluate_piece(0, 0.0, 0), start.p);
@@ -50,10 +56,10 @@ FeasibilityReport check_feasibility(const Trajectory& traj, const std::vector<co
     const Polytope& P = *corridors[i];
     for (int k = 0; k < samples_per_segment; ++k) {
       const double t = T * k / (samples_per_segment - 1);
-      rep.max_corridor_violation = std::max(rep.max_corridor_violation, P.violation(traj.evaluate_piece(i, t, 0)));
-      rep.max_velocity_excess = std::max(rep.max_velocity_excess, traj.evaluate_piece(i, t, 1).norm() - limits.v_max);
-      rep.max_acceleration_excess =
-          std::max(rep.max_acceleration_excess, traj.evaluate_piece(i, t, 2).norm() - limits.a_max);
+      const Vec3 p = traj.evaluate_piece(i, t, 0);
+      raise(rep.max_corridor_violation, p.allFinite() ? P.violation(p) : INFINITY);
+      raise(rep.max_velocity_excess, traj.evaluate_piece(i, t, 1).norm() - limits.v_max);
+      raise(rep.max_acceleration_excess, traj.evaluate_piece(i, t, 2).norm() - limits.a_max);
     }
   }
   return rep;

@@ -183,13 +183,19 @@ const std::map<std::string, SettingField>& settings_fields() {
       {"rho.velocity", make_nested(&CadmmSettings::rho, &Penalties::velocity)},
       {"rho.acceleration", make_nested(&CadmmSettings::rho, &Penalties::acceleration)},
       {"relaxation", make_field(&CadmmSettings::relaxation)},
+      {"consensus_duration_exponent", make_field(&CadmmSettings::consensus_duration_exponent)},
       {"adaptive_rho", make_field(&CadmmSettings::adaptive_rho)},
       {"adaptive_rho_interval", make_field(&CadmmSettings::adaptive_rho_interval)},
       {"adaptive_rho_mu", make_field(&CadmmSettings::adaptive_rho_mu)},
       {"adaptive_rho_tau", make_field(&CadmmSettings::adaptive_rho_tau)},
-      {"eps_abs", make_field(&CadmmSettings::eps_abs)},
-      {"eps_dual_abs", make_field(&CadmmSettings::eps_dual_abs)},
-      {"eps_rel", make_field(&CadmmSettings::eps_rel)},
+      {"adaptive_rho_primal_scale", make_field(&CadmmSettings::adaptive_rho_primal_scale)},
+      {"adaptive_rho_dual_abs", make_field(&CadmmSettings::adaptive_rho_dual_abs)},
+      {"adaptive_rho_dual_rel", make_field(&CadmmSettings::adaptive_rho_dual_rel)},
+      {"stop.gap_rel", make_nested(&CadmmSettings::stop, &StoppingCriteria::gap_rel)},
+      {"stop.gap_abs", make_nested(&CadmmSettings::stop, &StoppingCriteria::gap_abs)},
+      {"margin.corridor", make_nested(&CadmmSettings::margin, &ConstraintMargins::corridor)},
+      {"margin.velocity", make_nested(&CadmmSettings::margin, &ConstraintMargins::velocity)},
+      {"margin.acceleration", make_nested(&CadmmSettings::margin, &ConstraintMargins::acceleration)},
       {"max_iterations", make_field(&CadmmSettings::max_iterations)},
       {"time_limit", make_field(&CadmmSettings::time_limit)},
       {"check_interval", make_field(&CadmmSettings::check_interval)},
@@ -201,9 +207,9 @@ const std::map<std::string, SettingField>& settings_fields() {
       {"dense_samples", make_field(&CadmmSettings::dense_samples)},
       {"feasibility.continuity", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::continuity)},
       {"feasibility.corridor", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::corridor)},
-      {"feasibility.velocity", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::velocity)},
-      {"feasibility.acceleration",
-       make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::acceleration)},
+      {"feasibility.velocity_rel", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::velocity_rel)},
+      {"feasibility.acceleration_rel",
+       make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::acceleration_rel)},
   };
   return f;
 }
@@ -217,7 +223,18 @@ void read_settings(CadmmSettings& s, const json& j, const std::string& prefix) {
       continue;
     }
     auto f = settings_fields().find(name);
-    if (f == settings_fields().end()) fail("settings." + name, "unknown field");
+    if (f == settings_fields().end()) {
+      // Fields removed when the stopping test became certified (issue 13): say what replaced them.
+      static const std::map<std::string, std::string> moved = {
+          {"eps_abs", "the stopping test is certified now (stop.gap_rel, feasibility.*); the old primal "
+                      "tolerance only scales the adaptive rho: adaptive_rho_primal_scale"},
+          {"eps_dual_abs", "renamed adaptive_rho_dual_abs (it only scales the adaptive rho now)"},
+          {"eps_rel", "renamed adaptive_rho_dual_rel (it only scales the adaptive rho now)"},
+          {"feasibility.velocity", "replaced by feasibility.velocity_rel (a fraction of v_max)"},
+          {"feasibility.acceleration", "replaced by feasibility.acceleration_rel (a fraction of a_max)"}};
+      const auto m = moved.find(name);
+      fail("settings." + name, m != moved.end() ? "removed: " + m->second : "unknown field");
+    }
     f->second.set(s, it.value(), "settings." + name);
   }
 }

@@ -22,8 +22,14 @@ constexpr double kThreadTol = 1e-12;
 inline CadmmSettings tight_settings() {
   CadmmSettings s;
   s.rho = Penalties{30.0, 30.0, 30.0, 30.0};
-  s.eps_abs = 1e-7;
-  s.eps_rel = 1e-7;
+  s.stop.gap_rel = 1e-9;
+  s.stop.gap_abs = 1e-14;
+  // Certify the optimum of the sampled problem itself (as Ipopt solves it): feasibility at the K
+  // constraint samples, to 1e-6 (m, and relative for v and a). Looser, the rebuilt trajectory can
+  // undercut the optimum by trading energy for violations within the tolerance, and positions in
+  // the chain's flat, low-frequency modes stay cm away from the optimum's.
+  s.dense_samples = s.samples_per_segment;
+  s.feasibility = {1e-6, 1e-6, 1e-6, 1e-6};
   s.max_iterations = 60000;
   return s;
 }

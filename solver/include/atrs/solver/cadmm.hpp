@@ -21,13 +21,31 @@
 // M_i = H0 (x) I_3 + H_p (x) A_i'A_i decouples into three 6x6 systems in the eigenbasis of A_i'A_i.
 //
 // Residuals (Boyd Sec. 3.3): r = A x + B z - c stacked over all rows; d = rho A'B (z^{k+1} - z^k).
-// Stop when ||r||_inf <= eps_abs and, for every segment i, ||d_i||_inf <= eps_dual_abs +
-// eps_rel ||A_i'y_i||_inf (infinity norms as in OSQP, so the test does not loosen with N).
-// Every primal row is in metres, so the primal test is absolute: Boyd's relative term
-// eps_rel max(||Ax||, ||Bz||) is left out on purpose, because corridor rows carry absolute
-// positions and it would grow with the chain's extent. The dual test is relative per segment:
-// dual scales grow like (T_c/T_i)^5, and after re-splits one short segment would otherwise make a
-// chain-wide relative test vacuous.
+// They drive the adaptive penalty (OSQP's balance rule against fixed scales, see CadmmSettings)
+// and the per-segment metrics; they are not the stopping test.
+//
+// Returned trajectory: the quintics through the consensus knots, C^_i = (E B_i)^{-1} E z~_i. With
+// consensus on p, v, a at both ends the knots determine every segment, so the returned trajectory
+// is continuous by construction (to round-off) and meets start and goal exactly.
+//
+// Stopping test (checked every check_interval iterations): stop with "solved" only when
+//   (1) the rebuilt trajectory is densely feasible within settings.feasibility (the success
+//       tolerances; checked at dense_samples per segment, after a cheap pre-test at the K
+//       constraint samples), and
+//   (2) its energy J^ is certified within stop.gap_rel of the optimum of the sampled problem as
+//       posed:  J^ - L <= gap_rel L + gap_abs,  where L is a Lagrangian lower bound on that optimum.
+// The bound dualizes only the constraint rows, with the ADMM's own multipliers lambda = rho w
+// (w >= 0 on half-lines and radial on balls by construction, so lambda is dual feasible), and keeps
+// continuity and the fixed ends exact:
+//   L(lambda) = min_{z_1..z_{N-1}} sum_i [ J_i(z~_i) + lambda_i' G_i C_i(z~_i) ] - sum_i sigma_{C_i}(lambda_i)
+// with sigma the support function of the posed sets (half-line: lambda b, ball: r ||lambda||) and
+// C_i(z~_i) the quintic through the knots. The minimum is a block-tridiagonal SPD system in the
+// knots (3 x 3 blocks per axis, O(N)): weak duality makes L <= p* for any such lambda, and L -> p*
+// as lambda -> lambda*. So (2) cannot hold at more than gap_rel above the optimum, whatever the
+// ADMM's state (docs/BENCHMARKS.md, "Stopping test": how gap_rel was chosen).
+// Constraint margins (settings.margin) tighten the sets the ADMM projects onto, so that the
+// optimum's inter-sample overshoot stays within the success tolerances; the certificate is still
+// computed against the sets as posed, so it bounds the gap to the user's problem.
 // Every loop over segments is a oneTBB parallel_for whose body writes only its own segment; all
 // reductions run sequentially in segment order, so results do not depend on the thread count.
 
@@ -50,20 +68,42 @@ struct Penalties {
   double acceleration = 3.0;   ///< rho for acceleration-ball rows, > 0
 };
 
+/// Certified stopping test (header comment, "Stopping test").
+struct StoppingCriteria {
+  double gap_rel = 1e-2;   ///< certified relative gap (J^ - L) / L to the sampled optimum, > 0
+  double gap_abs = 1e-6;   ///< absolute slack of the gap test (m^2/s^5), for near-zero optima, > 0
+};
+
+/// Tightening of the constraint sets the ADMM projects onto (the certificate and the success
+/// check use the sets as posed). Chosen by measurement (docs/BENCHMARKS.md, "Stopping test").
+struct ConstraintMargins {
+  double corridor = 0.0;      ///< m, every corridor face moved inwards by this, [0, 0.5]
+  double velocity = 0.0;      ///< relative: the speed ball radius is v_max (1 - velocity), [0, 0.5)
+  double acceleration = 0.0;  ///< relative: the acceleration ball radius is a_max (1 - acceleration), [0, 0.5)
+};
+
 struct CadmmSettings {
   int samples_per_segment = 10;     ///< K constraint samples per segment, endpoints included, [2, 1000]
   Penalties rho;                    ///< initial penalties
+  /// q in the per-segment consensus penalty rho_i = rho.consensus (T_c / T_i)^q: short, stiff
+  /// segments get a stiffer consensus; z is then the rho-weighted average at each knot. [0, 3]
+  double consensus_duration_exponent = 0.0;
   double relaxation = 1.6;          ///< over-relaxation alpha (Boyd 3.4.3), in (0, 2)
-  bool adaptive_rho = true;         ///< rescale all penalties by sqrt((r/eps_pri)/(d/eps_dual)) (OSQP rule)
+  bool adaptive_rho = true;         ///< rescale all penalties by sqrt((r/s_p)/(d/s_d)) (OSQP rule)
   int adaptive_rho_interval = 25;   ///< iterations between adaptive-rho checks, >= 1
   double adaptive_rho_mu = 10.0;    ///< act only when that factor leaves [1/mu, mu], > 1
   double adaptive_rho_tau = 2.0;    ///< and change rho by at most this factor per update, > 1
-  double eps_abs = 5e-4;            ///< primal tolerance: max continuity/constraint residual (m), > 0
-  double eps_dual_abs = 1e-4;       ///< absolute part of the dual tolerance (energy-gradient units), > 0
-  double eps_rel = 2e-2;            ///< relative part of the per-segment dual tolerance (-), >= 0
+  /// Balance scales of the adaptive-rho rule: s_p for ||r||_inf (m), and per segment
+  /// s_d = dual_abs + dual_rel ||A_i'y_i||_inf for ||d_i||_inf. They were the stopping
+  /// thresholds before the certified test; kept so the iteration is unchanged. > 0 (rel >= 0).
+  double adaptive_rho_primal_scale = 5e-4;
+  double adaptive_rho_dual_abs = 1e-4;
+  double adaptive_rho_dual_rel = 2e-2;
+  StoppingCriteria stop;            ///< certified stopping test (see the header comment)
+  ConstraintMargins margin;         ///< tightening of the sampled constraints against inter-sample overshoot
   int max_iterations = 2000;        ///< iteration cap of solve(), >= 1
   double time_limit = 0.0;          ///< wall-time budget (s) of step()/solve() calls summed; <= 0: none
-  int check_interval = 1;           ///< test the stopping criteria every this many iterations
+  int check_interval = 5;           ///< test the stopping criteria every this many iterations, >= 1
   double time_scale = 0.0;          ///< T_c (s) in E = diag(1, T_c, T_c^2); <= 0: mean initial T_i
   int num_threads = 0;              ///< oneTBB worker count; 0 = all hardware threads
   int parallel_grain = 8;           ///< segments per TBB task; chains shorter than this run serially
@@ -98,10 +138,15 @@ struct CadmmInfo {
   int iterations = 0;          ///< ADMM iterations run so far (all calls to step())
   int num_segments = 0;        ///< current segment count (grows with splits)
   int num_splits = 0;
-  double primal_residual = 0;  ///< ||r||_inf (m), last check
-  double dual_residual = 0;    ///< ||d_i||_inf of the segment closest to failing the dual test
-  double eps_primal = 0;       ///< primal stopping threshold at the last check
-  double eps_dual = 0;         ///< that segment's dual threshold at the last check
+  double primal_residual = 0;  ///< ||r||_inf (m) of the ADMM iterate, last check
+  double dual_residual = 0;    ///< ||d_i||_inf of the segment most out of balance (adaptive-rho scale)
+  // Certificate of the last check (header comment, "Stopping test"):
+  double energy = 0;           ///< J^: jerk energy of the rebuilt (returned) trajectory (m^2/s^5)
+  double lower_bound = 0;      ///< L: Lagrangian lower bound on the sampled problem's optimum
+  double relative_gap = 0;     ///< (J^ - L) / max(L, gap_abs); an upper bound on J^'s suboptimality
+  double sample_violation = 0; ///< worst violation of the rebuilt trajectory at the K samples, as a
+                               ///< fraction of its success tolerance (<= 1: within)
+  int dense_checks = 0;        ///< dense feasibility checks run by the stopping test
   Penalties rho;               ///< current penalties
   double setup_time = 0;       ///< s, setup() including factorization
   double solve_time = 0;       ///< s, spent in step() and split() so far
@@ -134,7 +179,7 @@ struct CadmmResult {
   CadmmInfo info;
   Trajectory trajectory;
   FeasibilityReport feasibility;
-  bool success = false;  ///< status == solved AND feasibility within settings.feasibility
+  bool success = false;  ///< status == solved AND the dense report within settings.feasibility
 };
 
 class CadmmSolver {
@@ -167,8 +212,10 @@ class CadmmSolver {
   int num_segments() const;
   /// Metrics of every segment after the last iteration (computed at every iteration).
   const std::vector<SegmentMetrics>& segment_metrics() const;
-  /// Current trajectory (the x-iterate, converted to physical coefficients).
+  /// Current trajectory: the quintics through the consensus knots (continuous by construction).
   Trajectory trajectory() const;
+  /// The ADMM x-iterate (each segment's own coefficients; continuous only at convergence).
+  Trajectory iterate_trajectory() const;
   /// Corridor of each current segment (split halves share their parent's corridor).
   std::vector<const Polytope*> corridors() const;
   FeasibilityReport feasibility() const;

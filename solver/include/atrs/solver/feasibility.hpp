@@ -11,11 +11,13 @@
 
 namespace atrs {
 
+/// The success tolerances (issue 13): strict, in physical units. The solver's returned trajectory
+/// is continuous by construction, so `continuity` only guards against round-off.
 struct FeasibilityTolerances {
-  double continuity = 1e-3;  ///< max jump of p (m), v (m/s), a (m/s^2) at a knot or at the ends
-  double corridor = 0.05;    ///< max corridor violation (m)
-  double velocity = 0.05;    ///< max excess of ||v|| over v_max (m/s)
-  double acceleration = 0.1; ///< max excess of ||a|| over a_max (m/s^2)
+  double continuity = 1e-6;       ///< max jump of p (m), v (m/s), a (m/s^2) at a knot or at the ends, > 0
+  double corridor = 0.02;         ///< max corridor violation (m), > 0
+  double velocity_rel = 0.01;     ///< max ||v|| / v_max - 1 (-), > 0
+  double acceleration_rel = 0.02; ///< max ||a|| / a_max - 1 (-), > 0
 };
 
 struct FeasibilityReport {
@@ -24,6 +26,7 @@ struct FeasibilityReport {
   double max_velocity_excess = 0.0;     ///< m/s above v_max, 0 if within
   double max_acceleration_excess = 0.0; ///< m/s^2 above a_max, 0 if within
   int samples_per_segment = 0;
+  Limits limits;                        ///< the limits checked against
 
   bool within(const FeasibilityTolerances& tol) const;
   std::string to_string() const;

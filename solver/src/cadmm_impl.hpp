@@ -1,0 +1,371 @@
+#pragma once
+// Internal to atrs_solver: the CADMM workspace shared by cadmm.cpp (setup and the iteration),
+// cadmm_split.cpp (the re-split), cadmm_stopping.cpp (stopping test and certificate) and
+// cadmm_metrics.cpp (the per-segment metrics). Not installed.
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <stdexcept>
+#include <vector>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include "atrs/solver/cadmm.hpp"
+
+namespace atrs {
+namespace detail {
+
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+using Mat63 = Eigen::Matrix<double, 6, 3>;
+using Mat33 = Eigen::Matrix3d;
+using MatK6 = Eigen::Matrix<double, Eigen::Dynamic, 6>;
+using MatK3 = Eigen::Matrix<double, Eigen::Dynamic, 3>;
+using MatX = Eigen::MatrixXd;
+using Clock = std::chrono::steady_clock;
+
+inline double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+/// Corridor with unit-norm rows: residuals of corridor rows are then distances in metres.
+struct NormalizedCorridor {
+  const Polytope* original = nullptr;
+  Eigen::Matrix<double, Eigen::Dynamic, 3> A;
+  Eigen::RowVectorXd b;       // row vector, broadcast over the K samples: offsets with the margin
+  Eigen::RowVectorXd b_posed; // offsets of the problem as posed (no margin), for the certificate
+  Mat33 gram = Mat33::Zero();  // A.A
+};
+
+/// Immutable per-segment model: everything that changes only when the segment is (re)built.
+struct SegmentModel {
+  double T = 1.0;
+  int corridor = 0;
+  Mat6 Bm = Mat6::Zero();  // E-scaled boundary rows [p(0), Tc v(0), Tc^2 a(0), p(1), Tc v(1), Tc^2 a(1)]
+  MatK6 Pp, Pv, Pa;   // K x 6 sample rows of p, Tc v, Tc^2 a (normalized coefficients)
+  double rho_z = 1.0;      // this segment's consensus penalty, rho.consensus (T_c / T)^q
+  Mat6 Q = Mat6::Zero();   // jerk energy per axis = cbar' Q cbar
+  Mat6 Bminv = Mat6::Zero();  // Bm^{-1}: the quintic through given scaled boundary states
+  Mat6 H = Mat6::Zero();      // Bminv' Q Bminv: the energy as a function of the boundary states
+  Mat33 U = Mat33::Identity();  // eigenvectors of A'A
+  Mat6 Minv[3];       // (H0 + lambda_j Hp)^{-1} in the eigenbasis
+};
+
+/// Mutable per-segment iterate; parallel loops write only their own element.
+struct SegmentData {
+  Mat63 C = Mat63::Zero();    // normalized coefficients
+  Mat63 bnd = Mat63::Zero();  // Bm C
+  MatK3 gv, ga, sv, sa, wv, wa;
+  MatK3 scratch;              // K x 3 work space (sampled positions, corridor multipliers)
+  MatX gc, sc, wc;            // K x m corridor rows
+  Mat63 Z = Mat63::Zero();    // A_i' P zhat: consensus and slack part of the x-update right side
+  Mat63 rhs = Mat63::Zero();  // Z - A_i' P u, the right side of the next x-update
+  // Reductions of the last iteration (squared norms).
+  double constraint2 = 0, primal_inf = 0, constraint_inf = 0, dual_inf = 0, aty_inf = 0, dual2 = 0;
+  double left2 = 0, right2 = 0, unorm = 0, energy = 0;
+};
+
+/// Constraint multipliers in Lagrangian units (lambda, not the scaled w), per segment: K x m
+/// corridor rows (>= 0), K x 3 velocity and acceleration vectors (any direction).
+struct Multipliers {
+  std::vector<MatX> corridor;
+  std::vector<MatK3> velocity, acceleration;
+};
+
+/// A candidate trajectory given by its knots (the scaled 3 x 3 [p; Tc v; Tc^2 a] of knots
+/// 0..N), with its energy and worst sampled violations against the sets as posed.
+struct Candidate {
+  std::vector<Mat33> knots;
+  double energy = 0;           // internal units (physical times Tc^5)
+  double violation = 0;        // worst sampled violation / its success tolerance
+  bool valid = false;
+};
+
+inline Mat63 scaled_state(const State& s, double Tc) {
+  Mat63 m = Mat63::Zero();
+  m.row(0) = s.p.transpose();
+  m.row(1) = Tc * s.v.transpose();
+  m.row(2) = Tc * Tc * s.a.transpose();
+  return m;
+}
+
+template <typename Block>
+void project_balls(Block&& x, double radius) {
+  for (Eigen::Index k = 0; k < x.rows(); ++k) {
+    const double n = x.row(k).norm();
+    if (n > radius) x.row(k) *= radius / n;
+  }
+}
+
+}  // namespace detail
+
+using namespace detail;
+
+struct CadmmSolver::Impl {
+  CadmmSettings st;
+  CadmmInfo info;
+  Problem problem;  // owns the corridors referenced by `corridors`
+  std::vector<NormalizedCorridor> corridors;
+  std::vector<SegmentModel> models;
+  std::vector<SegmentData> data;
+  std::vector<Mat63> u, u_next;    // scaled consensus duals, double-buffered for the z/u phase
+  std::vector<Mat63> zt, zt_next;  // E [z_{i-1}; z_i]: each segment's copy of its two knots, idem
+  std::vector<std::vector<double>> history;  // per segment ring of log10(eps_i)
+  int history_head = 0;                      // next write position, shared by all rings
+  mutable std::vector<SegmentMetrics> metrics;
+  mutable bool metrics_valid = false;
+  Mat63 z_start = Mat63::Zero(), z_goal = Mat63::Zero();  // scaled fixed end states (top 3 rows used)
+  double Tc = 1.0;
+  double v_radius = 0, a_radius = 0;  // scaled ball radii with the margins: Tc v_max (1 - m_v), Tc^2 a_max (1 - m_a)
+  Vec3 origin = Vec3::Zero();  // world position of the internal frame's origin (the start point)
+  std::unique_ptr<tbb::task_arena> arena;
+  bool ready = false;
+
+  int N() const { return static_cast<int>(models.size()); }
+
+  template <typename F>
+  void for_each_segment(F&& f) {
+    const int n = N();
+    if (n < 2 * st.parallel_grain || st.num_threads == 1) {
+      for (int i = 0; i < n; ++i) f(i);
+      return;
+    }
+    arena->execute([&] {
+      tbb::parallel_for(tbb::blocked_range<int>(0, n, st.parallel_grain),
+                        [&](const tbb::blocked_range<int>& r) {
+                          for (int i = r.begin(); i < r.end(); ++i) f(i);
+                        });
+    });
+  }
+
+  void build_model(SegmentModel& m, double T, int corridor) const {
+    const int K = st.samples_per_segment;
+    const NormalizedCorridor& nc = corridors[corridor];
+    m.T = T;
+    m.corridor = corridor;
+    const double s = Tc / T;
+    for (int r = 0; r < 3; ++r) {
+      m.Bm.row(r) = basis_derivative(0.0, r) * std::pow(s, r);
+      m.Bm.row(3 + r) = basis_derivative(1.0, r) * std::pow(s, r);
+    }
+    m.Pp.resize(K, 6);
+    m.Pv.resize(K, 6);
+    m.Pa.resize(K, 6);
+    for (int k = 0; k < K; ++k) {
+      const double tau = static_cast<double>(k) / (K - 1);
+      m.Pp.row(k) = basis_derivative(tau, 0);
+      m.Pv.row(k) = basis_derivative(tau, 1) * s;
+      m.Pa.row(k) = basis_derivative(tau, 2) * s * s;
+    }
+    m.Bminv = m.Bm.inverse();
+    // ADMM works on the energy scaled by T_c^5 (same optimum), so penalties are scale-free.
+    m.Q = jerk_gram_normalized() * std::pow(Tc / T, 5);
+    m.H = m.Bminv.transpose() * m.Q * m.Bminv;
+    const Penalties& rho = info.rho;
+    m.rho_z = rho.consensus * std::pow(Tc / T, st.consensus_duration_exponent);
+    const Mat6 H0 = 2.0 * m.Q + m.rho_z * m.Bm.transpose() * m.Bm +
+                    rho.velocity * m.Pv.transpose() * m.Pv + rho.acceleration * m.Pa.transpose() * m.Pa;
+    const Mat6 Hp = rho.corridor * m.Pp.transpose() * m.Pp;
+    Eigen::SelfAdjointEigenSolver<Mat33> eig(nc.gram);
+    m.U = eig.eigenvectors();
+    for (int j = 0; j < 3; ++j) {
+      const Mat6 M = H0 + std::max(0.0, eig.eigenvalues()(j)) * Hp;
+      Eigen::LLT<Mat6> llt(M);
+      if (llt.info() != Eigen::Success) throw std::runtime_error("CADMM: x-update matrix not positive definite");
+      m.Minv[j] = llt.solve(Mat6::Identity());
+    }
+  }
+
+  /// Fresh iterate for a segment whose coefficients are C: slacks are the projections of its
+  /// constraint rows, constraint duals are zero.
+  void init_data(int i, const Mat63& C) {
+    const SegmentModel& m = models[i];
+    const NormalizedCorridor& nc = corridors[m.corridor];
+    SegmentData& d = data[i];
+    const int K = st.samples_per_segment;
+    d.C = C;
+    d.bnd = m.Bm * C;
+    d.gv = m.Pv * C;
+    d.ga = m.Pa * C;
+    d.gc = (m.Pp * C) * nc.A.transpose();
+    d.sc = d.gc.cwiseMin(nc.b.replicate(K, 1));
+    d.sv = d.gv;
+    d.sa = d.ga;
+    project_balls(d.sv, v_radius);
+    project_balls(d.sa, a_radius);
+    d.wc.setZero(K, nc.A.rows());
+    d.wv.setZero(K, 3);
+    d.wa.setZero(K, 3);
+    d.scratch.setZero(K, 3);
+  }
+
+  /// A_i' P v for stacked row values (consensus part, corridor, velocity, acceleration).
+  Mat63 apply_At(int i, const Mat63& cons, const MatX& corr, const MatK3& vel, const MatK3& acc,
+                 MatK3& scratch) const {
+    const SegmentModel& m = models[i];
+    const Penalties& rho = info.rho;
+    scratch.noalias() = corr * corridors[m.corridor].A;
+    Mat63 out;
+    out.noalias() = m.rho_z * (m.Bm.transpose() * cons);
+    out.noalias() += rho.corridor * (m.Pp.transpose() * scratch);
+    out.noalias() += rho.velocity * (m.Pv.transpose() * vel);
+    out.noalias() += rho.acceleration * (m.Pa.transpose() * acc);
+    return out;
+  }
+
+  /// Recomputes Z, A'y and the next right side from the current z~, u, s, w of segment i.
+  /// Returns Z^{new} - Z^{old}, the segment's dual residual.
+  Mat63 refresh_linear_terms(int i, const Mat63& zti, const Mat63& ui) {
+    SegmentData& d = data[i];
+    const Mat63 Z = apply_At(i, zti, d.sc, d.sv, d.sa, d.scratch);
+    const Mat63 Y = apply_At(i, ui, d.wc, d.wv, d.wa, d.scratch);
+    const Mat63 dual = Z - d.Z;
+    d.Z = Z;
+    d.rhs = Z - Y;
+    d.aty_inf = Y.cwiseAbs().maxCoeff();
+    d.dual_inf = dual.cwiseAbs().maxCoeff();
+    return dual;
+  }
+
+  // x-update, slack projection and constraint-dual update of segment i (ADMM steps x, s, w).
+  void update_x_s_w(int i) {
+    const SegmentModel& m = models[i];
+    const NormalizedCorridor& nc = corridors[m.corridor];
+    SegmentData& d = data[i];
+    const int K = st.samples_per_segment;
+    const Mat63 R = d.rhs * m.U;
+    Mat63 Cr;
+    for (int j = 0; j < 3; ++j) Cr.col(j) = m.Minv[j] * R.col(j);
+    d.C = Cr * m.U.transpose();
+    d.bnd = m.Bm * d.C;
+    d.gv = m.Pv * d.C;
+    d.ga = m.Pa * d.C;
+    d.scratch.noalias() = m.Pp * d.C;
+    d.gc.noalias() = d.scratch * nc.A.transpose();
+    // s-update: projections onto half-lines and balls; keep the change for the dual residual.
+    // s- and w-updates with over-relaxation (Boyd Sec. 3.4.3): h = alpha G c + (1 - alpha) s^k
+    // replaces G c; s = Proj(h + w); w += h - s. Element loops: no temporaries on the hot path.
+    const double al = st.relaxation, bl = 1.0 - al;
+    double r2 = 0, rinf = 0;
+    for (Eigen::Index r = 0; r < d.gc.cols(); ++r) {
+      const double b = nc.b(r);
+      for (int k = 0; k < K; ++k) {
+        const double g = d.gc(k, r), h = al * g + bl * d.sc(k, r), s = std::min(h + d.wc(k, r), b);
+        d.wc(k, r) += h - s;
+        d.sc(k, r) = s;
+        r2 += (g - s) * (g - s);
+        rinf = std::max(rinf, std::abs(g - s));
+      }
+    }
+    auto balls = [&](const MatK3& g, MatK3& sl, MatK3& w, double radius) {
+      for (int k = 0; k < K; ++k) {
+        const Eigen::RowVector3d h = al * g.row(k) + bl * sl.row(k);
+        Eigen::RowVector3d s = h + w.row(k);
+        const double n = s.norm();
+        if (n > radius) s *= radius / n;
+        w.row(k) += h - s;
+        sl.row(k) = s;
+        const Eigen::RowVector3d res = g.row(k) - s;
+        r2 += res.squaredNorm();
+        rinf = std::max(rinf, res.cwiseAbs().maxCoeff());
+      }
+    };
+    balls(d.gv, d.sv, d.wv, v_radius);
+    balls(d.ga, d.sa, d.wa, a_radius);
+    d.constraint2 = r2;
+    d.constraint_inf = rinf;
+  }
+
+  // z-update of this segment's two knots (computed identically by both neighbours), u-update,
+  // dual residual and per-segment reductions.
+  void update_z_u(int i) {
+    const SegmentModel& m = models[i];
+    SegmentData& d = data[i];
+    const int n = N();
+    // Relaxed boundary values h = alpha E B c + (1 - alpha) E z~^k of a segment.
+    const double al = st.relaxation;
+    auto h = [&](int s) -> Mat63 { return al * data[s].bnd + (1.0 - al) * zt[s]; };
+    const Mat63 hi = h(i);
+    Mat63& z = zt_next[i];
+    if (i == 0) {
+      z.topRows<3>() = z_start.topRows<3>();
+    } else {
+      // The rho-weighted average of the two sides (the plain one when the penalties are equal).
+      const Mat63 hl = h(i - 1);
+      const double rl = models[i - 1].rho_z, ri = m.rho_z;
+      z.topRows<3>() = (rl * (hl.bottomRows<3>() + u[i - 1].bottomRows<3>()) +
+                        ri * (hi.topRows<3>() + u[i].topRows<3>())) / (rl + ri);
+    }
+    if (i == n - 1) {
+      z.bottomRows<3>() = z_goal.topRows<3>();
+    } else {
+      const Mat63 hr = h(i + 1);
+      const double ri = m.rho_z, rr = models[i + 1].rho_z;
+      z.bottomRows<3>() = (ri * (hi.bottomRows<3>() + u[i].bottomRows<3>()) +
+                           rr * (hr.topRows<3>() + u[i + 1].topRows<3>())) / (ri + rr);
+    }
+    u_next[i] = u[i] + hi - z;
+    const Mat63 rp = d.bnd - z;
+    d.left2 = rp.topRows<3>().squaredNorm();
+    d.right2 = rp.bottomRows<3>().squaredNorm();
+    d.primal_inf = rp.cwiseAbs().maxCoeff();
+    d.unorm = m.rho_z * u_next[i].norm();
+    d.energy = (d.C.transpose() * m.Q * d.C).trace() / std::pow(Tc, 5);
+    // Dual residual d_i = Z_i^{k+1} - Z_i^k = rho A_i'(zhat^{k+1} - zhat^k) (Boyd Sec. 3.3).
+    d.dual2 = refresh_linear_terms(i, z, u_next[i]).squaredNorm();
+  }
+
+  void push_history() {
+    const int n = N();
+    for (int i = 0; i < n; ++i) {
+      const SegmentData& d = data[i];
+      const double eps = d.left2 + d.right2 + d.dual2;
+      history[i][history_head] = std::log10(std::max(eps, 1e-300));
+    }
+    history_head = (history_head + 1) % st.history_length;
+  }
+
+  void iterate_once() {
+    for_each_segment([this](int i) { update_x_s_w(i); });
+    for_each_segment([this](int i) { update_z_u(i); });
+    std::swap(u, u_next);
+    std::swap(zt, zt_next);
+    push_history();
+    metrics_valid = false;
+    ++info.iterations;
+  }
+
+  // cadmm_stopping.cpp: the stopping test and its certificate, and the penalty adaptation.
+  /// Residual scan in segment order: info.primal_residual and the worst per-segment dual
+  /// residual against the adaptive-rho balance scales. Returns false on divergence.
+  bool scan_residuals();
+  /// Knots of the rebuilt trajectory (the consensus knots).
+  std::vector<Mat33> consensus_knots() const;
+  /// Energy and sampled violations of the quintics through `knots`.
+  void evaluate_candidate(Candidate& c);
+  /// The ADMM's own multipliers, lambda = rho w.
+  Multipliers admm_multipliers() const;
+  /// Lagrangian lower bound (internal units) on the sampled problem's optimum at `lam`
+  /// (cadmm.hpp, "Stopping test"); lam must be dual feasible (corridor rows >= 0).
+  double lagrangian_bound(const Multipliers& lam);
+  /// Trajectory through the given knots, world coordinates.
+  Trajectory trajectory_through(const std::vector<Mat33>& knots) const;
+
+  /// The stopping test; sets info.status to solved or diverged when it applies.
+  void check_convergence();
+  void adapt_rho();
+  /// Rebuilt trajectory in world coordinates (the quintics through the consensus knots).
+  Trajectory rebuilt_trajectory() const;
+  std::vector<const Polytope*> corridor_pointers() const;
+  double dual_balance = 0;  // worst per-segment ||d_i|| / s_d of the last residual scan
+  double best_bound = -INFINITY;  // best Lagrangian bound since setup or the last split (internal units)
+};
+
+
+}  // namespace atrs

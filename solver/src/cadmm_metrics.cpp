@@ -1,0 +1,31 @@
+// CadmmSolver::segment_metrics: the per-segment solver state the re-splitting policy reads.
+#include "cadmm_impl.hpp"
+
+namespace atrs {
+
+const std::vector<SegmentMetrics>& CadmmSolver::segment_metrics() const {
+  const Impl& I = *impl_;
+  if (I.metrics_valid) return I.metrics;
+  const int n = I.N();
+  const int H = I.st.history_length;
+  I.metrics.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const SegmentData& d = I.data[i];
+    SegmentMetrics& m = I.metrics[i];
+    m.primal_residual = std::sqrt(d.left2 + d.right2);
+    m.constraint_residual = std::sqrt(d.constraint2);
+    m.dual_residual = std::sqrt(d.dual2);
+    m.epsilon = d.left2 + d.right2 + d.dual2;
+    m.dual_norm = d.unorm;
+    m.energy = d.energy;
+    m.duration = I.models[i].T;
+    m.left_residual = std::sqrt(d.left2);
+    m.right_residual = std::sqrt(d.right2);
+    m.log_epsilon_history.resize(H);
+    for (int h = 0; h < H; ++h) m.log_epsilon_history[h] = I.history[i][(I.history_head + h) % H];
+  }
+  I.metrics_valid = true;
+  return I.metrics;
+}
+
+}  // namespace atrs

@@ -1,0 +1,203 @@
+// The stopping test of CadmmSolver and its certificate (math in cadmm.hpp, "Stopping test"), and
+// the adaptive penalty, which balances the ADMM residuals against fixed scales and is
+// deliberately independent of the stopping test.
+#include "cadmm_impl.hpp"
+
+namespace atrs {
+
+bool CadmmSolver::Impl::scan_residuals() {
+  double r = 0, worst = -1;
+  for (int i = 0; i < N(); ++i) {
+    const SegmentData& s = data[i];
+    r = std::max({r, s.primal_inf, s.constraint_inf});
+    // Per segment, relative to the segment's own ||A_i'y_i||: after re-splits, dual scales of
+    // segments differ by decades, and one short segment would otherwise dominate the balance.
+    const double scale = st.adaptive_rho_dual_abs + st.adaptive_rho_dual_rel * s.aty_inf;
+    if (!(s.dual_inf / scale <= worst)) {  // also picks up a NaN
+      worst = s.dual_inf / scale;
+      info.dual_residual = s.dual_inf;
+    }
+  }
+  info.primal_residual = r;
+  dual_balance = worst;
+  // Divergence is judged on the primal residual (metres); the dual residual's scale grows like
+  // (T_c/T)^5 for short segments and says nothing absolute.
+  return std::isfinite(r) && std::isfinite(worst) && r <= st.divergence_threshold;
+}
+
+std::vector<Mat33> CadmmSolver::Impl::consensus_knots() const {
+  const int n = N();
+  std::vector<Mat33> z(n + 1);
+  for (int i = 0; i < n; ++i) z[i] = zt[i].topRows<3>();
+  z[n] = zt[n - 1].bottomRows<3>();
+  return z;
+}
+
+void CadmmSolver::Impl::evaluate_candidate(Candidate& cand) {
+  const int n = N();
+  const double v_posed = Tc * problem.limits.v_max, a_posed = Tc * Tc * problem.limits.a_max;
+  std::vector<double> energy(n), corridor(n), speed(n), accel(n);
+  for_each_segment([&](int i) {
+    const SegmentModel& m = models[i];
+    const NormalizedCorridor& nc = corridors[m.corridor];
+    Mat63 Zi;
+    Zi << cand.knots[i], cand.knots[i + 1];
+    const Mat63 C = m.Bminv * Zi;
+    energy[i] = (C.transpose() * m.Q * C).trace();
+    corridor[i] = (((m.Pp * C) * nc.A.transpose()).rowwise() - nc.b_posed).maxCoeff();
+    speed[i] = (m.Pv * C).rowwise().norm().maxCoeff() / v_posed - 1.0;
+    accel[i] = (m.Pa * C).rowwise().norm().maxCoeff() / a_posed - 1.0;
+  });
+  const FeasibilityTolerances& tol = st.feasibility;
+  cand.energy = 0;
+  cand.violation = 0;
+  for (int i = 0; i < n; ++i) {
+    cand.energy += energy[i];
+    cand.violation = std::max({cand.violation, corridor[i] / tol.corridor, speed[i] / tol.velocity_rel,
+                               accel[i] / tol.acceleration_rel});
+  }
+  cand.valid = std::isfinite(cand.energy) && std::isfinite(cand.violation);
+}
+
+Multipliers CadmmSolver::Impl::admm_multipliers() const {
+  const int n = N();
+  Multipliers lam;
+  lam.corridor.resize(n);
+  lam.velocity.resize(n);
+  lam.acceleration.resize(n);
+  for (int i = 0; i < n; ++i) {
+    lam.corridor[i] = info.rho.corridor * data[i].wc;
+    lam.velocity[i] = info.rho.velocity * data[i].wv;
+    lam.acceleration[i] = info.rho.acceleration * data[i].wa;
+  }
+  return lam;
+}
+
+double CadmmSolver::Impl::lagrangian_bound(const Multipliers& lam) {
+  const int n = N();
+  const double v_posed = Tc * problem.limits.v_max, a_posed = Tc * Tc * problem.limits.a_max;
+  // Per segment (parallel): f = Bminv' G' lambda, the multipliers' linear term on the knots, and
+  // the support function of the posed sets.
+  std::vector<Mat63> f(n);
+  std::vector<double> support(n);
+  for_each_segment([&](int i) {
+    const SegmentModel& m = models[i];
+    const NormalizedCorridor& nc = corridors[m.corridor];
+    const Mat63 F = m.Pp.transpose() * (lam.corridor[i] * nc.A) + m.Pv.transpose() * lam.velocity[i] +
+                    m.Pa.transpose() * lam.acceleration[i];
+    f[i].noalias() = m.Bminv.transpose() * F;
+    support[i] = (lam.corridor[i].array().rowwise() * nc.b_posed.array()).sum() +
+                 v_posed * lam.velocity[i].rowwise().norm().sum() + a_posed * lam.acceleration[i].rowwise().norm().sum();
+  });
+  // Knots minimizing sum_i tr(z~_i' H_i z~_i) + tr(f_i' z~_i) with z_0, z_N fixed: block
+  // tridiagonal, for knot j:  H21^{j-1} z_{j-1} + (H22^{j-1} + H11^j) z_j + H12^j z_{j+1}
+  //                           = -(f2^{j-1} + f1^j) / 2.   Block Thomas, sequential, O(N).
+  std::vector<Mat33> z(n + 1, Mat33::Zero()), Dinv(n + 1), rp(n + 1);
+  z[0] = z_start.topRows<3>();
+  z[n] = z_goal.topRows<3>();
+  for (int j = 1; j < n; ++j) {
+    const Mat6& Hl = models[j - 1].H;
+    const Mat6& Hr = models[j].H;
+    Mat33 D = Hl.bottomRightCorner<3, 3>() + Hr.topLeftCorner<3, 3>();
+    Mat33 r = -0.5 * (f[j - 1].bottomRows<3>() + f[j].topRows<3>());
+    const Mat33 Lo = Hl.bottomLeftCorner<3, 3>();
+    if (j == 1) {
+      r -= Lo * z[0];
+    } else {
+      const Mat33 M = Lo * Dinv[j - 1];
+      D -= M * Hl.topRightCorner<3, 3>();  // eliminates z_{j-1} (upper block of equation j-1)
+      r -= M * rp[j - 1];
+    }
+    if (j == n - 1) r -= Hr.topRightCorner<3, 3>() * z[n];
+    Dinv[j] = D.inverse();
+    rp[j] = r;
+  }
+  for (int j = n - 1; j >= 1; --j) {
+    Mat33 r = rp[j];
+    if (j < n - 1) r -= models[j].H.topRightCorner<3, 3>() * z[j + 1];
+    z[j] = Dinv[j] * r;
+  }
+  double bound = 0;
+  for (int i = 0; i < n; ++i) {
+    Mat63 Zi;
+    Zi << z[i], z[i + 1];
+    bound += (Zi.transpose() * models[i].H * Zi).trace() + (f[i].transpose() * Zi).trace() - support[i];
+  }
+  return bound;
+}
+
+void CadmmSolver::Impl::check_convergence() {
+  if (!scan_residuals()) {
+    info.status = SolverStatus::diverged;
+    info.message = "residual non-finite or primal residual above divergence_threshold";
+    return;
+  }
+  Candidate best;
+  best.knots = consensus_knots();
+  evaluate_candidate(best);
+  // Every dual-feasible lambda gives a valid bound on the same problem: keep the best one seen
+  // since the structure last changed (setup or split).
+  const double now = lagrangian_bound(admm_multipliers());
+  if (std::isfinite(now)) best_bound = std::max(best_bound, now);
+  const double bound = best_bound;
+  const double scale = std::pow(Tc, 5);  // the ADMM's energy is the physical one times T_c^5
+  info.energy = best.energy / scale;
+  info.lower_bound = bound / scale;
+  info.relative_gap = (info.energy - info.lower_bound) / std::max(info.lower_bound, st.stop.gap_abs);
+  info.sample_violation = best.violation;
+  const double slack = st.stop.gap_rel * std::max(info.lower_bound, 0.0) + st.stop.gap_abs;
+  if (!(best.valid && best.violation <= 1.0 && info.energy - info.lower_bound <= slack)) return;
+  // The dense check (the success test itself) runs only when the cheap tests pass.
+  ++info.dense_checks;
+  const FeasibilityReport rep = check_feasibility(trajectory_through(best.knots), corridor_pointers(), problem.limits,
+                                                  problem.start, problem.goal, st.dense_samples);
+  if (rep.within(st.feasibility)) info.status = SolverStatus::solved;
+}
+
+void CadmmSolver::Impl::adapt_rho() {
+  // OSQP's rule rho *= sqrt((r / s_p) / (d / s_d)) against the fixed balance scales; act only on
+  // a change beyond a factor mu, and by at most tau per update.
+  const double ratio = (info.primal_residual / st.adaptive_rho_primal_scale) / std::max(dual_balance, 1e-300);
+  const double raw = std::sqrt(ratio);
+  if (raw < st.adaptive_rho_mu && raw > 1.0 / st.adaptive_rho_mu) return;
+  const double f = std::clamp(raw, 1.0 / st.adaptive_rho_tau, st.adaptive_rho_tau);
+  info.rho.consensus *= f;
+  info.rho.corridor *= f;
+  info.rho.velocity *= f;
+  info.rho.acceleration *= f;
+  // Scaled duals u = y / rho keep y fixed.
+  for_each_segment([this, f](int i) {
+    build_model(models[i], models[i].T, models[i].corridor);
+    u[i] /= f;
+    data[i].wc /= f;
+    data[i].wv /= f;
+    data[i].wa /= f;
+    data[i].Z = apply_At(i, zt[i], data[i].sc, data[i].sv, data[i].sa, data[i].scratch);
+    refresh_linear_terms(i, zt[i], u[i]);
+  });
+}
+
+Trajectory CadmmSolver::Impl::rebuilt_trajectory() const {
+  return trajectory_through(consensus_knots());
+}
+
+Trajectory CadmmSolver::Impl::trajectory_through(const std::vector<Mat33>& knots) const {
+  std::vector<TrajectoryPiece> pieces(N());
+  for (int i = 0; i < N(); ++i) {
+    const double T = models[i].T;
+    Mat63 Zi;
+    Zi << knots[i], knots[i + 1];
+    pieces[i].duration = T;
+    pieces[i].coeffs = normalized_to_physical(models[i].Bminv * Zi, T);
+    pieces[i].coeffs.row(0) += origin.transpose();
+  }
+  return Trajectory(std::move(pieces));
+}
+
+std::vector<const Polytope*> CadmmSolver::Impl::corridor_pointers() const {
+  std::vector<const Polytope*> out(N());
+  for (int i = 0; i < N(); ++i) out[i] = corridors[models[i].corridor].original;
+  return out;
+}
+
+}  // namespace atrs

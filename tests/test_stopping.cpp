@@ -1,0 +1,182 @@
+// The certified stopping test (issue 13), one test per claim, each against an independent oracle:
+//  - the returned trajectory is continuous by construction (dense re-check, any iteration);
+//  - the certificate's lower bound never exceeds Ipopt's optimum and closes on it;
+//  - no false success on the referenced instances of data/ (Ipopt / certified references);
+//  - splitting short segments does not loosen the test (Ipopt on the split problem);
+//  - a chain that is infeasible beyond the tolerances never reports success.
+#include <catch2/catch.hpp>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "atrs/solver/cadmm.hpp"
+#include "atrs/solver/json_io.hpp"
+#include "support/ipopt_reference.hpp"
+#include "support/synthetic.hpp"
+#include "support/test_config.hpp"
+
+using namespace atrs;
+using namespace atrs::testing;
+
+namespace {
+
+/// The split problem as the solver now holds it: one segment per current piece, each with its
+/// corridor and current duration, knots at the current trajectory's knots.
+Problem current_problem(const CadmmSolver& s, const Problem& original) {
+  Problem p = original;
+  const Trajectory tr = s.trajectory();
+  const auto corridors = s.corridors();
+  p.segments.clear();
+  p.knots.clear();
+  for (int i = 0; i < tr.num_segments(); ++i) {
+    p.segments.push_back(Segment{tr.pieces()[i].duration, *corridors[i]});
+    p.knots.push_back(tr.evaluate_piece(i, 0.0, 0));
+  }
+  p.knots.back() = original.knots.front();
+  p.knots.front() = original.knots.front();
+  p.knots.push_back(original.knots.back());
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("the returned trajectory is continuous by construction at every iteration", "[cadmm][stopping]") {
+  const std::uint64_t seed = GENERATE(1, 2, 3);
+  CAPTURE(seed);
+  ChainOptions opt;
+  opt.segments = 12;
+  opt.seed = seed;
+  const Problem pb = make_chain(opt);
+  CadmmSolver s;
+  s.setup(pb);
+  double iterate_gap = 0;
+  for (int it : {1, 5, 20, 80}) {
+    s.step(it);
+    const FeasibilityReport rebuilt = check_feasibility(s.trajectory(), s.corridors(), pb.limits, pb.start, pb.goal);
+    const FeasibilityReport iterate =
+        check_feasibility(s.iterate_trajectory(), s.corridors(), pb.limits, pb.start, pb.goal);
+    CAPTURE(s.info().iterations, rebuilt.max_continuity_gap, iterate.max_continuity_gap);
+    CHECK(rebuilt.max_continuity_gap < 1e-9);
+    iterate_gap = std::max(iterate_gap, iterate.max_continuity_gap);
+  }
+  // The ADMM's own iterate is not continuous early on, so the check above is not vacuous.
+  CHECK(iterate_gap > 1e-4);
+  s.split({5, 0.4, 0.4, 0.2});
+  CHECK(check_feasibility(s.trajectory(), s.corridors(), pb.limits, pb.start, pb.goal).max_continuity_gap < 1e-9);
+}
+
+TEST_CASE("the certificate's lower bound never exceeds Ipopt's optimum and closes on it", "[cadmm][stopping][ipopt]") {
+  const std::uint64_t seed = GENERATE(31, 32, 33);
+  const double speed = GENERATE(1.6, 2.2);
+  CAPTURE(seed, speed);
+  ChainOptions opt;
+  opt.segments = 8;
+  opt.seed = seed;
+  opt.speed = speed;
+  const Problem pb = make_chain(opt);
+  const IpoptReferenceResult ref = solve_with_ipopt(pb, CadmmSettings{}.samples_per_segment);
+  REQUIRE(ref.ok);
+  CadmmSettings st = tight_settings();
+  CadmmSolver s(st);
+  s.setup(pb);
+  double worst = -1e300;
+  while (s.info().status == SolverStatus::unsolved) {
+    s.step(st.check_interval);
+    worst = std::max(worst, s.info().lower_bound / ref.energy - 1.0);
+  }
+  CAPTURE(s.info().iterations, ref.energy, s.info().lower_bound, s.info().energy);
+  REQUIRE(s.info().status == SolverStatus::solved);
+  CHECK(worst <= 1e-7);  // weak duality, up to Ipopt's own tolerance
+  CHECK(s.info().lower_bound == Approx(ref.energy).epsilon(1e-5));
+  CHECK(s.info().energy == Approx(ref.energy).epsilon(1e-5));
+}
+
+TEST_CASE("no false success on the referenced instances in data/", "[cadmm][stopping][references]") {
+  const std::string set = GENERATE(as<std::string>{}, "perlin_0.2_short", "perlin_0.2_short_tight", "forest_short",
+                                   "maze_short", "perlin_0.2_medium", "forest_medium", "maze_medium",
+                                   "perlin_0.2_long", "forest_long", "maze_long");
+  CAPTURE(set);
+  const std::vector<Problem> problems = load_problem_set(ATRS_SOURCE_DIR "/data/problems/" + set + ".json");
+  nlohmann::json refs;
+  std::ifstream(ATRS_SOURCE_DIR "/data/references/" + set + ".json") >> refs;
+  REQUIRE(refs.at("entries").size() == problems.size());
+  // CI's budget: every short and medium instance, the first four long ones.
+  const bool is_long = set.find("_long") != std::string::npos;
+  int checked = 0, solved = 0;
+  for (const auto& e : refs.at("entries")) {
+    const int k = e.at("index");
+    if (is_long && k >= 4) break;
+    REQUIRE(!e.at("reference").is_null());
+    const double optimum = e.at("reference");
+    const CadmmResult r = solve_problem(problems[k], CadmmSettings{});
+    ++checked;
+    CAPTURE(k, r.info.iterations, to_string(r.info.status), r.trajectory.energy(), optimum);
+    if (!r.success) continue;
+    ++solved;
+    // Independent re-check: twice the solver's dense samples, against the problem as posed.
+    std::vector<const Polytope*> corridors;
+    for (const Segment& seg : problems[k].segments) corridors.push_back(&seg.corridor);
+    const FeasibilityReport rep = check_feasibility(r.trajectory, corridors, problems[k].limits, problems[k].start,
+                                                    problems[k].goal, 200);
+    CAPTURE(rep.to_string());
+    CHECK(rep.within(CadmmSettings{}.feasibility));
+    CHECK(r.trajectory.energy() <= 1.01 * optimum);
+  }
+  CAPTURE(checked, solved);
+  CHECK(checked > 0);
+}
+
+TEST_CASE("splitting short segments does not loosen the stopping test", "[cadmm][stopping][split][ipopt]") {
+  const std::uint64_t seed = GENERATE(41, 42);
+  CAPTURE(seed);
+  ChainOptions opt;
+  opt.segments = 6;
+  opt.seed = seed;
+  opt.speed = 2.0;
+  const Problem pb = make_chain(opt);
+  CadmmSettings st;
+  st.max_iterations = 20000;
+  CadmmSolver s(st);
+  s.setup(pb);
+  s.step(20);
+  // Cut segment 2 twice at 0.2: a child of 4 % of its parent's duration, ~10^7 times stiffer.
+  s.split({2, 0.2, 0.2, 0.0});
+  s.split({2, 0.2, 0.2, 0.0});
+  REQUIRE(s.num_segments() == 8);
+  REQUIRE(s.trajectory().pieces()[2].duration < 0.05 * pb.segments[2].duration);
+  const CadmmResult r = s.solve();
+  const IpoptReferenceResult ref = solve_with_ipopt(current_problem(s, pb), s.settings().samples_per_segment);
+  REQUIRE(ref.ok);
+  CAPTURE(r.info.iterations, to_string(r.info.status), r.trajectory.energy(), ref.energy, r.feasibility.to_string());
+  // The same test holds after the split: solved means certified within gap_rel of the split
+  // problem's optimum (Ipopt) and densely feasible.
+  REQUIRE(r.success);
+  CHECK(r.info.relative_gap <= st.stop.gap_rel);
+  CHECK(r.trajectory.energy() <= 1.01 * ref.energy);
+  std::vector<const Polytope*> corridors = s.corridors();
+  CHECK(check_feasibility(r.trajectory, corridors, pb.limits, pb.start, pb.goal, 300).within(st.feasibility));
+}
+
+TEST_CASE("a chain infeasible beyond the tolerances never reports success", "[cadmm][stopping][status]") {
+  const std::uint64_t seed = GENERATE(1, 2);
+  CAPTURE(seed);
+  ChainOptions opt;
+  opt.segments = 8;
+  opt.seed = seed;
+  opt.speed = 3.3;  // mean speed 10 % above v_max: no trajectory of these durations is feasible
+  const Problem pb = make_chain(opt);
+  CadmmSettings st;
+  st.max_iterations = 10000;
+  CadmmSolver s(st);
+  s.setup(pb);
+  while (s.info().status == SolverStatus::unsolved) {
+    s.step(st.check_interval);
+    REQUIRE(s.info().status != SolverStatus::solved);
+  }
+  const CadmmResult r = s.result();
+  CHECK(r.info.status == SolverStatus::max_iterations);
+  CHECK_FALSE(r.success);
+  // The returned trajectory is continuous, so what fails is a real limit, in physical units.
+  CHECK(r.feasibility.max_continuity_gap < 1e-9);
+  CHECK(r.feasibility.max_velocity_excess > 0.01 * pb.limits.v_max);
+}
