@@ -8,6 +8,9 @@
 //     certified CADMM energy. Both are written, with their agreement. Format atrs-references/1.
 //     --fill OLD.json keeps OLD's entries that have a reference and redoes the others with Ipopt.
 //
+//   atrs_bench_stopping table SETS.json... [--config S.json] [--cap 2000]
+//     The fixed structure on whole sets: success, iteration distribution and time, a row per set.
+//
 //   atrs_bench_stopping evaluate PROBLEMS.json REFS.json [--config S.json] [--cap 2000] [--csv OUT.csv]
 //     Per instance, with the given settings: where the stopping test stops and with what, and the
 //     oracle iteration: the first check at which the rebuilt trajectory is densely feasible within
@@ -204,6 +207,41 @@ int run_evaluate(const std::string& problems_path, const std::string& refs_path,
   return 0;
 }
 
+/// The fixed structure on whole sets: one markdown row per set (success, iterations, time).
+int run_table(const std::vector<std::string>& sets, const std::string& config, int cap) {
+  CadmmSettings st = config.empty() ? CadmmSettings{} : load_settings(config);
+  st.max_iterations = cap;
+  st.num_threads = threads();
+  std::printf("| set | instances | N mean | success | mean iterations (all, cap counted) | median | p90 | "
+              "mean iterations (successes) | mean ms per solve |\n|---|---|---|---|---|---|---|---|---|\n");
+  for (const std::string& path : sets) {
+    const std::vector<Problem> set = load_problem_set(path);
+    std::vector<int> its;
+    int ok = 0;
+    double ok_its = 0, ms = 0, nseg = 0;
+    for (const Problem& pb : set) {
+      const CadmmResult r = solve_problem(pb, st);
+      its.push_back(r.info.iterations);
+      nseg += pb.num_segments();
+      ms += 1e3 * (r.info.setup_time + r.info.solve_time);
+      if (r.success) {
+        ++ok;
+        ok_its += r.info.iterations;
+      }
+    }
+    std::vector<int> sorted = its;
+    std::sort(sorted.begin(), sorted.end());
+    double sum = 0;
+    for (int v : its) sum += v;
+    const int n = static_cast<int>(its.size());
+    std::printf("| %s | %d | %.1f | %d/%d (%.0f %%) | %.0f | %d | %d | %.0f | %.1f |\n", path.c_str(), n, nseg / n, ok, n,
+                100.0 * ok / n, sum / n, sorted[n / 2], sorted[std::min(n - 1, (9 * n) / 10)], ok ? ok_its / ok : NAN,
+                ms / n);
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -217,6 +255,17 @@ int main(int argc, char** argv) {
     if (a.size() >= 3 && a[0] == "reference")
       return run_reference(a[1], a[2], std::stoi(opt("--ipopt-max-segments", "70")), std::stoi(opt("--limit", "0")),
                            opt("--fill", ""));
+    if (a.size() >= 2 && a[0] == "table") {
+      std::vector<std::string> sets;
+      for (size_t i = 1; i < a.size(); ++i) {
+        if (a[i] == "--config" || a[i] == "--cap") {
+          ++i;
+          continue;
+        }
+        sets.push_back(a[i]);
+      }
+      return run_table(sets, opt("--config", ""), std::stoi(opt("--cap", "2000")));
+    }
     if (a.size() >= 3 && a[0] == "evaluate")
       return run_evaluate(a[1], a[2], opt("--config", ""), std::stoi(opt("--cap", "2000")), opt("--csv", ""));
   } catch (const std::exception& e) {

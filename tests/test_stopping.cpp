@@ -100,13 +100,16 @@ TEST_CASE("no false success on the referenced instances in data/", "[cadmm][stop
   nlohmann::json refs;
   std::ifstream(ATRS_SOURCE_DIR "/data/references/" + set + ".json") >> refs;
   REQUIRE(refs.at("entries").size() == problems.size());
-  // CI's budget: every short and medium instance, the first four long ones.
+  // CI's budget: every short and medium instance, the first four referenced long ones.
   const bool is_long = set.find("_long") != std::string::npos;
-  int checked = 0, solved = 0;
+  int checked = 0, solved = 0, unreferenced = 0;
   for (const auto& e : refs.at("entries")) {
     const int k = e.at("index");
-    if (is_long && k >= 4) break;
-    REQUIRE(!e.at("reference").is_null());
+    if (is_long && checked >= 4) break;
+    if (e.at("reference").is_null()) {  // neither Ipopt nor the certified run finished (FORMATS.md)
+      ++unreferenced;
+      continue;
+    }
     const double optimum = e.at("reference");
     const CadmmResult r = solve_problem(problems[k], CadmmSettings{});
     ++checked;
@@ -122,7 +125,9 @@ TEST_CASE("no false success on the referenced instances in data/", "[cadmm][stop
     CHECK(rep.within(CadmmSettings{}.feasibility));
     CHECK(r.trajectory.energy() <= 1.01 * optimum);
   }
-  CAPTURE(checked, solved);
+  CAPTURE(checked, solved, unreferenced);
+  const bool whole_set = checked + unreferenced == static_cast<int>(problems.size());
+  CHECK((whole_set ? checked >= 3 * unreferenced : checked == 4));
   CHECK(checked > 0);
 }
 
