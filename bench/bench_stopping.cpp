@@ -1,6 +1,7 @@
 // Reference optima for problem sets, and the validation of the stopping test against them.
 //
-//   atrs_bench_stopping reference PROBLEMS.json OUT.json [--ipopt-max-segments N] [--limit L] [--fill OLD.json]
+//   atrs_bench_stopping reference PROBLEMS.json OUT.json [--ipopt-max-segments N] [--limit L]
+//   [--fill OLD.json]
 //     Per instance: a long, tightly certified CADMM run (gap <= 1e-5: the certificate brackets the
 //     optimum of the sampled problem between its lower bound and the rebuilt trajectory's energy)
 //     and, for chains of at most N segments (default 70), Ipopt (tol 1e-9) on the same sampled
@@ -11,7 +12,8 @@
 //   atrs_bench_stopping table SETS.json... [--config S.json] [--cap 2000]
 //     The fixed structure on whole sets: success, iteration distribution and time, a row per set.
 //
-//   atrs_bench_stopping evaluate PROBLEMS.json REFS.json [--config S.json] [--cap 2000] [--csv OUT.csv]
+//   atrs_bench_stopping evaluate PROBLEMS.json REFS.json [--config S.json] [--cap 2000] [--csv
+//   OUT.csv]
 //     Per instance, with the given settings: where the stopping test stops and with what, and the
 //     oracle iteration: the first check at which the rebuilt trajectory is densely feasible within
 //     the success tolerances AND within 1 % of the reference optimum. Prints the false-success and
@@ -25,10 +27,9 @@
 #include <cstdlib>
 #include <fstream>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "atrs/solver/cadmm.hpp"
 #include "atrs/solver/json_io.hpp"
@@ -52,8 +53,8 @@ int threads() {
   return t ? std::atoi(t) : 1;
 }
 
-int run_reference(const std::string& problems_path, const std::string& out, int ipopt_max, int limit,
-                  const std::string& fill) {
+int run_reference(const std::string& problems_path, const std::string& out, int ipopt_max,
+                  int limit, const std::string& fill) {
   const std::vector<Problem> set = load_problem_set(problems_path);
   CadmmSettings tight;
   tight.stop.gap_rel = 1e-5;
@@ -75,40 +76,48 @@ int run_reference(const std::string& problems_path, const std::string& out, int 
     if (!earlier.is_null() && k < static_cast<int>(earlier.at("entries").size()) &&
         !earlier["entries"][k].at("reference").is_null()) {
       entries.push_back(earlier["entries"][k]);
-      continue;
-    }
-    if (!earlier.is_null()) ipopt_max = 1 << 30;
-    const auto t0 = std::chrono::steady_clock::now();
-    const CadmmResult c = solve_problem(pb, tight);
-    const double tc = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    json e = {{"index", k},
-              {"segments", pb.num_segments()},
-              {"min_duration", min_duration(pb)},
-              {"cadmm", {{"status", to_string(c.info.status)},
-                         {"success", c.success},
-                         {"energy", c.info.energy},
-                         {"lower_bound", c.info.lower_bound},
-                         {"iterations", c.info.iterations},
-                         {"seconds", tc}}}};
-    double ref = c.success ? c.info.energy : NAN;
-    std::string source = c.success ? "cadmm" : "none";
-    if (pb.num_segments() <= ipopt_max) {
-      const testing::IpoptReferenceResult ip =
-          testing::solve_with_ipopt(pb, tight.samples_per_segment, 1e-9);
-      e["ipopt"] = {{"ok", ip.ok}, {"status", ip.status}, {"energy", ip.energy}, {"seconds", ip.solve_time}};
-      if (ip.ok) {
-        ref = ip.energy;
-        source = "ipopt";
-        if (c.success) e["agreement_rel"] = (c.info.energy - ip.energy) / ip.energy;
+      if (k + 1 < n) continue;  // the last instance falls through to the write below
+    } else {
+      if (!earlier.is_null()) ipopt_max = 1 << 30;
+      const auto t0 = std::chrono::steady_clock::now();
+      const CadmmResult c = solve_problem(pb, tight);
+      const double tc =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      json e = {{"index", k},
+                {"segments", pb.num_segments()},
+                {"min_duration", min_duration(pb)},
+                {"cadmm",
+                 {{"status", to_string(c.info.status)},
+                  {"success", c.success},
+                  {"energy", c.info.energy},
+                  {"lower_bound", c.info.lower_bound},
+                  {"iterations", c.info.iterations},
+                  {"seconds", tc}}}};
+      double ref = c.success ? c.info.energy : NAN;
+      std::string source = c.success ? "cadmm" : "none";
+      if (pb.num_segments() <= ipopt_max) {
+        const testing::IpoptReferenceResult ip =
+            testing::solve_with_ipopt(pb, tight.samples_per_segment, 1e-9);
+        e["ipopt"] = {{"ok", ip.ok},
+                      {"status", ip.status},
+                      {"energy", ip.energy},
+                      {"seconds", ip.solve_time}};
+        if (ip.ok) {
+          ref = ip.energy;
+          source = "ipopt";
+          if (c.success) e["agreement_rel"] = (c.info.energy - ip.energy) / ip.energy;
+        }
       }
+      e["reference"] = std::isfinite(ref) ? json(ref) : json(nullptr);
+      e["source"] = source;
+      std::fprintf(stderr, "[%d/%d] N=%d ref %.6g (%s) cadmm %.6g [%.6g] %d it %.1fs%s\n", k + 1, n,
+                   pb.num_segments(), ref, source.c_str(), c.info.energy, c.info.lower_bound,
+                   c.info.iterations, tc,
+                   e.contains("agreement_rel")
+                       ? (" agree " + std::to_string(e["agreement_rel"].get<double>())).c_str()
+                       : "");
+      entries.push_back(e);
     }
-    e["reference"] = std::isfinite(ref) ? json(ref) : json(nullptr);
-    e["source"] = source;
-    std::fprintf(stderr, "[%d/%d] N=%d ref %.6g (%s) cadmm %.6g [%.6g] %d it %.1fs%s\n", k + 1, n,
-                 pb.num_segments(), ref, source.c_str(), c.info.energy, c.info.lower_bound, c.info.iterations, tc,
-                 e.contains("agreement_rel") ? (" agree " + std::to_string(e["agreement_rel"].get<double>())).c_str()
-                                             : "");
-    entries.push_back(e);
     // Written after every instance: an interrupted run keeps what it has.
     json doc = {{"format", "atrs-references/1"},
                 {"problems", problems_path},
@@ -126,8 +135,8 @@ struct Row {
   bool success = false;
 };
 
-int run_evaluate(const std::string& problems_path, const std::string& refs_path, const std::string& config, int cap,
-                 const std::string& csv_path) {
+int run_evaluate(const std::string& problems_path, const std::string& refs_path,
+                 const std::string& config, int cap, const std::string& csv_path) {
   const std::vector<Problem> set = load_problem_set(problems_path);
   json refs;
   std::ifstream(refs_path) >> refs;
@@ -162,7 +171,8 @@ int run_evaluate(const std::string& problems_path, const std::string& refs_path,
     while (s.info().iterations < cap && s.info().status == SolverStatus::unsolved) {
       s.step(st.check_interval);
       const Trajectory tr = s.trajectory();
-      if (tr.energy() <= (1.0 + kOracleRel) * r.reference && s.feasibility().within(st.feasibility)) {
+      if (tr.energy() <= (1.0 + kOracleRel) * r.reference &&
+          s.feasibility().within(st.feasibility)) {
         r.oracle_iterations = s.info().iterations;
         break;
       }
@@ -192,17 +202,20 @@ int run_evaluate(const std::string& problems_path, const std::string& refs_path,
       }
     }
   }
-  std::printf("| %s | %d | %d | %d | %d | %d | %.0f | %.0f | %.2f | %+.2f %% |\n", problems_path.c_str(), n, solved,
-              oracle_n, false_success, false_failure, solved ? stop_sum / solved : NAN,
-              oracle_n ? oracle_sum / oracle_n : NAN, both ? both_stop / both_oracle : NAN, 100 * worst_excess);
+  std::printf("| %s | %d | %d | %d | %d | %d | %.0f | %.0f | %.2f | %+.2f %% |\n",
+              problems_path.c_str(), n, solved, oracle_n, false_success, false_failure,
+              solved ? stop_sum / solved : NAN, oracle_n ? oracle_sum / oracle_n : NAN,
+              both ? both_stop / both_oracle : NAN, 100 * worst_excess);
   if (!csv_path.empty()) {
     std::ofstream f(csv_path);
-    f << "index,segments,min_duration,status,success,stop_iterations,stop_energy,reference,stop_excess,"
+    f << "index,segments,min_duration,status,success,stop_iterations,stop_energy,reference,stop_"
+         "excess,"
          "stop_gap,oracle_iterations\n";
     for (const Row& r : rows)
-      f << r.index << ',' << r.segments << ',' << r.min_T << ',' << r.status << ',' << (r.success ? 1 : 0) << ','
-        << r.stop_iterations << ',' << r.stop_energy << ',' << r.reference << ',' << r.stop_excess << ','
-        << r.stop_gap << ',' << r.oracle_iterations << '\n';
+      f << r.index << ',' << r.segments << ',' << r.min_T << ',' << r.status << ','
+        << (r.success ? 1 : 0) << ',' << r.stop_iterations << ',' << r.stop_energy << ','
+        << r.reference << ',' << r.stop_excess << ',' << r.stop_gap << ',' << r.oracle_iterations
+        << '\n';
   }
   return 0;
 }
@@ -212,8 +225,9 @@ int run_table(const std::vector<std::string>& sets, const std::string& config, i
   CadmmSettings st = config.empty() ? CadmmSettings{} : load_settings(config);
   st.max_iterations = cap;
   st.num_threads = threads();
-  std::printf("| set | instances | N mean | success | mean iterations (all, cap counted) | median | p90 | "
-              "mean iterations (successes) | mean ms per solve |\n|---|---|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "| set | instances | N mean | success | mean iterations (all, cap counted) | median | p90 | "
+      "mean iterations (successes) | mean ms per solve |\n|---|---|---|---|---|---|---|---|---|\n");
   for (const std::string& path : sets) {
     const std::vector<Problem> set = load_problem_set(path);
     std::vector<int> its;
@@ -234,9 +248,9 @@ int run_table(const std::vector<std::string>& sets, const std::string& config, i
     double sum = 0;
     for (int v : its) sum += v;
     const int n = static_cast<int>(its.size());
-    std::printf("| %s | %d | %.1f | %d/%d (%.0f %%) | %.0f | %d | %d | %.0f | %.1f |\n", path.c_str(), n, nseg / n, ok, n,
-                100.0 * ok / n, sum / n, sorted[n / 2], sorted[std::min(n - 1, (9 * n) / 10)], ok ? ok_its / ok : NAN,
-                ms / n);
+    std::printf("| %s | %d | %.1f | %d/%d (%.0f %%) | %.0f | %d | %d | %.0f | %.1f |\n",
+                path.c_str(), n, nseg / n, ok, n, 100.0 * ok / n, sum / n, sorted[n / 2],
+                sorted[std::min(n - 1, (9 * n) / 10)], ok ? ok_its / ok : NAN, ms / n);
     std::fflush(stdout);
   }
   return 0;
@@ -253,8 +267,8 @@ int main(int argc, char** argv) {
   };
   try {
     if (a.size() >= 3 && a[0] == "reference")
-      return run_reference(a[1], a[2], std::stoi(opt("--ipopt-max-segments", "70")), std::stoi(opt("--limit", "0")),
-                           opt("--fill", ""));
+      return run_reference(a[1], a[2], std::stoi(opt("--ipopt-max-segments", "70")),
+                           std::stoi(opt("--limit", "0")), opt("--fill", ""));
     if (a.size() >= 2 && a[0] == "table") {
       std::vector<std::string> sets;
       for (size_t i = 1; i < a.size(); ++i) {
@@ -267,14 +281,16 @@ int main(int argc, char** argv) {
       return run_table(sets, opt("--config", ""), std::stoi(opt("--cap", "2000")));
     }
     if (a.size() >= 3 && a[0] == "evaluate")
-      return run_evaluate(a[1], a[2], opt("--config", ""), std::stoi(opt("--cap", "2000")), opt("--csv", ""));
+      return run_evaluate(a[1], a[2], opt("--config", ""), std::stoi(opt("--cap", "2000")),
+                          opt("--csv", ""));
   } catch (const std::exception& e) {
     std::fprintf(stderr, "atrs_bench_stopping: %s\n", e.what());
     return 1;
   }
-  std::fprintf(stderr,
-               "usage: %s reference PROBLEMS.json OUT.json [--ipopt-max-segments N] [--limit L]\n"
-               "       %s evaluate PROBLEMS.json REFS.json [--config S.json] [--cap 2000] [--csv OUT.csv]\n",
-               argv[0], argv[0]);
+  std::fprintf(
+      stderr,
+      "usage: %s reference PROBLEMS.json OUT.json [--ipopt-max-segments N] [--limit L]\n"
+      "       %s evaluate PROBLEMS.json REFS.json [--config S.json] [--cap 2000] [--csv OUT.csv]\n",
+      argv[0], argv[0]);
   return 2;
 }
