@@ -163,9 +163,14 @@ int run_evaluate(const std::string& problems_path, const std::string& refs_path,
     r.stop_gap = res.info.relative_gap;
     // 2. The oracle: the same iteration (it does not depend on the stopping test), never stopped,
     // checked densely against the reference at every check.
+    // The oracle is defined on the ADMM's rebuilt trajectory: no refinement, and a sampled
+    // tolerance no trajectory meets, so that the run never stops (the oracle's own dense check
+    // uses the real tolerances).
     CadmmSettings never = st;
     never.stop.gap_rel = 1e-300;
     never.stop.gap_abs = 1e-300;
+    never.stop.refine_interval = 0;
+    never.feasibility.corridor = 1e-300;
     CadmmSolver s(never);
     s.setup(pb);
     while (s.info().iterations < cap && s.info().status == SolverStatus::unsolved) {

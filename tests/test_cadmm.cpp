@@ -141,6 +141,7 @@ TEST_CASE("step-wise API exposes per-segment metrics that track convergence", "[
   CadmmSettings st;
   st.history_length = 5;
   st.max_iterations = 20000;
+  st.stop.refine_interval = 0;  // the ADMM's own convergence is what the metrics track
   CadmmSolver solver(st);
   solver.setup(pb);
   CHECK(solver.step(10) == SolverStatus::unsolved);
@@ -216,6 +217,7 @@ TEST_CASE("a trajectory-preserving split of a converged chain stays near its fix
   const Problem pb = make_chain(opt);
   CadmmSettings st;
   st.max_iterations = 20000;
+  st.stop.refine_interval = 0;  // the warm start of the ADMM iterate is under test
   st.stop.gap_rel = 1e-4;  // both solves certified to 1e-4 (of the sampled problem, feasible to
   st.dense_samples = st.samples_per_segment;  // 1e-5), so their energies compare to 1e-3
   st.feasibility = {1e-6, 1e-5, 1e-5, 1e-5};

@@ -66,6 +66,7 @@ TEST_CASE("adaptive rho rebalances badly chosen penalties and keeps the Ipopt op
   st.stop.gap_rel = 1e-6;
   st.rho = Penalties{300.0, 300.0, 300.0, 300.0};  // 10x too stiff for these chains
   st.adaptive_rho = false;
+  st.stop.refine_interval = 0;  // the ADMM's own convergence is under test
   CadmmSettings adaptive = st;
   adaptive.adaptive_rho = true;
   // Balance scales as tight as the solve, so that the rule sees the stiff penalties' imbalance.

@@ -172,8 +172,9 @@ CATCH_TEST_CASE("no actor step before actor_start_updates; TD3+BC pulls the acto
 }
 
 CATCH_TEST_CASE("behaviour cloning of the rule teacher reproduces its elections", "[rl][torch][td3]") {
-  // Teacher transitions from real episodes, as in the trainer's warm-up.
-  const auto problems = small_problems(4);
+  // Teacher transitions from real episodes, as in the trainer's warm-up (the certified stopping
+  // test ends short episodes in ~100 iterations, so it takes twenty of them).
+  const auto problems = small_problems(20);
   EnvSettings env;
   env.solver.num_threads = 1;
   RulePolicy teacher;
@@ -199,7 +200,7 @@ CATCH_TEST_CASE("behaviour cloning of the rule teacher reproduces its elections"
   st.batch_size = 256;
   Td3Agent ag(st, 2);
   SplitMix64 rng(3);
-  const double loss = ag.behaviour_clone(buf, 600, 1e-3, rng);
+  const double loss = ag.behaviour_clone(buf, 1000, 1e-3, rng);
   CATCH_CHECK(loss < 0.05);
   // The cloned actor elects the teacher's segment (or, like it, none) at almost every step.
   int agree = 0;

@@ -185,3 +185,31 @@ TEST_CASE("a chain infeasible beyond the tolerances never reports success", "[ca
   CHECK(r.feasibility.max_continuity_gap < 1e-9);
   CHECK(r.feasibility.max_velocity_excess > 0.01 * pb.limits.v_max);
 }
+
+TEST_CASE("the dual refinement certifies a medium chain the ADMM's own multipliers cannot", "[cadmm][stopping][references]") {
+  // perlin_0.2_medium #2: N = 46 with 0.14 s segments; the ADMM's bound is still negative at
+  // iteration 2000 (docs/BENCHMARKS.md) while the trajectory is within 1 % of the optimum.
+  const std::vector<Problem> problems = load_problem_set(ATRS_SOURCE_DIR "/data/problems/perlin_0.2_medium.json");
+  nlohmann::json refs;
+  std::ifstream(ATRS_SOURCE_DIR "/data/references/perlin_0.2_medium.json") >> refs;
+  const Problem& pb = problems[2];
+  const double optimum = refs.at("entries")[2].at("reference");
+  CadmmSettings plain;
+  plain.stop.refine_interval = 0;
+  const CadmmResult without = solve_problem(pb, plain);
+  CAPTURE(without.info.iterations, without.info.lower_bound, optimum);
+  CHECK_FALSE(without.success);
+  CHECK(without.info.lower_bound < 0.99 * optimum);
+  const CadmmResult with = solve_problem(pb, CadmmSettings{});
+  CAPTURE(with.info.iterations, with.info.lower_bound, with.info.energy, with.info.refinements);
+  REQUIRE(with.success);
+  CHECK(with.info.refinements > 0);
+  CHECK(with.info.lower_bound <= optimum * (1 + 1e-6));  // still a lower bound (Ipopt's optimum)
+  CHECK(with.info.lower_bound >= 0.99 * optimum);
+  CHECK(with.trajectory.energy() <= 1.01 * optimum);
+  std::vector<const Polytope*> corridors;
+  for (const Segment& seg : pb.segments) corridors.push_back(&seg.corridor);
+  const FeasibilityReport rep = check_feasibility(with.trajectory, corridors, pb.limits, pb.start, pb.goal, 300);
+  CAPTURE(rep.to_string());
+  CHECK(rep.within(CadmmSettings{}.feasibility));
+}

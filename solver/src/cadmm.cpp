@@ -49,6 +49,13 @@ void CadmmSettings::validate() const {
     bad("adaptive_rho_dual_rel", "must be finite and >= 0");
   positive(stop.gap_rel, "stop.gap_rel");
   positive(stop.gap_abs, "stop.gap_abs");
+  if (stop.refine_interval < 0) bad("stop.refine_interval", "must be >= 0 (0: never)");
+  positive(stop.refine_violation, "stop.refine_violation");
+  if (!(stop.refine_near_corridor >= 0)) bad("stop.refine_near_corridor", "must be >= 0");
+  if (!(stop.refine_near_limit >= 0)) bad("stop.refine_near_limit", "must be >= 0");
+  if (stop.refine_sweeps < 1) bad("stop.refine_sweeps", "must be >= 1");
+  if (stop.refine_rounds < 1) bad("stop.refine_rounds", "must be >= 1");
+  if (stop.refine_max_rows < 1) bad("stop.refine_max_rows", "must be >= 1");
   if (!(margin.corridor >= 0 && margin.corridor <= 0.5)) bad("margin.corridor", "must be in [0, 0.5] (m)");
   if (!(margin.velocity >= 0 && margin.velocity < 0.5)) bad("margin.velocity", "must be in [0, 0.5)");
   if (!(margin.acceleration >= 0 && margin.acceleration < 0.5)) bad("margin.acceleration", "must be in [0, 0.5)");
@@ -155,6 +162,8 @@ void CadmmSolver::setup(const Problem& problem) {
   });
   I.info.num_segments = N;
   I.best_bound = -INFINITY;
+  I.returned_knots.clear();
+  I.dual_cache.reset();
   I.metrics_valid = false;
   I.ready = true;
   I.info.setup_time = seconds_since(t0);

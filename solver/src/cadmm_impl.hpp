@@ -20,6 +20,7 @@
 #include "atrs/solver/cadmm.hpp"
 
 namespace atrs {
+struct DualCache;
 namespace detail {
 
 using Mat6 = Eigen::Matrix<double, 6, 6>;
@@ -354,6 +355,11 @@ struct CadmmSolver::Impl {
   /// Lagrangian lower bound (internal units) on the sampled problem's optimum at `lam`
   /// (cadmm.hpp, "Stopping test"); lam must be dual feasible (corridor rows >= 0).
   double lagrangian_bound(const Multipliers& lam);
+  /// Dual refinement (cadmm_dual.cpp): better multipliers for the bound, and the Lagrangian
+  /// minimizer's knots as a candidate trajectory. False when skipped.
+  bool refine_multipliers(const Candidate& rebuilt, Candidate& primal, Multipliers& lam);
+  std::vector<Mat33> returned_knots;  // set when a solve ends "solved" on the refinement's candidate
+  std::shared_ptr<DualCache> dual_cache;  // the refinement's rows and multipliers (cadmm_dual.cpp)
   /// Trajectory through the given knots, world coordinates.
   Trajectory trajectory_through(const std::vector<Mat33>& knots) const;
 

@@ -139,6 +139,21 @@ void CadmmSolver::Impl::check_convergence() {
   // since the structure last changed (setup or split).
   const double now = lagrangian_bound(admm_multipliers());
   if (std::isfinite(now)) best_bound = std::max(best_bound, now);
+  bool refined = false;
+  if (st.stop.refine_interval > 0 && info.iterations % st.stop.refine_interval == 0 && best.valid &&
+      best.violation <= st.stop.refine_violation) {
+    Candidate cand;
+    Multipliers lam;
+    if (refine_multipliers(best, cand, lam)) {
+      const double lr = lagrangian_bound(lam);
+      if (std::isfinite(lr)) best_bound = std::max(best_bound, lr);
+      evaluate_candidate(cand);
+      if (cand.valid && cand.violation <= 1.0 && (best.violation > 1.0 || cand.energy < best.energy)) {
+        best = std::move(cand);
+        refined = true;
+      }
+    }
+  }
   const double bound = best_bound;
   const double scale = std::pow(Tc, 5);  // the ADMM's energy is the physical one times T_c^5
   info.energy = best.energy / scale;
@@ -151,7 +166,10 @@ void CadmmSolver::Impl::check_convergence() {
   ++info.dense_checks;
   const FeasibilityReport rep = check_feasibility(trajectory_through(best.knots), corridor_pointers(), problem.limits,
                                                   problem.start, problem.goal, st.dense_samples);
-  if (rep.within(st.feasibility)) info.status = SolverStatus::solved;
+  if (!rep.within(st.feasibility)) return;
+  info.status = SolverStatus::solved;
+  info.refined = refined;
+  if (refined) returned_knots = std::move(best.knots);
 }
 
 void CadmmSolver::Impl::adapt_rho() {
@@ -178,7 +196,7 @@ void CadmmSolver::Impl::adapt_rho() {
 }
 
 Trajectory CadmmSolver::Impl::rebuilt_trajectory() const {
-  return trajectory_through(consensus_knots());
+  return trajectory_through(returned_knots.empty() ? consensus_knots() : returned_knots);
 }
 
 Trajectory CadmmSolver::Impl::trajectory_through(const std::vector<Mat33>& knots) const {

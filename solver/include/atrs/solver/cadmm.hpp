@@ -42,7 +42,14 @@
 // C_i(z~_i) the quintic through the knots. The minimum is a block-tridiagonal SPD system in the
 // knots (3 x 3 blocks per axis, O(N)): weak duality makes L <= p* for any such lambda, and L -> p*
 // as lambda -> lambda*. So (2) cannot hold at more than gap_rel above the optimum, whatever the
-// ADMM's state (docs/BENCHMARKS.md, "Stopping test": how gap_rel was chosen).
+// ADMM's state (docs/BENCHMARKS.md, "Stopping test and success").
+// Dual refinement (cadmm_dual.cpp, every stop.refine_interval iterations): the ADMM's multipliers
+// converge far more slowly than its primal, so the bound is also maximized over lambda >= 0 on a
+// working set of rows (near-active rows of the rebuilt trajectory, grown by cutting planes: rows
+// the Lagrangian minimizer violates), by projected Gauss-Seidel and Newton on the dual QP. Any
+// lambda >= 0 gives a valid bound, and the best one since the last setup or split is kept. The
+// Lagrangian minimizer is a second candidate trajectory (also quintics through knots, so also
+// continuous): the test and the returned trajectory use whichever candidate is feasible and lower.
 // Constraint margins (settings.margin) tighten the sets the ADMM projects onto, so that the
 // optimum's inter-sample overshoot stays within the success tolerances; the certificate is still
 // computed against the sets as posed, so it bounds the gap to the user's problem.
@@ -72,6 +79,17 @@ struct Penalties {
 struct StoppingCriteria {
   double gap_rel = 1e-2;   ///< certified relative gap (J^ - L) / L to the sampled optimum, > 0
   double gap_abs = 1e-6;   ///< absolute slack of the gap test (m^2/s^5), for near-zero optima, > 0
+  /// Dual refinement of the bound (cadmm_dual.cpp): every refine_interval iterations (at a check;
+  /// 0: never), once the rebuilt trajectory's sampled violation is below refine_violation times
+  /// its tolerance, maximize the bound over the multipliers of the rows within
+  /// refine_near_corridor (m) of a corridor face or refine_near_limit (relative) of a limit.
+  int refine_interval = 50;           ///< >= 0
+  double refine_violation = 10.0;     ///< > 0
+  double refine_near_corridor = 0.05; ///< m, >= 0
+  double refine_near_limit = 0.02;    ///< -, >= 0
+  int refine_sweeps = 300;            ///< projected Gauss-Seidel sweeps per round (at most), >= 1
+  int refine_rounds = 8;              ///< cutting-plane rounds (rows violated by z(lambda) added), >= 1
+  int refine_max_rows = 2500;         ///< skip the refinement above this many rows (memory ~ 8 rows^2 bytes), >= 1
 };
 
 /// Tightening of the constraint sets the ADMM projects onto (the certificate and the success
@@ -147,6 +165,8 @@ struct CadmmInfo {
   double sample_violation = 0; ///< worst violation of the rebuilt trajectory at the K samples, as a
                                ///< fraction of its success tolerance (<= 1: within)
   int dense_checks = 0;        ///< dense feasibility checks run by the stopping test
+  int refinements = 0;         ///< dual refinements run (StoppingCriteria::refine_interval)
+  bool refined = false;        ///< the returned trajectory is the refinement's Lagrangian minimizer
   Penalties rho;               ///< current penalties
   double setup_time = 0;       ///< s, setup() including factorization
   double solve_time = 0;       ///< s, spent in step() and split() so far
