@@ -38,6 +38,14 @@ Problem current_problem(const CadmmSolver& s, const Problem& original) {
   return p;
 }
 
+/// Independent dense re-check of a solve of `pb` (no splits): 300 samples per segment, against the
+/// corridors and limits as posed.
+FeasibilityReport dense_recheck(const CadmmResult& r, const Problem& pb) {
+  std::vector<const Polytope*> corridors;
+  for (const Segment& seg : pb.segments) corridors.push_back(&seg.corridor);
+  return check_feasibility(r.trajectory, corridors, pb.limits, pb.start, pb.goal, 300);
+}
+
 }  // namespace
 
 TEST_CASE("the returned trajectory is continuous by construction at every iteration", "[cadmm][stopping]") {
@@ -116,11 +124,8 @@ TEST_CASE("no false success on the referenced instances in data/", "[cadmm][stop
     CAPTURE(k, r.info.iterations, to_string(r.info.status), r.trajectory.energy(), optimum);
     if (!r.success) continue;
     ++solved;
-    // Independent re-check: twice the solver's dense samples, against the problem as posed.
-    std::vector<const Polytope*> corridors;
-    for (const Segment& seg : problems[k].segments) corridors.push_back(&seg.corridor);
-    const FeasibilityReport rep = check_feasibility(r.trajectory, corridors, problems[k].limits, problems[k].start,
-                                                    problems[k].goal, 200);
+    // Independent re-check: three times the solver's dense samples, against the problem as posed.
+    const FeasibilityReport rep = dense_recheck(r, problems[k]);
     CAPTURE(rep.to_string());
     CHECK(rep.within(CadmmSettings{}.feasibility));
     CHECK(r.trajectory.energy() <= 1.01 * optimum);
@@ -207,9 +212,7 @@ TEST_CASE("the dual refinement certifies a medium chain the ADMM's own multiplie
   CHECK(with.info.lower_bound <= optimum * (1 + 1e-6));  // still a lower bound (Ipopt's optimum)
   CHECK(with.info.lower_bound >= 0.99 * optimum);
   CHECK(with.trajectory.energy() <= 1.01 * optimum);
-  std::vector<const Polytope*> corridors;
-  for (const Segment& seg : pb.segments) corridors.push_back(&seg.corridor);
-  const FeasibilityReport rep = check_feasibility(with.trajectory, corridors, pb.limits, pb.start, pb.goal, 300);
+  const FeasibilityReport rep = dense_recheck(with, pb);
   CAPTURE(rep.to_string());
   CHECK(rep.within(CadmmSettings{}.feasibility));
 }
