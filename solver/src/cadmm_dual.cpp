@@ -34,39 +34,6 @@ struct DualRow {
   double warm = 0;                                      // multiplier it starts from
 };
 
-/// K z = r over the interior knots 1..n-1 (3 x 3 blocks, columns = axes), K the chain's energy
-/// Hessian / 2 (blocks as in lagrangian_bound): block Thomas, factorized once.
-class ChainFactor {
- public:
-  explicit ChainFactor(const std::vector<SegmentModel>& models) : n_(static_cast<int>(models.size())) {
-    dinv_.resize(n_ + 1);
-    mlo_.resize(n_ + 1);
-    up_.resize(n_ + 1);
-    for (int j = 1; j < n_; ++j) {
-      const Mat6& Hl = models[j - 1].H;
-      const Mat6& Hr = models[j].H;
-      Mat33 D = Hl.bottomRightCorner<3, 3>() + Hr.topLeftCorner<3, 3>();
-      up_[j] = Hr.topRightCorner<3, 3>();
-      if (j > 1) {
-        mlo_[j] = Hl.bottomLeftCorner<3, 3>() * dinv_[j - 1];
-        D -= mlo_[j] * up_[j - 1];
-      }
-      dinv_[j] = D.inverse();
-    }
-  }
-  void solve(std::vector<Mat33>& r) const {
-    for (int j = 2; j < n_; ++j) r[j] -= mlo_[j] * r[j - 1];
-    for (int j = n_ - 1; j >= 1; --j) {
-      if (j < n_ - 1) r[j] -= up_[j] * r[j + 1];
-      r[j] = dinv_[j] * r[j];
-    }
-  }
-
- private:
-  int n_;
-  std::vector<Mat33> dinv_, mlo_, up_;
-};
-
 double dot(const DualRow& a, const std::vector<Mat33>& x) {
   return a.left.cwiseProduct(x[a.segment]).sum() + a.right.cwiseProduct(x[a.segment + 1]).sum();
 }

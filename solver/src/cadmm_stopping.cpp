@@ -89,34 +89,17 @@ double CadmmSolver::Impl::lagrangian_bound(const Multipliers& lam) {
     support[i] = (lam.corridor[i].array().rowwise() * nc.b_posed.array()).sum() +
                  v_posed * lam.velocity[i].rowwise().norm().sum() + a_posed * lam.acceleration[i].rowwise().norm().sum();
   });
-  // Knots minimizing sum_i tr(z~_i' H_i z~_i) + tr(f_i' z~_i) with z_0, z_N fixed: block
-  // tridiagonal, for knot j:  H21^{j-1} z_{j-1} + (H22^{j-1} + H11^j) z_j + H12^j z_{j+1}
-  //                           = -(f2^{j-1} + f1^j) / 2.   Block Thomas, sequential, O(N).
-  std::vector<Mat33> z(n + 1, Mat33::Zero()), Dinv(n + 1), rp(n + 1);
+  // Knots minimizing sum_i tr(z~_i' H_i z~_i) + tr(f_i' z~_i) with z_0, z_N fixed: K z = r with
+  // r_j = -(f2^{j-1} + f1^j) / 2 and the fixed ends moved to the right side (ChainFactor).
+  std::vector<Mat33> z(n + 1, Mat33::Zero());
+  for (int j = 1; j < n; ++j) z[j] = -0.5 * (f[j - 1].bottomRows<3>() + f[j].topRows<3>());
+  if (n > 1) {
+    z[1] -= models[0].H.bottomLeftCorner<3, 3>() * z_start.topRows<3>();
+    z[n - 1] -= models[n - 1].H.topRightCorner<3, 3>() * z_goal.topRows<3>();
+  }
+  ChainFactor(models).solve(z);
   z[0] = z_start.topRows<3>();
   z[n] = z_goal.topRows<3>();
-  for (int j = 1; j < n; ++j) {
-    const Mat6& Hl = models[j - 1].H;
-    const Mat6& Hr = models[j].H;
-    Mat33 D = Hl.bottomRightCorner<3, 3>() + Hr.topLeftCorner<3, 3>();
-    Mat33 r = -0.5 * (f[j - 1].bottomRows<3>() + f[j].topRows<3>());
-    const Mat33 Lo = Hl.bottomLeftCorner<3, 3>();
-    if (j == 1) {
-      r -= Lo * z[0];
-    } else {
-      const Mat33 M = Lo * Dinv[j - 1];
-      D -= M * Hl.topRightCorner<3, 3>();  // eliminates z_{j-1} (upper block of equation j-1)
-      r -= M * rp[j - 1];
-    }
-    if (j == n - 1) r -= Hr.topRightCorner<3, 3>() * z[n];
-    Dinv[j] = D.inverse();
-    rp[j] = r;
-  }
-  for (int j = n - 1; j >= 1; --j) {
-    Mat33 r = rp[j];
-    if (j < n - 1) r -= models[j].H.topRightCorner<3, 3>() * z[j + 1];
-    z[j] = Dinv[j] * r;
-  }
   double bound = 0;
   for (int i = 0; i < n; ++i) {
     Mat63 Zi;
