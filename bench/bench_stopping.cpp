@@ -207,10 +207,11 @@ int run_evaluate(const std::string& problems_path, const std::string& refs_path,
       }
     }
   }
-  std::printf("| %s | %d | %d | %d | %d | %d | %.0f | %.0f | %.2f | %+.2f %% |\n",
-              problems_path.c_str(), n, solved, oracle_n, false_success, false_failure,
-              solved ? stop_sum / solved : NAN, oracle_n ? oracle_sum / oracle_n : NAN,
-              both ? both_stop / both_oracle : NAN, 100 * worst_excess);
+  char worst[32] = "-";  // no success: no excess to report
+  if (solved) std::snprintf(worst, sizeof worst, "%+.2f %%", 100 * worst_excess);
+  std::printf("| %s | %d | %d | %d | %d | %d | %.0f | %.0f | %.2f | %s |\n", problems_path.c_str(), n, solved,
+              oracle_n, false_success, false_failure, solved ? stop_sum / solved : NAN,
+              oracle_n ? oracle_sum / oracle_n : NAN, both ? both_stop / both_oracle : NAN, worst);
   if (!csv_path.empty()) {
     std::ofstream f(csv_path);
     f << "index,segments,min_duration,status,success,stop_iterations,stop_energy,reference,stop_"

@@ -63,11 +63,9 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
   if (!dual_cache) {
     dual_cache = std::make_shared<DualCache>(models);
     DualCache& dc = *dual_cache;
-    // z0: the unconstrained chain optimum.
-    dc.z0.assign(n + 1, Mat33::Zero());
-    dc.z0[1] -= models[0].H.bottomLeftCorner<3, 3>() * z_start.topRows<3>();
-    dc.z0[n - 1] -= models[n - 1].H.topRightCorner<3, 3>() * z_goal.topRows<3>();
-    dc.chain.solve(dc.z0);
+    // z0: the unconstrained chain optimum (its end entries are the fixed knots; the dot products
+    // below see only interior knots, as the rows' fixed-knot parts are on their bound's side).
+    dc.z0 = chain_minimizer(std::vector<Mat33>(n + 1, Mat33::Zero()), dc.chain);
   }
   DualCache& dc = *dual_cache;
   auto key = [&](int i, int k, RowKind kind, int index) {
@@ -215,8 +213,6 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
     }
     // The Lagrangian minimizer z(lambda) = z0 - X lambda.
     knots = dc.z0;
-    knots[0] = z_start.topRows<3>();
-    knots[n] = z_goal.topRows<3>();
     for (int r = 0; r < m; ++r)
       if (lam_v(r) != 0)
         for (int j = 1; j < n; ++j) knots[j] -= lam_v(r) * dc.X[r][j];

@@ -389,6 +389,9 @@ struct CadmmSolver::Impl {
   /// Lagrangian lower bound (internal units) on the sampled problem's optimum at `lam`
   /// (cadmm.hpp, "Stopping test"); lam must be dual feasible (corridor rows >= 0).
   double lagrangian_bound(const Multipliers& lam);
+  /// Knots minimizing the chain energy plus a linear term: solves K z = r (r_j given for the
+  /// interior knots) with the fixed start and goal moved to the right side; returns all N+1 knots.
+  std::vector<Mat33> chain_minimizer(std::vector<Mat33> r, const ChainFactor& chain) const;
   /// Dual refinement (cadmm_dual.cpp): better multipliers for the bound, and the Lagrangian
   /// minimizer's knots as a candidate trajectory. False when skipped.
   bool refine_multipliers(const Candidate& rebuilt, Candidate& primal, Multipliers& lam);

@@ -91,15 +91,9 @@ double CadmmSolver::Impl::lagrangian_bound(const Multipliers& lam) {
   });
   // Knots minimizing sum_i tr(z~_i' H_i z~_i) + tr(f_i' z~_i) with z_0, z_N fixed: K z = r with
   // r_j = -(f2^{j-1} + f1^j) / 2 and the fixed ends moved to the right side (ChainFactor).
-  std::vector<Mat33> z(n + 1, Mat33::Zero());
-  for (int j = 1; j < n; ++j) z[j] = -0.5 * (f[j - 1].bottomRows<3>() + f[j].topRows<3>());
-  if (n > 1) {
-    z[1] -= models[0].H.bottomLeftCorner<3, 3>() * z_start.topRows<3>();
-    z[n - 1] -= models[n - 1].H.topRightCorner<3, 3>() * z_goal.topRows<3>();
-  }
-  ChainFactor(models).solve(z);
-  z[0] = z_start.topRows<3>();
-  z[n] = z_goal.topRows<3>();
+  std::vector<Mat33> r(n + 1, Mat33::Zero());
+  for (int j = 1; j < n; ++j) r[j] = -0.5 * (f[j - 1].bottomRows<3>() + f[j].topRows<3>());
+  const std::vector<Mat33> z = chain_minimizer(std::move(r), ChainFactor(models));
   double bound = 0;
   for (int i = 0; i < n; ++i) {
     Mat63 Zi;
@@ -107,6 +101,18 @@ double CadmmSolver::Impl::lagrangian_bound(const Multipliers& lam) {
     bound += (Zi.transpose() * models[i].H * Zi).trace() + (f[i].transpose() * Zi).trace() - support[i];
   }
   return bound;
+}
+
+std::vector<Mat33> CadmmSolver::Impl::chain_minimizer(std::vector<Mat33> r, const ChainFactor& chain) const {
+  const int n = N();
+  if (n > 1) {
+    r[1] -= models[0].H.bottomLeftCorner<3, 3>() * z_start.topRows<3>();
+    r[n - 1] -= models[n - 1].H.topRightCorner<3, 3>() * z_goal.topRows<3>();
+  }
+  chain.solve(r);
+  r[0] = z_start.topRows<3>();
+  r[n] = z_goal.topRows<3>();
+  return r;
 }
 
 void CadmmSolver::Impl::check_convergence() {
