@@ -28,6 +28,7 @@ struct GenerateOptions {
   double robot_radius = 0.3;
   double speed_factor = 0.6;
   double max_piece = 4.5;
+  double min_piece = 1.0;
   std::string out;
   std::string map_out;
 };
@@ -47,6 +48,9 @@ Command register_generate(CLI::App& app) {
   app.add_option("--speed-factor", o->speed_factor, "Initial durations: cruise speed as a fraction of v_max")
       ->check(CLI::Range(0.05, 1.0));
   app.add_option("--max-piece", o->max_piece, "Front-end pieces are at most this long (m)")->check(CLI::Range(0.5, 50.0));
+  app.add_option("--min-piece", o->min_piece,
+                 "Front-end pieces shorter than this (m) are merged or moved away wherever the map allows; 0: off")
+      ->check(CLI::Range(0.0, 50.0));
   app.add_option("--out", o->out, "Problem set to write (atrs-problems/1 JSON)")->required();
   app.add_option("--map-out", o->map_out, "Also write the map's occupied voxel centres as binary PLY");
   return [o]() {
@@ -60,6 +64,7 @@ Command register_generate(CLI::App& app) {
     st.robot_radius = o->robot_radius;
     st.speed_factor = o->speed_factor;
     st.max_piece_length = o->max_piece;
+    st.min_piece_length = o->min_piece;
     st.length = envgen::length_class_from_string(o->length);
     std::fprintf(stderr, "generate: building %s map (seed %llu)...\n", o->map.c_str(),
                  static_cast<unsigned long long>(st.map.seed));

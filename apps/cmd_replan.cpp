@@ -213,7 +213,7 @@ Command register_replan(CLI::App& app) {
     popt.solver = o->config.empty() ? CadmmSettings::tight_durations() : load_settings(o->config);
     popt.threads = o->threads;
     popt.hard_cap_factor = o->hard_cap_factor;
-    popt.front_end.min_duration = o->min_duration;
+    popt.front_end.duration_floor.min_duration = o->min_duration;
     popt.front_end.max_piece_length = o->max_piece;
     popt.front_end.goal_velocity_along_path = o->goal_direction == "path";
     // Local A*: a small box around start and goal and a bounded search keep the front end's

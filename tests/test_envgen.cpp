@@ -77,6 +77,86 @@ TEST_CASE("front end: A* path is free and shortening keeps it free", "[envgen]")
   CHECK(classify_length(inst->length) == LengthClass::short_);
 }
 
+TEST_CASE("short pieces: merged or moved wherever the map allows, never through an obstacle", "[envgen]") {
+  const MapKind kind = GENERATE(MapKind::perlin, MapKind::forest, MapKind::maze);
+  CAPTURE(to_string(kind));
+  GeneratorSettings st = small_settings(kind, 7);
+  const ProblemGenerator gen(st, 3);
+  const double Lmin = st.min_piece_length;
+  REQUIRE(Lmin == 1.0);
+  int before = 0, after = 0, instances = 0;
+  for (std::uint64_t i = 0; i < 6; ++i) {
+    const auto inst = gen.generate(i);
+    if (!inst) continue;
+    ++instances;
+    // The generator's own knots: at least Lmin apart except the pieces meta counts as left.
+    const auto& knots = inst->problem.knots;
+    const nlohmann::json meta = nlohmann::json::parse(inst->problem.meta);
+    CHECK(count_short_pieces(knots, Lmin) == meta["short_pieces"].get<int>());
+    // Re-run the front end on the raw A* path on both maps, and against plain shortening.
+    bool on_clearance = true;  // A* ran on the clearance map if its path is free there
+    for (size_t k = 1; k < inst->astar_path.size(); ++k)
+      on_clearance = on_clearance && gen.clearance_map().segment_free(inst->astar_path[k - 1], inst->astar_path[k]);
+    const VoxelMap& planning = on_clearance ? gen.clearance_map() : gen.inflated_map();
+    const auto plain = shorten_path(planning, inst->astar_path);
+    const auto merged = shortened_pieces(planning, gen.inflated_map(), inst->astar_path, Lmin);
+    REQUIRE(merged.front() == plain.front());
+    REQUIRE(merged.back() == plain.back());
+    for (size_t k = 1; k < merged.size(); ++k) REQUIRE(gen.inflated_map().segment_free(merged[k - 1], merged[k]));
+    CHECK(merged.size() <= plain.size());
+    CHECK(path_length(merged) <= 1.05 * path_length(plain));
+    before += count_short_pieces(plain, Lmin);
+    after += count_short_pieces(merged, Lmin);
+  }
+  CHECK(instances >= 4);
+  CAPTURE(before, after);
+  if (kind != MapKind::forest) CHECK(before > 0);  // plain shortening leaves short pieces (forest: none here)
+  CHECK(after <= before / 10);  // measured: 0 left on these maps
+}
+
+TEST_CASE("short pieces: fixed end points never move, a lone short piece stays", "[envgen]") {
+  const VoxelMap empty(Eigen::Vector3d::Zero(), 0.25, 40, 40, 8);
+  // Two points 0.5 m apart: nothing can move.
+  const std::vector<Eigen::Vector3d> two{{1, 1, 1}, {1.5, 1, 1}};
+  CHECK(merge_short_pieces(empty, two, 1.0) == two);
+  CHECK(count_short_pieces(two, 1.0) == 1);
+  // On an empty map the short piece's first end point is dropped; the long pieces stay.
+  const std::vector<Eigen::Vector3d> bend{{1, 1, 1}, {5, 1, 1}, {5.3, 1.2, 1}, {9, 1, 1}};
+  const auto m = merge_short_pieces(empty, bend, 1.0);
+  REQUIRE(m.size() == 3);
+  CHECK(m[1] == bend[2]);
+  CHECK(count_short_pieces(m, 1.0) == 0);
+  CHECK(m.front() == bend.front());
+  CHECK(m.back() == bend.back());
+  // min_length 0 turns it off.
+  CHECK(merge_short_pieces(empty, bend, 0.0) == bend);
+}
+
+TEST_CASE("duration floor: minimum and ratio to the neighbours' durations before the floor", "[envgen]") {
+  std::vector<double> T{2.0, 0.1, 2.5, 0.01, 1.0};
+  apply_duration_floor(T, DurationFloor{0.05, 0.3});
+  CHECK(T[0] == Approx(2.0));
+  CHECK(T[1] == Approx(0.75));  // 0.3 * 2.5
+  CHECK(T[2] == Approx(2.5));
+  CHECK(T[3] == Approx(0.75));  // 0.3 * 2.5 (the neighbour before the floor)
+  CHECK(T[4] == Approx(1.0));
+  std::vector<double> U{0.01, 0.01};
+  apply_duration_floor(U, DurationFloor{0.05, 0.0});
+  CHECK(U[0] == Approx(0.05));
+  CHECK_THROWS_WITH(DurationFloor({0.0, 0.3}).validate("generator.duration_floor"),
+                    Catch::Contains("generator.duration_floor.min_duration"));
+  CHECK_THROWS_WITH(DurationFloor({0.05, 1.5}).validate("x"), Catch::Contains("x.neighbour_ratio"));
+  // Generated instances honour it.
+  const GeneratorSettings st = small_settings(MapKind::perlin, 5);
+  const ProblemGenerator gen(st, 2);
+  for (std::uint64_t i = 0; i < 3; ++i) {
+    const auto inst = gen.generate(i);
+    if (!inst) continue;
+    const auto& seg = inst->problem.segments;
+    for (size_t k = 0; k < seg.size(); ++k) CHECK(seg[k].duration >= st.duration_floor.min_duration - 1e-6);
+  }
+}
+
 TEST_CASE("initial durations follow the trapezoidal profile", "[envgen]") {
   // 20 m straight line, v = 2, a = 1: 2 m accelerating (2 s), 16 m cruise (8 s), 2 m braking (2 s).
   std::vector<Eigen::Vector3d> knots;

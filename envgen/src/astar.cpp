@@ -133,6 +133,114 @@ std::vector<Eigen::Vector3d> split_long_pieces(const std::vector<Eigen::Vector3d
   return out;
 }
 
+namespace {
+
+// Closest points of the lines a0 + s (a1 - a0) and b0 + t (b1 - b0); false if (nearly) parallel.
+bool line_meeting_point(const Eigen::Vector3d& a0, const Eigen::Vector3d& a1, const Eigen::Vector3d& b0,
+                        const Eigen::Vector3d& b1, Eigen::Vector3d& out) {
+  const Eigen::Vector3d u = a1 - a0, v = b1 - b0, w = a0 - b0;
+  const double a = u.dot(u), b = u.dot(v), c = v.dot(v), d = u.dot(w), e = v.dot(w);
+  const double den = a * c - b * b;
+  if (!(den > 1e-12 * a * c)) return false;
+  const double s = (b * e - c * d) / den, t = (a * e - b * d) / den;
+  // Only past the ends the lines share with the short piece (s >= 1 on a, t >= 1 on b): the point
+  // must extend both neighbours, not fold back onto them.
+  if (s < 1.0 || t < 1.0) return false;
+  out = 0.5 * ((a0 + s * u) + (b0 + t * v));
+  return true;
+}
+
+}  // namespace
+
+std::vector<Eigen::Vector3d> merge_short_pieces(const VoxelMap& map, std::vector<Eigen::Vector3d> path,
+                                                double min_length) {
+  if (!(min_length > 0)) return path;
+  auto len = [&](size_t i) { return (path[i + 1] - path[i]).norm(); };  // piece i: path[i] - path[i+1]
+  const double h = map.resolution();
+  // Bounded: every move removes a vertex or a short piece, so at most 2 n moves happen.
+  for (size_t guard = 0; guard < 4 * path.size() + 4; ++guard) {
+    bool moved = false;
+    for (size_t k = 0; k + 1 < path.size() && !moved; ++k) {
+      if (len(k) >= min_length || path.size() <= 2) continue;
+      const size_t n = path.size();
+      const bool a_interior = k >= 1, b_interior = k + 2 < n;  // path[k], path[k+1]
+      // 1. Drop an end point.
+      if (a_interior && map.segment_free(path[k - 1], path[k + 1])) {
+        path.erase(path.begin() + static_cast<long>(k));
+        moved = true;
+        break;
+      }
+      if (b_interior && map.segment_free(path[k], path[k + 2])) {
+        path.erase(path.begin() + static_cast<long>(k + 1));
+        moved = true;
+        break;
+      }
+      // 2. Replace both end points by one point q.
+      if (a_interior && b_interior) {
+        const Eigen::Vector3d P = path[k - 1], Q = path[k + 2], a = path[k], b = path[k + 1];
+        std::vector<Eigen::Vector3d> cand;
+        Eigen::Vector3d meet;
+        if (line_meeting_point(P, a, Q, b, meet) && (meet - 0.5 * (a + b)).norm() <= 2.0 * min_length)
+          cand.push_back(meet);
+        for (double t : {0.5, 0.25, 0.75, 0.0, 1.0}) cand.push_back(a + t * (b - a));
+        const Eigen::Vector3d m = 0.5 * (a + b);
+        for (int dx = -2; dx <= 2; ++dx)
+          for (int dy = -2; dy <= 2; ++dy)
+            for (int dz = -1; dz <= 1; ++dz)
+              if (dx || dy || dz) cand.push_back(m + 0.5 * h * Eigen::Vector3d(dx, dy, dz));
+        double best = 1e300;
+        Eigen::Vector3d best_q;
+        for (const Eigen::Vector3d& q : cand) {
+          const double cost = (q - P).norm() + (Q - q).norm();
+          if (cost < best && !map.occupied_at(q) && map.segment_free(P, q) && map.segment_free(q, Q))
+            best = cost, best_q = q;
+        }
+        if (best < 1e300) {
+          path[k] = best_q;
+          path.erase(path.begin() + static_cast<long>(k + 1));
+          moved = true;
+          break;
+        }
+      }
+      // 3. Slide an end point along its other piece.
+      auto slide = [&](size_t fixed, size_t mover, size_t far) {
+        const Eigen::Vector3d F = path[fixed], M = path[mover], R = path[far];
+        const Eigen::Vector3d d = R - M;
+        const double Ld = d.norm();
+        if (Ld < 2 * min_length) return false;
+        // Smallest t in (0, 1) with |F - (M + t d)| >= min_length, on a grid of 1/16 of the piece.
+        for (int i = 1; i <= 16; ++i) {
+          const double t = i / 16.0;
+          const Eigen::Vector3d M2 = M + t * d;
+          if ((R - M2).norm() < min_length) return false;
+          if ((M2 - F).norm() < min_length) continue;
+          if (!map.segment_free(F, M2)) return false;
+          path[mover] = M2;
+          return true;
+        }
+        return false;
+      };
+      if (b_interior && slide(k, k + 1, k + 2)) moved = true;
+      else if (a_interior && slide(k + 1, k, k - 1)) moved = true;
+    }
+    if (!moved) break;
+  }
+  return path;
+}
+
+int count_short_pieces(const std::vector<Eigen::Vector3d>& path, double min_length) {
+  int c = 0;
+  for (size_t i = 1; i < path.size(); ++i) c += (path[i] - path[i - 1]).norm() < min_length;
+  return c;
+}
+
+std::vector<Eigen::Vector3d> shortened_pieces(const VoxelMap& planning, const VoxelMap& fallback,
+                                              const std::vector<Eigen::Vector3d>& astar_path, double min_length) {
+  std::vector<Eigen::Vector3d> p = merge_short_pieces(planning, shorten_path(planning, astar_path), min_length);
+  if (&fallback != &planning && count_short_pieces(p, min_length) > 0) p = merge_short_pieces(fallback, p, min_length);
+  return p;
+}
+
 double path_length(const std::vector<Eigen::Vector3d>& path) {
   double L = 0;
   for (size_t i = 1; i < path.size(); ++i) L += (path[i] - path[i - 1]).norm();

@@ -65,12 +65,32 @@ void GeneratorSettings::validate() const {
   if (!(path_clearance >= 0 && std::isfinite(path_clearance))) bad("path_clearance", "must be finite and >= 0");
   if (!(limits.v_max > 0 && limits.a_max > 0)) bad("limits", "v_max and a_max must be positive");
   if (!(max_piece_length > 0)) bad("max_piece_length", "must be positive");
+  if (!(min_piece_length >= 0 && min_piece_length < max_piece_length))
+    bad("min_piece_length", "must be in [0, max_piece_length)");
+  duration_floor.validate("generator.duration_floor");
   if (!(z_min < z_max) || z_min < 0 || z_max > map.size.z()) bad("z_min", "need 0 <= z_min < z_max <= map height");
   if (!(speed_factor > 0 && speed_factor <= 1)) bad("speed_factor", "must be in (0, 1]");
   if (!(accel_factor > 0 && accel_factor <= 1)) bad("accel_factor", "must be in (0, 1]");
   if (max_attempts < 1) bad("max_attempts", "must be >= 1");
   if (!(astar.heuristic_weight >= 1)) bad("astar.heuristic_weight", "must be >= 1");
   if (!(corridor.box_margin > 0)) bad("corridor.box_margin", "must be positive");
+}
+
+void DurationFloor::validate(const std::string& prefix) const {
+  if (!(min_duration > 0 && std::isfinite(min_duration)))
+    throw std::invalid_argument(prefix + ".min_duration: must be positive and finite");
+  if (!(neighbour_ratio >= 0 && neighbour_ratio <= 1))
+    throw std::invalid_argument(prefix + ".neighbour_ratio: must be in [0, 1]");
+}
+
+void apply_duration_floor(std::vector<double>& T, const DurationFloor& floor) {
+  const std::vector<double> T0 = T;
+  for (size_t i = 0; i < T.size(); ++i) {
+    double lo = floor.min_duration;
+    if (i > 0) lo = std::max(lo, floor.neighbour_ratio * T0[i - 1]);
+    if (i + 1 < T.size()) lo = std::max(lo, floor.neighbour_ratio * T0[i + 1]);
+    T[i] = std::max(T[i], lo);
+  }
 }
 
 std::vector<double> trapezoid_durations(const std::vector<Eigen::Vector3d>& knots, double v, double a) {
@@ -134,7 +154,7 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
     if (!path.found) path = astar(inflated_, start, goal, as);
     out.astar_time += since(t0);
     if (!path.found) continue;
-    const std::vector<Eigen::Vector3d> shortened = shorten_path(planning, path.path);
+    const std::vector<Eigen::Vector3d> shortened = shortened_pieces(planning, inflated_, path.path, st.min_piece_length);
     const double L = path_length(shortened);
     if (classify_length(L) != st.length) continue;
     const std::vector<Eigen::Vector3d> knots = split_long_pieces(shortened, st.max_piece_length);
@@ -144,8 +164,9 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
     pb.goal.p = knots.back();
     pb.knots = knots;
     pb.limits = st.limits;
-    const std::vector<double> T = trapezoid_durations(knots, st.speed_factor * st.limits.v_max,
-                                                      st.accel_factor * st.limits.a_max);
+    std::vector<double> T = trapezoid_durations(knots, st.speed_factor * st.limits.v_max,
+                                                st.accel_factor * st.limits.a_max);
+    apply_duration_floor(T, st.duration_floor);
     bool ok = true;
     for (size_t i = 0; i + 1 < knots.size() && ok; ++i) {
       Segment seg;
@@ -174,6 +195,7 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
           {"robot_radius", st.robot_radius}}},
         {"instance", {{"seed", instance_seed_}, {"index", index}, {"attempts", out.attempts}}},
         {"length_m", L},
+        {"short_pieces", count_short_pieces(knots, st.min_piece_length)},
         {"length_class", to_string(classify_length(L))}};
     pb.meta = meta.dump();
     validate(pb);

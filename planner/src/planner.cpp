@@ -88,27 +88,6 @@ Coeffs shift_coeffs(const Coeffs& c, double a) {
   return out;
 }
 
-// Drops interior points that bound a piece shorter than min_length when the straight segment
-// between their neighbours is free on the map: line-of-sight shortening on the clearance map
-// leaves short pieces around voxel corners, and a short piece is a short, ill-conditioned segment
-// (the x-update scales like T^-5).
-std::vector<Eigen::Vector3d> merge_short_pieces(const envgen::VoxelMap& map, std::vector<Eigen::Vector3d> path,
-                                                double min_length) {
-  if (min_length <= 0) return path;
-  bool changed = true;
-  while (changed && path.size() > 2) {
-    changed = false;
-    for (size_t k = 1; k + 1 < path.size(); ++k) {
-      const bool short_piece = (path[k] - path[k - 1]).norm() < min_length || (path[k + 1] - path[k]).norm() < min_length;
-      if (short_piece && map.segment_free(path[k - 1], path[k + 1])) {
-        path.erase(path.begin() + static_cast<long>(k));
-        changed = true;
-        break;
-      }
-    }
-  }
-  return path;
-}
 
 }  // namespace
 
@@ -154,7 +133,7 @@ void PlannerOptions::validate() const {
   if (!(f.max_piece_length > 0)) bad("front_end.max_piece_length", "must be positive");
   if (!(f.min_piece_length >= 0 && f.min_piece_length < f.max_piece_length))
     bad("front_end.min_piece_length", "must be in [0, max_piece_length)");
-  if (!(f.min_duration > 0 && std::isfinite(f.min_duration))) bad("front_end.min_duration", "must be positive");
+  f.duration_floor.validate("front_end.duration_floor");
   if (!(f.speed_factor > 0 && f.speed_factor <= 1)) bad("front_end.speed_factor", "must be in (0, 1]");
   if (!(f.accel_factor > 0 && f.accel_factor <= 1)) bad("front_end.accel_factor", "must be in (0, 1]");
   if (!(f.limits.v_max > 0 && f.limits.a_max > 0)) bad("front_end.limits", "v_max and a_max must be positive");
@@ -226,7 +205,7 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
     out.astar_ms = ms_since(t0);
     return out;
   }
-  out.path = merge_short_pieces(map.inflated, envgen::shorten_path(planning, path.path), st.min_piece_length);
+  out.path = envgen::shortened_pieces(planning, map.inflated, path.path, st.min_piece_length);
   out.path.front() = start.p;
   const std::vector<Eigen::Vector3d> knots = envgen::split_long_pieces(out.path, st.max_piece_length);
   out.astar_ms = ms_since(t0);
@@ -241,9 +220,10 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
   }
   pb.knots = knots;
   pb.limits = st.limits;
-  const std::vector<double> T = profile_durations(knots, std::min(start.v.norm(), st.limits.v_max),
-                                                  st.speed_factor * st.limits.v_max, st.accel_factor * st.limits.a_max,
-                                                  std::min(goal.v.norm(), st.limits.v_max), st.min_duration);
+  std::vector<double> T = profile_durations(knots, std::min(start.v.norm(), st.limits.v_max),
+                                            st.speed_factor * st.limits.v_max, st.accel_factor * st.limits.a_max,
+                                            std::min(goal.v.norm(), st.limits.v_max), st.duration_floor.min_duration);
+  envgen::apply_duration_floor(T, st.duration_floor);
   for (size_t i = 0; i + 1 < knots.size(); ++i) {
     Segment seg;
     seg.duration = T[i];

@@ -24,6 +24,7 @@
 
 #include "atrs/envgen/astar.hpp"
 #include "atrs/envgen/corridor.hpp"
+#include "atrs/envgen/generator.hpp"
 #include "atrs/envgen/maps.hpp"
 #include "atrs/envgen/voxel_map.hpp"
 #include "atrs/solver/cadmm.hpp"
@@ -41,17 +42,18 @@ const char* to_string(PlannerMethod m);
 PlannerMethod planner_method_from_string(const std::string& s);
 
 /// Front end of plan(map, start, goal): A* on the map inflated by robot_radius + path_clearance
-/// (fallback: robot_radius only), line-of-sight shortening, short pieces merged, pieces <=
-/// max_piece_length, one convex corridor per piece on the map inflated by robot_radius, durations
-/// from a trapezoidal speed profile from the start speed through the cruise speed to the goal
-/// speed. Defaults as in `atrs generate` (which does not merge short pieces).
+/// (fallback: robot_radius only), line-of-sight shortening and short pieces merged
+/// (envgen::shortened_pieces, the ProblemGenerator's front end), pieces <= max_piece_length, one
+/// convex corridor per piece on the map inflated by robot_radius, durations from a trapezoidal
+/// speed profile from the start speed through the cruise speed to the goal speed, floored as in
+/// the generator. Defaults as in `atrs generate`.
 struct FrontEndSettings {
   double max_piece_length = 4.5;  ///< front-end pieces are at most this long (m), > 0
-  double min_piece_length = 1.0;  ///< a shortened-path point bounding a shorter piece is dropped when the
-                                  ///< segment that replaces it is free on the inflated map (m); 0 = off
+  double min_piece_length = 1.0;  ///< pieces at least this long wherever envgen::merge_short_pieces finds
+                                  ///< a move (m), in [0, max_piece_length); 0 = off
   double speed_factor = 0.6;      ///< initial durations: cruise speed = speed_factor * v_max, in (0, 1]
-  double min_duration = 0.05;     ///< ... and no segment shorter than this (s), > 0
   double accel_factor = 0.5;      ///< ... and acceleration = accel_factor * a_max, in (0, 1]
+  envgen::DurationFloor duration_floor;  ///< ... then floored (minimum, and relative to the neighbours)
   /// The goal keeps its speed ||goal.v|| but moves along the path's last piece (the direction in
   /// which the last corridor is entered). For receding-horizon local goals passed in motion: a
   /// direction taken from elsewhere (the global route's tangent) can point 25-50 degrees across the

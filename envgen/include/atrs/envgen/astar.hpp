@@ -1,6 +1,8 @@
 #pragma once
 // Front end: 26-connected weighted A* on an (inflated) voxel map, line-of-sight path shortening,
-// and splitting into pieces no longer than a given length.
+// removal of short pieces, and splitting into pieces no longer than a given length. The
+// ProblemGenerator and the Planner share this path (front_end_pieces), so generated instances and
+// planned ones have the same piece-length guarantees.
 
 #include <vector>
 
@@ -32,6 +34,29 @@ std::vector<Eigen::Vector3d> shorten_path(const VoxelMap& map, const std::vector
 
 /// Splits every piece longer than max_length into equal parts no longer than max_length.
 std::vector<Eigen::Vector3d> split_long_pieces(const std::vector<Eigen::Vector3d>& path, double max_length);
+
+/// Removes pieces shorter than min_length wherever every new piece stays free on `map`: line-of-
+/// sight shortening leaves 0.2-0.5 m pieces between voxel corners, and a short piece becomes a
+/// short, stiff segment (its jerk Hessian grows like T^-5). For each short piece, in this order
+/// of preference, the first move that `map` allows is made:
+///   1. drop one of its interior end points (its neighbours see each other);
+///   2. replace both its end points, if interior, by one point: the meeting point of the two
+///      neighbouring pieces' lines, or a point on or near the short piece;
+///   3. slide an interior end point along its other piece until the short piece is min_length
+///      long, leaving that other piece at least min_length long.
+/// Every move removes a vertex or a short piece, so the loop ends. The first and last points never
+/// move. A short piece with no allowed move stays (count_short_pieces says how many).
+std::vector<Eigen::Vector3d> merge_short_pieces(const VoxelMap& map, std::vector<Eigen::Vector3d> path,
+                                                double min_length);
+
+/// Number of pieces shorter than min_length.
+int count_short_pieces(const std::vector<Eigen::Vector3d>& path, double min_length);
+
+/// The front end after A*: shorten on `planning`, merge short pieces on `planning` and then on
+/// `fallback` (a less inflated map: more moves are allowed there, with thinner corridors),
+/// without splitting long pieces (split_long_pieces does that after any end-point fix-up).
+std::vector<Eigen::Vector3d> shortened_pieces(const VoxelMap& planning, const VoxelMap& fallback,
+                                              const std::vector<Eigen::Vector3d>& astar_path, double min_length);
 
 double path_length(const std::vector<Eigen::Vector3d>& path);
 

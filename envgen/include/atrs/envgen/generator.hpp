@@ -27,6 +27,18 @@ const char* to_string(LengthClass c);
 LengthClass length_class_from_string(const std::string& s);
 LengthClass classify_length(double length_m);
 
+/// Lower bounds on initial durations: T_i >= min_duration and T_i >= neighbour_ratio T_j for the
+/// neighbouring segments j = i -/+ 1 (their durations before the floor). A segment much shorter in
+/// time than its neighbours is much stiffer (jerk Hessian ~ T^-5) and slows the whole chain's
+/// consensus; a piece that stays short after merge_short_pieces gets a slower pass instead.
+struct DurationFloor {
+  double min_duration = 0.05;    ///< s, > 0
+  double neighbour_ratio = 0.3;  ///< in [0, 1]; 0 turns the neighbour bound off
+  /// Throws std::invalid_argument naming `prefix`.field.
+  void validate(const std::string& prefix) const;
+};
+void apply_duration_floor(std::vector<double>& durations, const DurationFloor& floor);
+
 struct GeneratorSettings {
   MapSettings map;
   double robot_radius = 0.3;        ///< obstacle inflation (m), >= 0
@@ -35,12 +47,15 @@ struct GeneratorSettings {
   LengthClass length = LengthClass::short_;
   Limits limits{3.0, 5.0};          ///< dynamic limits written into every problem
   double max_piece_length = 4.5;    ///< front-end pieces are at most this long (m), > 0
+  double min_piece_length = 1.0;    ///< ... and at least this long wherever merge_short_pieces finds a move
+                                    ///< (m), in [0, max_piece_length); meta "short_pieces" counts the rest
   double min_start_goal_distance = 10.0;  ///< short class: straight-line start-goal distance lower bound (m);
                                           ///< medium and long draw from 45-135 m and >= 140 m
   double z_min = 0.6;               ///< start/goal height range (m)
   double z_max = 4.4;
   double speed_factor = 0.6;        ///< initial durations: trapezoid with v = speed_factor v_max ...
   double accel_factor = 0.5;        ///< ... and a = accel_factor a_max, rest to rest along the path
+  DurationFloor duration_floor;     ///< ... then raised so no duration is far below its neighbours'
   int max_attempts = 400;           ///< start/goal draws per instance before giving up, >= 1
   AStarSettings astar;
   CorridorSettings corridor;
