@@ -29,6 +29,7 @@ struct GenerateOptions {
   double speed_factor = 0.6;
   double max_piece = 4.5;
   double min_piece = 1.0;
+  double duration_ratio = 0.3;
   std::string out;
   std::string map_out;
 };
@@ -51,6 +52,10 @@ Command register_generate(CLI::App& app) {
   app.add_option("--min-piece", o->min_piece,
                  "Front-end pieces shorter than this (m) are merged or moved away wherever the map allows; 0: off")
       ->check(CLI::Range(0.0, 50.0));
+  app.add_option("--duration-ratio", o->duration_ratio,
+                 "No initial duration below this fraction of a neighbour's (0: off; with --min-piece 0 this "
+                 "reproduces the sets of the front end without short-piece removal)")
+      ->check(CLI::Range(0.0, 1.0));
   app.add_option("--out", o->out, "Problem set to write (atrs-problems/1 JSON)")->required();
   app.add_option("--map-out", o->map_out, "Also write the map's occupied voxel centres as binary PLY");
   return [o]() {
@@ -65,6 +70,7 @@ Command register_generate(CLI::App& app) {
     st.speed_factor = o->speed_factor;
     st.max_piece_length = o->max_piece;
     st.min_piece_length = o->min_piece;
+    st.duration_floor.neighbour_ratio = o->duration_ratio;
     st.length = envgen::length_class_from_string(o->length);
     std::fprintf(stderr, "generate: building %s map (seed %llu)...\n", o->map.c_str(),
                  static_cast<unsigned long long>(st.map.seed));
