@@ -53,7 +53,7 @@ void CadmmSettings::validate() const {
   positive(stop.refine_violation, "stop.refine_violation");
   if (!(stop.refine_near_corridor >= 0)) bad("stop.refine_near_corridor", "must be >= 0");
   if (!(stop.refine_near_limit >= 0)) bad("stop.refine_near_limit", "must be >= 0");
-  if (stop.refine_sweeps < 1) bad("stop.refine_sweeps", "must be >= 1");
+  if (stop.refine_iterations < 1) bad("stop.refine_iterations", "must be >= 1");
   if (stop.refine_rounds < 1) bad("stop.refine_rounds", "must be >= 1");
   if (stop.refine_max_rows < 1) bad("stop.refine_max_rows", "must be >= 1");
   if (!(margin.corridor >= 0 && margin.corridor <= 0.5)) bad("margin.corridor", "must be in [0, 0.5] (m)");
@@ -161,9 +161,8 @@ void CadmmSolver::setup(const Problem& problem) {
     I.refresh_linear_terms(i, I.zt[i], I.u[i]);
   });
   I.info.num_segments = N;
-  I.best_bound = -INFINITY;
+  I.reset_refinement();  // a new problem: earlier bounds do not apply
   I.returned_knots.clear();
-  I.dual_cache.reset();
   I.metrics_valid = false;
   I.ready = true;
   I.info.setup_time = seconds_since(t0);

@@ -408,6 +408,15 @@ struct CadmmSolver::Impl {
   std::vector<const Polytope*> corridor_pointers() const;
   double dual_balance = 0;  // worst per-segment ||d_i|| / s_d of the last residual scan
   double best_bound = -INFINITY;  // best Lagrangian bound since setup or the last split (internal units)
+  int refine_at = 0;              // iteration of the next dual refinement (at a check)
+  int refine_wait = 0;            // its current interval: stop.refine_interval, doubled when the cuts close
+  bool refine_closed = false;     // set by refine_multipliers: its QP solution violated no row
+  void reset_refinement() {
+    best_bound = -INFINITY;
+    dual_cache.reset();
+    refine_wait = st.stop.refine_interval;
+    refine_at = info.iterations + refine_wait;
+  }
 };
 
 

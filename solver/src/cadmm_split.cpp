@@ -154,9 +154,8 @@ void CadmmSolver::split(const SplitAction& a) {
     d.left2 = d.right2 = d.dual2 = 0.0;
   }
   I.info.num_segments = I.N();
-  I.best_bound = -INFINITY;  // a new problem: earlier bounds do not apply
+  I.reset_refinement();  // a new problem: earlier bounds do not apply
   I.returned_knots.clear();
-  I.dual_cache.reset();
   ++I.info.num_splits;
   if (I.info.status == SolverStatus::solved) I.info.status = SolverStatus::unsolved;
   I.metrics_valid = false;

@@ -129,19 +129,31 @@ void CadmmSolver::Impl::check_convergence() {
   const double now = lagrangian_bound(admm_multipliers());
   if (std::isfinite(now)) best_bound = std::max(best_bound, now);
   bool refined = false;
-  if (st.stop.refine_interval > 0 && info.iterations % st.stop.refine_interval == 0 && best.valid &&
-      best.violation <= st.stop.refine_violation) {
+  // Refine only where a stop is possible: the rebuilt trajectory nearly feasible and the bound
+  // not yet close enough.
+  const auto open_gap = [&] {
+    const double L = best_bound / std::pow(Tc, 5), E = best.energy / std::pow(Tc, 5);
+    return !(E - L <= st.stop.gap_rel * std::max(L, 0.0) + st.stop.gap_abs);
+  };
+  if (st.stop.refine_interval > 0 && info.iterations >= refine_at && best.valid &&
+      best.violation <= st.stop.refine_violation && open_gap()) {
     Candidate cand;
     Multipliers lam;
+    refine_closed = false;
     if (refine_multipliers(best, cand, lam)) {
       const double lr = lagrangian_bound(lam);
       if (std::isfinite(lr)) best_bound = std::max(best_bound, lr);
-      evaluate_candidate(cand);
-      if (cand.valid && cand.violation <= 1.0 && (best.violation > 1.0 || cand.energy < best.energy)) {
-        best = std::move(cand);
-        refined = true;
+      if (st.stop.polish) {
+        evaluate_candidate(cand);
+        if (cand.valid && cand.violation <= 1.0 && (best.violation > 1.0 || cand.energy < best.energy)) {
+          best = std::move(cand);
+          refined = true;
+        }
       }
     }
+    // A closed working set gives (nearly) the best bound there is: refine less often after it.
+    if (refine_closed) refine_wait *= 2;
+    refine_at = info.iterations + refine_wait;
   }
   const double bound = best_bound;
   const double scale = std::pow(Tc, 5);  // the ADMM's energy is the physical one times T_c^5

@@ -197,7 +197,8 @@ const std::map<std::string, SettingField>& settings_fields() {
       {"stop.refine_violation", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_violation)},
       {"stop.refine_near_corridor", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_near_corridor)},
       {"stop.refine_near_limit", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_near_limit)},
-      {"stop.refine_sweeps", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_sweeps)},
+      {"stop.refine_iterations", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_iterations)},
+      {"stop.polish", make_nested(&CadmmSettings::stop, &StoppingCriteria::polish)},
       {"stop.refine_rounds", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_rounds)},
       {"stop.refine_max_rows", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_max_rows)},
       {"margin.corridor", make_nested(&CadmmSettings::margin, &ConstraintMargins::corridor)},
@@ -238,7 +239,8 @@ void read_settings(CadmmSettings& s, const json& j, const std::string& prefix) {
           {"eps_dual_abs", "renamed adaptive_rho_dual_abs (it only scales the adaptive rho now)"},
           {"eps_rel", "renamed adaptive_rho_dual_rel (it only scales the adaptive rho now)"},
           {"feasibility.velocity", "replaced by feasibility.velocity_rel (a fraction of v_max)"},
-          {"feasibility.acceleration", "replaced by feasibility.acceleration_rel (a fraction of a_max)"}};
+          {"feasibility.acceleration", "replaced by feasibility.acceleration_rel (a fraction of a_max)"},
+          {"stop.refine_sweeps", "replaced by stop.refine_iterations (the refinement is an interior-point solve now)"}};
       const auto m = moved.find(name);
       fail("settings." + name, m != moved.end() ? "removed: " + m->second : "unknown field");
     }

@@ -43,13 +43,16 @@
 // knots (3 x 3 blocks per axis, O(N)): weak duality makes L <= p* for any such lambda, and L -> p*
 // as lambda -> lambda*. So (2) cannot hold at more than gap_rel above the optimum, whatever the
 // ADMM's state (docs/BENCHMARKS.md, "Stopping test and success").
-// Dual refinement (cadmm_dual.cpp, every stop.refine_interval iterations): the ADMM's multipliers
-// converge far more slowly than its primal, so the bound is also maximized over lambda >= 0 on a
-// working set of rows (near-active rows of the rebuilt trajectory, grown by cutting planes: rows
-// the Lagrangian minimizer violates), by projected Gauss-Seidel and Newton on the dual QP. Any
-// lambda >= 0 gives a valid bound, and the best one since the last setup or split is kept. The
-// Lagrangian minimizer is a second candidate trajectory (also quintics through knots, so also
-// continuous): the test and the returned trajectory use whichever candidate is feasible and lower.
+// Dual refinement (cadmm_dual.cpp): the ADMM's multipliers converge far more slowly than its
+// primal, so the bound is also maximized over lambda >= 0 on a working set of rows (near-active
+// rows of the rebuilt trajectory, grown by cutting planes: rows the QP's solution violates), by
+// solving the knot QP on that set with a primal-dual interior-point method whose Newton systems
+// are block tridiagonal (O(N) per step). Any lambda >= 0 gives a valid bound, and the best one
+// since the last setup or split is kept. Once a refinement's cutting planes close (its QP solution
+// violates no row), its bound is within the tangent-plane relaxation of the optimum, and the
+// interval to the next one doubles. The QP's solution is the optimum of the working-set problem;
+// it is returned only with stop.polish (like OSQP's polishing), because it is a sequential O(N)
+// solve, not the parallel method whose iterations the project measures.
 // Constraint margins (settings.margin) tighten the sets the ADMM projects onto, so that the
 // optimum's inter-sample overshoot stays within the success tolerances; the certificate is still
 // computed against the sets as posed, so it bounds the gap to the user's problem.
@@ -87,9 +90,13 @@ struct StoppingCriteria {
   double refine_violation = 10.0;     ///< > 0
   double refine_near_corridor = 0.05; ///< m, >= 0
   double refine_near_limit = 0.02;    ///< -, >= 0
-  int refine_sweeps = 300;            ///< projected Gauss-Seidel sweeps per round (at most), >= 1
-  int refine_rounds = 8;              ///< cutting-plane rounds (rows violated by z(lambda) added), >= 1
-  int refine_max_rows = 2500;         ///< skip the refinement above this many rows (memory ~ 8 rows^2 bytes), >= 1
+  int refine_iterations = 40;         ///< interior-point iterations per cutting-plane round (at most), >= 1
+  int refine_rounds = 8;              ///< cutting-plane rounds (rows violated by the QP's solution added), >= 1
+  int refine_max_rows = 100000;       ///< skip the refinement above this many rows (~250 bytes each), >= 1
+  /// Polishing: the refinement's QP solution is also a candidate trajectory (quintics through
+  /// knots, so continuous); the test and the returned trajectory use whichever candidate is
+  /// densely feasible and lower. Off by default (header comment).
+  bool polish = false;
 };
 
 /// Tightening of the constraint sets the ADMM projects onto (the certificate and the success
@@ -166,7 +173,7 @@ struct CadmmInfo {
                                ///< fraction of its success tolerance (<= 1: within)
   int dense_checks = 0;        ///< dense feasibility checks run by the stopping test
   int refinements = 0;         ///< dual refinements run (StoppingCriteria::refine_interval)
-  bool refined = false;        ///< the returned trajectory is the refinement's Lagrangian minimizer
+  bool refined = false;        ///< the returned trajectory is the refinement's QP solution (stop.polish)
   Penalties rho;               ///< current penalties
   double setup_time = 0;       ///< s, setup() including factorization
   double solve_time = 0;       ///< s, spent in step() and split() so far
