@@ -155,24 +155,27 @@ struct SettingField {
 };
 
 template <typename T>
+void read_value(T& out, const json& j, const std::string& path) {
+  if constexpr (std::is_same_v<T, bool>) {
+    if (!j.is_boolean()) fail(path, "expected true or false");
+    out = j.get<bool>();
+  } else if constexpr (std::is_integral_v<T>) {
+    out = integer<T>(j, path);
+  } else {
+    out = number(j, path);
+  }
+}
+
+template <typename T>
 SettingField make_field(T CadmmSettings::*member) {
   return {[member](const CadmmSettings& s) { return json(s.*member); },
-          [member](CadmmSettings& s, const json& j, const std::string& path) {
-            if constexpr (std::is_same_v<T, bool>) {
-              if (!j.is_boolean()) fail(path, "expected true or false");
-              s.*member = j.get<bool>();
-            } else if constexpr (std::is_integral_v<T>) {
-              s.*member = integer<T>(j, path);
-            } else {
-              s.*member = number(j, path);
-            }
-          }};
+          [member](CadmmSettings& s, const json& j, const std::string& path) { read_value(s.*member, j, path); }};
 }
 
 template <typename Outer, typename T>
 SettingField make_nested(Outer CadmmSettings::*outer, T Outer::*member) {
   return {[=](const CadmmSettings& s) { return json(s.*outer.*member); },
-          [=](CadmmSettings& s, const json& j, const std::string& path) { s.*outer.*member = number(j, path); }};
+          [=](CadmmSettings& s, const json& j, const std::string& path) { read_value(s.*outer.*member, j, path); }};
 }
 
 const std::map<std::string, SettingField>& settings_fields() {
