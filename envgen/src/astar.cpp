@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <limits>
 #include <queue>
+#include <stdexcept>
 
 namespace atrs::envgen {
 
@@ -239,6 +240,23 @@ std::vector<Eigen::Vector3d> shortened_pieces(const VoxelMap& planning, const Vo
   std::vector<Eigen::Vector3d> p = merge_short_pieces(planning, shorten_path(planning, astar_path), min_length);
   if (&fallback != &planning && count_short_pieces(p, min_length) > 0) p = merge_short_pieces(fallback, p, min_length);
   return p;
+}
+
+void DurationFloor::validate(const std::string& prefix) const {
+  if (!(min_duration > 0 && std::isfinite(min_duration)))
+    throw std::invalid_argument(prefix + ".min_duration: must be positive and finite");
+  if (!(neighbour_ratio >= 0 && neighbour_ratio <= 1))
+    throw std::invalid_argument(prefix + ".neighbour_ratio: must be in [0, 1]");
+}
+
+void apply_duration_floor(std::vector<double>& T, const DurationFloor& floor) {
+  const std::vector<double> T0 = T;
+  for (size_t i = 0; i < T.size(); ++i) {
+    double lo = floor.min_duration;
+    if (i > 0) lo = std::max(lo, floor.neighbour_ratio * T0[i - 1]);
+    if (i + 1 < T.size()) lo = std::max(lo, floor.neighbour_ratio * T0[i + 1]);
+    T[i] = std::max(T[i], lo);
+  }
 }
 
 double path_length(const std::vector<Eigen::Vector3d>& path) {

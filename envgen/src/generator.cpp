@@ -76,23 +76,6 @@ void GeneratorSettings::validate() const {
   if (!(corridor.box_margin > 0)) bad("corridor.box_margin", "must be positive");
 }
 
-void DurationFloor::validate(const std::string& prefix) const {
-  if (!(min_duration > 0 && std::isfinite(min_duration)))
-    throw std::invalid_argument(prefix + ".min_duration: must be positive and finite");
-  if (!(neighbour_ratio >= 0 && neighbour_ratio <= 1))
-    throw std::invalid_argument(prefix + ".neighbour_ratio: must be in [0, 1]");
-}
-
-void apply_duration_floor(std::vector<double>& T, const DurationFloor& floor) {
-  const std::vector<double> T0 = T;
-  for (size_t i = 0; i < T.size(); ++i) {
-    double lo = floor.min_duration;
-    if (i > 0) lo = std::max(lo, floor.neighbour_ratio * T0[i - 1]);
-    if (i + 1 < T.size()) lo = std::max(lo, floor.neighbour_ratio * T0[i + 1]);
-    T[i] = std::max(T[i], lo);
-  }
-}
-
 std::vector<double> trapezoid_durations(const std::vector<Eigen::Vector3d>& knots, double v, double a) {
   std::vector<double> s(knots.size(), 0.0);
   for (size_t i = 1; i < knots.size(); ++i) s[i] = s[i - 1] + (knots[i] - knots[i - 1]).norm();

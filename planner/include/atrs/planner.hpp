@@ -24,7 +24,6 @@
 
 #include "atrs/envgen/astar.hpp"
 #include "atrs/envgen/corridor.hpp"
-#include "atrs/envgen/generator.hpp"
 #include "atrs/envgen/maps.hpp"
 #include "atrs/envgen/voxel_map.hpp"
 #include "atrs/solver/cadmm.hpp"

@@ -4,6 +4,7 @@
 // ProblemGenerator and the Planner share this path (front_end_pieces), so generated instances and
 // planned ones have the same piece-length guarantees.
 
+#include <string>
 #include <vector>
 
 #include "atrs/envgen/voxel_map.hpp"
@@ -57,6 +58,18 @@ int count_short_pieces(const std::vector<Eigen::Vector3d>& path, double min_leng
 /// without splitting long pieces (split_long_pieces does that after any end-point fix-up).
 std::vector<Eigen::Vector3d> shortened_pieces(const VoxelMap& planning, const VoxelMap& fallback,
                                               const std::vector<Eigen::Vector3d>& astar_path, double min_length);
+
+/// Lower bounds on initial durations: T_i >= min_duration and T_i >= neighbour_ratio T_j for the
+/// neighbouring segments j = i -/+ 1 (their durations before the floor). A segment much shorter in
+/// time than its neighbours is much stiffer (jerk Hessian ~ T^-5) and slows the whole chain's
+/// consensus; a piece that stays short after merge_short_pieces gets a slower pass instead.
+struct DurationFloor {
+  double min_duration = 0.05;    ///< s, > 0
+  double neighbour_ratio = 0.3;  ///< in [0, 1]; 0 turns the neighbour bound off
+  /// Throws std::invalid_argument naming `prefix`.field.
+  void validate(const std::string& prefix) const;
+};
+void apply_duration_floor(std::vector<double>& durations, const DurationFloor& floor);
 
 double path_length(const std::vector<Eigen::Vector3d>& path);
 

@@ -27,17 +27,6 @@ const char* to_string(LengthClass c);
 LengthClass length_class_from_string(const std::string& s);
 LengthClass classify_length(double length_m);
 
-/// Lower bounds on initial durations: T_i >= min_duration and T_i >= neighbour_ratio T_j for the
-/// neighbouring segments j = i -/+ 1 (their durations before the floor). A segment much shorter in
-/// time than its neighbours is much stiffer (jerk Hessian ~ T^-5) and slows the whole chain's
-/// consensus; a piece that stays short after merge_short_pieces gets a slower pass instead.
-struct DurationFloor {
-  double min_duration = 0.05;    ///< s, > 0
-  double neighbour_ratio = 0.3;  ///< in [0, 1]; 0 turns the neighbour bound off
-  /// Throws std::invalid_argument naming `prefix`.field.
-  void validate(const std::string& prefix) const;
-};
-void apply_duration_floor(std::vector<double>& durations, const DurationFloor& floor);
 
 struct GeneratorSettings {
   MapSettings map;
