@@ -8,7 +8,8 @@ add_library(atrs_solver
   src/cadmm_split.cpp
   src/cadmm_stopping.cpp
   src/cadmm_metrics.cpp
-  src/cadmm_dual.cpp)
+  src/cadmm_dual.cpp
+  src/cadmm_anderson.cpp)
 add_library(atrs::solver ALIAS atrs_solver)
 target_include_directories(atrs_solver PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

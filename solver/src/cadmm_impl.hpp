@@ -367,6 +367,8 @@ struct CadmmSolver::Impl {
   }
 
   void iterate_once() {
+    const bool anderson = st.anderson_memory > 0;
+    if (anderson) anderson_before();
     for_each_segment([this](int i) { update_x_s_w(i); });
     for_each_segment([this](int i) { update_z_u(i); });
     std::swap(u, u_next);
@@ -374,7 +376,28 @@ struct CadmmSolver::Impl {
     push_history();
     metrics_valid = false;
     ++info.iterations;
+    if (anderson) anderson_after();
   }
+
+  // Anderson acceleration of the ADMM map (cadmm_anderson.cpp; cadmm.hpp, "Anderson").
+  struct AndersonSegment {
+    Eigen::VectorXd base, plain, g, x_prev, g_prev;
+    std::vector<Eigen::VectorXd> dx, dg;
+  };
+  std::vector<AndersonSegment> aa;
+  int aa_count = 0, aa_head = 0;
+  bool aa_pending = false, aa_mixed = false, aa_have_prev = false;
+  double aa_prev_norm = 0;
+  Eigen::VectorXd aa_gamma;
+  void anderson_reset() {
+    aa.clear();
+    aa_count = aa_head = 0;
+    aa_pending = aa_mixed = aa_have_prev = false;
+  }
+  void anderson_pack(int i, Eigen::VectorXd& x) const;
+  void anderson_unpack(int i, const Eigen::VectorXd& x);
+  void anderson_before();
+  void anderson_after();
 
   // cadmm_stopping.cpp: the stopping test and its certificate, and the penalty adaptation.
   /// Residual scan in segment order: info.primal_residual and the worst per-segment dual

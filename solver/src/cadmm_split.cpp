@@ -155,6 +155,7 @@ void CadmmSolver::split(const SplitAction& a) {
   }
   I.info.num_segments = I.N();
   I.reset_refinement();  // a new problem: earlier bounds do not apply
+  I.anderson_reset();
   I.returned_knots.clear();
   ++I.info.num_splits;
   if (I.info.status == SolverStatus::solved) I.info.status = SolverStatus::unsolved;

@@ -112,8 +112,14 @@ struct CadmmSettings {
   Penalties rho;                    ///< initial penalties
   /// q in the per-segment consensus penalty rho_i = rho.consensus (T_c / T_i)^q: short, stiff
   /// segments get a stiffer consensus; z is then the rho-weighted average at each knot. [0, 3]
-  double consensus_duration_exponent = 0.0;
+  double consensus_duration_exponent = 1.0;
   double relaxation = 1.6;          ///< over-relaxation alpha (Boyd 3.4.3), in (0, 2)
+  /// Anderson acceleration of the ADMM map (cadmm_anderson.cpp): memory m (0: off), the
+  /// safeguard factor (a mixed point whose fixed-point residual exceeds this times the last one's
+  /// is dropped) and the ridge of the least-squares problem (relative to its trace).
+  int anderson_memory = 0;            ///< [0, 50]
+  double anderson_safeguard = 1.0;    ///< > 0
+  double anderson_regularization = 1e-10;  ///< >= 0
   bool adaptive_rho = true;         ///< rescale all penalties by sqrt((r/s_p)/(d/s_d)) (OSQP rule)
   int adaptive_rho_interval = 25;   ///< iterations between adaptive-rho checks, >= 1
   double adaptive_rho_mu = 10.0;    ///< act only when that factor leaves [1/mu, mu], > 1
@@ -173,6 +179,7 @@ struct CadmmInfo {
                                ///< fraction of its success tolerance (<= 1: within)
   int dense_checks = 0;        ///< dense feasibility checks run by the stopping test
   int refinements = 0;         ///< dual refinements run (StoppingCriteria::refine_interval)
+  int anderson_rejected = 0;   ///< Anderson steps dropped by the safeguard
   bool refined = false;        ///< the returned trajectory is the refinement's QP solution (stop.polish)
   Penalties rho;               ///< current penalties
   double setup_time = 0;       ///< s, setup() including factorization

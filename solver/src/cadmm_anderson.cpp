@@ -1,0 +1,142 @@
+// Anderson acceleration (type II, safeguarded) of the ADMM iteration (cadmm.hpp, "Anderson").
+//
+// The ADMM state x = (z~, u, s, w) of all segments is a fixed point of the map F of one plain
+// iteration. With the last m differences dX = [x_{j+1} - x_j], dG = [g_{j+1} - g_j] of the
+// residual g = F(x) - x, the next base point is
+//   x+ = F(x) - (dX + dG) gamma,  gamma = argmin ||g - dG gamma||^2 (+ a tiny ridge),
+// the type-II step of Walker & Ni (2011) as used by SCS 3 (Zhang, O'Donoghue & Boyd 2020). It is
+// applied at the start of the next iteration, so every check, metric, split and certificate sees
+// a plain ADMM iterate F(x) (whose constraint duals are dual feasible by construction). Safeguard:
+// if the residual at a mixed base point exceeds anderson_safeguard times the residual at the last
+// base point, the mixed point is dropped, the state goes back to the plain F of the last base
+// point and the memory is cleared. Reductions run per segment in parallel and are summed in
+// segment order, so the result does not depend on the thread count.
+#include "cadmm_impl.hpp"
+
+namespace atrs {
+
+namespace {
+template <typename M>
+void put(Eigen::VectorXd& x, Eigen::Index& o, const M& m) {
+  for (Eigen::Index c = 0; c < m.cols(); ++c)
+    for (Eigen::Index r = 0; r < m.rows(); ++r) x(o++) = m(r, c);
+}
+template <typename M>
+void get(const Eigen::VectorXd& x, Eigen::Index& o, M& m) {
+  for (Eigen::Index c = 0; c < m.cols(); ++c)
+    for (Eigen::Index r = 0; r < m.rows(); ++r) m(r, c) = x(o++);
+}
+}  // namespace
+
+void CadmmSolver::Impl::anderson_pack(int i, Eigen::VectorXd& x) const {
+  const SegmentData& d = data[i];
+  const Eigen::Index size = 36 + 2 * d.sc.size() + 2 * d.sv.size() + 2 * d.sa.size();
+  if (x.size() != size) x.resize(size);
+  Eigen::Index o = 0;
+  put(x, o, zt[i]);
+  put(x, o, u[i]);
+  put(x, o, d.sc);
+  put(x, o, d.sv);
+  put(x, o, d.sa);
+  put(x, o, d.wc);
+  put(x, o, d.wv);
+  put(x, o, d.wa);
+}
+
+void CadmmSolver::Impl::anderson_unpack(int i, const Eigen::VectorXd& x) {
+  SegmentData& d = data[i];
+  Eigen::Index o = 0;
+  get(x, o, zt[i]);
+  get(x, o, u[i]);
+  get(x, o, d.sc);
+  get(x, o, d.sv);
+  get(x, o, d.sa);
+  get(x, o, d.wc);
+  get(x, o, d.wv);
+  get(x, o, d.wa);
+  refresh_linear_terms(i, zt[i], u[i]);
+}
+
+void CadmmSolver::Impl::anderson_before() {
+  const int n = N();
+  if (static_cast<int>(aa.size()) != n) {
+    anderson_reset();
+    aa.resize(n);
+  }
+  aa_mixed = aa_pending;
+  for_each_segment([this](int i) {
+    AndersonSegment& a = aa[i];
+    anderson_pack(i, a.base);
+    if (!aa_pending) return;
+    a.plain = a.base;  // F of the last base point, kept for the safeguard
+    for (int j = 0; j < aa_count; ++j) a.base.noalias() -= aa_gamma(j) * (a.dx[j] + a.dg[j]);
+    anderson_unpack(i, a.base);
+  });
+  aa_pending = false;
+}
+
+void CadmmSolver::Impl::anderson_after() {
+  const int n = N();
+  const int M = st.anderson_memory;
+  std::vector<double> part(n);
+  for_each_segment([&](int i) {
+    AndersonSegment& a = aa[i];
+    anderson_pack(i, a.g);
+    a.g -= a.base;
+    part[i] = a.g.squaredNorm();
+  });
+  double norm = 0;
+  for (double v : part) norm += v;
+  if (!std::isfinite(norm)) {
+    anderson_reset();
+    return;
+  }
+  if (aa_mixed && norm > st.anderson_safeguard * st.anderson_safeguard * aa_prev_norm) {
+    // Rejected: back to the plain step from the last base point, memory cleared.
+    for_each_segment([this](int i) { anderson_unpack(i, aa[i].plain); });
+    ++info.anderson_rejected;
+    aa_count = aa_head = 0;
+    aa_have_prev = aa_pending = false;
+    return;
+  }
+  if (aa_have_prev) {
+    for_each_segment([&](int i) {
+      AndersonSegment& a = aa[i];
+      if (static_cast<int>(a.dx.size()) != M) a.dx.resize(M), a.dg.resize(M);
+      a.dx[aa_head] = a.base - a.x_prev;
+      a.dg[aa_head] = a.g - a.g_prev;
+    });
+    aa_head = (aa_head + 1) % M;
+    aa_count = std::min(aa_count + 1, M);
+  }
+  for_each_segment([this](int i) {
+    AndersonSegment& a = aa[i];
+    a.x_prev = a.base;
+    a.g_prev = a.g;
+  });
+  aa_have_prev = true;
+  aa_prev_norm = norm;
+  if (aa_count == 0) return;
+  // gamma from the normal equations (dG' dG + eta I) gamma = dG' g, summed in segment order.
+  const int m = aa_count;
+  std::vector<Eigen::MatrixXd> Gp(n);
+  std::vector<Eigen::VectorXd> bp(n);
+  for_each_segment([&](int i) {
+    const AndersonSegment& a = aa[i];
+    Gp[i].resize(m, m);
+    bp[i].resize(m);
+    for (int p = 0; p < m; ++p) {
+      bp[i](p) = a.dg[p].dot(a.g);
+      for (int q = 0; q <= p; ++q) Gp[i](p, q) = Gp[i](q, p) = a.dg[p].dot(a.dg[q]);
+    }
+  });
+  Eigen::MatrixXd G = Eigen::MatrixXd::Zero(m, m);
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(m);
+  for (int i = 0; i < n; ++i) G += Gp[i], b += bp[i];
+  G.diagonal().array() += st.anderson_regularization * std::max(G.trace(), 1e-300);
+  aa_gamma = G.ldlt().solve(b);
+  if (!aa_gamma.allFinite()) return;
+  aa_pending = true;
+}
+
+}  // namespace atrs
