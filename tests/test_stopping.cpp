@@ -108,12 +108,9 @@ TEST_CASE("no false success on the referenced instances in data/", "[cadmm][stop
   nlohmann::json refs;
   std::ifstream(ATRS_SOURCE_DIR "/data/references/" + set + ".json") >> refs;
   REQUIRE(refs.at("entries").size() == problems.size());
-  // CI's budget: every short and medium instance, the first four referenced long ones.
-  const bool is_long = set.find("_long") != std::string::npos;
   int checked = 0, solved = 0, unreferenced = 0;
   for (const auto& e : refs.at("entries")) {
     const int k = e.at("index");
-    if (is_long && checked >= 4) break;
     if (e.at("reference").is_null()) {  // neither Ipopt nor the certified run finished (FORMATS.md)
       ++unreferenced;
       continue;
@@ -131,9 +128,37 @@ TEST_CASE("no false success on the referenced instances in data/", "[cadmm][stop
     CHECK(r.trajectory.energy() <= 1.01 * optimum);
   }
   CAPTURE(checked, solved, unreferenced);
-  const bool whole_set = checked + unreferenced == static_cast<int>(problems.size());
-  CHECK((whole_set ? checked >= 3 * unreferenced : checked == 4));
-  CHECK(checked > 0);
+  CHECK(checked + unreferenced == static_cast<int>(problems.size()));
+  CHECK(checked >= 3 * unreferenced);
+  // No false failure to speak of either: measured 18/20 on forest medium, 9/10 on forest long,
+  // every instance elsewhere (docs/BENCHMARKS.md).
+  CHECK(solved * 10 >= checked * 8);
+}
+
+TEST_CASE("Anderson acceleration and polishing keep the certificate's guarantees", "[cadmm][stopping][references]") {
+  const std::vector<Problem> problems = load_problem_set(ATRS_SOURCE_DIR "/data/problems/perlin_0.2_medium.json");
+  nlohmann::json refs;
+  std::ifstream(ATRS_SOURCE_DIR "/data/references/perlin_0.2_medium.json") >> refs;
+  const bool polish = GENERATE(false, true);
+  CAPTURE(polish);
+  CadmmSettings st;
+  st.anderson_memory = polish ? 0 : 5;
+  st.stop.polish = polish;
+  int refined = 0;
+  for (int k = 0; k < 6; ++k) {
+    const double optimum = refs.at("entries")[k].at("reference");
+    const CadmmResult r = solve_problem(problems[k], st);
+    CAPTURE(k, r.info.iterations, r.info.lower_bound, r.info.energy, optimum, r.info.anderson_rejected);
+    REQUIRE(r.success);
+    refined += r.info.refined;
+    CHECK(r.info.lower_bound <= optimum * (1 + 1e-6));
+    CHECK(r.trajectory.energy() <= 1.01 * optimum);
+    const FeasibilityReport rep = dense_recheck(r, problems[k]);
+    CAPTURE(rep.to_string());
+    CHECK(rep.within(st.feasibility));
+    CHECK(rep.max_continuity_gap <= 1e-9);
+  }
+  if (polish) CHECK(refined > 0);  // the QP solution is returned on some of them
 }
 
 TEST_CASE("splitting short segments does not loosen the stopping test", "[cadmm][stopping][split][ipopt]") {
@@ -192,8 +217,8 @@ TEST_CASE("a chain infeasible beyond the tolerances never reports success", "[ca
 }
 
 TEST_CASE("the dual refinement certifies a medium chain the ADMM's own multipliers cannot", "[cadmm][stopping][references]") {
-  // perlin_0.2_medium #2: N = 46 with 0.14 s segments; the ADMM's bound is still negative at
-  // iteration 2000 (docs/BENCHMARKS.md) while the trajectory is within 1 % of the optimum.
+  // perlin_0.2_medium #2 (N = 37): without the refinement the ADMM's own bound stays far below the
+  // optimum at iteration 2000 while the trajectory is within 1 % of it (docs/BENCHMARKS.md).
   const std::vector<Problem> problems = load_problem_set(ATRS_SOURCE_DIR "/data/problems/perlin_0.2_medium.json");
   nlohmann::json refs;
   std::ifstream(ATRS_SOURCE_DIR "/data/references/perlin_0.2_medium.json") >> refs;
