@@ -9,8 +9,10 @@
 //     certified CADMM energy. Both are written, with their agreement. Format atrs-references/1.
 //     --fill OLD.json keeps OLD's entries that have a reference and redoes the others with Ipopt.
 //
-//   atrs_bench_stopping table SETS.json... [--config S.json] [--cap 2000]
-//     The fixed structure on whole sets: success, iteration distribution and time, a row per set.
+//   atrs_bench_stopping table SETS.json... [--config S.json] [--cap 2000] [--csv OUT.csv]
+//     The fixed structure on whole sets: success, iteration distribution and time, a row per set;
+//     --csv also writes one row per instance (set, index, segments, shortest duration, status,
+//     success, iterations, ms), the input of scripts/plot_iterations.py.
 //
 //   atrs_bench_stopping evaluate PROBLEMS.json REFS.json [--config S.json] [--cap 2000] [--csv
 //   OUT.csv]
@@ -227,7 +229,13 @@ int run_evaluate(const std::string& problems_path, const std::string& refs_path,
 }
 
 /// The fixed structure on whole sets: one markdown row per set (success, iterations, time).
-int run_table(const std::vector<std::string>& sets, const std::string& config, int cap) {
+int run_table(const std::vector<std::string>& sets, const std::string& config, int cap, const std::string& csv) {
+  std::ofstream rows;
+  if (!csv.empty()) {
+    rows.open(csv);
+    if (!rows) throw std::runtime_error("--csv: cannot write " + csv);
+    rows << "set,index,segments,min_duration,status,success,iterations,ms\n";
+  }
   CadmmSettings st = config.empty() ? CadmmSettings{} : load_settings(config);
   st.max_iterations = cap;
   st.num_threads = threads();
@@ -239,8 +247,13 @@ int run_table(const std::vector<std::string>& sets, const std::string& config, i
     std::vector<int> its;
     int ok = 0;
     double ok_its = 0, ms = 0, nseg = 0;
-    for (const Problem& pb : set) {
+    for (size_t k = 0; k < set.size(); ++k) {
+      const Problem& pb = set[k];
       const CadmmResult r = solve_problem(pb, st);
+      if (rows.is_open())
+        rows << path << ',' << k << ',' << pb.num_segments() << ',' << min_duration(pb) << ','
+             << to_string(r.info.status) << ',' << (r.success ? 1 : 0) << ',' << r.info.iterations << ','
+             << 1e3 * (r.info.setup_time + r.info.solve_time) << '\n';
       its.push_back(r.info.iterations);
       nseg += pb.num_segments();
       ms += 1e3 * (r.info.setup_time + r.info.solve_time);
@@ -278,13 +291,13 @@ int main(int argc, char** argv) {
     if (a.size() >= 2 && a[0] == "table") {
       std::vector<std::string> sets;
       for (size_t i = 1; i < a.size(); ++i) {
-        if (a[i] == "--config" || a[i] == "--cap") {
+        if (a[i] == "--config" || a[i] == "--cap" || a[i] == "--csv") {
           ++i;
           continue;
         }
         sets.push_back(a[i]);
       }
-      return run_table(sets, opt("--config", ""), std::stoi(opt("--cap", "2000")));
+      return run_table(sets, opt("--config", ""), std::stoi(opt("--cap", "2000")), opt("--csv", ""));
     }
     if (a.size() >= 3 && a[0] == "evaluate")
       return run_evaluate(a[1], a[2], opt("--config", ""), std::stoi(opt("--cap", "2000")),
@@ -296,7 +309,8 @@ int main(int argc, char** argv) {
   std::fprintf(
       stderr,
       "usage: %s reference PROBLEMS.json OUT.json [--ipopt-max-segments N] [--limit L]\n"
-      "       %s evaluate PROBLEMS.json REFS.json [--config S.json] [--cap 2000] [--csv OUT.csv]\n",
-      argv[0], argv[0]);
+      "       %s evaluate PROBLEMS.json REFS.json [--config S.json] [--cap 2000] [--csv OUT.csv]\n"
+      "       %s table SETS.json... [--config S.json] [--cap 2000] [--csv OUT.csv]\n",
+      argv[0], argv[0], argv[0]);
   return 2;
 }
