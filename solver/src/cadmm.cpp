@@ -56,6 +56,7 @@ void CadmmSettings::validate() const {
   positive(stop.refine_violation, "stop.refine_violation");
   if (!(stop.refine_near_corridor >= 0)) bad("stop.refine_near_corridor", "must be >= 0");
   if (!(stop.refine_near_limit >= 0)) bad("stop.refine_near_limit", "must be >= 0");
+  if (!(stop.refine_backoff >= 1 && stop.refine_backoff <= 100)) bad("stop.refine_backoff", "must be in [1, 100]");
   if (stop.refine_iterations < 1) bad("stop.refine_iterations", "must be >= 1");
   if (stop.refine_rounds < 1) bad("stop.refine_rounds", "must be >= 1");
   if (stop.refine_max_rows < 1) bad("stop.refine_max_rows", "must be >= 1");

@@ -152,7 +152,8 @@ void CadmmSolver::Impl::check_convergence() {
       }
     }
     // A closed working set gives (nearly) the best bound there is: refine less often after it.
-    if (refine_closed) refine_wait *= 2;
+    if (refine_closed)
+      refine_wait = static_cast<int>(std::min(1e6, std::ceil(refine_wait * st.stop.refine_backoff)));
     refine_at = info.iterations + refine_wait;
   }
   const double bound = best_bound;

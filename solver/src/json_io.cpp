@@ -203,6 +203,7 @@ const std::map<std::string, SettingField>& settings_fields() {
       {"stop.refine_violation", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_violation)},
       {"stop.refine_near_corridor", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_near_corridor)},
       {"stop.refine_near_limit", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_near_limit)},
+      {"stop.refine_backoff", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_backoff)},
       {"stop.refine_iterations", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_iterations)},
       {"stop.polish", make_nested(&CadmmSettings::stop, &StoppingCriteria::polish)},
       {"stop.refine_rounds", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_rounds)},

@@ -50,9 +50,13 @@
 // are block tridiagonal (O(N) per step). Any lambda >= 0 gives a valid bound, and the best one
 // since the last setup or split is kept. Once a refinement's cutting planes close (its QP solution
 // violates no row), its bound is within the tangent-plane relaxation of the optimum, and the
-// interval to the next one doubles. The QP's solution is the optimum of the working-set problem;
-// it is returned only with stop.polish (like OSQP's polishing), because it is a sequential O(N)
-// solve, not the parallel method whose iterations the project measures.
+// interval to the next one grows by stop.refine_backoff. The QP's solution is the optimum of the
+// working-set problem and a second candidate trajectory (stop.polish, on by default, like OSQP's
+// polishing): the test and the returned trajectory use whichever candidate is densely feasible
+// and lower. The ADMM's part is then to identify the active rows, which it does in tens of
+// iterations, while its own iterate needs hundreds to reach 1 % of the optimum
+// (docs/BENCHMARKS.md, "Long chains"). The refinement is a sequential O(N) solve; with polish off
+// the stop waits for the ADMM's rebuilt trajectory, for studies of the parallel iteration alone.
 // Constraint margins (settings.margin) tighten the sets the ADMM projects onto, so that the
 // optimum's inter-sample overshoot stays within the success tolerances; the certificate is still
 // computed against the sets as posed, so it bounds the gap to the user's problem.
@@ -86,17 +90,19 @@ struct StoppingCriteria {
   /// 0: never), once the rebuilt trajectory's sampled violation is below refine_violation times
   /// its tolerance, maximize the bound over the multipliers of the rows within
   /// refine_near_corridor (m) of a corridor face or refine_near_limit (relative) of a limit.
-  int refine_interval = 50;           ///< >= 0
+  int refine_interval = 25;           ///< >= 0
   double refine_violation = 10.0;     ///< > 0
   double refine_near_corridor = 0.05; ///< m, >= 0
   double refine_near_limit = 0.02;    ///< -, >= 0
+  double refine_backoff = 2.0;        ///< the interval is multiplied by this after a refinement whose cuts close, >= 1
   int refine_iterations = 40;         ///< interior-point iterations per cutting-plane round (at most), >= 1
   int refine_rounds = 8;              ///< cutting-plane rounds (rows violated by the QP's solution added), >= 1
   int refine_max_rows = 100000;       ///< skip the refinement above this many rows (~250 bytes each), >= 1
   /// Polishing: the refinement's QP solution is also a candidate trajectory (quintics through
   /// knots, so continuous); the test and the returned trajectory use whichever candidate is
-  /// densely feasible and lower. Off by default (header comment).
-  bool polish = false;
+  /// densely feasible and lower (header comment). false: the stop waits for the ADMM's own
+  /// rebuilt trajectory (what studies of the parallel iteration itself want).
+  bool polish = true;
 };
 
 /// Tightening of the constraint sets the ADMM projects onto (the certificate and the success
