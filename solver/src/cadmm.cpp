@@ -16,6 +16,12 @@ const char* to_string(SolverStatus s) {
   return "unknown";
 }
 
+CadmmSettings CadmmSettings::admm_only() {
+  CadmmSettings s;
+  s.stop.polish = false;
+  return s;
+}
+
 CadmmSettings CadmmSettings::tight_durations() {
   CadmmSettings s;
   s.rho = {3.0, 1.0, 1.0, 1.0};

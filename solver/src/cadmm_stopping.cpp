@@ -135,8 +135,11 @@ void CadmmSolver::Impl::check_convergence() {
     const double L = best_bound / std::pow(Tc, 5), E = best.energy / std::pow(Tc, 5);
     return !(E - L <= st.stop.gap_rel * std::max(L, 0.0) + st.stop.gap_abs);
   };
-  if (st.stop.refine_interval > 0 && info.iterations >= refine_at && best.valid &&
-      best.violation <= st.stop.refine_violation && open_gap()) {
+  // With polishing, also while the rebuilt trajectory is infeasible: the QP's solution may be
+  // feasible long before the ADMM's iterate is, and its cutting planes add the violated rows.
+  const bool worth = st.stop.polish ? (best.violation > 1.0 || open_gap())
+                                    : (best.violation <= st.stop.refine_violation && open_gap());
+  if (st.stop.refine_interval > 0 && info.iterations >= refine_at && best.valid && worth) {
     Candidate cand;
     Multipliers lam;
     refine_closed = false;

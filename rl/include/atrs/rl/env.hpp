@@ -52,7 +52,8 @@ struct RewardWeights {
 };
 
 struct EnvSettings {
-  CadmmSettings solver;             ///< solver settings (max_iterations is the episode budget)
+  CadmmSettings solver = CadmmSettings::admm_only();  ///< solver settings (max_iterations is the episode
+                                                     ///< budget); no polishing: the ADMM is what splits act on
   int decision_interval = 20;       ///< ADMM iterations per decision step, >= 1
   double gate_threshold = 0.3;      ///< delta_gate
   double n_max_factor = 1.5;        ///< soft budget N_max = ceil(n_max_factor * N_0), >= 1

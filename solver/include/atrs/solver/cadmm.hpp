@@ -158,6 +158,13 @@ struct CadmmSettings {
   /// generator's default (generous) durations the defaults are better. configs/solver_tight.json
   /// holds the same settings (a test keeps them equal); docs/BENCHMARKS.md, "Issue 5 result".
   static CadmmSettings tight_durations();
+
+  /// The defaults without polishing (stop.polish = false): the solve stops when the ADMM's own
+  /// rebuilt trajectory is certified, so iteration counts measure the parallel iteration. The
+  /// re-splitting MDP, training and `atrs evaluate` use these: with polishing the fixed structure
+  /// stops at the first refinement on almost every instance (docs/BENCHMARKS.md, "Long chains"),
+  /// and there is nothing left for a split to gain.
+  static CadmmSettings admm_only();
 };
 
 enum class SolverStatus {
