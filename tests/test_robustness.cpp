@@ -44,6 +44,7 @@ Polytope from_normals(const std::vector<Eigen::Vector3d>& normals, double offset
 TEST_CASE("a time limit stops a hard instance with status time_limit", "[cadmm][status][time_limit]") {
   const std::vector<Problem> set = load_problem_set(ATRS_SOURCE_DIR "/data/problems/maze_long.json");
   CadmmSettings st = tight_settings();  // far too tight to finish in the budget
+  st.stop.polish = false;               // the polished QP solution would certify within it
   st.num_threads = 1;
   st.time_limit = 0.02;
   const CadmmResult r = solve_problem(set.front(), st);
