@@ -40,6 +40,7 @@ double us_per_segment_iteration(const Problem& pb, int threads, int iterations, 
     st.num_threads = threads;
     st.max_iterations = iterations + 1;
     st.stop.gap_rel = st.stop.gap_abs = 1e-300;  // never stop early: time exactly `iterations` iterations
+    st.stop.polish = false;                       // (a polished candidate can sit below its own bound)
     CadmmSolver solver(st);
     solver.setup(pb);
     const auto t0 = Clock::now();
