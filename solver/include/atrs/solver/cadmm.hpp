@@ -95,7 +95,8 @@ struct StoppingCriteria {
   double refine_near_corridor = 0.05; ///< m, >= 0
   double refine_near_limit = 0.02;    ///< -, >= 0
   double refine_backoff = 2.0;        ///< the interval is multiplied by this after a refinement whose cuts close, >= 1
-  int refine_iterations = 40;         ///< interior-point iterations per cutting-plane round (at most), >= 1
+  int refine_iterations = 100;        ///< interior-point iterations per cutting-plane round (at most; it stops
+                                      ///< on convergence, typically 10-30), >= 1
   int refine_rounds = 8;              ///< cutting-plane rounds (rows violated by the QP's solution added), >= 1
   int refine_max_rows = 100000;       ///< skip the refinement above this many rows (~250 bytes each), >= 1
   /// Polishing: the refinement's QP solution is also a candidate trajectory (quintics through
