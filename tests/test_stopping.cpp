@@ -46,6 +46,17 @@ FeasibilityReport dense_recheck(const CadmmResult& r, const Problem& pb) {
   return check_feasibility(r.trajectory, corridors, pb.limits, pb.start, pb.goal, 300);
 }
 
+/// A bundled problem set and its reference optima (data/references, atrs-references/1).
+struct ReferencedSet {
+  std::vector<Problem> problems;
+  nlohmann::json refs;
+};
+ReferencedSet load_referenced(const std::string& set) {
+  ReferencedSet r{load_problem_set(ATRS_SOURCE_DIR "/data/problems/" + set + ".json"), {}};
+  std::ifstream(ATRS_SOURCE_DIR "/data/references/" + set + ".json") >> r.refs;
+  return r;
+}
+
 }  // namespace
 
 TEST_CASE("the returned trajectory is continuous by construction at every iteration", "[cadmm][stopping]") {
@@ -104,9 +115,7 @@ TEST_CASE("no false success on the referenced instances in data/", "[cadmm][stop
                                    "maze_short", "perlin_0.2_medium", "forest_medium", "maze_medium",
                                    "perlin_0.2_long", "forest_long", "maze_long");
   CAPTURE(set);
-  const std::vector<Problem> problems = load_problem_set(ATRS_SOURCE_DIR "/data/problems/" + set + ".json");
-  nlohmann::json refs;
-  std::ifstream(ATRS_SOURCE_DIR "/data/references/" + set + ".json") >> refs;
+  const auto [problems, refs] = load_referenced(set);
   REQUIRE(refs.at("entries").size() == problems.size());
   int checked = 0, solved = 0, unreferenced = 0;
   for (const auto& e : refs.at("entries")) {
@@ -136,9 +145,7 @@ TEST_CASE("no false success on the referenced instances in data/", "[cadmm][stop
 }
 
 TEST_CASE("Anderson acceleration and polishing keep the certificate's guarantees", "[cadmm][stopping][references]") {
-  const std::vector<Problem> problems = load_problem_set(ATRS_SOURCE_DIR "/data/problems/perlin_0.2_medium.json");
-  nlohmann::json refs;
-  std::ifstream(ATRS_SOURCE_DIR "/data/references/perlin_0.2_medium.json") >> refs;
+  const auto [problems, refs] = load_referenced("perlin_0.2_medium");
   const bool polish = GENERATE(false, true);
   CAPTURE(polish);
   CadmmSettings st;
@@ -219,9 +226,7 @@ TEST_CASE("a chain infeasible beyond the tolerances never reports success", "[ca
 TEST_CASE("the dual refinement certifies a medium chain the ADMM's own multipliers cannot", "[cadmm][stopping][references]") {
   // perlin_0.2_medium #2 (N = 37): without the refinement the ADMM's own bound stays far below the
   // optimum at iteration 2000 while the trajectory is within 1 % of it (docs/BENCHMARKS.md).
-  const std::vector<Problem> problems = load_problem_set(ATRS_SOURCE_DIR "/data/problems/perlin_0.2_medium.json");
-  nlohmann::json refs;
-  std::ifstream(ATRS_SOURCE_DIR "/data/references/perlin_0.2_medium.json") >> refs;
+  const auto [problems, refs] = load_referenced("perlin_0.2_medium");
   const Problem& pb = problems[2];
   const double optimum = refs.at("entries")[2].at("reference");
   CadmmSettings plain;

@@ -15,45 +15,37 @@
 
 namespace atrs {
 
-namespace {
-template <typename M>
-void put(Eigen::VectorXd& x, Eigen::Index& o, const M& m) {
-  for (Eigen::Index c = 0; c < m.cols(); ++c)
-    for (Eigen::Index r = 0; r < m.rows(); ++r) x(o++) = m(r, c);
+// The state blocks of segment i, in one fixed order: f(block) for each.
+template <typename F>
+void CadmmSolver::Impl::anderson_visit(int i, F&& f) {
+  SegmentData& d = data[i];
+  f(zt[i]);
+  f(u[i]);
+  f(d.sc);
+  f(d.sv);
+  f(d.sa);
+  f(d.wc);
+  f(d.wv);
+  f(d.wa);
 }
-template <typename M>
-void get(const Eigen::VectorXd& x, Eigen::Index& o, M& m) {
-  for (Eigen::Index c = 0; c < m.cols(); ++c)
-    for (Eigen::Index r = 0; r < m.rows(); ++r) m(r, c) = x(o++);
-}
-}  // namespace
 
-void CadmmSolver::Impl::anderson_pack(int i, Eigen::VectorXd& x) const {
-  const SegmentData& d = data[i];
-  const Eigen::Index size = 36 + 2 * d.sc.size() + 2 * d.sv.size() + 2 * d.sa.size();
+void CadmmSolver::Impl::anderson_pack(int i, Eigen::VectorXd& x) {
+  Eigen::Index size = 0;
+  anderson_visit(i, [&](auto& m) { size += m.size(); });
   if (x.size() != size) x.resize(size);
   Eigen::Index o = 0;
-  put(x, o, zt[i]);
-  put(x, o, u[i]);
-  put(x, o, d.sc);
-  put(x, o, d.sv);
-  put(x, o, d.sa);
-  put(x, o, d.wc);
-  put(x, o, d.wv);
-  put(x, o, d.wa);
+  anderson_visit(i, [&](auto& m) {
+    Eigen::Map<Eigen::MatrixXd>(x.data() + o, m.rows(), m.cols()) = m;
+    o += m.size();
+  });
 }
 
 void CadmmSolver::Impl::anderson_unpack(int i, const Eigen::VectorXd& x) {
-  SegmentData& d = data[i];
   Eigen::Index o = 0;
-  get(x, o, zt[i]);
-  get(x, o, u[i]);
-  get(x, o, d.sc);
-  get(x, o, d.sv);
-  get(x, o, d.sa);
-  get(x, o, d.wc);
-  get(x, o, d.wv);
-  get(x, o, d.wa);
+  anderson_visit(i, [&](auto& m) {
+    m = Eigen::Map<const Eigen::MatrixXd>(x.data() + o, m.rows(), m.cols());
+    o += m.size();
+  });
   refresh_linear_terms(i, zt[i], u[i]);
 }
 

@@ -94,15 +94,11 @@ struct DualCache {
 namespace {
 
 // Primal-dual interior point (Mehrotra) on the knot QP of the rows in dc; z (interior knots)
-// starts from `z` and returns the solution, lambda from dc.lambda (>= 0 on return).
-struct QpStats {
-  int iterations = 0;
-  double mu = 0, primal_inf = 0;
-};
-
-QpStats solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iterations, double energy_scale) {
+// starts from `z` and returns the solution, lambda from dc.lambda (>= 0 on return). Stops when
+// the complementarity gap is below 1e-9 of the energy scale and both residuals are ~0, or after
+// max_iterations.
+void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iterations, double energy_scale) {
   const int m = static_cast<int>(dc.rows.size());
-  QpStats stats;
   auto row_value = [&](const DualRow& r, const std::vector<Vec9>& x) {
     double v = 0;
     if (r.segment >= 1) v += vec(r.left).dot(x[r.segment]);
@@ -147,9 +143,6 @@ QpStats solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_itera
     const double mu = m ? s.dot(lam) / m : 0.0;
     double dinf = 0;
     for (int j = 1; j < n; ++j) dinf = std::max(dinf, rd[j].lpNorm<Eigen::Infinity>());
-    stats.iterations = it;
-    stats.mu = mu;
-    stats.primal_inf = pinf;
     if (m == 0 || (mu * m <= 1e-9 * energy_scale && pinf <= 1e-9 && dinf <= 1e-9 * std::max(1.0, energy_scale))) break;
     // Newton matrix P + A' diag(lambda / s) A.
     for (int j = 1; j < n; ++j) Nm.D[j] = dc.P_diag[j], Nm.E[j] = dc.P_up[j];
@@ -192,11 +185,9 @@ QpStats solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_itera
     s += a * ds;
     lam += a * dl;
     for (int r = 0; r < m; ++r) ax(r) = row_value(dc.rows[r], x);
-    stats.iterations = it + 1;
   }
   dc.lambda = lam.cwiseMax(0.0);
   for (int j = 1; j < n; ++j) vec(z[j]) = x[j];
-  return stats;
 }
 
 }  // namespace

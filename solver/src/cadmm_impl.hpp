@@ -394,7 +394,9 @@ struct CadmmSolver::Impl {
     aa_count = aa_head = 0;
     aa_pending = aa_mixed = aa_have_prev = false;
   }
-  void anderson_pack(int i, Eigen::VectorXd& x) const;
+  template <typename F>
+  void anderson_visit(int i, F&& f);
+  void anderson_pack(int i, Eigen::VectorXd& x);
   void anderson_unpack(int i, const Eigen::VectorXd& x);
   void anderson_before();
   void anderson_after();
