@@ -33,11 +33,18 @@ Problem chain(int N, std::uint64_t seed) {
   return make_chain(opt);
 }
 
-double us_per_segment_iteration(const Problem& pb, int threads, int iterations, int repeats) {
+// bare: the ADMM iteration alone (no stopping checks, no refinement); otherwise the certified
+// test runs as in a solve that never certifies (checks every 5 iterations, refinements as the
+// schedule allows).
+double us_per_segment_iteration(const Problem& pb, int threads, int iterations, int repeats, bool bare) {
   double best = 1e300;
   for (int r = 0; r < repeats; ++r) {
     CadmmSettings st = chain_settings();
     st.num_threads = threads;
+    if (bare) {
+      st.check_interval = iterations + 1;
+      st.stop.refine_interval = 0;
+    }
     st.max_iterations = iterations + 1;
     st.stop.gap_rel = st.stop.gap_abs = 1e-300;  // never stop early: time exactly `iterations` iterations
     st.stop.polish = false;                       // (a polished candidate can sit below its own bound)
@@ -58,13 +65,17 @@ int main(int argc, char** argv) {
   std::printf("hardware threads: %u\n\n", std::thread::hardware_concurrency());
 
   std::printf("## Per-iteration cost (K = 10, best of %d runs)\n\n", quick ? 1 : 5);
-  std::printf("| N | us/segment-iteration, 1 thread | 2 threads | speed-up |\n|---|---|---|---|\n");
+  std::printf(
+      "| N | ADMM iteration alone, us/segment-iteration, 1 thread | 2 threads | speed-up | with the certified "
+      "test (never certifying), 1 thread | 2 threads |\n|---|---|---|---|---|---|\n");
   for (int N : {10, 50, 200, 1000}) {
     const Problem pb = chain(N, 7);
     const int iters = std::max(50, (quick ? 20000 : 100000) / N);
-    const double t1 = us_per_segment_iteration(pb, 1, iters, quick ? 1 : 5);
-    const double t2 = us_per_segment_iteration(pb, 2, iters, quick ? 1 : 5);
-    std::printf("| %d | %.3f | %.3f | %.2fx |\n", N, t1, t2, t1 / t2);
+    const double b1 = us_per_segment_iteration(pb, 1, iters, quick ? 1 : 5, true);
+    const double b2 = us_per_segment_iteration(pb, 2, iters, quick ? 1 : 5, true);
+    const double t1 = us_per_segment_iteration(pb, 1, iters, quick ? 1 : 5, false);
+    const double t2 = us_per_segment_iteration(pb, 2, iters, quick ? 1 : 5, false);
+    std::printf("| %d | %.3f | %.3f | %.2fx | %.3f | %.3f |\n", N, b1, b2, b1 / b2, t1, t2);
     std::fflush(stdout);
   }
 
