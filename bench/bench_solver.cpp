@@ -44,6 +44,9 @@ double us_per_segment_iteration(const Problem& pb, int threads, int iterations, 
     if (bare) {
       st.check_interval = iterations + 1;
       st.stop.refine_interval = 0;
+    } else {
+      // A dense check nothing passes: every check and refinement runs, none stops the loop.
+      st.feasibility.corridor = 1e-300;
     }
     st.max_iterations = iterations + 1;
     st.stop.gap_rel = st.stop.gap_abs = 1e-300;  // never stop early: time exactly `iterations` iterations
