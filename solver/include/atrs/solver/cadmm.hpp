@@ -86,10 +86,12 @@ struct Penalties {
 struct StoppingCriteria {
   double gap_rel = 1e-2;   ///< certified relative gap (J^ - L) / L to the sampled optimum, > 0
   double gap_abs = 1e-6;   ///< absolute slack of the gap test (m^2/s^5), for near-zero optima, > 0
-  /// Dual refinement of the bound (cadmm_dual.cpp): every refine_interval iterations (at a check;
-  /// 0: never), once the rebuilt trajectory's sampled violation is below refine_violation times
-  /// its tolerance, maximize the bound over the multipliers of the rows within
-  /// refine_near_corridor (m) of a corridor face or refine_near_limit (relative) of a limit.
+  /// Dual refinement of the bound (cadmm_dual.cpp): at a check at least refine_interval
+  /// iterations after the last one (0: never), when a stop is possible: with polish, whenever the
+  /// rebuilt trajectory is infeasible or the gap open; without, once its sampled violation is
+  /// below refine_violation times its tolerance and the gap is open. The working set starts with
+  /// the rows within refine_near_corridor (m) of a corridor face or refine_near_limit (relative)
+  /// of a limit, and the rows with a positive ADMM multiplier.
   int refine_interval = 25;           ///< >= 0
   double refine_violation = 10.0;     ///< > 0
   double refine_near_corridor = 0.05; ///< m, >= 0
