@@ -45,7 +45,7 @@ def main():
     markers = ["o", "s", "^", "D", "v"]
     for col, name, xlabel, logx in [(0, "iterations_vs_n.png", "segments N", False),
                                     (1, "iterations_vs_min_duration.png", "shortest segment duration (s)", True)]:
-        fig, ax = plt.subplots(figsize=(7, 4.5))
+        fig, ax = plt.subplots(figsize=(8, 6))
         for k, (label, rows) in enumerate(series):
             ok = [r for r in rows if r[3]]
             bad = [r for r in rows if not r[3]]
@@ -61,9 +61,9 @@ def main():
         ax.set_ylabel("iterations to the certified stop")
         ax.axhline(a.cap, color="0.6", lw=0.8, ls="--")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
         fig.tight_layout()
-        fig.savefig(os.path.join(a.out, name), dpi=120)
+        fig.savefig(os.path.join(a.out, name), dpi=120, bbox_inches="tight")
         plt.close(fig)
         print(os.path.join(a.out, name))
 
