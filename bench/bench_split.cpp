@@ -2,9 +2,16 @@
 // midpoint (no inflation) with the neutral time ratio (split_time_fraction) and with 0.5, and
 // count the iterations to re-converge. Prints a markdown table.
 //   atrs_bench_split PROBLEMS.json [COUNT]
+// The one-split oracle (what a re-splitting policy can gain at most with one split): for each
+// instance, the fixed structure's iterations to the certified stop, and the best over every
+// segment and eta in {0, 0.15, 0.3} of one split at iteration AT (arc-length midpoint, neutral
+// time ratio), ADMM alone (CadmmSettings::admm_only(), the MDP's settings), cap 2000.
+//   atrs_bench_split oracle PROBLEMS.json [COUNT] [AT]
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
+#include <vector>
 
 #include "atrs/solver/cadmm.hpp"
 #include "atrs/solver/json_io.hpp"
@@ -38,7 +45,50 @@ Probe probe(const Problem& pb, bool neutral, int* first) {
 
 }  // namespace
 
+int run_oracle(const std::vector<Problem>& set, int count, int at) {
+  CadmmSettings st = CadmmSettings::admm_only();
+  st.num_threads = 1;
+  auto run = [&](const Problem& pb, int seg, double eta) {
+    CadmmSolver s(st);
+    s.setup(pb);
+    s.step(at);
+    if (seg >= 0 && s.info().status == SolverStatus::unsolved)
+      s.split({seg, 0.5, std::clamp(s.split_time_fraction(seg, 0.5), 0.1, 0.9), eta});
+    s.solve();
+    const CadmmResult r = s.result();
+    return r.success ? r.info.iterations : st.max_iterations;
+  };
+  std::printf("| instance | N | TOP iterations | best one split: iterations (segment, eta) | ratio |\n|---|---|---|---|---|\n");
+  double sum_top = 0, sum_best = 0;
+  int improved = 0;
+  for (int i = 0; i < count; ++i) {
+    const Problem& pb = set[i];
+    const int top = run(pb, -1, 0.0);
+    int best = top, best_seg = -1;
+    double best_eta = 0;
+    for (int seg = 0; seg < pb.num_segments(); ++seg)
+      for (double eta : {0.0, 0.15, 0.3}) {
+        const int it = run(pb, seg, eta);
+        if (it < best) best = it, best_seg = seg, best_eta = eta;
+      }
+    sum_top += top;
+    sum_best += best;
+    improved += best < 0.9 * top;
+    std::printf("| %d | %d | %d | %d (%d, %.2f) | %.2f |\n", i, pb.num_segments(), top, best, best_seg, best_eta,
+                static_cast<double>(best) / top);
+    std::fflush(stdout);
+  }
+  std::printf("\nmean TOP %.0f, mean best one split %.0f, ratio of means %.2f; %d of %d improved by > 10 %%\n",
+              sum_top / count, sum_best / count, sum_best / sum_top, improved, count);
+  return 0;
+}
+
 int main(int argc, char** argv) {
+  if (argc >= 3 && std::string(argv[1]) == "oracle") {
+    const auto set = load_problem_set(argv[2]);
+    const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
+    return run_oracle(set, count, argc > 4 ? std::atoi(argv[4]) : 20);
+  }
   if (argc < 2) {
     std::fprintf(stderr, "usage: %s PROBLEMS.json [COUNT]\n", argv[0]);
     return 2;
