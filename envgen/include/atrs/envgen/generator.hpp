@@ -1,10 +1,11 @@
 #pragma once
 // ProblemGenerator: map -> inflated map -> random start/goal in free space -> A* -> line-of-sight
-// shortening -> pieces of at most max_piece_length -> one corridor per piece -> initial
-// durations -> atrs::Problem. A* and the shortening run on a map inflated by an extra
-// path_clearance where they can (paths that hug obstacles give thin corridors and many short
-// pieces); corridors are always built on the map inflated by robot_radius only. Instance i of a generator is a pure function of (settings, i), so a
-// set is reproducible and independent of the thread count.
+// shortening and short pieces merged (shortened_pieces, shared with the Planner) -> pieces of at
+// most max_piece_length -> one corridor per piece -> initial durations, floored (DurationFloor)
+// -> atrs::Problem. A* and the shortening run on a map inflated by an extra path_clearance where
+// they can (paths that hug obstacles give thin corridors and many short pieces); corridors are
+// always built on the map inflated by robot_radius only. Instance i of a generator is a pure
+// function of (settings, i), so a set is reproducible and independent of the thread count.
 
 #include <atomic>
 #include <cstdint>
