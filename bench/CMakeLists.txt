@@ -8,7 +8,7 @@ add_executable(atrs_bench_penalties bench_penalties.cpp)
 target_link_libraries(atrs_bench_penalties PRIVATE atrs_solver atrs_solver_io atrs_testsupport)
 
 add_executable(atrs_bench_split bench_split.cpp)
-target_link_libraries(atrs_bench_split PRIVATE atrs_solver atrs_solver_io)
+target_link_libraries(atrs_bench_split PRIVATE atrs_rl_env atrs_solver_io)
 add_executable(atrs_bench_policies bench_policies.cpp)
 target_link_libraries(atrs_bench_policies PRIVATE atrs_rl_env atrs_solver_io)
 

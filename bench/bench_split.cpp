@@ -6,13 +6,16 @@
 // instance, the fixed structure's iterations to the certified stop, and the best over every
 // segment and eta in {0, 0.15, 0.3} of one split at iteration AT (arc-length midpoint, neutral
 // time ratio), ADMM alone (CadmmSettings::admm_only(), the MDP's settings), cap 2000.
-//   atrs_bench_split oracle PROBLEMS.json [COUNT] [AT]
+//   atrs_bench_split null PROBLEMS.json [COUNT] [M]   (spread of TOP under tiny duration scalings)
+//   atrs_bench_split landscape PROBLEMS.json [COUNT] [AT]   (CSV: observation and ratio per split)
+//   atrs_bench_split oracle PROBLEMS.json [COUNT] [AT]   (ATRS_ORACLE_MAP=1: every segment x eta)
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
 #include <vector>
 
+#include "atrs/rl/env.hpp"
 #include "atrs/solver/cadmm.hpp"
 #include "atrs/solver/json_io.hpp"
 
@@ -76,6 +79,14 @@ int run_oracle(const std::vector<Problem>& set, int count, int at) {
     improved += best < 0.9 * top;
     std::printf("| %d | %d | %d | %d (%d, %.2f) | %.2f |\n", i, pb.num_segments(), top, best, best_seg, best_eta,
                 static_cast<double>(best) / top);
+    if (std::getenv("ATRS_ORACLE_MAP")) {  // the whole landscape: ratio per segment, eta 0 / 0.15 / 0.3
+      for (double eta : {0.0, 0.15, 0.3}) {
+        std::printf("|   eta %.2f: ", eta);
+        for (int seg = 0; seg < pb.num_segments(); ++seg)
+          std::printf("%.2f ", static_cast<double>(run(pb, seg, eta)) / top);
+        std::printf("|\n");
+      }
+    }
     std::fflush(stdout);
   }
   std::printf("\nmean TOP %.0f, mean best one split %.0f, ratio of means %.2f; %d of %d improved by > 10 %%\n",
@@ -83,7 +94,82 @@ int run_oracle(const std::vector<Problem>& set, int count, int at) {
   return 0;
 }
 
+// The landscape as CSV: for each instance, the env's observation of every segment at iteration AT
+// and the iterations of one split there (midpoint, neutral time, eta 0 / 0.15 / 0.3) over TOP's.
+int run_landscape(const std::vector<Problem>& set, int count, int at) {
+  rl::EnvSettings env;
+  if (const char* path = std::getenv("ATRS_SOLVER")) env.solver = load_settings(path);  // e.g. other stop settings
+  env.decision_interval = at;
+  env.solver.num_threads = 1;
+  std::printf("instance,N,segment,eta,top,ratio");
+  for (int k = 0; k < rl::kObsDim; ++k) std::printf(",o%d", k);
+  std::printf("\n");
+  for (int i = 0; i < count; ++i) {
+    rl::ResplitEnv e(set[i], 0, env);
+    if (e.done()) continue;
+    const rl::Outcome top = e.continue_without_splits();
+    const int n = e.num_segments();
+    for (int seg = 0; seg < n; ++seg)
+      for (double a3 : {-1.0, 0.5, 1.0}) {
+        rl::ResplitEnv c(e);
+        std::vector<rl::Action> act(static_cast<std::size_t>(n), rl::Action{-1, 0, 0, -1});
+        act[static_cast<std::size_t>(seg)] = rl::Action{1.0f, 0.0f, 0.0f, static_cast<float>(a3)};
+        if (!c.elected(act)) continue;
+        c.step(act);
+        const rl::Outcome o = c.continue_without_splits();
+        const double cost = o.success ? o.iterations : 3000;
+        std::printf("%d,%d,%d,%.2f,%d,%.4f", i, n, seg, std::max(0.0, 0.3 * a3), top.iterations,
+                    cost / std::max(1, top.success ? top.iterations : 3000));
+        for (float v : e.observations()[static_cast<std::size_t>(seg)]) std::printf(",%.4f", v);
+        std::printf("\n");
+      }
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
+// How sensitive the certified stop is to a change that should not matter: TOP's iterations when
+// every duration is scaled by 1 + 0.002 k, k = 0..M-1 (at most 4.6 % longer: a slightly easier
+// problem each time), as the ratio to k = 0. Its best-of-M is what an oracle that picks the best
+// of M equivalent runs "gains" from the spread alone.
+int run_null(const std::vector<Problem>& set, int count, int m) {
+  CadmmSettings st = CadmmSettings::admm_only();
+  st.num_threads = 1;
+  double sum_top = 0, sum_best = 0, sum_med = 0;
+  std::printf("| instance | N | TOP | min / median / max ratio over %d scalings |\n|---|---|---|---|\n", m);
+  for (int i = 0; i < count; ++i) {
+    std::vector<double> r;
+    int top = 0;
+    for (int k = 0; k < m; ++k) {
+      Problem pb = set[i];
+      for (auto& seg : pb.segments) seg.duration *= 1.0 + 0.002 * k;
+      const CadmmResult res = solve_problem(pb, st);
+      const int it = res.success ? res.info.iterations : st.max_iterations;
+      if (k == 0) top = it;
+      r.push_back(static_cast<double>(it) / top);
+    }
+    std::sort(r.begin(), r.end());
+    sum_top += top;
+    sum_best += top * r.front();
+    sum_med += top * r[r.size() / 2];
+    std::printf("| %d | %d | %d | %.2f / %.2f / %.2f |\n", i, set[i].num_segments(), top, r.front(), r[r.size() / 2], r.back());
+    std::fflush(stdout);
+  }
+  std::printf("\nratio of means: best of %d %.3f, median %.3f\n", m, sum_best / sum_top, sum_med / sum_top);
+  return 0;
+}
+
 int main(int argc, char** argv) {
+  if (argc >= 3 && std::string(argv[1]) == "null") {
+    const auto set = load_problem_set(argv[2]);
+    const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
+    return run_null(set, count, argc > 4 ? std::atoi(argv[4]) : 24);
+  }
+  if (argc >= 3 && std::string(argv[1]) == "landscape") {
+    const auto set = load_problem_set(argv[2]);
+    const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
+    return run_landscape(set, count, argc > 4 ? std::atoi(argv[4]) : 20);
+  }
   if (argc >= 3 && std::string(argv[1]) == "oracle") {
     const auto set = load_problem_set(argv[2]);
     const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));

@@ -154,6 +154,39 @@ TEST_CASE("rewards: progress, step, split terms and the terminal outcome", "[rl]
   CHECK_THROWS_AS(env.step({}), std::logic_error);
 }
 
+TEST_CASE("a copied environment continues exactly as the original, independently", "[rl]") {
+  // Counterfactual credit compares an episode with its own copy continued without splits: the
+  // copy must be a deep copy (solver iterates, duals, penalties, refinement cache) that outlives
+  // the original and does not disturb it.
+  EnvSettings st = env_settings();  // ADMM alone: the certificate's refinement (and its cache) runs
+  st.solver.stop.refine_interval = 10;  // ... early, so that the copy is taken with a cache
+  const Problem pb = chain(8);
+  ResplitEnv env(pb, 2000, st);
+  std::vector<Action> act(8, Action{-1, 0, 0, -1});
+  act[3] = Action{0.9f, 0.2f, 0.0f, 0.4f};
+  REQUIRE(env.step(act).split == 3);
+  env.step(std::vector<Action>(9, Action{-1, 0, 0, -1}));
+  REQUIRE_FALSE(env.done());
+  std::optional<ResplitEnv> original(env);
+  const Outcome predicted = original->continue_without_splits();
+  CHECK(original->iterations() == env.iterations());  // the original is untouched
+  ResplitEnv copy(*original);
+  original.reset();  // the copy must not refer to the original's problem or caches
+  while (!copy.done()) copy.step(std::vector<Action>(static_cast<size_t>(copy.num_segments()), Action{-1, 0, 0, -1}));
+  while (!env.done()) env.step(std::vector<Action>(static_cast<size_t>(env.num_segments()), Action{-1, 0, 0, -1}));
+  REQUIRE(env.outcome().success);
+  CHECK(copy.outcome().iterations == env.outcome().iterations);
+  CHECK(predicted.iterations == env.outcome().iterations);
+  CHECK(predicted.success == env.outcome().success);
+  const Trajectory a = copy.solver().trajectory(), b = env.solver().trajectory();
+  REQUIRE(a.num_segments() == b.num_segments());
+  CHECK(a.energy() == b.energy());  // bit-identical continuation
+  // An independent oracle: the plain solver on the unsplit problem differs from the split run,
+  // so the equality above is not vacuous.
+  const CadmmResult plain = solve_problem(pb, st.solver);
+  CHECK(plain.trajectory.num_segments() != a.num_segments());
+}
+
 TEST_CASE("energy balance term and the hard cap on splits", "[rl]") {
   EnvSettings st = env_settings();
   st.reward.guidance = 0;

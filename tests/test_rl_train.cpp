@@ -69,8 +69,9 @@ TrainSettings smoke_settings() {
   TrainSettings st;
   st.episodes = 16;
   st.parallel_envs = 4;
-  st.td3.batch_size = 64;
-  st.td3.warmup_transitions = 256;
+  st.round_episodes = 4;  // interrupts take effect every 4 episodes
+  st.td3.batch_size = 32;  // counterfactual credit stores few transitions per episode
+  st.td3.warmup_transitions = 32;
   st.td3.buffer_size = 4000;
   st.td3.hidden = 64;
   st.log_every = 4;
@@ -337,6 +338,74 @@ CATCH_TEST_CASE("smoke training run: log, checkpoint, export, and the exported p
   CATCH_CHECK(r.iterations > 0);
   CATCH_CHECK(policy.calls() > 0);
   CATCH_CHECK(r.segments >= problems[0].num_segments());
+  fs::remove_all(dir);
+}
+
+namespace {
+
+std::vector<std::vector<std::string>> read_csv(const fs::path& path) {
+  std::ifstream f(path);
+  std::vector<std::vector<std::string>> rows;
+  std::string line;
+  while (std::getline(f, line)) {
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+    rows.push_back(cells);
+  }
+  return rows;
+}
+
+}  // namespace
+
+CATCH_TEST_CASE("counterfactual credit: each credited split is re-simulated independently", "[rl][torch][train]") {
+  // The credit of a split is the iterations of the episode without it minus with it (both
+  // continued without further splits). Re-simulate every split of splits.csv that was made
+  // before any other split of its episode (exploration forks and first in-episode splits) on a
+  // fresh environment: the fixed structure's run (C_0 = K_base) and the run with exactly that
+  // split at that iteration must give the cost and the saving the trainer logged.
+  const fs::path dir = temp_dir("credit");
+  const auto problems = small_problems(4);
+  TrainSettings st = smoke_settings();
+  st.credit.explore_forks = 2;
+  st.credit.explore_warmup = st.credit.explore_start = st.credit.explore_end = 0.6;
+  st.credit.explore_neutral = 0.5;
+  TrainOptions opt;
+  opt.out_dir = dir.string();
+  opt.threads = 2;
+  train(st, problems, opt);
+  const auto rows = read_csv(dir / "splits.csv");
+  CATCH_REQUIRE(rows.size() > 3);
+  CATCH_CHECK(rows[0][0] == "episode");
+  int checked = 0;
+  for (std::size_t k = 1; k < rows.size(); ++k) {
+    const auto& r = rows[k];
+    CATCH_REQUIRE(r.size() == 13);
+    if (r[8] != "2") continue;  // forks: always made before the episode's first split
+    const int instance = std::stoi(r[1]), segment = std::stoi(r[2]), at = std::stoi(r[4]);
+    const double rs = std::stod(r[5]), offset = std::stod(r[6]), eta = std::stod(r[7]);
+    const double saving = std::stod(r[9]), logged_cost = std::stod(r[11]);
+    ResplitEnv base(problems[static_cast<std::size_t>(instance)], 0, st.env);
+    const Outcome top = base.continue_without_splits();
+    CATCH_REQUIRE(top.success);
+    ResplitEnv env(problems[static_cast<std::size_t>(instance)], 0, st.env);
+    std::vector<Action> none(static_cast<std::size_t>(env.num_segments()), Action{-1, 0, 0, -1});
+    while (env.iterations() < at) env.step(none);
+    CATCH_REQUIRE(env.iterations() == at);
+    std::vector<Action> act = none;
+    // The logged parameters are rounded to 1e-3: rebuild the action from them.
+    act[static_cast<std::size_t>(segment)] =
+        Action{1.0f, static_cast<float>((rs - 0.5) / 0.4), static_cast<float>(offset / 0.2),
+               eta > 0 ? static_cast<float>(eta / 0.3) : -1.0f};
+    CATCH_REQUIRE(env.step(act).split == segment);
+    const Outcome with = env.continue_without_splits();
+    const double cost = with.success ? with.iterations : st.credit.failure_factor * st.env.solver.max_iterations;
+    // Rounding of the parameters may move the stop by a check interval or two.
+    CATCH_CHECK(std::abs(cost - logged_cost) <= 2 * st.env.solver.check_interval + 1e-9);
+    CATCH_CHECK(saving == Approx((top.iterations - logged_cost) / top.iterations).margin(2e-4));
+    ++checked;
+  }
+  CATCH_CHECK(checked >= 2);
   fs::remove_all(dir);
 }
 

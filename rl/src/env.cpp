@@ -96,8 +96,9 @@ ResplitEnv::ResplitEnv(const Problem& problem, int k_base, EnvSettings settings)
   st_.validate();
   solver_.setup(problem);
   n_max_ = static_cast<int>(std::ceil(st_.n_max_factor * problem.num_segments()));
-  solver_.step(st_.decision_interval);
-  done_ = solver_.info().status != SolverStatus::unsolved;
+  const SolverStatus status = solver_.step(st_.decision_interval);
+  done_ = status != SolverStatus::unsolved;
+  success_ = status == SolverStatus::solved && solver_.result().success;
   observe();
 }
 
@@ -106,6 +107,44 @@ SplitParams ResplitEnv::resolve(int segment, const Action& a) const {
   if (st_.time_ratio_from_arc)
     p.time_ratio = std::clamp(solver_.split_time_fraction(segment, p.spatial_ratio) + p.time_offset, 0.1, 0.9);
   return p;
+}
+
+std::optional<int> ResplitEnv::elect_eligible(const std::vector<Action>& actions,
+                                              std::vector<SplitParams>& params) const {
+  const int n = num_segments();
+  const int hard_cap = static_cast<int>(std::ceil(st_.hard_cap_factor * n_max_));
+  if (n >= hard_cap) return std::nullopt;
+  // Agents whose split would create a too-short child do not take part in the election.
+  std::vector<Action> eligible = actions;
+  params.assign(n, SplitParams{});
+  const auto& metrics = solver_.segment_metrics();
+  for (int j = 0; j < n; ++j) {
+    if (!(actions[j][0] > st_.gate_threshold)) continue;
+    params[j] = resolve(j, actions[j]);
+    const SplitParams& p = params[j];
+    const double T = (1.0 + p.inflation) * metrics[j].duration;
+    if (std::min(p.time_ratio, 1.0 - p.time_ratio) * T < st_.min_split_duration) eligible[j][0] = -1.0f;
+  }
+  return elect(eligible, st_.gate_threshold);
+}
+
+std::optional<int> ResplitEnv::elected(const std::vector<Action>& actions) const {
+  if (static_cast<int>(actions.size()) != num_segments())
+    throw std::invalid_argument("ResplitEnv::elected: " + std::to_string(actions.size()) + " actions for " +
+                                std::to_string(num_segments()) + " segments");
+  if (done_) return std::nullopt;
+  std::vector<SplitParams> params;
+  return elect_eligible(actions, params);
+}
+
+Outcome ResplitEnv::outcome() const { return {iterations(), success_}; }
+
+Outcome ResplitEnv::continue_without_splits() const {
+  if (done_) return outcome();
+  ResplitEnv copy(*this);
+  const std::vector<Action> none(static_cast<std::size_t>(copy.num_segments()), Action{-1.0f, 0.0f, 0.0f, -1.0f});
+  while (!copy.done()) copy.step(none);
+  return copy.outcome();
 }
 
 void ResplitEnv::observe() { obs_ = build_observations(solver_.segment_metrics(), n_max_, st_.decision_interval); }
@@ -123,23 +162,9 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
   for (int j = 0; j < n; ++j) res.next_index[j] = j;
   const double log_max_before = obs_.front()[6];
 
-  const int hard_cap = static_cast<int>(std::ceil(st_.hard_cap_factor * n_max_));
   double r_act = 0.0;
   std::vector<SplitParams> params;
-  if (n < hard_cap) {
-    // Agents whose split would create a too-short child do not take part in the election.
-    std::vector<Action> eligible = actions;
-    params.resize(n);
-    const auto& metrics = solver_.segment_metrics();
-    for (int j = 0; j < n; ++j) {
-      if (!(actions[j][0] > st_.gate_threshold)) continue;
-      params[j] = resolve(j, actions[j]);
-      const SplitParams& p = params[j];
-      const double T = (1.0 + p.inflation) * metrics[j].duration;
-      if (std::min(p.time_ratio, 1.0 - p.time_ratio) * T < st_.min_split_duration) eligible[j][0] = -1.0f;
-    }
-    res.split = elect(eligible, st_.gate_threshold);
-  }
+  res.split = elect_eligible(actions, params);
   if (res.split) {
     const int i = *res.split;
     const SplitParams p = params[i];  // resolved above: the elected gate is above the threshold
@@ -150,6 +175,7 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
     const double toward = std::max(0.0, delta * (std::clamp(static_cast<double>(actions[i][1]), -1.0, 1.0) +
                                                  std::clamp(static_cast<double>(actions[i][2]), -1.0, 1.0)));
     r_act = -w.split - w.balance * balance - w.inflation * p.inflation - w.guidance * toward * guidance_decay;
+    res.split_reward = r_act;
     for (int j = i + 1; j < n; ++j) res.next_index[j] = j + 1;
   }
 
@@ -157,6 +183,7 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
   if (status != SolverStatus::unsolved) {
     done_ = true;
     res.success = status == SolverStatus::solved && solver_.result().success;
+    success_ = res.success;
   } else if (solver_.info().iterations >= st_.solver.max_iterations) {
     done_ = true;
   }

@@ -87,7 +87,9 @@ UpdateInfo Td3Agent::update(const Batch& batch) {
   UpdateInfo info;
   const std::int64_t b = batch.obs.size(0);
   torch::Tensor y;
-  {
+  if (batch.done.min().item<float>() > 0.5f) {
+    y = batch.reward;  // every transition terminal (e.g. counterfactual credit): no bootstrap
+  } else {
     torch::NoGradGuard ng;
     torch::Tensor noise = torch::empty({b, kActDim});
     float* p = noise.data_ptr<float>();

@@ -5,6 +5,7 @@
 #include <map>
 #include <stdexcept>
 #include <type_traits>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -60,6 +61,15 @@ const std::map<std::string, Field>& fields() {
       ATRS_FIELD(int, "td3.actor_start_updates", s.td3.actor_start_updates),
       ATRS_FIELD(double, "td3.bc_alpha", s.td3.bc_alpha),
       ATRS_FIELD(bool, "demo.enabled", s.demo.enabled),
+      ATRS_FIELD(bool, "credit.counterfactual", s.credit.counterfactual),
+      ATRS_FIELD(double, "credit.saving", s.credit.saving),
+      ATRS_FIELD(double, "credit.failure_factor", s.credit.failure_factor),
+      ATRS_FIELD(double, "credit.keep_no_split", s.credit.keep_no_split),
+      ATRS_FIELD(double, "credit.explore_start", s.credit.explore_start),
+      ATRS_FIELD(double, "credit.explore_end", s.credit.explore_end),
+      ATRS_FIELD(double, "credit.explore_warmup", s.credit.explore_warmup),
+      ATRS_FIELD(double, "credit.explore_neutral", s.credit.explore_neutral),
+      ATRS_FIELD(int, "credit.explore_forks", s.credit.explore_forks),
       ATRS_FIELD(int, "demo.rule.key", s.demo.rule.key),
       ATRS_FIELD(double, "demo.rule.slope", s.demo.rule.slope),
       ATRS_FIELD(double, "demo.rule.eta", s.demo.rule.eta),
@@ -83,6 +93,7 @@ const std::map<std::string, Field>& fields() {
       ATRS_FIELD(double, "env.reward.failure", s.env.reward.failure),
       ATRS_FIELD(int, "episodes", s.episodes),
       ATRS_FIELD(int, "parallel_envs", s.parallel_envs),
+      ATRS_FIELD(int, "round_episodes", s.round_episodes),
       ATRS_FIELD(double, "guidance_decay_episodes", s.guidance_decay_episodes),
       ATRS_FIELD(std::uint64_t, "seed", s.seed),
       ATRS_FIELD(int, "log_every", s.log_every),
@@ -139,9 +150,18 @@ void TrainSettings::validate() const {
   }
   if (demo.bc_steps < 0) bad("demo.bc_steps", "must be >= 0");
   if (!(demo.bc_lr > 0)) bad("demo.bc_lr", "must be positive");
+  if (!(credit.saving > 0)) bad("credit.saving", "must be positive");
+  if (!(credit.failure_factor >= 1)) bad("credit.failure_factor", "must be >= 1");
+  if (!(credit.keep_no_split > 0 && credit.keep_no_split <= 1000)) bad("credit.keep_no_split", "must be in (0, 1000]");
+  for (auto [name, v] : {std::pair<const char*, double>{"credit.explore_start", credit.explore_start},
+                         {"credit.explore_end", credit.explore_end}, {"credit.explore_warmup", credit.explore_warmup},
+                         {"credit.explore_neutral", credit.explore_neutral}})
+    if (!(v >= 0 && v <= 1)) bad(name, "must be in [0, 1]");
+  if (credit.explore_forks < 0 || credit.explore_forks > 1000) bad("credit.explore_forks", "must be in [0, 1000]");
   env.validate();
   if (episodes < 1) bad("episodes", "must be >= 1");
   if (parallel_envs < 1 || parallel_envs > 4096) bad("parallel_envs", "must be in [1, 4096]");
+  if (round_episodes < 1 || round_episodes > 1000000) bad("round_episodes", "must be in [1, 1000000]");
   if (!(guidance_decay_episodes > 0)) bad("guidance_decay_episodes", "must be positive");
   if (log_every < 1) bad("log_every", "must be >= 1");
   if (checkpoint_every < 1) bad("checkpoint_every", "must be >= 1");

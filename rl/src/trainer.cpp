@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -14,6 +15,7 @@
 #include <memory>
 #include <mutex>
 #include <numeric>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -160,16 +162,15 @@ void load_checkpoint_state(const std::string& path, torch::serialize::InputArchi
   }
 }
 
-/// K_base of every instance: the fixed structure's iterations (its cap when it fails).
-std::vector<int> compute_k_base(const std::vector<Problem>& problems, const EnvSettings& env) {
-  std::vector<int> k(problems.size(), env.solver.max_iterations);
+/// K_base of every instance: the fixed structure's iterations (its cap when it fails) and success.
+std::vector<Outcome> compute_k_base(const std::vector<Problem>& problems, const EnvSettings& env) {
+  std::vector<Outcome> k(problems.size(), Outcome{env.solver.max_iterations, false});
   std::vector<std::exception_ptr> errors(problems.size());
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < static_cast<int>(problems.size()); ++i) {
     try {
       ResplitEnv e(problems[i], 0, env);
-      NonePolicy none;
-      k[i] = run_episode(e, none).iterations;
+      k[i] = e.continue_without_splits();
     } catch (...) {
       errors[i] = std::current_exception();
     }
@@ -249,6 +250,18 @@ struct Slot {
   int splits = 0;
   StepResult last;
   std::exception_ptr error;
+  // Counterfactual credit (CreditSettings): the split whose continuation is not yet known.
+  bool pending = false;
+  Transition pending_t;
+  double pending_r_act = 0;
+  std::string pending_row;  ///< splits.csv row of the pending split, without its reward columns
+  double c0 = 1, c_prev = 1;  ///< C_0 and C_{k-1}
+  bool explored = false;      ///< the episode's one forced exploratory split has been made
+  int forks_left = 0;         ///< counterfactual exploration forks still allowed this episode
+  std::optional<std::pair<int, Action>> fork;  ///< this step's exploratory split, made on a copy
+  std::optional<Transition> fork_t;            ///< ... and its credited transition
+  std::string fork_row;
+  std::optional<Outcome> continuation;  ///< C_k of the pending split, computed before the next split
 };
 
 }  // namespace
@@ -307,12 +320,18 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
 
   TrainSummary sum;
   const auto t_base = Clock::now();
-  const std::vector<int> k_base = compute_k_base(problems, st.env);
+  const std::vector<Outcome> base = compute_k_base(problems, st.env);
+  std::vector<int> k_base(base.size());
+  for (std::size_t i = 0; i < base.size(); ++i) k_base[i] = base[i].iterations;
   sum.baseline_time = seconds_since(t_base);
+  const CreditSettings& credit = st.credit;
+  auto cost = [&](const Outcome& o) {
+    return o.success ? static_cast<double>(o.iterations) : credit.failure_factor * st.env.solver.max_iterations;
+  };
   {
     std::ostringstream os;
-    os << "instance,k_base\n";
-    for (std::size_t i = 0; i < k_base.size(); ++i) os << i << ',' << k_base[i] << '\n';
+    os << "instance,k_base,success\n";
+    for (std::size_t i = 0; i < k_base.size(); ++i) os << i << ',' << k_base[i] << ',' << (base[i].success ? 1 : 0) << '\n';
     write_text_file((fs::path(opt.out_dir) / "k_base.csv").string(), os.str());
   }
 
@@ -329,10 +348,20 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
     const double f = st.episodes > 1 ? std::min(1.0, static_cast<double>(ep) / (st.episodes - 1)) : 1.0;
     return st.td3.exploration_noise_start + f * (st.td3.exploration_noise_end - st.td3.exploration_noise_start);
   };
+  auto explore_prob = [&](int ep) {
+    const double f = st.episodes > 1 ? std::min(1.0, static_cast<double>(ep) / (st.episodes - 1)) : 1.0;
+    return credit.explore_start + f * (credit.explore_end - credit.explore_start);
+  };
 
+  // splits.csv: every credited split of this run (counterfactual credit).
+  std::string split_log =
+      "episode,instance,segment,segments,iteration,spatial_ratio,time_offset,inflation,explored,saving,r_act,cost,"
+      "success\n";
+  const std::string split_log_path = (fs::path(opt.out_dir) / "splits.csv").string();
   auto save_all = [&] {
     c.episodes = episodes;
     c.wall_time = wall_before + seconds_since(t_start);
+    if (st.credit.counterfactual) write_text_file(split_log_path, split_log);
     c.action_rng = action_rng.state();
     c.sample_rng = sample_rng.state();
     write_checkpoint(ckpt_path, st, agent, buffer, c);
@@ -373,29 +402,65 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   Worker learner;
   learner.start([] { set_network_threads(1); });  // LibTorch's thread count is per thread too
   learner.wait();
+  // An episode that ends: into the log batch, its slot freed.
+  auto finish_episode = [&](Slot& s) {
+    const Outcome o = s.env->outcome();
+    batch.episodes += 1;
+    batch.successes += o.success ? 1 : 0;
+    batch.iterations += o.iterations;
+    batch.k_base += k_base[s.instance];
+    batch.reward += s.ret;
+    batch.splits += s.splits;
+    s.env.reset();
+    ++episodes;
+    if (episodes >= next_log) {
+      flush_log_row();
+      while (next_log <= episodes) next_log += st.log_every;
+    }
+  };
   while (episodes < st.episodes) {
     if (opt.interrupt && opt.interrupt->load()) {
       sum.interrupted = true;
       break;
     }
-    // One round: up to parallel_envs episodes in lockstep.
-    const int round = std::min(st.parallel_envs, st.episodes - episodes);
-    const double zeta = std::max(0.0, 1.0 - episodes / std::max(1.0, st.guidance_decay_episodes));
-    const double sigma = noise_std(episodes);
-    for (int e = 0; e < round; ++e) {
-      Slot& s = slots[e];
-      s.instance = instance_of_episode(episodes + e, n_inst, st.seed);
-      s.env = std::make_unique<ResplitEnv>(problems[s.instance], k_base[s.instance], st.env);
-      s.ret = 0;
-      s.splits = 0;
-      s.error = nullptr;
-    }
+    // One round: the episodes up to the next multiple of round_episodes (or checkpoint, or the
+    // end), stepped in lockstep on parallel_envs slots; a slot whose episode ends starts the
+    // round's next episode at once, so batches stay full. Rounds end at fixed episode counts, so
+    // an interrupted and resumed run makes the same rounds as an uninterrupted one.
+    const int round_end = std::min({st.episodes, (episodes / st.round_episodes + 1) * st.round_episodes,
+                                    static_cast<int>(next_ckpt)});
+    int started = episodes;
+    // Starts episodes in slot e until one needs a decision (true) or the round is all started.
+    auto refill = [&](int e) {
+      Slot& s = slots[static_cast<std::size_t>(e)];
+      while (started < round_end) {
+        s.instance = instance_of_episode(started++, n_inst, st.seed);
+        s.env = std::make_unique<ResplitEnv>(problems[s.instance], k_base[s.instance], st.env);
+        s.ret = 0;
+        s.splits = 0;
+        s.error = nullptr;
+        s.pending = false;
+        s.explored = false;
+        s.forks_left = credit.explore_forks;
+        s.fork.reset();
+        s.continuation.reset();
+        s.c0 = s.c_prev = std::max(1.0, cost(base[s.instance]));
+        if (!s.env->done()) return true;
+        finish_episode(s);  // solved within its first interval, before any decision
+      }
+      return false;
+    };
     std::vector<int> active;
-    for (int e = 0; e < round; ++e)
-      if (!slots[e].env->done()) active.push_back(e);
-    std::vector<std::vector<Observation>> obs_before(round);
-    std::vector<std::vector<Action>> actions(round);
+    for (int e = 0; e < st.parallel_envs; ++e)
+      if (refill(e)) active.push_back(e);
+    const std::size_t nslots = slots.size();
+    std::vector<std::vector<Observation>> obs_before(nslots);
+    std::vector<std::vector<Action>> actions(nslots);
+    std::vector<char> exploring(nslots, 0);
     while (!active.empty()) {
+      std::fill(exploring.begin(), exploring.end(), 0);
+      const double zeta = std::max(0.0, 1.0 - episodes / std::max(1.0, st.guidance_decay_episodes));
+      const double sigma = noise_std(episodes);
       // Batched inference over every agent of every running environment.
       const auto t_net = Clock::now();
       std::int64_t total = 0;
@@ -424,7 +489,38 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
                                                : action_rng.uniform(-1.0, 1.0);
             a[d] = static_cast<float>(std::clamp(v, -1.0, 1.0));
           }
+          if (credit.counterfactual && random_phase && !st.demo.enabled) a[0] = -1.0f;  // no bids: splits come from exploration
           ++row;
+        }
+        // Exploration of the split decision: with probability p per step one random agent bids
+        // (gate 1) with uniformly random split parameters.
+        Slot& se = slots[static_cast<std::size_t>(e)];
+        se.fork.reset();
+        // With explore_forks, the exploratory split is made on a copy of the environment while
+        // the episode has not split yet (so that C_{k-1} = C_0 is known); otherwise in the episode.
+        const bool can_explore = credit.explore_forks > 0 ? se.forks_left > 0 && se.splits == 0 && !se.pending
+                                                          : !se.explored;
+        if (credit.counterfactual && can_explore && !actions[e].empty() &&
+            action_rng.uniform01() < (random_phase ? credit.explore_warmup : explore_prob(episodes))) {
+          se.explored = true;
+          const std::size_t j = static_cast<std::size_t>(action_rng.below(actions[e].size()));
+          Action forked = actions[e][j];
+          Action& a = credit.explore_forks > 0 ? forked : actions[e][j];
+          if (credit.explore_forks > 0) {
+            --se.forks_left;
+          } else {
+            exploring[static_cast<std::size_t>(e)] = 1;
+          }
+          a[0] = 1.0f;
+          if (action_rng.uniform01() < credit.explore_neutral) {
+            // The oracle's family (docs/BENCHMARKS.md): arc-length midpoint, neutral time ratio,
+            // eta in {0, 0.15, 0.3}.
+            a[1] = a[2] = 0.0f;
+            a[3] = std::array<float, 3>{-1.0f, 0.5f, 1.0f}[action_rng.below(3)];
+          } else {
+            for (int d = 1; d < kActDim; ++d) a[d] = static_cast<float>(action_rng.uniform(-1.0, 1.0));
+          }
+          if (credit.explore_forks > 0) se.fork = std::make_pair(static_cast<int>(j), forked);
         }
       }
       sum.network_time += seconds_since(t_net);
@@ -465,6 +561,33 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       for (int k = 0; k < static_cast<int>(active.size()); ++k) {
         Slot& s = slots[active[k]];
         try {
+          // A second split makes the pending one's continuation C_k observable only on a copy.
+          if (credit.counterfactual && s.pending && s.env->elected(actions[active[k]]))
+            s.continuation = s.env->continue_without_splits();
+          s.fork_t.reset();
+          if (s.fork) {  // counterfactual exploration: the split on a copy, credited against C_0
+            ResplitEnv copy(*s.env);
+            std::vector<Action> only(static_cast<std::size_t>(copy.num_segments()), Action{-1.0f, 0.0f, 0.0f, -1.0f});
+            only[static_cast<std::size_t>(s.fork->first)] = s.fork->second;
+            if (copy.elected(only)) {
+              const StepResult fr = copy.step(only, zeta);
+              const Outcome o = copy.continue_without_splits();
+              Transition t;
+              t.obs = s.env->observations()[static_cast<std::size_t>(s.fork->first)];
+              t.action = s.fork->second;
+              t.next_obs = t.obs;
+              t.done = true;
+              const double c = cost(o);
+              t.reward = static_cast<float>(credit.saving * (s.c0 - c) / s.c0 + fr.split_reward);
+              s.fork_t = t;
+              const SplitParams sp = decode_action(t.action);
+              char row[256];
+              std::snprintf(row, sizeof row, "%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,2,%.4f,%.4f,%.0f,%d\n", episodes, s.instance,
+                            s.fork->first, s.env->num_segments(), s.env->iterations(), sp.spatial_ratio,
+                            sp.time_offset, sp.inflation, (s.c0 - c) / s.c0, fr.split_reward, c, o.success ? 1 : 0);
+              s.fork_row = row;
+            }
+          }
           s.last = s.env->step(actions[active[k]], zeta);
         } catch (...) {
           s.error = std::current_exception();
@@ -479,26 +602,65 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
         if (s.error) std::rethrow_exception(s.error);
         const StepResult& r = s.last;
         const auto& next = s.env->observations();
-        double mean_r = 0;
-        for (std::size_t j = 0; j < obs_before[e].size(); ++j) {
-          Transition t;
-          t.obs = obs_before[e][j];
-          t.action = actions[e][j];
-          t.reward = r.rewards[j];
-          t.next_obs = next[static_cast<std::size_t>(r.next_index[j])];
-          t.done = r.done;
-          buffer.push(t);
-          mean_r += r.rewards[j];
+        if (credit.counterfactual) {
+          auto finalize = [&](const Outcome& o) {
+            const double c = cost(o);
+            s.pending_t.reward = static_cast<float>(credit.saving * (s.c_prev - c) / s.c0 + s.pending_r_act);
+            char tail[96];
+            std::snprintf(tail, sizeof tail, ",%.4f,%.4f,%.0f,%d\n", (s.c_prev - c) / s.c0, s.pending_r_act, c,
+                          o.success ? 1 : 0);
+            split_log += s.pending_row + tail;
+            s.ret += s.pending_t.reward;
+            s.c_prev = c;
+            buffer.push(s.pending_t);
+            s.pending = false;
+          };
+          if (s.fork_t) {
+            buffer.push(*s.fork_t);
+            split_log += s.fork_row;
+          }
+          if (s.pending && s.continuation) finalize(*s.continuation);
+          s.continuation.reset();
+          for (std::size_t j = 0; j < obs_before[e].size(); ++j) {
+            Transition t;
+            t.obs = obs_before[e][j];
+            t.action = actions[e][j];
+            t.next_obs = next[static_cast<std::size_t>(r.next_index[j])];
+            t.done = true;
+            if (r.split && static_cast<int>(j) == *r.split) {
+              s.pending = true;
+              s.pending_t = t;
+              s.pending_r_act = r.split_reward;
+              const SplitParams sp = decode_action(t.action);
+              char row[160];
+              std::snprintf(row, sizeof row, "%d,%d,%zu,%zu,%d,%.3f,%.3f,%.3f,%d", episodes, s.instance, j,
+                            obs_before[e].size(), s.env->iterations() - st.env.decision_interval, sp.spatial_ratio,
+                            sp.time_offset, sp.inflation, exploring[static_cast<std::size_t>(e)] ? 1 : 0);
+              s.pending_row = row;
+            } else if (!(t.action[0] > st.env.gate_threshold) &&
+                       action_rng.uniform01() < credit.keep_no_split / static_cast<double>(obs_before[e].size())) {
+              buffer.push(t);  // reward 0: not splitting changes nothing
+            }
+          }
+          if (r.done && s.pending) finalize(s.env->outcome());
+        } else {
+          double mean_r = 0;
+          for (std::size_t j = 0; j < obs_before[e].size(); ++j) {
+            Transition t;
+            t.obs = obs_before[e][j];
+            t.action = actions[e][j];
+            t.reward = r.rewards[j];
+            t.next_obs = next[static_cast<std::size_t>(r.next_index[j])];
+            t.done = r.done;
+            buffer.push(t);
+            mean_r += r.rewards[j];
+          }
+          s.ret += mean_r / static_cast<double>(obs_before[e].size());
         }
-        s.ret += mean_r / static_cast<double>(obs_before[e].size());
         s.splits += r.split ? 1 : 0;
         if (r.done) {
-          batch.episodes += 1;
-          batch.successes += r.success ? 1 : 0;
-          batch.iterations += s.env->iterations();
-          batch.k_base += k_base[s.instance];
-          batch.reward += s.ret;
-          batch.splits += s.splits;
+          finish_episode(s);
+          if (refill(e)) still.push_back(e);
         } else {
           still.push_back(e);
         }
@@ -506,23 +668,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       active.swap(still);
 
     }
-    // Episodes solved within their first interval (before any decision) still count.
-    for (int e = 0; e < round; ++e) {
-      Slot& s = slots[e];
-      if (obs_before[e].empty()) {
-        batch.episodes += 1;
-        batch.successes += s.env->solver().info().status == SolverStatus::solved && s.env->solver().result().success;
-        batch.iterations += s.env->iterations();
-        batch.k_base += k_base[s.instance];
-      }
-      s.env.reset();
-    }
-    episodes += round;
     const bool last = episodes >= st.episodes;
-    if (episodes >= next_log || last) {
-      flush_log_row();
-      while (next_log <= episodes) next_log += st.log_every;
-    }
     if (episodes >= next_ckpt || last) {
       flush_log_row();
       save_all();

@@ -92,8 +92,16 @@ void CadmmSettings::validate() const {
 CadmmSolver::CadmmSolver(CadmmSettings settings) : impl_(std::make_unique<Impl>()) {
   settings.validate();
   impl_->st = settings;
-  const int automatic = tbb::task_arena::automatic;  // copy: the static member is not ODR-defined
-  impl_->arena = std::make_unique<tbb::task_arena>(settings.num_threads > 0 ? settings.num_threads : automatic);
+  impl_->arena = Impl::Arena(settings.num_threads);
+}
+CadmmSolver::CadmmSolver(const CadmmSolver& other) : impl_(std::make_unique<Impl>(*other.impl_)) {
+  Impl& I = *impl_;
+  I.dual_cache = Impl::copy_dual_cache(other.impl_->dual_cache);
+  for (std::size_t i = 0; i < I.corridors.size(); ++i) I.corridors[i].original = &I.problem.segments[i].corridor;
+}
+CadmmSolver& CadmmSolver::operator=(const CadmmSolver& other) {
+  if (this != &other) *this = CadmmSolver(other);
+  return *this;
 }
 CadmmSolver::~CadmmSolver() = default;
 CadmmSolver::CadmmSolver(CadmmSolver&&) noexcept = default;

@@ -192,6 +192,10 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
 
 }  // namespace
 
+std::shared_ptr<DualCache> CadmmSolver::Impl::copy_dual_cache(const std::shared_ptr<DualCache>& c) {
+  return c ? std::make_shared<DualCache>(*c) : nullptr;
+}
+
 bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& primal, Multipliers& lam) {
   const int n = N();
   if (n < 2) return false;

@@ -159,7 +159,21 @@ struct CadmmSolver::Impl {
   double Tc = 1.0;
   double v_radius = 0, a_radius = 0;  // scaled ball radii with the margins: Tc v_max (1 - m_v), Tc^2 a_max (1 - m_a)
   Vec3 origin = Vec3::Zero();  // world position of the internal frame's origin (the start point)
-  std::unique_ptr<tbb::task_arena> arena;
+  /// The solver's TBB arena; a copy of the solver gets its own arena of the same size.
+  struct Arena {
+    int threads = 0;  // tbb::task_arena::automatic when 0 or negative
+    std::unique_ptr<tbb::task_arena> p;
+    explicit Arena(int n = 0) : threads(n), p(std::make_unique<tbb::task_arena>(n > 0 ? n : automatic())) {}
+    Arena(const Arena& o) : Arena(o.threads) {}
+    Arena& operator=(const Arena& o) {
+      if (this != &o) *this = Arena(o.threads);
+      return *this;
+    }
+    Arena(Arena&&) noexcept = default;
+    Arena& operator=(Arena&&) noexcept = default;
+    static int automatic() { return tbb::task_arena::automatic; }  // by value: the static member is not ODR-defined
+  };
+  Arena arena;
   bool ready = false;
 
   int N() const { return static_cast<int>(models.size()); }
@@ -171,7 +185,7 @@ struct CadmmSolver::Impl {
       for (int i = 0; i < n; ++i) f(i);
       return;
     }
-    arena->execute([&] {
+    arena.p->execute([&] {
       tbb::parallel_for(tbb::blocked_range<int>(0, n, st.parallel_grain),
                         [&](const tbb::blocked_range<int>& r) {
                           for (int i = r.begin(); i < r.end(); ++i) f(i);
@@ -422,6 +436,8 @@ struct CadmmSolver::Impl {
   bool refine_multipliers(const Candidate& rebuilt, Candidate& primal, Multipliers& lam);
   std::vector<Mat33> returned_knots;  // set when a solve ends "solved" on the refinement's candidate
   std::shared_ptr<DualCache> dual_cache;  // the refinement's rows and multipliers (cadmm_dual.cpp)
+  /// Deep copy of dual_cache (a solver copy must not share its refinement state).
+  static std::shared_ptr<DualCache> copy_dual_cache(const std::shared_ptr<DualCache>& c);
   /// Trajectory through the given knots, world coordinates.
   Trajectory trajectory_through(const std::vector<Mat33>& knots) const;
 

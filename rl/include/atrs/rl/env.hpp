@@ -90,11 +90,19 @@ struct StepResult {
   std::vector<int> next_index;         ///< agent i's segment in the next observation (split: the
                                        ///< child with the larger residual)
   std::optional<int> split;            ///< the elected agent, if a split happened
+  double split_reward = 0;             ///< r_act of the elected agent (included in its reward)
   bool done = false;
   bool success = false;
 };
 
-/// One solver run on one problem instance, stepped by decisions.
+/// How an episode ends.
+struct Outcome {
+  int iterations = 0;
+  bool success = false;
+};
+
+/// One solver run on one problem instance, stepped by decisions. Copyable: a copy continues
+/// independently and exactly as the original would (counterfactual rollouts in training).
 class ResplitEnv {
  public:
   /// k_base: iterations the fixed structure needs on this instance (its cap if it fails).
@@ -110,10 +118,21 @@ class ResplitEnv {
   /// Applies the actions (one per current segment), runs one decision interval, returns rewards.
   /// `guidance_decay` is zeta(k) in [0, 1]. Throws std::invalid_argument on a size mismatch.
   StepResult step(const std::vector<Action>& actions, double guidance_decay = 0.0);
+  /// The agent step() would elect for these actions (eligibility and election as in step()), or
+  /// none. Throws std::invalid_argument on a size mismatch.
+  std::optional<int> elected(const std::vector<Action>& actions) const;
+  /// The episode's outcome if no split were made from now on, computed on a copy (this env is
+  /// unchanged). On a finished episode: its own outcome.
+  Outcome continue_without_splits() const;
+  /// Outcome so far (final once done()).
+  Outcome outcome() const;
 
  private:
   void observe();
   SplitParams resolve(int segment, const Action& a) const;
+  /// Election with the resolved parameters of the agents above the gate (params[j] set for those).
+  std::optional<int> elect_eligible(const std::vector<Action>& actions, std::vector<SplitParams>& params) const;
+  bool success_ = false;
   EnvSettings st_;
   CadmmSolver solver_;
   int k_base_ = 0;

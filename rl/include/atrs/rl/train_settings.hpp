@@ -39,12 +39,45 @@ struct DemoSettings {
   double bc_lr = 1e-3;             ///< their learning rate, > 0
 };
 
+/// Credit assignment of the split decision (docs/TRAINING.md, "Counterfactual credit").
+/// counterfactual = false: every agent's transition carries the env's per-step reward (the paper's
+/// reward, shared by all agents) and TD3 bootstraps as usual. counterfactual = true: the one
+/// decision that changes anything, the elected split, is credited with what it changed. Split k
+/// of an episode gets
+///   r = saving (C_{k-1} - C_k) / C_0 + r_act,
+/// C_k = the iterations of the episode if no split followed split k (measured: the run itself for
+/// the last split, a copy of the environment continued without splits for the earlier ones),
+/// C_0 = K_base, and a continuation that fails counts failure_factor x max_iterations. This is the
+/// n-step return to the episode's end of the difference reward against the no-split
+/// continuation, so the TD target needs no bootstrap (the transition is terminal). Agents that
+/// did not bid (gate <= threshold) did nothing: their transitions get reward 0, and keep_no_split
+/// of them per decision step (in expectation, at random) are stored so that the critics learn the
+/// value of not splitting without drowning the splits. Bids
+/// that lost the election are not stored (their action was not carried out).
+struct CreditSettings {
+  bool counterfactual = true;
+  double saving = 1.0;           ///< reward per fraction of C_0 saved, > 0
+  double failure_factor = 1.5;   ///< cost of a failed continuation in units of max_iterations, >= 1
+  double keep_no_split = 1.0;    ///< no-bid transitions stored per decision step (expected), in (0, 1000]
+  double explore_start = 0.2;    ///< probability per decision step of a forced random split
+  double explore_end = 0.02;     ///< ... annealed linearly to this at the last episode
+  double explore_warmup = 0.5;   ///< ... during the warm-up (no actor yet; gates are -1 otherwise)
+  int explore_forks = 0;         ///< > 0: exploratory splits are made on copies of the environment (at
+                                 ///< most this many per episode, before its first split) and credited
+                                 ///< against C_0; the episode itself follows the policy. 0: in the episode
+  double explore_neutral = 0.5;  ///< share of forced splits at the arc midpoint, neutral time ratio and
+                                 ///< eta in {0, 0.15, 0.3} (the rest: uniformly random parameters)
+};
+
 struct TrainSettings {
   Td3Settings td3;
   EnvSettings env;                 ///< env.solver holds the solver settings used in training
   DemoSettings demo;
+  CreditSettings credit;
   int episodes = 10000;            ///< training episodes
-  int parallel_envs = 8;           ///< environments stepped together per round (OpenMP), [1, 4096]
+  int parallel_envs = 8;           ///< environments stepped together (OpenMP, batched inference), [1, 4096]
+  int round_episodes = 64;         ///< episodes per round: slots are refilled within a round; interrupts
+                                   ///< and checkpoints take effect at round ends, [1, 10^6]
   double guidance_decay_episodes = 3000;  ///< zeta(k) = max(0, 1 - k / this): the guidance fades out
   std::uint64_t seed = 1;          ///< fixes instance order, exploration and network initialization
   int log_every = 20;              ///< episodes between log.csv rows, >= 1

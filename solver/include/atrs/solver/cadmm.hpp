@@ -238,6 +238,11 @@ class CadmmSolver {
   ~CadmmSolver();
   CadmmSolver(CadmmSolver&&) noexcept;
   CadmmSolver& operator=(CadmmSolver&&) noexcept;
+  /// A deep copy of the whole state (iterates, duals, penalties, refinement cache, history): the
+  /// copy continues exactly as the original would (same iterations, same result), independently.
+  /// Used for counterfactual rollouts ("what if this split had not been made").
+  CadmmSolver(const CadmmSolver& other);
+  CadmmSolver& operator=(const CadmmSolver& other);
 
   /// Validates (throws ProblemError / std::invalid_argument naming the field), builds and
   /// factorizes every segment, warm-starts the knots from the problem's front-end knots.
