@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Learning curves of an `atrs train` run (DIR/log.csv) as a PNG.
 
-Four panels against training episodes: success rate; iterations of the trained policy relative to
+Four panels against training episodes: success rate and splits per episode; iterations of the trained policy relative to
 the fixed structure on the same episodes (below 1 = fewer iterations than TOP); episode return;
 critic and actor losses. Rows are per logged batch of episodes (columns: docs/FORMATS.md).
 
@@ -50,6 +50,10 @@ def main():
     ax[0, 0].plot(ep, smooth(col("success_rate"), args.smooth), color="C0")
     ax[0, 0].set_ylabel("success rate")
     ax[0, 0].set_ylim(0, 1.02)
+    axs = ax[0, 0].twinx()  # what the policy does: splits per episode
+    axs.plot(ep, smooth(col("splits_mean"), args.smooth), color="C5", label="splits / episode")
+    axs.set_ylabel("splits per episode")
+    axs.legend(loc="lower right")
     ax[0, 1].plot(ep, col("iteration_ratio"), color="0.8", lw=0.8)
     ax[0, 1].plot(ep, smooth(col("iteration_ratio"), args.smooth), color="C1")
     ax[0, 1].axhline(1.0, color="k", ls="--", lw=0.8, label="fixed structure (TOP)")
@@ -57,7 +61,7 @@ def main():
     ax[0, 1].legend(loc="upper right")
     ax[1, 0].plot(ep, col("reward_mean"), color="0.8", lw=0.8)
     ax[1, 0].plot(ep, smooth(col("reward_mean"), args.smooth), color="C2")
-    ax[1, 0].set_ylabel("episode return")
+    ax[1, 0].set_ylabel("episode return (counterfactual credit: saving / K_base)")
     ax[1, 0].set_xlabel("episodes")
     ax[1, 1].semilogy(ep, [max(v, 1e-9) for v in col("critic_loss")], color="C3", label="critic loss")
     ax2 = ax[1, 1].twinx()

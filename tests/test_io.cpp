@@ -65,6 +65,9 @@ TEST_CASE("bad problem JSON names the field", "[io][errors]") {
                     Catch::Contains("problems[0].limits.v_max"));
   CHECK_THROWS_WITH(problem_set_from_json(broken([](auto& j) { j["problems"][0]["segments"][0]["corridor"][0] = {1, 0}; })),
                     Catch::Contains("problems[0].segments[0].corridor[0]"));
+  // An empty set is bad input too (plan, evaluate and train would have nothing to do).
+  CHECK_THROWS_WITH(problem_set_from_json(broken([](auto& j) { j["problems"] = nlohmann::json::array(); })),
+                    Catch::Contains("problems: the set is empty"));
 }
 
 TEST_CASE("solver settings JSON: defaults, round trip, unknown and bad fields", "[io]") {

@@ -295,12 +295,19 @@ TEST_CASE("training configuration: defaults file, round trip, bad fields named",
   CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"decision_interval": 0}})"), Catch::Contains("env.decision_interval"));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"demo": {"rule": {"key": 7}}})"), Catch::Contains("train.demo.rule.key"));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"td3": {"bc_alpha": -1}})"), Catch::Contains("train.td3.bc_alpha"));
-  // The config of the shipped policy: demonstrations, cloned, no actor step afterwards.
-  const TrainSettings demo = load_train_settings(ATRS_SOURCE_DIR "/configs/train_bc.json");
+  // The config of the shipped policy (scripts/train_policy.sh): the defaults with rule
+  // demonstrations as a warm start, then TD3 with counterfactual credit (actor steps from the start).
+  const TrainSettings demo = load_train_settings(ATRS_SOURCE_DIR "/configs/train_policy.json");
   CHECK(demo.demo.enabled);
   CHECK(demo.demo.rule.key == 2);
   CHECK(demo.demo.bc_steps > 0);
+  CHECK(demo.credit.counterfactual);
   CHECK(demo.td3.warmup_transitions <= demo.td3.buffer_size);
-  CHECK(demo.td3.actor_start_updates > 1000000);
+  CHECK(demo.td3.actor_start_updates == 0);
+  CHECK(demo.episodes == 10000);
+  TrainSettings expect;
+  expect.demo.enabled = true;
+  expect.td3.warmup_transitions = demo.td3.warmup_transitions;
+  CHECK(train_settings_to_json(demo) == train_settings_to_json(expect));  // nothing else differs
   CHECK(demo.td3.actor_lr == file.td3.actor_lr);
 }

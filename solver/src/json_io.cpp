@@ -274,6 +274,7 @@ std::vector<Problem> problem_set_from_json(const std::string& text) {
     fail("format", std::string("expected \"") + kProblemSetFormat + "\"");
   const json& arr = field(j, "problems", "");
   if (!arr.is_array()) fail("problems", "expected an array");
+  if (arr.empty()) fail("problems", "the set is empty (at least one problem is required)");
   if (arr.size() > static_cast<std::size_t>(kMaxProblems))
     fail("problems", std::to_string(arr.size()) + " problems, more than the cap of " + std::to_string(kMaxProblems));
   std::vector<Problem> out;

@@ -39,14 +39,17 @@ constexpr int kActDim = 4;
 using Observation = std::array<float, kObsDim>;
 using Action = std::array<float, kActDim>;
 
+/// Defaults re-derived for the certified stop (docs/BENCHMARKS.md, "Training"): with counterfactual
+/// credit a split earns the fraction of K_base it saves, so the split agent's immediate terms are
+/// small against that (a split must save 2 % of K_base to pay; eta = 0.3 costs 1.5 %).
 struct RewardWeights {
   double progress = 1.0;          ///< lambda1, per decade of max eps reduction
   double step = 0.05;             ///< lambda2, per decision step
   double iteration_bonus = 0.01;  ///< lambda3, per iteration saved against K_base
-  double split = 0.1;             ///< lambda4, per split
-  double balance = 0.1;           ///< lambda5, per decade of |Jbar_left - Jbar_right|
-  double inflation = 0.5;         ///< lambda6, per unit of eta
-  double guidance = 0.2;          ///< lambda7, consistency guidance weight
+  double split = 0.02;            ///< lambda4, per split
+  double balance = 0.01;          ///< lambda5, per decade of |Jbar_left - Jbar_right|
+  double inflation = 0.05;        ///< lambda6, per unit of eta
+  double guidance = 0.05;         ///< lambda7, consistency guidance weight
   double success = 5.0;           ///< R_conv
   double failure = 5.0;           ///< R_fail
 };

@@ -59,8 +59,8 @@ struct CreditSettings {
   double saving = 1.0;           ///< reward per fraction of C_0 saved, > 0
   double failure_factor = 1.5;   ///< cost of a failed continuation in units of max_iterations, >= 1
   double keep_no_split = 1.0;    ///< no-bid transitions stored per decision step (expected), in (0, 1000]
-  double explore_start = 0.2;    ///< probability per decision step of a forced random split
-  double explore_end = 0.02;     ///< ... annealed linearly to this at the last episode
+  double explore_start = 0.3;    ///< probability per decision step of a forced random split
+  double explore_end = 0.05;     ///< ... annealed linearly to this at the last episode
   double explore_warmup = 0.5;   ///< ... during the warm-up (no actor yet; gates are -1 otherwise)
   int explore_forks = 0;         ///< > 0: exploratory splits are made on copies of the environment (at
                                  ///< most this many per episode, before its first split) and credited

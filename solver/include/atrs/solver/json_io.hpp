@@ -56,7 +56,8 @@ std::string problem_to_json(const Problem& problem, int indent = -1);
 /// Parses and validates (atrs::validate) one problem object.
 Problem problem_from_json(const std::string& text);
 
-/// {"format": "atrs-problems/1", "problems": [...]}.
+/// {"format": "atrs-problems/1", "problems": [...]}. Reading refuses an empty "problems" array
+/// (JsonError naming `problems`): every consumer (plan, evaluate, train) needs at least one.
 std::string problem_set_to_json(const std::vector<Problem>& problems, int indent = -1);
 std::vector<Problem> problem_set_from_json(const std::string& text);
 std::vector<Problem> load_problem_set(const std::string& path);
