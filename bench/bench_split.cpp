@@ -6,6 +6,7 @@
 // instance, the fixed structure's iterations to the certified stop, and the best over every
 // segment and eta in {0, 0.15, 0.3} of one split at iteration AT (arc-length midpoint, neutral
 // time ratio), ADMM alone (CadmmSettings::admm_only(), the MDP's settings), cap 2000.
+//   atrs_bench_split presplit PROBLEMS.json [COUNT]   (TOP with one segment split at setup)
 //   atrs_bench_split null PROBLEMS.json [COUNT] [M]   (spread of TOP under tiny duration scalings)
 //   atrs_bench_split landscape PROBLEMS.json [COUNT] [AT]   (CSV: observation and ratio per split)
 //   atrs_bench_split oracle PROBLEMS.json [COUNT] [AT]   (ATRS_ORACLE_MAP=1: every segment x eta)
@@ -159,7 +160,49 @@ int run_null(const std::vector<Problem>& set, int count, int m) {
   return 0;
 }
 
+// Is a split costly in itself, or through its warm start? TOP on the problem as posed against TOP
+// on the same problem with segment i split at setup (knot at the midpoint of the front-end piece,
+// durations halved, same corridor): every segment of each instance, ratio of the iterations.
+int run_presplit(const std::vector<Problem>& set, int count) {
+  CadmmSettings st = CadmmSettings::admm_only();
+  if (const char* path = std::getenv("ATRS_SOLVER")) st = load_settings(path);
+  st.num_threads = 1;
+  auto iters = [&](const Problem& pb) {
+    const CadmmResult r = solve_problem(pb, st);
+    return r.success ? r.info.iterations : st.max_iterations;
+  };
+  double sum = 0;
+  int n = 0;
+  std::vector<double> all;
+  for (int i = 0; i < count; ++i) {
+    const Problem& pb = set[i];
+    const int top = iters(pb);
+    std::printf("| %d | %d | %d |", i, pb.num_segments(), top);
+    for (int seg = 0; seg < pb.num_segments(); ++seg) {
+      Problem q = pb;
+      const Eigen::Vector3d mid = 0.5 * (pb.knots[seg] + pb.knots[seg + 1]);
+      q.knots.insert(q.knots.begin() + seg + 1, mid);
+      q.segments[seg].duration *= 0.5;
+      q.segments.insert(q.segments.begin() + seg + 1, q.segments[seg]);
+      const double r = static_cast<double>(iters(q)) / top;
+      std::printf(" %.2f", r);
+      sum += r;
+      all.push_back(r);
+      ++n;
+    }
+    std::printf(" |\n");
+    std::fflush(stdout);
+  }
+  std::sort(all.begin(), all.end());
+  std::printf("\nsplit at setup: mean ratio %.3f, median %.3f over %d splits\n", sum / n, all[all.size() / 2], n);
+  return 0;
+}
+
 int main(int argc, char** argv) {
+  if (argc >= 3 && std::string(argv[1]) == "presplit") {
+    const auto set = load_problem_set(argv[2]);
+    return run_presplit(set, std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size())));
+  }
   if (argc >= 3 && std::string(argv[1]) == "null") {
     const auto set = load_problem_set(argv[2]);
     const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
