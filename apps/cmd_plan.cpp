@@ -1,8 +1,19 @@
-// atrs plan: solve one or all problems of a problem set with the fixed-structure CADMM solver.
-// Exit status: 0 every solve succeeded, 3 some solve ended without success, 2 bad input.
+// atrs plan: solve one or all problems of a problem set with the fixed-structure CADMM solver, or
+// (--map) plan start -> goal on the user's own point cloud (PLY): voxelize, front end, solve.
+// Exit status: 0 every solve succeeded, 3 some solve ended without success, 2 bad input (a start
+// or goal inside an obstacle included).
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
+#include "atrs/envgen/point_cloud.hpp"
+#ifdef ATRS_WITH_TORCH
+#include "atrs/planner.hpp"
+#endif
 #include "atrs/solver/cadmm.hpp"
 #include "atrs/solver/json_io.hpp"
 #include "commands.hpp"
@@ -18,7 +29,82 @@ struct PlanOptions {
   int index = -1;
   int threads = 0;
   std::string trace;
+  // --map mode
+  std::string map, start, goal, bounds, method = "top", policy;
+  double resolution = 0, robot_radius = 0.3, clearance = 0.5;
 };
+
+/// "x,y,z" (or N comma-separated numbers) -> values; throws naming the option.
+[[maybe_unused]] std::vector<double> parse_numbers(const std::string& text, std::size_t count, const std::string& option) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  for (std::string tok; std::getline(ss, tok, ',');) {
+    char* end = nullptr;
+    const double x = std::strtod(tok.c_str(), &end);
+    if (tok.empty() || end == tok.c_str() || *end != '\0' || !std::isfinite(x))
+      throw std::invalid_argument(option + ": '" + tok + "' is not a finite number");
+    v.push_back(x);
+  }
+  if (v.size() != count)
+    throw std::invalid_argument(option + ": expected " + std::to_string(count) + " comma-separated numbers, got " +
+                                std::to_string(v.size()));
+  return v;
+}
+
+int plan_on_map(const PlanOptions& o) {
+#ifndef ATRS_WITH_TORCH
+  (void)o;
+  throw std::invalid_argument("--map: this atrs was built without LibTorch (the planner library)");
+#else
+  if (o.start.empty() || o.goal.empty()) throw std::invalid_argument("--map: --start and --goal are required");
+  const auto s = parse_numbers(o.start, 3, "--start"), g = parse_numbers(o.goal, 3, "--goal");
+  State start, goal;
+  start.p = Eigen::Vector3d(s[0], s[1], s[2]);
+  goal.p = Eigen::Vector3d(g[0], g[1], g[2]);
+  PlannerOptions popt;
+  popt.method = planner_method_from_string(o.method);
+  popt.policy_path = o.policy;
+  popt.solver = o.config.empty() ? CadmmSettings{} : load_settings(o.config);
+  popt.threads = o.threads;
+  Planner planner(popt);  // validates the options and loads the policy before the map work
+  if (!o.out.empty()) check_writable_file(o.out, "--out");
+  const envgen::PointCloud cloud = envgen::read_ply(o.map);
+  envgen::VoxelizeSettings vs;
+  vs.resolution = o.resolution > 0 ? o.resolution : cloud.resolution.value_or(0.25);
+  if (!o.bounds.empty()) {
+    const auto b = parse_numbers(o.bounds, 6, "--bounds");
+    vs.bounds = envgen::Bounds{Eigen::Vector3d(b[0], b[1], b[2]), Eigen::Vector3d(b[3], b[4], b[5])};
+  }
+  vs.keep_inside = {start.p, goal.p};
+  const envgen::VoxelMap raw = envgen::voxelize(cloud, vs);
+  std::printf("map %s: %zu points -> %d x %d x %d voxels of %.3g m, %.1f %% occupied\n", o.map.c_str(),
+              cloud.points.size(), raw.nx(), raw.ny(), raw.nz(), raw.resolution(), 100.0 * raw.density());
+  for (const auto& [name, p] : {std::pair<const char*, Eigen::Vector3d>{"--start", start.p}, {"--goal", goal.p}}) {
+    if (!raw.contains(p))
+      throw std::invalid_argument(std::string(name) + ": lies outside the map's bounds");
+    if (raw.occupied_at(p)) throw std::invalid_argument(std::string(name) + ": lies inside an obstacle of the map");
+  }
+  const PlanningMap pm = PlanningMap::from_raw(raw, o.robot_radius, o.clearance);
+  const MapPlanResult r = planner.plan(pm, start, goal);
+  const FrontEndResult& fe = r.front_end;
+  if (fe.status == FrontEndStatus::start_blocked)
+    throw std::invalid_argument("--start: within --robot-radius of an obstacle (no free voxel nearby)");
+  if (fe.status == FrontEndStatus::goal_blocked)
+    throw std::invalid_argument("--goal: within --robot-radius of an obstacle");
+  std::printf("front end: %s, %zu path points, %d segments (A* %.1f ms, corridors %.1f ms)%s%s\n",
+              to_string(fe.status), fe.path.size(), fe.problem.num_segments(), fe.astar_ms, fe.corridor_ms,
+              fe.message.empty() ? "" : ": ", fe.message.c_str());
+  if (fe.status != FrontEndStatus::ok) return 3;
+  const PlanResult& p = r.plan;
+  std::printf("plan: method %s, status %s, success %s, %d iterations, %d splits, %.2f ms (inference %.2f ms)\n",
+              to_string(popt.method), to_string(p.status), p.success ? "yes" : "no", p.iterations, p.num_splits,
+              p.total_ms, p.inference_ms);
+  std::printf("  trajectory: %d segments, duration %.3f s, energy %.6g; feasibility: %s\n", p.trajectory.num_segments(),
+              p.trajectory.total_duration(), p.trajectory.energy(), p.feasibility.to_string().c_str());
+  if (!o.out.empty()) write_trajectory_json(o.out, p.trajectory);
+  return r.success ? 0 : 3;
+#endif
+}
 
 /// Solves with the step-wise API, recording the residuals of every iteration (CSV).
 CadmmResult solve_traced(const Problem& pb, const CadmmSettings& st, std::string* csv) {
@@ -54,15 +140,27 @@ void print_result(int index, const Problem& pb, const CadmmResult& r) {
 
 Command register_plan(CLI::App& app) {
   auto opt = std::make_shared<PlanOptions>();
-  app.add_option("-p,--problem,--problems,problems", opt->problems, "Problem set (atrs-problems/1 JSON)")
-      ->required()
-      ->check(CLI::ExistingFile);
+  auto* problems = app.add_option("-p,--problem,--problems,problems", opt->problems, "Problem set (atrs-problems/1 JSON)")
+                       ->check(CLI::ExistingFile);
+  auto* map = app.add_option("--map", opt->map, "Plan start -> goal on this point cloud (PLY: ascii or binary) instead")
+                  ->check(CLI::ExistingFile);
+  problems->excludes(map);
+  app.add_option("--start", opt->start, "With --map: start position x,y,z (at rest)");
+  app.add_option("--goal", opt->goal, "With --map: goal position x,y,z (at rest)");
+  app.add_option("--resolution", opt->resolution, "With --map: voxel edge (m; default: the file's atrs comment, else 0.25)");
+  app.add_option("--bounds", opt->bounds, "With --map: grid bounds x0,y0,z0,x1,y1,z1 (default: the file's, else the cloud's box)");
+  app.add_option("--robot-radius", opt->robot_radius, "With --map: obstacle inflation (m)")->check(CLI::NonNegativeNumber);
+  app.add_option("--clearance", opt->clearance, "With --map: extra clearance A* prefers (m)")->check(CLI::NonNegativeNumber);
+  app.add_option("--method", opt->method, "With --map: top, heuristic or atrs (needs --policy)");
+  app.add_option("--policy", opt->policy, "With --map: TorchScript policy for --method atrs");
   app.add_option("-i,--index", opt->index, "Solve only this problem (default: all)");
   app.add_option("-c,--config", opt->config, "Solver settings JSON (default: built-in defaults)")->check(CLI::ExistingFile);
   app.add_option("-o,--out", opt->out, "Write the trajectory of the (last) solved problem as JSON");
   app.add_option("--trace", opt->trace, "Write the residuals of every iteration of the (last) problem as CSV");
   app.add_option("-t,--threads", opt->threads, "Worker threads (0 = all)")->check(CLI::NonNegativeNumber);
   return [opt]() {
+    if (!opt->map.empty()) return plan_on_map(*opt);
+    if (opt->problems.empty()) throw std::invalid_argument("--problems: a problem set (or --map) is required");
     CadmmSettings settings = opt->config.empty() ? CadmmSettings{} : load_settings(opt->config);
     settings.num_threads = opt->threads;
     const std::vector<Problem> problems = load_problem_set(opt->problems);

@@ -8,7 +8,8 @@ add_library(atrs_envgen
   src/maps.cpp
   src/astar.cpp
   src/corridor.cpp
-  src/generator.cpp)
+  src/generator.cpp
+  src/point_cloud.cpp)
 add_library(atrs::envgen ALIAS atrs_envgen)
 target_include_directories(atrs_envgen PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -45,6 +45,7 @@ install(FILES
   ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/corridor.hpp
   ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/maps.hpp
   ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/voxel_map.hpp
+  ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/point_cloud.hpp
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/atrs/envgen)
 
 set(ATRS_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/atrs)

@@ -281,3 +281,49 @@ CATCH_TEST_CASE("atrs evaluate is deterministic: identical results files apart f
   CATCH_CHECK(slurp(dir / "a" / "convergence.csv") == slurp(dir / "b" / "convergence.csv"));
   fs::remove_all(dir);
 }
+
+CATCH_TEST_CASE("atrs plan --map: a generated map's point cloud round-trips into the same plan", "[cli][ply]") {
+  // generate --map-out writes the map as a PLY cloud; planning on that cloud between a generated
+  // instance's start and goal must rebuild the same front end (same segment count) and solve as
+  // the instance does. A start inside an obstacle is bad input naming --start.
+  const fs::path dir = fs::temp_directory_path() / ("atrs_cli_ply_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string set = (dir / "a.json").string(), cloud = (dir / "a.ply").string();
+  CATCH_REQUIRE(run("generate --map forest --length short --count 2 --seed 31 --out " + set + " --map-out " + cloud) == 0);
+  const auto problems = atrs::load_problem_set(set);
+  auto xyz = [](const Eigen::Vector3d& p) {
+    char b[96];
+    std::snprintf(b, sizeof b, "%.6f,%.6f,%.6f", p.x(), p.y(), p.z());
+    return std::string(b);
+  };
+  for (int i = 0; i < 2; ++i) {
+    const auto& pb = problems[static_cast<std::size_t>(i)];
+    const std::string traj = (dir / ("t" + std::to_string(i) + ".json")).string();
+    CATCH_CHECK(run("plan --map " + cloud + " --start " + xyz(pb.start.p) + " --goal " + xyz(pb.goal.p) + " --out " +
+                    traj) == 0);
+    const auto j = nlohmann::json::parse(slurp(traj));
+    CATCH_CHECK(j.at("segments").size() == static_cast<std::size_t>(pb.num_segments()));
+    CATCH_CHECK(run("plan --problems " + set + " --index " + std::to_string(i)) == 0);
+  }
+  // An obstacle point: the centre of an occupied voxel of the cloud itself.
+  std::ifstream f(cloud, std::ios::binary);
+  std::string line;
+  while (std::getline(f, line) && line != "end_header") {
+  }
+  float p[3];
+  f.read(reinterpret_cast<char*>(p), sizeof p);
+  CATCH_REQUIRE(f);
+  const Eigen::Vector3d inside(p[0], p[1], p[2]);
+  const std::string cmd = std::string(ATRS_BINARY) + " plan --map " + cloud + " --start " + xyz(inside) + " --goal " +
+                          xyz(problems[0].goal.p) + " 2>&1";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  CATCH_REQUIRE(pipe);
+  std::string out;
+  char buf[512];
+  while (fgets(buf, sizeof buf, pipe)) out += buf;
+  const int rc = pclose(pipe);
+  CATCH_CHECK(WEXITSTATUS(rc) == 2);
+  CATCH_CHECK_THAT(out, Catch::Contains("--start: lies inside an obstacle"));
+  fs::remove_all(dir);
+}

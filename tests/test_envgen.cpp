@@ -222,3 +222,111 @@ TEST_CASE("the fixed-structure solver on 50 short Map A instances at density 0.2
   CAPTURE(ok);
   CHECK(ok >= 48);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Point clouds (PLY) and voxelization: the user's own map.
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "atrs/envgen/maps.hpp"
+#include "atrs/envgen/point_cloud.hpp"
+
+namespace {
+
+std::filesystem::path cloud_dir() {
+  const auto d = std::filesystem::temp_directory_path() / ("atrs_clouds_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(d);
+  return d;
+}
+
+}  // namespace
+
+TEST_CASE("write_ply then read_ply and voxelize rebuild the map voxel for voxel", "[envgen][ply]") {
+  MapSettings ms;
+  ms.kind = MapKind::perlin;
+  ms.size = Eigen::Vector3d(30, 20, 4);
+  ms.density = 0.2;
+  ms.seed = 5;
+  const VoxelMap map = make_map(ms);
+  REQUIRE(map.count_occupied() > 100);
+  const auto path = (cloud_dir() / "m.ply").string();
+  map.write_ply(path);
+  const PointCloud cloud = read_ply(path);
+  CHECK(static_cast<long>(cloud.points.size()) == map.count_occupied());
+  REQUIRE(cloud.bounds);
+  REQUIRE(cloud.resolution);
+  CHECK(*cloud.resolution == map.resolution());
+  VoxelizeSettings vs;
+  vs.resolution = *cloud.resolution;
+  const VoxelMap back = voxelize(cloud, vs);
+  CHECK(back.nx() == map.nx());
+  CHECK(back.ny() == map.ny());
+  CHECK(back.nz() == map.nz());
+  CHECK(back.origin().isApprox(map.origin()));
+  CHECK(back.cells() == map.cells());
+  // Without the bounds comment the default box is the cloud's (snapped to the grid): the occupied
+  // voxels land on the same world positions.
+  PointCloud bare = cloud;
+  bare.bounds.reset();
+  const VoxelMap boxed = voxelize(bare, vs);
+  long same = 0;
+  for (long idx = 0; idx < boxed.size(); ++idx)
+    if (boxed.occupied(idx)) same += map.occupied_at(boxed.center(idx)) ? 1 : 0;
+  CHECK(same == map.count_occupied());
+  CHECK(boxed.count_occupied() == map.count_occupied());
+}
+
+TEST_CASE("read_ply: ascii with extra properties and faces, big-endian doubles", "[envgen][ply]") {
+  const auto dir = cloud_dir();
+  {
+    std::ofstream f(dir / "a.ply");
+    f << "ply\nformat ascii 1.0\ncomment exported by a tool\nelement vertex 3\nproperty float x\nproperty float y\n"
+         "property float z\nproperty float nx\nproperty uchar red\nelement face 1\nproperty list uchar int vertex_indices\n"
+         "end_header\n1.5 2 3 0 255\n-4 5.25 6 1 0\n7 8 9e-1 0 12\n3 0 1 2\n";
+  }
+  const PointCloud a = read_ply((dir / "a.ply").string());
+  REQUIRE(a.points.size() == 3);
+  CHECK(a.points[0] == Eigen::Vector3d(1.5, 2, 3));
+  CHECK(a.points[1] == Eigen::Vector3d(-4, 5.25, 6));
+  CHECK(a.points[2] == Eigen::Vector3d(7, 8, 0.9));
+  CHECK_FALSE(a.bounds);
+  {
+    std::ofstream f(dir / "b.ply", std::ios::binary);
+    f << "ply\r\nformat binary_big_endian 1.0\r\nelement vertex 2\r\nproperty int id\r\nproperty double x\r\n"
+         "property double y\r\nproperty double z\r\nend_header\r\n";
+    auto put = [&](const void* p, int n) {
+      char b[8];
+      std::memcpy(b, p, static_cast<std::size_t>(n));
+      std::reverse(b, b + n);
+      f.write(b, n);
+    };
+    for (int k = 0; k < 2; ++k) {
+      const int id = k;
+      put(&id, 4);
+      for (double v : {0.125 + k, -2.5, 1e3}) put(&v, 8);
+    }
+  }
+  const PointCloud b = read_ply((dir / "b.ply").string());
+  REQUIRE(b.points.size() == 2);
+  CHECK(b.points[1] == Eigen::Vector3d(1.125, -2.5, 1e3));
+  // Voxelization: the default box holds the points and the points to keep inside.
+  VoxelizeSettings vs;
+  vs.resolution = 0.5;
+  vs.keep_inside = {Eigen::Vector3d(10, 10, 10)};
+  const VoxelMap m = voxelize(a, vs);
+  CHECK(m.count_occupied() == 3);
+  for (const auto& p : a.points) CHECK(m.occupied_at(p));
+  CHECK(m.contains(Eigen::Vector3d(10, 10, 10)));
+  CHECK_FALSE(m.occupied_at(Eigen::Vector3d(10, 10, 10)));
+  vs.resolution = 0.001;
+  CHECK_THROWS_WITH(voxelize(a, vs), Catch::Contains("resolution"));
+  vs.resolution = 0.5;
+  vs.bounds = Bounds{Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(-1, 1, 1)};
+  CHECK_THROWS_WITH(voxelize(a, vs), Catch::Contains("bounds"));
+  std::filesystem::remove_all(dir);
+}

@@ -91,8 +91,13 @@ void VoxelMap::write_ply(const std::string& path) const {
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) throw std::runtime_error(path + ": cannot open for writing");
+    const Eigen::Vector3d hi = upper();
+    out.precision(17);
+    // The bounds line lets read_ply + voxelize rebuild this grid voxel for voxel.
     out << "ply\nformat binary_little_endian 1.0\ncomment atrs voxel map, occupied voxel centres, resolution "
-        << res_ << "\nelement vertex " << n << "\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+        << res_ << "\ncomment atrs bounds " << origin_.x() << ' ' << origin_.y() << ' ' << origin_.z() << ' ' << hi.x()
+        << ' ' << hi.y() << ' ' << hi.z() << "\nelement vertex " << n
+        << "\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
     std::vector<char> buf;
     buf.reserve(1 << 20);
     auto put = [&](float f) {

@@ -53,7 +53,8 @@ class VoxelMap {
   /// True if the straight segment a-b stays in free voxels (sampled every resolution/4).
   bool segment_free(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const;
 
-  /// Binary little-endian PLY point cloud of the occupied voxel centres (float x, y, z).
+  /// Binary little-endian PLY point cloud of the occupied voxel centres (float x, y, z), with
+  /// `comment atrs ... resolution R` and `comment atrs bounds x0 y0 z0 x1 y1 z1` (point_cloud.hpp).
   void write_ply(const std::string& path) const;
 
  private:

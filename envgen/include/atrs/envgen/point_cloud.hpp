@@ -1,0 +1,53 @@
+#pragma once
+// Planning on the user's own map: a point cloud (PLY) voxelized into an occupancy grid.
+//
+// PLY as users have it: `format ascii 1.0`, `binary_little_endian 1.0` or `binary_big_endian 1.0`
+// (what `atrs generate --map-out` writes, and what PCL and Open3D export). The `vertex` element
+// must have float or double properties x, y and z; its other properties (normals, colours,
+// intensity, of any PLY scalar type) and any other element after it (faces, edges) are skipped.
+// List properties are allowed on elements other than `vertex`, in ASCII files only.
+//
+// Voxelization: a voxel is occupied when a point lies in it. The grid's bounds are, in order of
+// precedence: the caller's; the `comment atrs bounds x0 y0 z0 x1 y1 z1` line that `--map-out`
+// writes (so a generated map comes back voxel for voxel); or the points' bounding box grown by
+// half a voxel and snapped outward to the resolution, united with the optional points to keep
+// inside (start and goal). Outside the grid counts as occupied (VoxelMap::occupied_at).
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "atrs/envgen/voxel_map.hpp"
+
+namespace atrs::envgen {
+
+/// Axis-aligned box [lo, hi].
+struct Bounds {
+  Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Zero();
+};
+
+struct PointCloud {
+  std::vector<Eigen::Vector3d> points;
+  std::optional<Bounds> bounds;       ///< from a `comment atrs bounds ...` header line, if any
+  std::optional<double> resolution;   ///< from `comment atrs ... resolution R`, if any
+};
+
+/// Reads the vertices of a PLY file. Throws std::invalid_argument naming the file and what is
+/// wrong: not a PLY file, an unsupported format or property type, no vertex element or no x/y/z,
+/// a truncated body, a non-finite coordinate (naming the vertex), or no points at all.
+PointCloud read_ply(const std::string& path);
+
+struct VoxelizeSettings {
+  double resolution = 0.25;              ///< voxel edge (m), in [0.01, 10]
+  std::optional<Bounds> bounds;          ///< grid bounds; default: see the header
+  std::vector<Eigen::Vector3d> keep_inside;  ///< points the default bounds must contain (start, goal)
+  long max_voxels = 400'000'000;         ///< refused above this (memory: one byte per voxel)
+};
+
+/// Occupancy grid of the cloud. Points outside explicit bounds are ignored. Throws
+/// std::invalid_argument naming the setting (resolution, bounds, the voxel cap).
+VoxelMap voxelize(const PointCloud& cloud, const VoxelizeSettings& settings = {});
+
+}  // namespace atrs::envgen

@@ -1,0 +1,279 @@
+#include "atrs/envgen/point_cloud.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <stdexcept>
+
+namespace atrs::envgen {
+
+namespace {
+
+enum class Format { ascii, little, big };
+
+struct Property {
+  std::string name, type;
+  int size = 0;          // bytes of a scalar property
+  bool list = false;     // list property (ASCII only)
+};
+
+struct Element {
+  std::string name;
+  long long count = 0;
+  std::vector<Property> props;
+};
+
+int type_size(const std::string& t) {
+  if (t == "char" || t == "int8" || t == "uchar" || t == "uint8") return 1;
+  if (t == "short" || t == "int16" || t == "ushort" || t == "uint16") return 2;
+  if (t == "int" || t == "int32" || t == "uint" || t == "uint32" || t == "float" || t == "float32") return 4;
+  if (t == "double" || t == "float64") return 8;
+  return 0;
+}
+
+constexpr long long kMaxVertices = 1'000'000'000;
+
+}  // namespace
+
+PointCloud read_ply(const std::string& path) {
+  auto fail = [&](const std::string& why) -> void { throw std::invalid_argument(path + ": " + why); };
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail("cannot open the file");
+  const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (data.empty()) fail("empty file, not a PLY point cloud");
+
+  // Header: lines up to "end_header".
+  std::size_t pos = 0;
+  auto next_line = [&](std::string& line) {
+    if (pos >= data.size()) return false;
+    const std::size_t nl = data.find('\n', pos);
+    const std::size_t end = nl == std::string::npos ? data.size() : nl;
+    line = data.substr(pos, end - pos);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    pos = nl == std::string::npos ? data.size() : nl + 1;
+    return true;
+  };
+  std::string line;
+  if (!next_line(line) || line != "ply") fail("not a PLY file (the first line must be 'ply')");
+  PointCloud cloud;
+  Format format = Format::ascii;
+  bool have_format = false, ended = false;
+  std::vector<Element> elements;
+  int line_no = 1;
+  while (next_line(line)) {
+    ++line_no;
+    std::istringstream ls(line);
+    std::string word;
+    ls >> word;
+    const std::string where = "header line " + std::to_string(line_no);
+    if (word == "end_header") {
+      ended = true;
+      break;
+    }
+    if (word.empty() || word == "obj_info") continue;
+    if (word == "comment") {
+      std::string tag;
+      ls >> tag;
+      if (tag != "atrs") continue;
+      for (std::string key; ls >> key;) {
+        if (key == "bounds") {
+          Bounds b;
+          if (!(ls >> b.lo.x() >> b.lo.y() >> b.lo.z() >> b.hi.x() >> b.hi.y() >> b.hi.z()) ||
+              !(b.hi.array() > b.lo.array()).all() || !b.lo.allFinite() || !b.hi.allFinite())
+            fail(where + ": 'comment atrs bounds' needs six finite numbers x0 y0 z0 x1 y1 z1 with x1 > x0, ...");
+          cloud.bounds = b;
+        } else if (key == "resolution") {
+          double r = 0;
+          if (!(ls >> r) || !(r > 0) || !std::isfinite(r)) fail(where + ": 'resolution' needs a positive number");
+          cloud.resolution = r;
+        }
+      }
+      continue;
+    }
+    if (word == "format") {
+      std::string f, version;
+      ls >> f >> version;
+      if (f == "ascii") format = Format::ascii;
+      else if (f == "binary_little_endian") format = Format::little;
+      else if (f == "binary_big_endian") format = Format::big;
+      else fail(where + ": unknown format '" + f + "' (ascii, binary_little_endian, binary_big_endian)");
+      have_format = true;
+      continue;
+    }
+    if (word == "element") {
+      Element e;
+      if (!(ls >> e.name >> e.count) || e.count < 0) fail(where + ": 'element NAME COUNT' expected");
+      if (e.name == "vertex" && e.count > kMaxVertices)
+        fail(where + ": " + std::to_string(e.count) + " vertices, more than the cap of " + std::to_string(kMaxVertices));
+      elements.push_back(e);
+      continue;
+    }
+    if (word == "property") {
+      if (elements.empty()) fail(where + ": property before any element");
+      Property p;
+      ls >> p.type;
+      if (p.type == "list") {
+        std::string count_type, item_type;
+        ls >> count_type >> item_type >> p.name;
+        if (!type_size(count_type) || !type_size(item_type)) fail(where + ": unknown list property type");
+        p.list = true;
+      } else {
+        ls >> p.name;
+        p.size = type_size(p.type);
+        if (!p.size) fail(where + ": unknown property type '" + p.type + "'");
+      }
+      if (p.name.empty()) fail(where + ": property without a name");
+      elements.back().props.push_back(p);
+      continue;
+    }
+    fail(where + ": unexpected '" + word + "'");
+  }
+  if (!ended) fail("truncated header (no 'end_header' line)");
+  if (!have_format) fail("the header has no 'format' line");
+  auto vit = std::find_if(elements.begin(), elements.end(), [](const Element& e) { return e.name == "vertex"; });
+  if (vit == elements.end()) fail("no 'vertex' element: not a point cloud");
+  int ix = -1, iy = -1, iz = -1;
+  for (int k = 0; k < static_cast<int>(vit->props.size()); ++k) {
+    const Property& p = vit->props[static_cast<std::size_t>(k)];
+    if (p.name == "x") ix = k;
+    if (p.name == "y") iy = k;
+    if (p.name == "z") iz = k;
+  }
+  if (ix < 0 || iy < 0 || iz < 0) fail("the vertex element needs properties x, y and z");
+  for (int k : {ix, iy, iz}) {
+    const Property& p = vit->props[static_cast<std::size_t>(k)];
+    if (p.list || (p.type != "float" && p.type != "float32" && p.type != "double" && p.type != "float64"))
+      fail("vertex property " + p.name + " must be float or double (it is " + p.type + ")");
+  }
+  if (vit->count == 0) fail("the cloud has no points (element vertex 0)");
+  cloud.points.reserve(static_cast<std::size_t>(vit->count));
+  auto check = [&](const Eigen::Vector3d& v, long long k) {
+    if (!v.allFinite()) fail("vertex " + std::to_string(k) + ": non-finite coordinate (NaN or infinity)");
+  };
+
+  if (format == Format::ascii) {
+    // Elements before the vertices: skip their lines.
+    for (auto e = elements.begin(); e != vit; ++e)
+      for (long long k = 0; k < e->count; ++k)
+        if (!next_line(line)) fail("truncated: element " + e->name + " has fewer than " + std::to_string(e->count) + " lines");
+    for (long long k = 0; k < vit->count; ++k) {
+      if (!next_line(line))
+        fail("truncated: " + std::to_string(vit->count) + " vertices declared, " + std::to_string(k) + " found");
+      std::istringstream ls(line);
+      Eigen::Vector3d v;
+      for (int j = 0; j < static_cast<int>(vit->props.size()); ++j) {
+        const Property& p = vit->props[static_cast<std::size_t>(j)];
+        std::string tok;
+        if (p.list) {
+          long n = 0;
+          if (!(ls >> n) || n < 0) fail("vertex " + std::to_string(k) + ": bad list count");
+          for (long q = 0; q < n; ++q) ls >> tok;
+          continue;
+        }
+        if (!(ls >> tok)) fail("vertex " + std::to_string(k) + ": fewer values than properties");
+        if (j == ix || j == iy || j == iz) {
+          char* end = nullptr;
+          const double val = std::strtod(tok.c_str(), &end);
+          if (end == tok.c_str() || *end != '\0') fail("vertex " + std::to_string(k) + ": '" + tok + "' is not a number");
+          (j == ix ? v.x() : j == iy ? v.y() : v.z()) = val;
+        }
+      }
+      check(v, k);
+      cloud.points.push_back(v);
+    }
+    return cloud;
+  }
+
+  // Binary: every element before the vertices must have fixed-size properties.
+  for (auto e = elements.begin(); e <= vit; ++e)
+    for (const Property& p : e->props)
+      if (p.list) fail("binary element " + e->name + " has a list property before the vertices (not supported)");
+  auto stride = [](const Element& e) {
+    long long s = 0;
+    for (const Property& p : e.props) s += p.size;
+    return s;
+  };
+  long long skip = 0;
+  for (auto e = elements.begin(); e != vit; ++e) skip += stride(*e) * e->count;
+  const long long vs = stride(*vit);
+  const long long need = skip + vs * vit->count;
+  const long long have = static_cast<long long>(data.size() - pos);
+  if (have < need)
+    fail("truncated: " + std::to_string(vit->count) + " vertices of " + std::to_string(vs) + " bytes need " +
+         std::to_string(need) + " bytes after the header, the file has " + std::to_string(have));
+  std::vector<long long> offset(vit->props.size());
+  long long o = 0;
+  for (std::size_t j = 0; j < vit->props.size(); ++j) offset[j] = o, o += vit->props[j].size;
+  const bool swap = format == Format::big;
+  auto read_scalar = [&](const char* p, const Property& prop) {
+    char b[8];
+    std::memcpy(b, p, static_cast<std::size_t>(prop.size));
+    if (swap) std::reverse(b, b + prop.size);
+    if (prop.size == 4) {
+      float f;
+      std::memcpy(&f, b, 4);
+      return static_cast<double>(f);
+    }
+    double d;
+    std::memcpy(&d, b, 8);
+    return d;
+  };
+  const char* base = data.data() + pos + skip;
+  for (long long k = 0; k < vit->count; ++k) {
+    const char* row = base + k * vs;
+    const Eigen::Vector3d v(read_scalar(row + offset[static_cast<std::size_t>(ix)], vit->props[static_cast<std::size_t>(ix)]),
+                            read_scalar(row + offset[static_cast<std::size_t>(iy)], vit->props[static_cast<std::size_t>(iy)]),
+                            read_scalar(row + offset[static_cast<std::size_t>(iz)], vit->props[static_cast<std::size_t>(iz)]));
+    check(v, k);
+    cloud.points.push_back(v);
+  }
+  return cloud;
+}
+
+VoxelMap voxelize(const PointCloud& cloud, const VoxelizeSettings& st) {
+  const double res = st.resolution;
+  if (!(res >= 0.01 && res <= 10)) throw std::invalid_argument("resolution: must be in [0.01, 10] m");
+  Bounds b;
+  if (st.bounds || cloud.bounds) {
+    b = st.bounds ? *st.bounds : *cloud.bounds;
+    if (!b.lo.allFinite() || !b.hi.allFinite() || !(b.hi.array() > b.lo.array()).all())
+      throw std::invalid_argument("bounds: need x0 < x1, y0 < y1, z0 < z1, all finite");
+  } else {
+    if (cloud.points.empty()) throw std::invalid_argument("bounds: an empty cloud needs explicit bounds");
+    b.lo = b.hi = cloud.points.front();
+    for (const auto& p : cloud.points) b.lo = b.lo.cwiseMin(p), b.hi = b.hi.cwiseMax(p);
+    b.lo.array() -= 0.5 * res;
+    b.hi.array() += 0.5 * res;
+    for (const auto& p : st.keep_inside) {
+      b.lo = b.lo.cwiseMin(p - Eigen::Vector3d::Constant(res));
+      b.hi = b.hi.cwiseMax(p + Eigen::Vector3d::Constant(res));
+    }
+    // Snap outward to the resolution grid (with a little slack for float32 coordinates).
+    for (int d = 0; d < 3; ++d) {
+      b.lo[d] = std::floor(b.lo[d] / res + 1e-6) * res;
+      b.hi[d] = std::ceil(b.hi[d] / res - 1e-6) * res;
+    }
+  }
+  Eigen::Vector3i n;
+  for (int d = 0; d < 3; ++d) {
+    const double cells = (b.hi[d] - b.lo[d]) / res;
+    if (!(cells < 1e7)) throw std::invalid_argument("bounds: too many voxels along one axis at this resolution");
+    n[d] = std::max(1, static_cast<int>(std::ceil(cells - 1e-6)));
+  }
+  const long long total = static_cast<long long>(n.x()) * n.y() * n.z();
+  if (total > st.max_voxels)
+    throw std::invalid_argument("resolution: the grid would have " + std::to_string(total) + " voxels, more than " +
+                                std::to_string(st.max_voxels) + " (coarser resolution or smaller bounds)");
+  VoxelMap map(b.lo, res, n.x(), n.y(), n.z());
+  for (const auto& p : cloud.points) {
+    const Eigen::Vector3i v = map.voxel_of(p);
+    if (map.in_bounds(v.x(), v.y(), v.z())) map.set(v.x(), v.y(), v.z(), true);
+  }
+  return map;
+}
+
+}  // namespace atrs::envgen
