@@ -15,6 +15,7 @@ option(ATRS_BUILD_TESTS "Build the Catch2 test suite" ON)
 option(ATRS_BUILD_BENCHMARKS "Build the benchmarks" ON)
 option(ATRS_NATIVE "Compile with -march=native (not portable across machines)" OFF)
 option(ATRS_WITH_TORCH "Build the LibTorch parts (networks, training, export)" ON)
+option(ATRS_BUILD_PYTHON "Build the Python module atrs (pybind11; needs ATRS_WITH_TORCH)" ON)
 
 include(GNUInstallDirs)
 
@@ -35,6 +36,9 @@ add_subdirectory(envgen)
 add_subdirectory(rl)
 add_subdirectory(planner)
 add_subdirectory(apps)
+if(ATRS_BUILD_PYTHON AND TARGET atrs_rl)
+  add_subdirectory(python)
+endif()
 
 if(ATRS_BUILD_TESTS OR ATRS_BUILD_BENCHMARKS)
   find_package(PkgConfig REQUIRED)

@@ -10,7 +10,7 @@ PACKAGES=(
   coinor-libipopt-dev
   libtorch-dev libopenblas-dev
   libnoise-dev
-  python3 python3-numpy python3-matplotlib python3-torch
+  python3 python3-dev python3-numpy python3-matplotlib python3-torch pybind11-dev
   clang libclang-rt-14-dev
 )
 

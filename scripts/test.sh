@@ -25,7 +25,9 @@ if [ "$mode" = release ]; then
 fi
 
 flags="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
-cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DATRS_BUILD_BENCHMARKS=OFF \
+# The Python module is left out: an ASan-instrumented extension cannot load into an uninstrumented
+# interpreter without preloading the runtime.
+cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DATRS_BUILD_BENCHMARKS=OFF -DATRS_BUILD_PYTHON=OFF \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DCMAKE_CXX_FLAGS="$flags" \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
   -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" > build-sanitize-configure.log 2>&1 ||

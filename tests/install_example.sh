@@ -24,4 +24,13 @@ cd "$work"
 test "$(head -1 trajectory.csv)" = "t,px,py,pz,vx,vy,vz,ax,ay,az,jx,jy,jz"
 test "$(wc -l < trajectory.csv)" -gt 10
 grep -q '"format": *"atrs-trajectory/1"' trajectory.json
+# The Python module, imported from the install prefix alone.
+module=$(find "$work/prefix" -name 'atrs.cpython-*.so' | head -1)
+if [ -n "$module" ]; then
+  PYTHONPATH=$(dirname "$module") /usr/bin/python3 -c "
+import atrs
+r = atrs.solve(atrs.load_problem_set('prefix/share/atrs/problems/perlin_0.2_short.json')[0])
+assert r['success'], r
+print('install_example: python module from the prefix solved in', r['iterations'], 'iterations')"
+fi
 echo "install_example: ok"

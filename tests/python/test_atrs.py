@@ -1,0 +1,104 @@
+#!/usr/bin/python3
+"""The Python module against independent oracles (run by CTest: python_bindings).
+
+  test_atrs.py MODULE_DIR ATRS_BINARY SOURCE_DIR
+
+- a bundled instance solves through the bindings in exactly the iterations `atrs plan` reports;
+- a Python-driven re-splitting loop (the heuristic written in Python, stepping ResplitEnv) gives
+  the iterations, splits and success of the same policy run in C++ (run_episode);
+- the solver's step/split API: a neutral split keeps the trajectory's energy (re-evaluated from
+  NumPy samples), and the split is visible in the per-segment metrics;
+- trajectories sample as (M, 13) arrays consistent with their duration;
+- bad input raises ValueError naming the field, an empty problem set included.
+"""
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+
+sys.path.insert(0, sys.argv[1])
+import numpy as np  # noqa: E402
+
+import atrs  # noqa: E402
+
+binary, source = sys.argv[2], sys.argv[3]
+short = os.path.join(source, "data", "problems", "perlin_0.2_short.json")
+problems = atrs.load_problem_set(short)
+assert len(problems) == 20, len(problems)
+
+# 1. Same iterations as the command-line tool.
+for i in range(3):
+    r = atrs.solve(problems[i])
+    out = subprocess.run([binary, "plan", "--problems", short, "--index", str(i)], capture_output=True, text=True,
+                         check=True).stdout
+    cli = int(re.search(r"iterations (\d+)", out).group(1))
+    assert r["success"], r
+    assert r["iterations"] == cli, (i, r["iterations"], cli)
+
+# 2. A Python-driven split loop equals the C++ one for the same actions.
+admm = atrs.admm_only_settings_json()
+for i in range(4):
+    env = atrs.ResplitEnv(problems[i], 0, admm)
+    splits = 0
+    while not env.done:
+        obs = env.observations()
+        assert obs.shape == (env.num_segments, 11) and obs.dtype == np.float32
+        act = np.tile(np.array([-1.0, 0.0, 0.0, -1.0], dtype=np.float32), (env.num_segments, 1))
+        act[int(np.argmax(obs[:, 0])), 0] = 1.0  # the heuristic: split the largest residual
+        step = env.step(act)
+        splits += step["split"] is not None
+    cpp = atrs.run_episode(problems[i], "heuristic", admm)
+    assert (env.iterations, splits, env.success) == (cpp["iterations"], cpp["splits"], cpp["success"]), (
+        i, env.iterations, splits, cpp)
+
+# 3. The step/split API: a neutral split (no inflation, time ratio from the arc length) keeps the
+# trajectory; its energy re-evaluated from samples agrees with the closed form.
+solver = atrs.Solver(admm)
+solver.setup(problems[1])
+while solver.step(50) == "unsolved":
+    pass
+assert solver.info["status"] == "solved"
+before = solver.trajectory()
+n0 = solver.num_segments
+solver.split(1, 0.5)
+after = solver.trajectory()
+assert solver.num_segments == n0 + 1
+assert len(solver.segment_metrics["epsilon"]) == n0 + 1
+assert abs(after.duration - before.duration) < 1e-9
+s1, s2 = before.sample(200.0), after.sample(200.0)
+assert s1.shape == s2.shape and s1.shape[1] == 13
+gap = np.max(np.abs(s1[:, 1:4] - s2[:, 1:4]))
+assert gap < 5e-3, gap  # the split keeps the converged trajectory (to the consensus residual)
+print("neutral split: largest position change %.2e m" % gap)
+jerk = s2[:, 10:13]
+numeric = float(np.sum(np.sum(jerk ** 2, axis=1)[:-1]) / 200.0)
+assert abs(numeric - after.energy) <= 0.05 * after.energy, (numeric, after.energy)
+while solver.step(50) == "unsolved" and solver.info["iterations"] < 2000:
+    pass
+assert solver.result()["success"]
+
+# 4. Errors: ValueError with the field named.
+def raises(fn, text):
+    try:
+        fn()
+    except ValueError as e:
+        assert text in str(e), (text, str(e))
+        return
+    raise AssertionError("no ValueError for " + text)
+
+with tempfile.TemporaryDirectory() as d:
+    empty = os.path.join(d, "empty.json")
+    with open(empty, "w") as f:
+        json.dump({"format": "atrs-problems/1", "problems": []}, f)
+    raises(lambda: atrs.load_problem_set(empty), "problems: the set is empty")
+    bad = json.load(open(short))
+    bad["problems"][0]["segments"][0]["duration"] = -1
+    path = os.path.join(d, "bad.json")
+    json.dump(bad, open(path, "w"))
+    raises(lambda: atrs.load_problem_set(path), "problems[0].segments[0].duration")
+raises(lambda: atrs.solve(problems[0], '{"max_iterations": -3}'), "max_iterations")
+raises(lambda: atrs.Planner("magic"), "magic")
+raises(lambda: before.sample(0.0), "rate_hz")
+print("python bindings: all checks passed")
