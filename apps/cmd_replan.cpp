@@ -1,5 +1,6 @@
 // atrs replan: online receding-horizon replanning along a global route through a generated map,
-// plus the offline plan of the whole route (TOP vs heuristic vs ATRS).
+// plus the offline plan of the whole route (TOP vs heuristic vs ATRS). The cycle (steps 1-4 below)
+// is atrs::Replanner (planner/include/atrs/replanner.hpp); the simulated executor stays here.
 //
 // Global route: the front-end path of one ProblemGenerator instance on the map (A* + line-of-sight
 // shortening, pieces <= max_piece), the first instance whose route length is within 15 % of
@@ -34,6 +35,7 @@
 
 #include "atrs/envgen/generator.hpp"
 #include "atrs/planner.hpp"
+#include "atrs/replanner.hpp"
 #include "atrs/solver/json_io.hpp"
 #include "commands.hpp"
 
@@ -42,7 +44,6 @@ namespace atrs::apps {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 /// CPU time of the calling thread (ms): a cycle's cost without the time other processes took the core.
 double thread_cpu_ms() {
   timespec ts{};
@@ -276,15 +277,17 @@ Command register_replan(CLI::App& app) {
       }
     }
 
-    // Online.
+    // Online: the receding-horizon cycle is atrs::Replanner; the simulated execution stays here.
+    ReplannerOptions ropt;
+    ropt.planner = popt;
+    ropt.horizon = o->horizon;
+    ropt.end_speed = o->end_speed;
+    Replanner replanner(std::move(pmap), route.p, ropt);
     const double end_speed = o->end_speed >= 0 ? o->end_speed
                                                 : popt.front_end.speed_factor * popt.front_end.limits.v_max;
     State x;
     x.p = route.p.front();
-    const Eigen::Vector3d goal = route.p.back();
-    Trajectory active;
-    bool has_active = false;
-    double active_t0 = 0, t = 0, s_cur = 0;
+    double t = 0, s_cur = 0;
     std::vector<TrajectoryPiece> executed;
     std::vector<double> latency, latency_cpu, lat_astar, lat_corr, lat_solve, lat_inf;
     int failed = 0, splits = 0, clamped = 0, run = 0;
@@ -294,63 +297,47 @@ Command register_replan(CLI::App& app) {
            "solve_ms,inference_ms,total_ms,cpu_ms,route_s,px,py,pz,speed\n";
     bool reached = false;
     for (int c = 0; c < o->cycles; ++c) {
-      if ((x.p - goal).norm() < 0.1 && x.v.norm() < 0.05) {
+      if (replanner.goal_reached(x)) {
         reached = true;
         break;
       }
-      const auto t0 = Clock::now();
       const double cpu0 = thread_cpu_ms();
-      s_cur = std::max(s_cur, route.project(x.p, s_cur - 1.0, s_cur + o->horizon));
-      const double s_goal = std::min(s_cur + o->horizon, route.length());
-      // The local goal is passed at the cruise speed along the route (so that the plan has no reason to
-      // overshoot it and brake), slow enough to stop at the route's end; at the end, rest.
-      State g;
-      g.p = route.at(s_goal);
-      const double brake = popt.front_end.accel_factor * popt.front_end.limits.a_max;
-      g.v = std::min(end_speed, std::sqrt(2 * brake * (route.length() - s_goal))) * route.tangent(s_goal);
-      // The executed trajectory meets the limits to the feasibility tolerances only; a start
-      // state outside them would make the local problem infeasible.
-      State x0 = x;
-      const double vmax = popt.front_end.limits.v_max, amax = popt.front_end.limits.a_max;
-      if (x0.v.norm() > vmax) x0.v *= 0.999 * vmax / x0.v.norm(), ++clamped;
-      if (x0.a.norm() > amax) x0.a *= 0.999 * amax / x0.a.norm(), ++clamped;
-      const FrontEndResult fe = build_problem(pmap, x0, g, popt.front_end);
-      PlanResult r;
-      if (fe.status == FrontEndStatus::ok) r = planner.plan(fe.problem);
-      const double total = ms_since(t0);
+      const ReplanResult rr = replanner.replan(x, t);
       const double cpu = thread_cpu_ms() - cpu0;
+      const PlanResult& r = rr.plan;
+      const double total = rr.total_ms;
+      s_cur = rr.route_s;
+      clamped += rr.start_clamped ? 1 : 0;
       latency_cpu.push_back(cpu);
       ++run;
-      const bool ok = fe.status == FrontEndStatus::ok && r.success;
+      const bool ok = rr.success;
       latency.push_back(total);
-      lat_astar.push_back(fe.astar_ms);
-      lat_corr.push_back(fe.corridor_ms);
-      lat_solve.push_back(r.solve_ms);
-      lat_inf.push_back(r.inference_ms);
+      lat_astar.push_back(rr.astar_ms);
+      lat_corr.push_back(rr.corridor_ms);
+      lat_solve.push_back(rr.solve_ms);
+      lat_inf.push_back(rr.inference_ms);
       splits += r.num_splits;
       if (!ok) ++failed;
       char row[512];
       std::snprintf(row, sizeof row, "%d,%.4f,%d,%s,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f\n",
-                    c, t, ok ? 1 : 0, to_string(fe.status), to_string(r.status), fe.problem.num_segments(),
-                    r.trajectory.num_segments(), r.num_splits, r.iterations, fe.astar_ms, fe.corridor_ms, r.solve_ms,
-                    r.inference_ms, total, cpu, s_cur, x.p.x(), x.p.y(), x.p.z(), x.v.norm());
+                    c, t, ok ? 1 : 0, to_string(rr.front_end), to_string(r.status), rr.segments_initial,
+                    r.trajectory.num_segments(), r.num_splits, r.iterations, rr.astar_ms, rr.corridor_ms, rr.solve_ms,
+                    rr.inference_ms, total, cpu, s_cur, x.p.x(), x.p.y(), x.p.z(), x.v.norm());
       csv << row;
-      nlohmann::json lc = {{"cycle", c}, {"t", t}, {"success", ok}, {"front_end", to_string(fe.status)},
-                           {"start", vec(x.p)}, {"local_goal", vec(g.p)}, {"splits", r.num_splits}};
-      if (fe.status != FrontEndStatus::ok) lc["message"] = fe.message;
-      if (fe.start_snapped) lc["start_snapped"] = true;
-      if (fe.status == FrontEndStatus::ok && !ok) lc["problem"] = nlohmann::json::parse(problem_to_json(fe.problem));
+      nlohmann::json lc = {{"cycle", c}, {"t", t}, {"success", ok}, {"front_end", to_string(rr.front_end)},
+                           {"start", vec(x.p)}, {"local_goal", vec(rr.local_goal.p)}, {"splits", r.num_splits}};
+      if (!rr.message.empty()) lc["message"] = rr.message;
+      if (rr.start_snapped) lc["start_snapped"] = true;
+      if (rr.front_end == FrontEndStatus::ok && !ok) lc["problem"] = nlohmann::json::parse(problem_to_json(rr.problem));
       if (r.trajectory.num_segments() > 0) {
         lc["trajectory"] = nlohmann::json::parse(trajectory_to_json(r.trajectory));
         lc["piece_split"] = r.piece_split;
       }
       local.push_back(std::move(lc));
-      if (ok) {
-        active = r.trajectory;
-        active_t0 = t;
-        has_active = true;
-      }
       // Execute one period: the active trajectory, then rest at its end (or at the start).
+      const bool has_active = replanner.has_trajectory();
+      const Trajectory& active = replanner.trajectory();
+      const double active_t0 = replanner.trajectory_start();
       double done = 0;
       if (has_active) {
         const Trajectory part = slice_trajectory(active, t - active_t0, t - active_t0 + o->period);

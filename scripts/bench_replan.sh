@@ -12,7 +12,7 @@
 # Usage: scripts/bench_replan.sh     SEEDS="1 2 3 4 5" POLICY=other.pt DIR=runs/other SOLVER=configs/solver.json scripts/bench_replan.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
-atrs=build/apps/atrs
+atrs=${ATRS:-build/apps/atrs}  # ATRS=path: another build (e.g. the previous main) for a side-by-side run
 policy=${POLICY:-data/models/atrs_policy.pt}
 dir=${DIR:-runs/bench_replan}
 seeds=${SEEDS:-1 2 3}

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fresh machine to the main job: installs dependencies, builds, then on two bundled Map A problem
-# sets (20 short instances each: tight initial durations, where re-splitting with inflation pays,
-# and the generator's default generous ones) compares the fixed structure (top), the heuristic
+# sets (20 short instances each: tight initial durations and the generator's default generous
+# ones) compares the fixed structure (top), the heuristic
 # re-splitter, the fixed rule and the shipped learned policy (data/models/atrs_policy.pt) with
 # `atrs evaluate`, prints the tables, and solves one instance with the fixed structure to write a
 # trajectory.

@@ -329,3 +329,118 @@ TEST_CASE("atrs replan rejects bad input with exit status 2", "[planner][cli]") 
   CHECK(status("--horizon -3 --out " + out) == 2);                         // out of range
   CHECK_FALSE(fs::exists(fs::path(out) / "summary.json"));
 }
+
+// ---------------------------------------------------------------------------------------------
+// atrs::Replanner: the receding-horizon cycle as a library.
+
+#include "atrs/replanner.hpp"
+
+namespace {
+
+/// An empty 40 x 10 x 4 m map (the grid's outside counts as occupied) and a straight route.
+envgen::VoxelMap open_map() { return envgen::VoxelMap(Eigen::Vector3d::Zero(), 0.25, 160, 40, 16); }
+std::vector<Eigen::Vector3d> straight_route() { return {Eigen::Vector3d(2, 5, 2), Eigen::Vector3d(36, 5, 2)}; }
+
+}  // namespace
+
+TEST_CASE("replanner: map updates equal a fresh inflation of the updated raw map", "[planner][replan]") {
+  envgen::MapSettings ms;
+  ms.kind = envgen::MapKind::perlin;
+  ms.size = Eigen::Vector3d(30, 20, 4);
+  ms.density = 0.15;
+  ms.seed = 3;
+  envgen::VoxelMap raw = envgen::make_map(ms);
+  ReplannerOptions opt;
+  Replanner rp(raw, {Eigen::Vector3d(1, 1, 2), Eigen::Vector3d(29, 19, 2)}, opt);
+  auto apply = [&](const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, bool occ) {  // the oracle's own update
+    for (long idx = 0; idx < raw.size(); ++idx) {
+      const Eigen::Vector3d c = raw.center(idx);
+      if ((c.array() >= lo.array()).all() && (c.array() <= hi.array()).all()) raw.set(idx, occ);
+    }
+  };
+  const Eigen::Vector3d lo(10.1, 4.0, 0.0), hi(13.4, 9.2, 4.0);
+  rp.update_map(lo, hi, true);
+  apply(lo, hi, true);
+  PlanningMap fresh = PlanningMap::from_raw(raw, opt.robot_radius, opt.path_clearance);
+  CHECK(rp.map().inflated.cells() == fresh.inflated.cells());
+  CHECK(rp.map().clearance.cells() == fresh.clearance.cells());
+  // Clearing part of it (and of the original obstacles) too.
+  const Eigen::Vector3d lo2(11.0, 2.0, 0.5), hi2(20.0, 8.0, 3.0);
+  rp.update_map(lo2, hi2, false);
+  apply(lo2, hi2, false);
+  fresh = PlanningMap::from_raw(raw, opt.robot_radius, opt.path_clearance);
+  CHECK(rp.map().inflated.cells() == fresh.inflated.cells());
+  CHECK(rp.map().clearance.cells() == fresh.clearance.cells());
+  CHECK_THROWS_WITH(rp.update_map(hi, lo, true), Catch::Contains("update_map"));
+  Replanner inflated_only(PlanningMap::from_raw(raw), {Eigen::Vector3d(1, 1, 2), Eigen::Vector3d(29, 19, 2)});
+  CHECK_THROWS_AS(inflated_only.update_map(lo, hi, true), std::logic_error);
+}
+
+TEST_CASE("replanner: continuity across switches, a blocked route keeps the previous trajectory", "[planner][replan]") {
+  Replanner rp(open_map(), straight_route());
+  CHECK_FALSE(rp.has_trajectory());
+  CHECK(rp.reference(0.0).p == straight_route().front());
+  const double period = 0.25;
+  State x = rp.reference(0.0);
+  double t = 0;
+  int cycles = 0;
+  for (; cycles < 12; ++cycles) {
+    const ReplanResult r = rp.replan(x, t);
+    REQUIRE(r.success);
+    REQUIRE(rp.has_trajectory());
+    CHECK(rp.trajectory_start() == t);
+    // The new trajectory starts in the state it was planned from: position, velocity and
+    // acceleration continuous at the switch.
+    const Trajectory& tr = rp.trajectory();
+    CHECK((tr.position(0) - r.start.p).norm() < 1e-6);
+    CHECK((tr.velocity(0) - r.start.v).norm() < 1e-6);
+    CHECK((tr.acceleration(0) - r.start.a).norm() < 1e-5);
+    CHECK((r.start.p - x.p).norm() < 1e-12);
+    CHECK(r.total_ms >= r.solve_ms);
+    t += period;
+    x = rp.reference(t);
+  }
+  CHECK(x.v.norm() > 0.5);  // under way
+  // A wall across the whole corridor ahead: the route is blocked.
+  const Trajectory before = rp.trajectory();
+  const double before_t0 = rp.trajectory_start();
+  CHECK_FALSE(rp.trajectory_blocked(t));
+  rp.update_map(Eigen::Vector3d(x.p.x() + 4.0, 0, 0), Eigen::Vector3d(x.p.x() + 4.6, 10, 4), true);
+  CHECK(rp.trajectory_blocked(t));
+  const ReplanResult fail = rp.replan(x, t);
+  CHECK_FALSE(fail.success);
+  CHECK_FALSE(fail.message.empty());
+  CHECK(rp.trajectory_start() == before_t0);          // the previous trajectory stays active
+  CHECK(rp.trajectory().energy() == before.energy());
+  // The wall opens again: the next cycle succeeds and switches.
+  rp.update_map(Eigen::Vector3d(x.p.x() + 4.0, 0, 0), Eigen::Vector3d(x.p.x() + 4.6, 10, 4), false);
+  CHECK_FALSE(rp.trajectory_blocked(t));
+  t += period;
+  x = rp.reference(t);
+  CHECK(rp.replan(x, t).success);
+  CHECK(rp.trajectory_start() == t);
+  // Run to the goal.
+  for (int c = 0; c < 200 && !rp.goal_reached(x); ++c) {
+    rp.replan(x, t);
+    t += period;
+    x = rp.reference(t);
+  }
+  CHECK(rp.goal_reached(x));
+}
+
+TEST_CASE("replanner: bad input names the field", "[planner][replan][errors]") {
+  CHECK_THROWS_WITH(Replanner(open_map(), {Eigen::Vector3d(2, 5, 2)}), Catch::Contains("route"));
+  ReplannerOptions bad;
+  bad.horizon = 0;
+  CHECK_THROWS_WITH(Replanner(open_map(), straight_route(), bad), Catch::Contains("replanner.horizon"));
+  bad = ReplannerOptions{};
+  bad.planner.decision_interval = 0;
+  CHECK_THROWS_WITH(Replanner(open_map(), straight_route(), bad), Catch::Contains("planner.decision_interval"));
+  Replanner rp(open_map(), straight_route());
+  State nan_state;
+  nan_state.p = Eigen::Vector3d(NAN, 5, 2);
+  CHECK_THROWS_WITH(rp.replan(nan_state, 0.0), Catch::Contains("replan.state"));
+  CHECK(rp.replan(rp.reference(0.0), 1.0).success);
+  CHECK_THROWS_WITH(rp.replan(rp.reference(0.5), 0.5), Catch::Contains("replan.time"));
+  CHECK_THROWS_WITH(rp.replan(rp.reference(2.0), NAN), Catch::Contains("replan.time"));
+}

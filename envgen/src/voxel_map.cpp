@@ -49,16 +49,26 @@ long VoxelMap::count_occupied() const {
   return n;
 }
 
-VoxelMap VoxelMap::inflated(double radius) const {
-  VoxelMap out = *this;
-  if (radius <= 0) return out;
-  const int r = static_cast<int>(std::floor(radius / res_ + 1e-9));
-  // Offsets of the ball; a voxel centre within radius of an occupied centre becomes occupied.
+namespace {
+
+/// Offsets of the ball of `radius` on a grid of edge res: a voxel centre within radius of an
+/// occupied centre becomes occupied.
+std::vector<Eigen::Vector3i> ball_offsets(double radius, double res) {
+  const int r = static_cast<int>(std::floor(radius / res + 1e-9));
   std::vector<Eigen::Vector3i> ball;
   for (int dk = -r; dk <= r; ++dk)
     for (int dj = -r; dj <= r; ++dj)
       for (int di = -r; di <= r; ++di)
-        if ((di * di + dj * dj + dk * dk) * res_ * res_ <= radius * radius + 1e-12) ball.emplace_back(di, dj, dk);
+        if ((di * di + dj * dj + dk * dk) * res * res <= radius * radius + 1e-12) ball.emplace_back(di, dj, dk);
+  return ball;
+}
+
+}  // namespace
+
+VoxelMap VoxelMap::inflated(double radius) const {
+  VoxelMap out = *this;
+  if (radius <= 0) return out;
+  const std::vector<Eigen::Vector3i> ball = ball_offsets(radius, res_);
   // Gather formulation (each output voxel reads its neighbourhood): parallel loops write only
   // their own voxel, so the result is independent of the thread count.
 #pragma omp parallel for schedule(static)
@@ -75,6 +85,25 @@ VoxelMap VoxelMap::inflated(double radius) const {
         }
       }
   return out;
+}
+
+void VoxelMap::inflate_region(double radius, const Eigen::Vector3i& lo, const Eigen::Vector3i& hi, VoxelMap& out) const {
+  if (out.nx_ != nx_ || out.ny_ != ny_ || out.nz_ != nz_)
+    throw std::invalid_argument("inflate_region: the output map has another grid");
+  const std::vector<Eigen::Vector3i> ball = radius > 0 ? ball_offsets(radius, res_) : std::vector<Eigen::Vector3i>{};
+  const Eigen::Vector3i a = lo.cwiseMax(Eigen::Vector3i::Zero());
+  const Eigen::Vector3i b = hi.cwiseMin(Eigen::Vector3i(nx_ - 1, ny_ - 1, nz_ - 1));
+  for (int k = a.z(); k <= b.z(); ++k)
+    for (int j = a.y(); j <= b.y(); ++j)
+      for (int i = a.x(); i <= b.x(); ++i) {
+        bool occ = occupied(i, j, k);
+        for (std::size_t q = 0; !occ && q < ball.size(); ++q) {
+          const Eigen::Vector3i& o = ball[q];
+          const int x = i + o.x(), y = j + o.y(), z = k + o.z();
+          occ = in_bounds(x, y, z) && occupied(x, y, z);
+        }
+        out.set(i, j, k, occ);
+      }
 }
 
 bool VoxelMap::segment_free(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const {

@@ -49,6 +49,10 @@ class VoxelMap {
   /// Dilation by a ball of `radius` (m): a voxel becomes occupied if any occupied voxel centre
   /// lies within radius of its centre. Parallel over z-slices (OpenMP).
   VoxelMap inflated(double radius) const;
+  /// The same dilation, written into `out` (a map of the same grid) for the voxels of the index
+  /// box [lo, hi] only (clamped to the grid): out there becomes exactly what inflated(radius)
+  /// would hold. For local map updates.
+  void inflate_region(double radius, const Eigen::Vector3i& lo, const Eigen::Vector3i& hi, VoxelMap& out) const;
 
   /// True if the straight segment a-b stays in free voxels (sampled every resolution/4).
   bool segment_free(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const;
