@@ -15,6 +15,7 @@
 
 #include "atrs/envgen/point_cloud.hpp"
 #include "atrs/planner.hpp"
+#include "atrs/replanner.hpp"
 #include "atrs/rl/env.hpp"
 #include "atrs/rl/policy.hpp"
 #include "atrs/rl/torchscript_policy.hpp"
@@ -300,4 +301,65 @@ PYBIND11_MODULE(atrs, m) {
              return d;
            },
            py::arg("map"), py::arg("start"), py::arg("goal"));
+
+  py::class_<Replanner>(m, "Replanner", "Receding-horizon replanning along a route on a PLY map")
+      .def(py::init([](const std::string& map_ply, const Eigen::MatrixXd& route, const std::string& method,
+                       const std::string& policy_path, double horizon, double resolution, double robot_radius,
+                       double clearance) {
+             if (route.cols() != 3) throw std::invalid_argument("route: expected an (M, 3) array");
+             std::vector<Eigen::Vector3d> pts;
+             for (Eigen::Index i = 0; i < route.rows(); ++i) pts.emplace_back(route.row(i).transpose());
+             const envgen::PointCloud cloud = envgen::read_ply(map_ply);
+             envgen::VoxelizeSettings vs;
+             vs.resolution = resolution > 0 ? resolution : cloud.resolution.value_or(0.25);
+             vs.keep_inside = pts;
+             ReplannerOptions o;
+             o.planner.method = planner_method_from_string(method);
+             o.planner.policy_path = policy_path;
+             o.horizon = horizon;
+             o.robot_radius = robot_radius;
+             o.path_clearance = clearance;
+             return std::make_unique<Replanner>(envgen::voxelize(cloud, vs), pts, o);
+           }),
+           py::arg("map_ply"), py::arg("route"), py::arg("method") = "none", py::arg("policy_path") = "",
+           py::arg("horizon") = 10.0, py::arg("resolution") = 0.0, py::arg("robot_radius") = 0.3,
+           py::arg("clearance") = 0.5)
+      .def("replan",
+           [](Replanner& r, const Eigen::Vector3d& p, const Eigen::Vector3d& v, const Eigen::Vector3d& a, double t) {
+             State s;
+             s.p = p, s.v = v, s.a = a;
+             const ReplanResult rr = r.replan(s, t);
+             py::dict d;
+             d["success"] = rr.success;
+             d["front_end"] = std::string(to_string(rr.front_end));
+             d["message"] = rr.message;
+             d["iterations"] = rr.plan.iterations;
+             d["splits"] = rr.plan.num_splits;
+             d["route_s"] = rr.route_s;
+             d["astar_ms"] = rr.astar_ms;
+             d["corridor_ms"] = rr.corridor_ms;
+             d["solve_ms"] = rr.solve_ms;
+             d["inference_ms"] = rr.inference_ms;
+             d["total_ms"] = rr.total_ms;
+             return d;
+           },
+           py::arg("p"), py::arg("v"), py::arg("a"), py::arg("time"))
+      .def("reference",
+           [](const Replanner& r, double t) {
+             const State s = r.reference(t);
+             return py::make_tuple(s.p, s.v, s.a);
+           },
+           py::arg("time"), "(p, v, a) of the active trajectory at time")
+      .def("update_map", &Replanner::update_map, py::arg("lo"), py::arg("hi"), py::arg("occupied"))
+      .def("trajectory_blocked", &Replanner::trajectory_blocked, py::arg("from_time") = py::none())
+      .def_property_readonly("has_trajectory", &Replanner::has_trajectory)
+      .def_property_readonly("trajectory_start", &Replanner::trajectory_start)
+      .def("trajectory", &Replanner::trajectory)
+      .def("goal_reached",
+           [](const Replanner& r, const Eigen::Vector3d& p, const Eigen::Vector3d& v) {
+             State s;
+             s.p = p, s.v = v;
+             return r.goal_reached(s);
+           },
+           py::arg("p"), py::arg("v"));
 }

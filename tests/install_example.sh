@@ -24,6 +24,7 @@ cd "$work"
 test "$(head -1 trajectory.csv)" = "t,px,py,pz,vx,vy,vz,ax,ay,az,jx,jy,jz"
 test "$(wc -l < trajectory.csv)" -gt 10
 grep -q '"format": *"atrs-trajectory/1"' trajectory.json
+# (atrs_minimal also replans 8 cycles with atrs::Replanner and fails if one cycle fails)
 # The Python module, imported from the install prefix alone.
 module=$(find "$work/prefix" -name 'atrs.cpython-*.so' | head -1)
 if [ -n "$module" ]; then

@@ -79,6 +79,27 @@ while solver.step(50) == "unsolved" and solver.info["iterations"] < 2000:
     pass
 assert solver.result()["success"]
 
+# 3b. The Replanner on a point cloud: a few cycles along a straight route, a wall that blocks the
+# active trajectory, then the previous trajectory is kept.
+with tempfile.TemporaryDirectory() as d:
+    ply = os.path.join(d, "box.ply")
+    with open(ply, "w") as f:  # a 40 x 10 x 4 m box whose only points are two corner posts
+        f.write("ply\nformat ascii 1.0\ncomment atrs bounds 0 0 0 40 10 4\nelement vertex 2\nproperty float x\n"
+                "property float y\nproperty float z\nend_header\n0.125 0.125 0.125\n39.875 9.875 3.875\n")
+    rp = atrs.Replanner(ply, np.array([[2.0, 5, 2], [36, 5, 2]]), resolution=0.25)
+    p, v, a = rp.reference(0.0)
+    for c in range(4):
+        r = rp.replan(p, v, a, 0.25 * c)
+        assert r["success"], r
+        p, v, a = rp.reference(0.25 * (c + 1))
+    assert np.linalg.norm(v) > 0.3
+    start = rp.trajectory_start
+    rp.update_map(np.array([p[0] + 4, 0, 0]), np.array([p[0] + 4.5, 10, 4]), True)
+    assert rp.trajectory_blocked(1.0)
+    r = rp.replan(p, v, a, 1.0)
+    assert not r["success"] and r["message"], r
+    assert rp.trajectory_start == start
+
 # 4. Errors: ValueError with the field named.
 def raises(fn, text):
     try:
