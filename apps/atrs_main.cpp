@@ -24,7 +24,7 @@ int main(int argc, char** argv) {
   std::map<CLI::App*, atrs::apps::Command> commands;
   auto add = [&](CLI::App* sub, atrs::apps::Command run) { commands[sub] = std::move(run); };
   {
-    CLI::App* sub = app.add_subcommand("plan", "Solve problems of a problem set with the CADMM solver");
+    CLI::App* sub = app.add_subcommand("plan", "Solve problems of a problem set with the CADMM solver, or plan start -> goal on a point cloud (--map)");
     add(sub, atrs::apps::register_plan(*sub));
   }
   {

@@ -140,11 +140,13 @@ void print_result(int index, const Problem& pb, const CadmmResult& r) {
 
 Command register_plan(CLI::App& app) {
   auto opt = std::make_shared<PlanOptions>();
-  auto* problems = app.add_option("-p,--problem,--problems,problems", opt->problems, "Problem set (atrs-problems/1 JSON)")
-                       ->check(CLI::ExistingFile);
-  auto* map = app.add_option("--map", opt->map, "Plan start -> goal on this point cloud (PLY: ascii or binary) instead")
-                  ->check(CLI::ExistingFile);
-  problems->excludes(map);
+  // Exactly one input: a problem set, or a point cloud to plan on (a parse error with usage otherwise).
+  auto* input = app.add_option_group("input", "What to plan: a problem set or a point cloud (one of them)");
+  input->add_option("-p,--problem,--problems,problems", opt->problems, "Problem set (atrs-problems/1 JSON)")
+      ->check(CLI::ExistingFile);
+  input->add_option("--map", opt->map, "Plan start -> goal on this point cloud (PLY: ascii or binary) instead")
+      ->check(CLI::ExistingFile);
+  input->require_option(1);
   app.add_option("--start", opt->start, "With --map: start position x,y,z (at rest)");
   app.add_option("--goal", opt->goal, "With --map: goal position x,y,z (at rest)");
   app.add_option("--resolution", opt->resolution, "With --map: voxel edge (m; default: the file's atrs comment, else 0.25)");
