@@ -34,23 +34,6 @@ struct PlanOptions {
   double resolution = 0, robot_radius = 0.3, clearance = 0.5;
 };
 
-/// "x,y,z" (or N comma-separated numbers) -> values; throws naming the option.
-[[maybe_unused]] std::vector<double> parse_numbers(const std::string& text, std::size_t count, const std::string& option) {
-  std::vector<double> v;
-  std::stringstream ss(text);
-  for (std::string tok; std::getline(ss, tok, ',');) {
-    char* end = nullptr;
-    const double x = std::strtod(tok.c_str(), &end);
-    if (tok.empty() || end == tok.c_str() || *end != '\0' || !std::isfinite(x))
-      throw std::invalid_argument(option + ": '" + tok + "' is not a finite number");
-    v.push_back(x);
-  }
-  if (v.size() != count)
-    throw std::invalid_argument(option + ": expected " + std::to_string(count) + " comma-separated numbers, got " +
-                                std::to_string(v.size()));
-  return v;
-}
-
 int plan_on_map(const PlanOptions& o) {
 #ifndef ATRS_WITH_TORCH
   (void)o;

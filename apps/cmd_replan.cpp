@@ -34,6 +34,7 @@
 #include <nlohmann/json.hpp>
 
 #include "atrs/envgen/generator.hpp"
+#include "atrs/envgen/point_cloud.hpp"
 #include "atrs/planner.hpp"
 #include "atrs/replanner.hpp"
 #include "atrs/solver/json_io.hpp"
@@ -70,6 +71,9 @@ struct ReplanOptions {
   double min_duration = 0.05;
   std::string goal_direction = "path";
   std::string out;
+  // --cloud: the user's own map (PLY) and the route's ends
+  std::string cloud, start, goal;
+  double resolution = 0, robot_radius = 0.3, clearance = 0.5;
 };
 
 /// Polyline with arc-length parametrization.
@@ -202,6 +206,13 @@ Command register_replan(CLI::App& app) {
                  "Direction of the local goal's velocity: path (the local path's last piece, inside the last "
                  "corridor) or route (the global route's tangent)")
       ->check(CLI::IsMember({"path", "route"}));
+  app.add_option("--cloud", o->cloud, "Replan on this point cloud (PLY) instead of a generated map (with --start, --goal)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--start", o->start, "With --cloud: the route's start x,y,z");
+  app.add_option("--goal", o->goal, "With --cloud: the route's goal x,y,z");
+  app.add_option("--resolution", o->resolution, "With --cloud: voxel edge (m; default: the file's atrs comment, else 0.25)");
+  app.add_option("--robot-radius", o->robot_radius, "With --cloud: obstacle inflation (m)")->check(CLI::NonNegativeNumber);
+  app.add_option("--clearance", o->clearance, "With --cloud: extra clearance A* prefers (m)")->check(CLI::NonNegativeNumber);
   app.add_option("-o,--out", o->out, "Output directory")->required();
   return [o]() {
     if (o->method.empty()) o->method = o->policy.empty() ? "heuristic" : "atrs";
@@ -224,35 +235,68 @@ Command register_replan(CLI::App& app) {
     Planner planner(popt);
     check_writable_directory(o->out, "--out");  // before any work, like the other commands
 
-    envgen::GeneratorSettings gs;
-    gs.map.kind = envgen::map_kind_from_string(o->map);
-    gs.map.seed = o->seed;
-    gs.map.density = o->density;
-    gs.max_piece_length = o->max_piece;
-    gs.length = envgen::classify_length(o->route_length);
-    if (gs.length == envgen::LengthClass::short_) gs.min_start_goal_distance = std::min(10.0, 0.6 * o->route_length);
-    std::fprintf(stderr, "replan: building %s map (seed %llu)...\n", o->map.c_str(),
-                 static_cast<unsigned long long>(o->seed));
-    const envgen::ProblemGenerator gen(gs, o->seed);
-    PlanningMap pmap{gen.inflated_map(), gen.clearance_map()};
-    // The first route within 5 % of the requested length, else the closest one within 15 %.
-    std::optional<envgen::GeneratedInstance> inst;
-    std::uint64_t index = 0, best_index = 0;
-    for (std::uint64_t i = 0; i < 40; ++i) {  // maze instances cost ~2 s each (docs/BENCHMARKS.md)
-      auto cand = gen.generate(i);
-      if (!cand) continue;
-      const double err = std::abs(cand->length - o->route_length);
-      if (err <= 0.15 * o->route_length && (!inst || err < std::abs(inst->length - o->route_length))) {
-        inst = std::move(cand);
-        best_index = i;
+    // The map and the global route: a generated map and one of its instances, or (--cloud) the
+    // user's point cloud and the front end's path from --start to --goal.
+    envgen::VoxelMap raw_map;
+    PlanningMap pmap;
+    Problem global_problem;
+    if (!o->cloud.empty()) {
+      if (o->start.empty() || o->goal.empty()) throw std::invalid_argument("--cloud: --start and --goal are required");
+      const auto sv = parse_numbers(o->start, 3, "--start"), gv = parse_numbers(o->goal, 3, "--goal");
+      State s0, g0;
+      s0.p = Eigen::Vector3d(sv[0], sv[1], sv[2]);
+      g0.p = Eigen::Vector3d(gv[0], gv[1], gv[2]);
+      const envgen::PointCloud cloud = envgen::read_ply(o->cloud);
+      envgen::VoxelizeSettings vs;
+      vs.resolution = o->resolution > 0 ? o->resolution : cloud.resolution.value_or(0.25);
+      vs.keep_inside = {s0.p, g0.p};
+      raw_map = envgen::voxelize(cloud, vs);
+      for (const auto& [name, q] : {std::pair<const char*, Eigen::Vector3d>{"--start", s0.p}, {"--goal", g0.p}})
+        if (raw_map.occupied_at(q)) throw std::invalid_argument(std::string(name) + ": lies inside an obstacle of the map");
+      pmap = PlanningMap::from_raw(raw_map, o->robot_radius, o->clearance);
+      FrontEndSettings route_fe;  // the global route: the front end's defaults (no local A* box)
+      route_fe.max_piece_length = o->max_piece;
+      const FrontEndResult fe = build_problem(pmap, s0, g0, route_fe);
+      if (fe.status != FrontEndStatus::ok)
+        throw std::invalid_argument("--start/--goal: no global route on " + o->cloud + " (" + to_string(fe.status) +
+                                    (fe.message.empty() ? "" : ": " + fe.message) + ")");
+      global_problem = fe.problem;
+      nlohmann::json meta = {{"cloud", o->cloud}};
+      global_problem.meta = meta.dump();
+      std::fprintf(stderr, "replan: cloud %s, %zu points, route %d segments\n", o->cloud.c_str(), cloud.points.size(),
+                   global_problem.num_segments());
+    } else {
+      envgen::GeneratorSettings gs;
+      gs.map.kind = envgen::map_kind_from_string(o->map);
+      gs.map.seed = o->seed;
+      gs.map.density = o->density;
+      gs.max_piece_length = o->max_piece;
+      gs.length = envgen::classify_length(o->route_length);
+      if (gs.length == envgen::LengthClass::short_) gs.min_start_goal_distance = std::min(10.0, 0.6 * o->route_length);
+      std::fprintf(stderr, "replan: building %s map (seed %llu)...\n", o->map.c_str(),
+                   static_cast<unsigned long long>(o->seed));
+      const envgen::ProblemGenerator gen(gs, o->seed);
+      pmap = PlanningMap{gen.inflated_map(), gen.clearance_map()};
+      raw_map = gen.map();
+      // The first route within 5 % of the requested length, else the closest one within 15 %.
+      std::optional<envgen::GeneratedInstance> inst;
+      std::uint64_t best_index = 0;
+      for (std::uint64_t i = 0; i < 40; ++i) {  // maze instances cost ~2 s each (docs/BENCHMARKS.md)
+        auto cand = gen.generate(i);
+        if (!cand) continue;
+        const double err = std::abs(cand->length - o->route_length);
+        if (err <= 0.15 * o->route_length && (!inst || err < std::abs(inst->length - o->route_length))) {
+          inst = std::move(cand);
+          best_index = i;
+        }
+        if (inst && std::abs(inst->length - o->route_length) <= 0.05 * o->route_length) break;
       }
-      if (inst && std::abs(inst->length - o->route_length) <= 0.05 * o->route_length) break;
+      if (!inst) throw std::runtime_error("no route within 15 % of --route-length in 40 draws");
+      global_problem = inst->problem;
+      std::fprintf(stderr, "replan: route %.1f m, %d segments (instance %llu); map %.2f s\n", inst->length,
+                   inst->problem.num_segments(), static_cast<unsigned long long>(best_index), gen.map_time());
     }
-    index = best_index;
-    if (!inst) throw std::runtime_error("no route within 15 % of --route-length in 40 draws");
-    const Route route(inst->problem.knots);
-    std::fprintf(stderr, "replan: route %.1f m, %d segments (instance %llu); map %.2f s\n", route.length(),
-                 inst->problem.num_segments(), static_cast<unsigned long long>(index), gen.map_time());
+    const Route route(global_problem.knots);
 
     namespace fs = std::filesystem;
     fs::create_directories(o->out);
@@ -261,7 +305,7 @@ Command register_replan(CLI::App& app) {
     // Offline: the whole route with every method (same solver settings and budget).
     nlohmann::json global;
     global["length_m"] = route.length();
-    global["segments"] = inst->problem.num_segments();
+    global["segments"] = global_problem.num_segments();
     {
       PlannerOptions g = popt;
       g.hard_cap_factor = PlannerOptions{}.hard_cap_factor;  // offline: the training setting
@@ -270,7 +314,7 @@ Command register_replan(CLI::App& app) {
         g.method = planner_method_from_string(m);
         g.policy_path = g.method == PlannerMethod::policy ? o->policy : "";
         Planner p(g);
-        const PlanResult r = p.plan(inst->problem);
+        const PlanResult r = p.plan(global_problem);
         global[std::string(m) == "none" ? "top" : m] = plan_summary(r);
         if (std::string(m) == "atrs" || (o->policy.empty() && std::string(m) == "heuristic"))
           write_trajectory_json(out_path("global_trajectory.json"), r.trajectory);
@@ -360,8 +404,8 @@ Command register_replan(CLI::App& app) {
                     nlohmann::json({{"format", "atrs-replan-local/1"}, {"cycles", local}}).dump() + "\n");
     nlohmann::json rj = {{"format", "atrs-replan-route/1"}, {"points", nlohmann::json::array()}};
     for (const auto& q : route.p) rj["points"].push_back(vec(q));
-    rj["map_slice"] = write_map_slice(out_path("map.pgm"), gen.map(), route, o->horizon);
-    rj["meta"] = nlohmann::json::parse(inst->problem.meta);
+    rj["map_slice"] = write_map_slice(out_path("map.pgm"), raw_map, route, o->horizon);
+    rj["meta"] = nlohmann::json::parse(global_problem.meta);
     write_text_file(out_path("route.json"), rj.dump() + "\n");
 
     double travelled = 0;
@@ -371,7 +415,10 @@ Command register_replan(CLI::App& app) {
     }
     nlohmann::json s;
     s["format"] = "atrs-replan/1";
-    s["map"] = {{"kind", o->map}, {"seed", o->seed}, {"density", o->map == "perlin" ? nlohmann::json(o->density) : nlohmann::json(gen.map().density())}};
+    s["map"] = o->cloud.empty()
+                   ? nlohmann::json{{"kind", o->map}, {"seed", o->seed},
+                                    {"density", o->map == "perlin" ? nlohmann::json(o->density) : nlohmann::json(raw_map.density())}}
+                   : nlohmann::json{{"kind", "cloud"}, {"file", o->cloud}, {"density", raw_map.density()}};
     s["method"] = o->method;
     s["policy"] = o->policy;
     s["horizon_m"] = o->horizon;
@@ -414,7 +461,7 @@ Command register_replan(CLI::App& app) {
                 "%.2f, solve %.2f, inference %.2f ms median)\n",
                 run, failed, splits, s["latency_ms_median"].get<double>(), s["latency_ms_p99"].get<double>(),
                 median(lat_astar), median(lat_corr), median(lat_solve), median(lat_inf));
-    std::printf("global route %.1f m, %d segments:", route.length(), inst->problem.num_segments());
+    std::printf("global route %.1f m, %d segments:", route.length(), global_problem.num_segments());
     for (const auto& [k, v] : global.items())
       if (v.is_object())
         std::printf(" %s %d iterations (%s, %d splits);", k.c_str(), v["iterations"].get<int>(),

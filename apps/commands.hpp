@@ -2,11 +2,35 @@
 // Subcommands of the `atrs` tool. Each registers its options on the parent app and returns the
 // function that runs it (exit code).
 
+#include <cmath>
+#include <cstdlib>
 #include <functional>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
 namespace atrs::apps {
+
+/// "x,y,z" (COUNT comma-separated finite numbers) -> values; throws std::invalid_argument naming
+/// the option.
+inline std::vector<double> parse_numbers(const std::string& text, std::size_t count, const std::string& option) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  for (std::string tok; std::getline(ss, tok, ',');) {
+    char* end = nullptr;
+    const double x = std::strtod(tok.c_str(), &end);
+    if (tok.empty() || end == tok.c_str() || *end != '\0' || !std::isfinite(x))
+      throw std::invalid_argument(option + ": '" + tok + "' is not a finite number");
+    v.push_back(x);
+  }
+  if (v.size() != count)
+    throw std::invalid_argument(option + ": expected " + std::to_string(count) + " comma-separated numbers, got " +
+                                std::to_string(v.size()));
+  return v;
+}
 
 using Command = std::function<int()>;
 

@@ -306,6 +306,15 @@ CATCH_TEST_CASE("atrs plan --map: a generated map's point cloud round-trips into
     CATCH_CHECK(j.at("segments").size() == static_cast<std::size_t>(pb.num_segments()));
     CATCH_CHECK(run("plan --problems " + set + " --index " + std::to_string(i)) == 0);
   }
+  // The same cloud feeds atrs replan: the global route from the front end, then the cycles.
+  const fs::path rdir = dir / "replan";
+  CATCH_REQUIRE(run("replan --cloud " + cloud + " --start " + xyz(problems[0].start.p) + " --goal " +
+                    xyz(problems[0].goal.p) + " --cycles 6 --method top --out " + rdir.string()) == 0);
+  const auto summary = nlohmann::json::parse(slurp(rdir / "summary.json"));
+  CATCH_CHECK(summary.at("map").at("kind") == "cloud");
+  CATCH_CHECK(summary.at("cycles") == 6);
+  CATCH_CHECK(summary.at("failed_cycles") == 0);
+  CATCH_CHECK(summary.at("global").at("top").at("success") == true);
   // An obstacle point: the centre of an occupied voxel of the cloud itself.
   std::ifstream f(cloud, std::ios::binary);
   std::string line;
