@@ -76,45 +76,14 @@ struct ReplanOptions {
   double resolution = 0, robot_radius = 0.3, clearance = 0.5;
 };
 
-/// Polyline with arc-length parametrization.
+/// The global route as a polyline (the projection and the local goal are atrs::Replanner's).
 struct Route {
   std::vector<Eigen::Vector3d> p;
-  std::vector<double> s;
-
-  explicit Route(std::vector<Eigen::Vector3d> pts) : p(std::move(pts)), s(p.size(), 0.0) {
-    for (size_t i = 1; i < p.size(); ++i) s[i] = s[i - 1] + (p[i] - p[i - 1]).norm();
+  double len = 0;
+  explicit Route(std::vector<Eigen::Vector3d> pts) : p(std::move(pts)) {
+    for (size_t i = 1; i < p.size(); ++i) len += (p[i] - p[i - 1]).norm();
   }
-  double length() const { return s.back(); }
-  /// Unit direction of the route at arc length x.
-  Eigen::Vector3d tangent(double x) const {
-    x = std::clamp(x, 0.0, length());
-    size_t i = static_cast<size_t>(std::upper_bound(s.begin(), s.end(), x) - s.begin());
-    i = std::clamp<size_t>(i, 1, p.size() - 1);
-    const Eigen::Vector3d d = p[i] - p[i - 1];
-    return d.norm() > 0 ? Eigen::Vector3d(d.normalized()) : Eigen::Vector3d::UnitX();
-  }
-  Eigen::Vector3d at(double x) const {
-    x = std::clamp(x, 0.0, length());
-    const size_t i = static_cast<size_t>(std::upper_bound(s.begin(), s.end(), x) - s.begin());
-    if (i >= p.size()) return p.back();
-    const double L = s[i] - s[i - 1];
-    return L > 0 ? p[i - 1] + (x - s[i - 1]) / L * (p[i] - p[i - 1]) : p[i];
-  }
-  /// Arc length of the closest route point to q among arc lengths in [lo, hi].
-  double project(const Eigen::Vector3d& q, double lo, double hi) const {
-    double best_s = lo, best_d = 1e300;
-    for (size_t i = 1; i < p.size(); ++i) {
-      if (s[i] < lo || s[i - 1] > hi) continue;
-      const Eigen::Vector3d d = p[i] - p[i - 1];
-      const double L2 = d.squaredNorm();
-      double u = L2 > 0 ? (q - p[i - 1]).dot(d) / L2 : 0.0;
-      u = std::clamp(u, 0.0, 1.0);
-      const double dist = (p[i - 1] + u * d - q).norm();
-      const double si = std::clamp(s[i - 1] + u * (s[i] - s[i - 1]), lo, hi);
-      if (dist < best_d) best_d = dist, best_s = si;
-    }
-    return best_s;
-  }
+  double length() const { return len; }
 };
 
 /// Nearest-rank percentile (q in [0, 100]) of a non-empty sample.
