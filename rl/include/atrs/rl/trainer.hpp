@@ -2,20 +2,25 @@
 // TD3 training of the shared re-splitting policy on a problem set (`atrs train`). Torch-free
 // interface; the implementation (atrs_rl) owns the networks.
 //
-// Rollouts run in rounds of `parallel_envs` episodes stepped in lockstep: at every decision step
-// the observations of all agents of all running environments are stacked into one (sum N_e, 11)
-// tensor and the actor runs once on it (batched inference); then the environments advance their
-// ADMM iterations concurrently with OpenMP, each solver single-threaded (num_threads = 1), so
-// OpenMP across environments and TBB inside the solver never oversubscribe the cores; LibTorch's
-// intra-op threads (same count) run the network between the parallel sections. After each
-// lockstep step the agent makes `updates_per_step` TD3 updates once the buffer holds
-// max(batch_size, warmup_transitions) transitions (uniformly random actions until then, or with
-// demo.enabled the teacher RulePolicy's actions plus exploration noise; the actor is then
+// Rollouts run on `parallel_envs` slots stepped in lockstep, in rounds of `round_episodes`
+// episodes: a slot whose episode ends starts the round's next one at once (so batches stay full),
+// and rounds end at fixed episode counts (interrupts and checkpoints take effect there, so a resumed
+// run makes the same rounds as an uninterrupted one). At every decision step the observations of
+// all agents of all running environments are stacked into one (sum N_e, 11) tensor and the actor
+// runs once on it (batched inference); then the environments advance their ADMM iterations
+// concurrently with OpenMP, each solver single-threaded (num_threads = 1), so OpenMP across
+// environments and TBB inside the solver never oversubscribe the cores; the network runs on one
+// LibTorch thread. After each lockstep step the agent makes `updates_per_step` TD3 updates once
+// the buffer holds max(batch_size, warmup_transitions) transitions (random actions until then, or
+// with demo.enabled the teacher RulePolicy's actions plus exploration noise; the actor is then
 // behaviour-cloned on that warm-up buffer once, before the first TD3 update).
 //
-// Transitions: agent i of a step gives (s_i, a_i, r_i, s'_i, done) with s'_i the observation of the
-// same segment after the step; a split segment continues as its child with the larger residual
-// (ResplitEnv::StepResult::next_index). K_base (the fixed structure's iterations) is computed once
+// Transitions, credit.counterfactual = false: agent i of a step gives (s_i, a_i, r_i, s'_i, done)
+// with r_i the env's reward and s'_i the observation of the same segment after the step (a split
+// segment continues as its child with the larger residual, ResplitEnv::StepResult::next_index).
+// credit.counterfactual = true (default): the elected split's transition carries its measured
+// saving against the no-split continuation, non-bidding agents' transitions reward 0, all terminal
+// (train_settings.hpp, CreditSettings). K_base (the fixed structure's iterations) is computed once
 // per instance before training.
 //
 // Files in the output directory (all written atomically: temp file + rename):
@@ -23,7 +28,8 @@
 //                   continues exactly where the checkpoint was taken (same seed and thread count
 //                   give the same weights as an uninterrupted run);
 //   log.csv         one row per logged batch of episodes (columns in docs/FORMATS.md);
-//   k_base.csv      the fixed-structure iterations of every training instance.
+//   k_base.csv      the fixed-structure iterations of every training instance;
+//   splits.csv      every credited split of the run (counterfactual credit).
 // Checkpoints are written every `checkpoint_every` episodes, at the end, and on interruption.
 
 #include <atomic>
