@@ -256,7 +256,7 @@ struct Slot {
   double pending_r_act = 0;
   std::string pending_row;  ///< splits.csv row of the pending split, without its reward columns
   double c0 = 1, c_prev = 1;  ///< C_0 and C_{k-1}
-  bool explored = false;      ///< the episode's one forced exploratory split has been made
+  bool explored = false;      ///< the episode's one in-episode forced split has been made (explore_forks = 0)
   int forks_left = 0;         ///< counterfactual exploration forks still allowed this episode
   std::optional<std::pair<int, Action>> fork;  ///< this step's exploratory split, made on a copy
   std::optional<Transition> fork_t;            ///< ... and its credited transition
@@ -502,13 +502,13 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
                                                           : !se.explored;
         if (credit.counterfactual && can_explore && !actions[e].empty() &&
             action_rng.uniform01() < (random_phase ? credit.explore_warmup : explore_prob(episodes))) {
-          se.explored = true;
           const std::size_t j = static_cast<std::size_t>(action_rng.below(actions[e].size()));
           Action forked = actions[e][j];
           Action& a = credit.explore_forks > 0 ? forked : actions[e][j];
           if (credit.explore_forks > 0) {
             --se.forks_left;
-          } else {
+          } else {  // in the episode: once per episode
+            se.explored = true;
             exploring[static_cast<std::size_t>(e)] = 1;
           }
           a[0] = 1.0f;
