@@ -16,6 +16,7 @@ option(ATRS_BUILD_BENCHMARKS "Build the benchmarks" ON)
 option(ATRS_NATIVE "Compile with -march=native (not portable across machines)" OFF)
 option(ATRS_WITH_TORCH "Build the LibTorch parts (networks, training, export)" ON)
 option(ATRS_BUILD_PYTHON "Build the Python module atrs (pybind11; needs ATRS_WITH_TORCH)" ON)
+option(ATRS_WITH_MPI "Distributed generate/evaluate/train under mpirun (Debian's OpenMPI)" ON)
 
 include(GNUInstallDirs)
 
@@ -31,6 +32,15 @@ if(ATRS_WITH_TORCH)
   find_package(Torch REQUIRED)
 endif()
 
+if(ATRS_WITH_MPI)
+  find_package(MPI COMPONENTS CXX)
+  if(NOT MPI_CXX_FOUND)
+    message(WARNING "MPI not found: building without distributed runs (scripts/setup.sh installs OpenMPI)")
+    set(ATRS_WITH_MPI OFF)
+  endif()
+endif()
+
+add_subdirectory(dist)
 add_subdirectory(solver)
 add_subdirectory(envgen)
 add_subdirectory(rl)

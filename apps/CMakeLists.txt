@@ -1,6 +1,7 @@
 find_package(CLI11 REQUIRED)
+find_package(OpenMP REQUIRED)
 add_executable(atrs atrs_main.cpp cmd_plan.cpp cmd_config.cpp cmd_generate.cpp)
-target_link_libraries(atrs PRIVATE atrs_solver atrs_solver_io atrs_envgen atrs_rl_env CLI11::CLI11)
+target_link_libraries(atrs PRIVATE atrs_solver atrs_solver_io atrs_envgen atrs_rl_env atrs_dist CLI11::CLI11 OpenMP::OpenMP_CXX)
 if(TARGET atrs_rl)
   target_sources(atrs PRIVATE cmd_train.cpp cmd_evaluate.cpp cmd_replan.cpp)
   target_link_libraries(atrs PRIVATE atrs_rl atrs_planner_objects nlohmann_json::nlohmann_json)

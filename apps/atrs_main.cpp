@@ -1,9 +1,13 @@
 // atrs: command-line tool of the ATRS framework.
+#include <omp.h>
+
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <map>
 #include <string>
 
+#include "atrs/dist/comm.hpp"
 #include "commands.hpp"
 
 namespace {
@@ -64,18 +68,33 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "atrs: error: %s\n%s", one_line(e.what()).c_str(), where->help().c_str());
     return 2;
   }
+  // Under mpirun/srun every rank runs the same command; the commands that can share their work
+  // (generate, evaluate, train) do, the others run on every rank alike.
+  atrs::dist::Comm& comm = atrs::dist::Comm::world();
+  // Ranks sharing a node share its cores (unless OMP_NUM_THREADS says otherwise).
+  if (comm.distributed() && !std::getenv("OMP_NUM_THREADS")) omp_set_num_threads(comm.default_threads());
+  int code = 0;
+  std::string error;
   try {
     for (auto& [sub, run] : commands)
-      if (sub->parsed()) return run();
+      if (sub->parsed()) code = run();
   } catch (const std::invalid_argument& e) {  // bad input (files, fields, values)
-    std::fprintf(stderr, "atrs: error: %s\n", one_line(e.what()).c_str());
-    return 2;
+    error = e.what();
+    code = 2;
   } catch (const std::exception& e) {  // runtime failures (I/O, resources)
-    std::fprintf(stderr, "atrs: error: %s\n", one_line(e.what()).c_str());
-    return 1;
+    error = e.what();
+    code = 1;
   } catch (...) {
-    std::fprintf(stderr, "atrs: error: unknown exception\n");
-    return 1;
+    error = "unknown exception";
+    code = 1;
   }
-  return 0;
+  if (!error.empty()) {
+    std::fprintf(stderr, "atrs: error: %s%s\n", comm.tag().c_str(), one_line(error).c_str());
+    // The other ranks may be waiting in a collective: end them all (mpirun's exit status is code).
+    if (comm.distributed()) {
+      std::fflush(stderr);
+      comm.abort(code);
+    }
+  }
+  return code;
 }

@@ -6,8 +6,13 @@
 // (the TorchScript policy), atrs-noinflation (the same policy with its inflation head forced to
 // 0: the ablation), rule (the fixed rule rl::RulePolicy: split the segment of highest energy
 // density at its midpoint with full inflation while N < N_max; the trainer's demonstration
-// teacher, so ATRS can be compared with the rule it started from). Instances run one after another on one solver thread by default, so that
-// wall times compare like with like; the policy runs on one LibTorch thread.
+// teacher, so ATRS can be compared with the rule it started from). Instances run one after another
+// on one solver thread by default, so that wall times compare like with like; the policy runs on
+// one LibTorch thread.
+//
+// Under mpirun the (instance, method) runs are dealt round robin to the ranks; rank 0 gathers
+// them and writes the same files as one process would (wall times aside; results.json records
+// `ranks`). A rank that fails makes rank 0 report it and write nothing.
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -17,12 +22,14 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "atrs/dist/comm.hpp"
 #include "atrs/rl/env.hpp"
 #include "atrs/rl/policy.hpp"
 #include "atrs/rl/torchscript_policy.hpp"
@@ -72,6 +79,28 @@ struct Run {
   int iterations = 0, segments = 0, splits = 0;
   double time_ms = 0, inference_ms = 0, energy = 0, duration = 0;
 };
+
+nlohmann::json to_json(const Run& r) {
+  return {{"group", r.group},   {"file", r.file},         {"index", r.index},       {"success", r.success},
+          {"iterations", r.iterations}, {"segments", r.segments}, {"splits", r.splits}, {"time_ms", r.time_ms},
+          {"inference_ms", r.inference_ms}, {"energy", r.energy}, {"duration", r.duration}};
+}
+
+Run run_from_json(const nlohmann::json& j) {
+  Run r;
+  r.group = j.at("group").get<std::string>();
+  r.file = j.at("file").get<std::string>();
+  r.index = j.at("index").get<int>();
+  r.success = j.at("success").get<bool>();
+  r.iterations = j.at("iterations").get<int>();
+  r.segments = j.at("segments").get<int>();
+  r.splits = j.at("splits").get<int>();
+  r.time_ms = j.at("time_ms").get<double>();
+  r.inference_ms = j.at("inference_ms").get<double>();
+  r.energy = j.at("energy").get<double>();
+  r.duration = j.at("duration").get<double>();
+  return r;
+}
 
 std::string group_of(const Problem& pb) {
   try {
@@ -176,18 +205,27 @@ Command register_evaluate(CLI::App& app) {
       for (std::size_t i = 0; i < set.size(); ++i) items.push_back({std::move(set[i]), f, static_cast<int>(i)});
     }
 
-    std::map<std::string, std::vector<Run>> runs;
+    // Run j = item * methods + method; in a distributed run rank j % ranks makes it.
+    dist::Comm& comm = dist::Comm::world();
     const int total = static_cast<int>(items.size() * methods.size());
-    int done = 0;
+    std::vector<std::optional<Run>> made(static_cast<std::size_t>(total));
+    std::vector<std::string> traces(static_cast<std::size_t>(total));  // convergence.csv rows of run j
+    int done = 0, mine_total = 0;
+    for (int j = 0; j < total; ++j) mine_total += dist::owns(j, comm) ? 1 : 0;
     g_eval_stop.store(false);
     auto previous = std::signal(SIGINT, on_eval_sigint);
-    std::fprintf(stderr, "evaluate: %zu instances x %zu methods\n", items.size(), methods.size());
-    std::ostringstream trace;
-    trace << "method,iteration,max_eps,primal_residual,segments\n";
-    for (std::size_t item = 0; item < items.size(); ++item) {
-      const Item& it = items[item];
-      if (g_eval_stop.load()) break;
-      for (const auto& m : methods) {
+    auto previous_term = std::signal(SIGTERM, on_eval_sigint);  // mpirun passes an interrupt on as SIGTERM
+    if (comm.rank() == 0)
+      std::fprintf(stderr, "evaluate: %zu instances x %zu methods%s\n", items.size(), methods.size(),
+                   comm.distributed() ? (" on " + std::to_string(comm.size()) + " ranks").c_str() : "");
+    std::string rank_error;
+    try {
+      if (comm.distributed()) dist::fault_point("evaluate");
+      for (int j = 0; j < total && !g_eval_stop.load(); ++j) {
+        if (!dist::owns(j, comm)) continue;
+        const std::size_t item = static_cast<std::size_t>(j) / methods.size();
+        const std::string& m = methods[static_cast<std::size_t>(j) % methods.size()];
+        const Item& it = items[item];
         rl::NonePolicy none;
         rl::HeuristicPolicy heuristic;
         rl::RulePolicy rule;
@@ -201,13 +239,14 @@ Command register_evaluate(CLI::App& app) {
         const auto t0 = std::chrono::steady_clock::now();
         rl::ResplitEnv e(it.problem, 0, env);
         std::function<void(const rl::ResplitEnv&)> record;
+        std::string& trace = traces[static_cast<std::size_t>(j)];
         if (static_cast<int>(item) == o->trace_instance)
           record = [&](const rl::ResplitEnv& env_now) {
             char row[200];
             std::snprintf(row, sizeof row, "%s,%d,%.6e,%.6e,%d\n", m.c_str(), env_now.iterations(),
                           std::pow(10.0, env_now.observations().front()[6]), env_now.solver().info().primal_residual,
                           env_now.num_segments());
-            trace << row;
+            trace += row;
           };
         const rl::EpisodeResult r = rl::run_episode(e, *policy, record);
         const double wall = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -223,12 +262,50 @@ Command register_evaluate(CLI::App& app) {
         run.inference_ms = learned && m.rfind("atrs", 0) == 0 ? 1e3 * (learned->inference_time() - inf0) : 0.0;
         run.energy = r.energy;
         run.duration = e.solver().trajectory().total_duration();
-        runs[m].push_back(run);
-        progress_bar(++done, total);
+        made[static_cast<std::size_t>(j)] = std::move(run);
+        ++done;
+        if (comm.rank() == 0) progress_bar(done, mine_total);
       }
+    } catch (const std::exception& e) {
+      if (!comm.distributed()) throw;
+      rank_error = e.what();
     }
     std::signal(SIGINT, previous);
+    std::signal(SIGTERM, previous_term);
+    if (comm.distributed()) {
+      // Every rank's runs (and its error, if any) to rank 0.
+      nlohmann::json mine;
+      if (!rank_error.empty()) mine["error"] = rank_error;
+      mine["runs"] = nlohmann::json::array();
+      for (int j = 0; j < total; ++j)
+        if (made[static_cast<std::size_t>(j)])
+          mine["runs"].push_back({{"j", j}, {"run", to_json(*made[static_cast<std::size_t>(j)])},
+                                  {"trace", traces[static_cast<std::size_t>(j)]}});
+      const auto shares = comm.gather(mine.dump());
+      if (comm.rank() != 0) return 0;
+      done = 0;
+      for (int r = 0; r < comm.size(); ++r) {
+        const auto share = nlohmann::json::parse(shares[static_cast<std::size_t>(r)]);
+        if (share.contains("error"))
+          throw std::runtime_error("evaluate: rank " + std::to_string(r) + " of " + std::to_string(comm.size()) +
+                                   " failed (" + share["error"].get<std::string>() + "); no results written");
+        for (const auto& x : share["runs"]) {
+          const auto j = x["j"].get<std::size_t>();
+          made[j] = run_from_json(x["run"]);
+          traces[j] = x["trace"].get<std::string>();
+          ++done;
+        }
+      }
+    }
     if (done < total) std::fprintf(stderr, "\nevaluate: interrupted, writing the %d runs done\n", done);
+    std::map<std::string, std::vector<Run>> runs;
+    std::ostringstream trace;
+    trace << "method,iteration,max_eps,primal_residual,segments\n";
+    for (int j = 0; j < total; ++j) {
+      if (made[static_cast<std::size_t>(j)])
+        runs[methods[static_cast<std::size_t>(j) % methods.size()]].push_back(*made[static_cast<std::size_t>(j)]);
+      trace << traces[static_cast<std::size_t>(j)];
+    }
 
     nlohmann::json res;
     res["format"] = "atrs-evaluation/1";
@@ -238,6 +315,9 @@ Command register_evaluate(CLI::App& app) {
     res["problems"] = o->problems;
     res["policy"] = o->policy;
     res["solver_threads"] = o->threads;
+    res["ranks"] = comm.size();
+    res["complete"] = done == total;
+    res["runs"] = done;
     res["solver"] = nlohmann::json::parse(settings_to_json(env.solver));
     std::vector<std::string> groups;
     for (const auto& m : methods) {

@@ -1,10 +1,16 @@
 // atrs generate: build a map and draw a problem set on it (parallel over instances, OpenMP).
+// Under mpirun every rank builds the map and draws its share of the instances (round robin over
+// the index); rank 0 gathers them and writes the set. Instance i depends only on the seeds and i,
+// so the file is the same whatever the number of ranks.
 #include <atomic>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
+#include "atrs/dist/comm.hpp"
 #include "atrs/envgen/generator.hpp"
 #include "atrs/solver/json_io.hpp"
 #include "commands.hpp"
@@ -72,29 +78,78 @@ Command register_generate(CLI::App& app) {
     st.min_piece_length = o->min_piece;
     st.duration_floor.neighbour_ratio = o->duration_ratio;
     st.length = envgen::length_class_from_string(o->length);
-    std::fprintf(stderr, "generate: building %s map (seed %llu)...\n", o->map.c_str(),
+    dist::Comm& comm = dist::Comm::world();
+    const bool talk = comm.rank() == 0;  // one voice per job
+    if (talk)
+      std::fprintf(stderr, "generate: building %s map (seed %llu)...\n", o->map.c_str(),
                  static_cast<unsigned long long>(st.map.seed));
     const envgen::ProblemGenerator gen(st, o->seed);
-    std::fprintf(stderr, "generate: map %dx%dx%d voxels, occupied %.4f, inflated %.4f (%.2f s)\n", gen.map().nx(),
+    if (talk)
+      std::fprintf(stderr, "generate: map %dx%dx%d voxels, occupied %.4f, inflated %.4f (%.2f s)\n", gen.map().nx(),
                  gen.map().ny(), gen.map().nz(), gen.map().density(), gen.inflated_map().density(), gen.map_time());
-    if (!o->map_out.empty())
+    if (!o->map_out.empty() && talk)
       write_file_atomically(o->map_out, [&](const std::string& tmp) { gen.map().write_ply(tmp); });
     g_interrupted.store(false);
     auto previous = std::signal(SIGINT, on_sigint);
+    auto previous_term = std::signal(SIGTERM, on_sigint);  // mpirun passes an interrupt on as SIGTERM
     int failures = 0;
     envgen::StageTimes times;
     const auto t0 = std::chrono::steady_clock::now();
-    const auto instances = gen.generate_set(o->count, progress_bar, &g_interrupted, &failures, &times);
+    std::vector<Problem> problems;
+    if (!comm.distributed()) {
+      const auto instances = gen.generate_set(o->count, progress_bar, &g_interrupted, &failures, &times);
+      for (const auto& in : instances) problems.push_back(in.problem);
+    } else {
+      // This rank's share, as JSON; rank 0 puts the shares back in index order.
+      nlohmann::json mine;
+      try {
+        dist::fault_point("generate");
+        const auto share = gen.generate_shard(o->count, comm.rank(), comm.size(),
+                                              comm.rank() == 0 ? std::function<void(int, int)>(progress_bar)
+                                                               : std::function<void(int, int)>(),
+                                              &g_interrupted);
+        mine["instances"] = nlohmann::json::array();
+        for (const auto& in : share)
+          mine["instances"].push_back(in ? nlohmann::json{{"problem", problem_to_json(in->problem)},
+                                                          {"astar", in->astar_time}, {"corridor", in->corridor_time}}
+                                         : nlohmann::json(nullptr));
+        mine["interrupted"] = g_interrupted.load();
+      } catch (const std::exception& e) {
+        mine = nlohmann::json{{"error", e.what()}};
+      }
+      const auto shares = comm.gather(mine.dump());
+      if (comm.rank() == 0) {
+        std::vector<nlohmann::json> parsed;
+        for (int r = 0; r < comm.size(); ++r) {
+          parsed.push_back(nlohmann::json::parse(shares[static_cast<std::size_t>(r)]));
+          if (parsed.back().contains("error"))
+            throw std::runtime_error("generate: rank " + std::to_string(r) + " of " + std::to_string(comm.size()) +
+                                     " failed (" + parsed.back()["error"].get<std::string>() + "); nothing written");
+          if (parsed.back().value("interrupted", false)) g_interrupted.store(true);
+        }
+        for (int i = 0; i < o->count; ++i) {
+          const auto& slot = parsed[static_cast<std::size_t>(i % comm.size())]["instances"][static_cast<std::size_t>(i / comm.size())];
+          if (slot.is_null()) {
+            ++failures;
+            continue;
+          }
+          problems.push_back(problem_from_json(slot["problem"].get<std::string>()));
+          times.astar += slot["astar"].get<double>();
+          times.corridor += slot["corridor"].get<double>();
+        }
+      }
+    }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::signal(SIGINT, previous);
-    std::vector<Problem> problems;
-    for (const auto& in : instances) problems.push_back(in.problem);
+    std::signal(SIGTERM, previous_term);
+    if (comm.rank() != 0) return g_interrupted.load() ? 130 : 0;
     save_problem_set(o->out, problems);
     std::fprintf(stderr,
                  "generate: wrote %zu problems to %s (%d not generated%s); instances %.2f s wall, "
-                 "A* %.2f s, corridors %.2f s (CPU, summed)\n",
+                 "A* %.2f s, corridors %.2f s (CPU, summed)%s\n",
                  problems.size(), o->out.c_str(), failures, g_interrupted.load() ? ", interrupted" : "", wall,
-                 times.astar, times.corridor);
+                 times.astar, times.corridor,
+                 comm.distributed() ? (", " + std::to_string(comm.size()) + " ranks").c_str() : "");
     return g_interrupted.load() ? 130 : 0;
   };
 }

@@ -12,6 +12,7 @@ PACKAGES=(
   libnoise-dev
   python3 python3-dev python3-numpy python3-matplotlib python3-torch pybind11-dev
   clang libclang-rt-14-dev
+  openmpi-bin libopenmpi-dev libgloo-dev
 )
 
 missing=()

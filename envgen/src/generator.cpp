@@ -4,6 +4,7 @@
 #include <cmath>
 #include <mutex>
 #include <stdexcept>
+#include <string>
 
 #include <nlohmann/json.hpp>
 
@@ -190,20 +191,31 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
   return std::nullopt;
 }
 
-std::vector<GeneratedInstance> ProblemGenerator::generate_set(int count, const std::function<void(int, int)>& progress,
-                                                              const std::atomic<bool>* cancel, int* failures,
-                                                              StageTimes* times) const {
-  std::vector<std::optional<GeneratedInstance>> slots(static_cast<size_t>(std::max(0, count)));
+std::vector<std::optional<GeneratedInstance>> ProblemGenerator::generate_shard(
+    int count, int shard_rank, int shard_count, const std::function<void(int, int)>& progress,
+    const std::atomic<bool>* cancel) const {
+  if (shard_count < 1 || shard_rank < 0 || shard_rank >= shard_count)
+    throw std::invalid_argument("generate_shard: shard " + std::to_string(shard_rank) + " of " +
+                                std::to_string(shard_count) + " does not exist");
+  const int share = count > shard_rank ? (count - shard_rank + shard_count - 1) / shard_count : 0;
+  std::vector<std::optional<GeneratedInstance>> slots(static_cast<size_t>(share));
   std::mutex mu;
   int done = 0;
 #pragma omp parallel for schedule(dynamic, 1)
-  for (int i = 0; i < count; ++i) {
+  for (int k = 0; k < share; ++k) {
     if (cancel && cancel->load()) continue;
-    slots[i] = generate(static_cast<std::uint64_t>(i));
+    slots[k] = generate(static_cast<std::uint64_t>(shard_rank) + static_cast<std::uint64_t>(k) * shard_count);
     std::lock_guard<std::mutex> lock(mu);
     ++done;
-    if (progress) progress(done, count);
+    if (progress) progress(done, share);
   }
+  return slots;
+}
+
+std::vector<GeneratedInstance> ProblemGenerator::generate_set(int count, const std::function<void(int, int)>& progress,
+                                                              const std::atomic<bool>* cancel, int* failures,
+                                                              StageTimes* times) const {
+  auto slots = generate_shard(std::max(0, count), 0, 1, progress, cancel);
   std::vector<GeneratedInstance> out;
   int failed = 0;
   if (times) times->map = map_time_;

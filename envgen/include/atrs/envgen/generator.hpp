@@ -92,6 +92,14 @@ class ProblemGenerator {
                                               const std::atomic<bool>* cancel = nullptr, int* failures = nullptr,
                                               StageTimes* times = nullptr) const;
 
+  /// A distributed run's share of generate_set(count): instances i < count with
+  /// i % shard_count == shard_rank, in index order (slot k is instance shard_rank + k * shard_count;
+  /// empty when it could not be generated or was skipped by `cancel`). Parallel as generate_set;
+  /// `progress(done, share)` counts this share only.
+  std::vector<std::optional<GeneratedInstance>> generate_shard(int count, int shard_rank, int shard_count,
+                                                               const std::function<void(int, int)>& progress = {},
+                                                               const std::atomic<bool>* cancel = nullptr) const;
+
  private:
   GeneratorSettings settings_;
   std::uint64_t instance_seed_;
