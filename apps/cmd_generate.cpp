@@ -91,7 +91,9 @@ Command register_generate(CLI::App& app) {
       write_file_atomically(o->map_out, [&](const std::string& tmp) { gen.map().write_ply(tmp); });
     g_interrupted.store(false);
     auto previous = std::signal(SIGINT, on_sigint);
-    auto previous_term = std::signal(SIGTERM, on_sigint);  // mpirun passes an interrupt on as SIGTERM
+    // mpirun turns SIGINT into SIGTERM and, 1 s later, SIGKILL; SIGUSR1 it forwards as it is.
+    auto previous_term = std::signal(SIGTERM, on_sigint);
+    auto previous_usr1 = std::signal(SIGUSR1, on_sigint);
     int failures = 0;
     envgen::StageTimes times;
     const auto t0 = std::chrono::steady_clock::now();
@@ -142,6 +144,7 @@ Command register_generate(CLI::App& app) {
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::signal(SIGINT, previous);
     std::signal(SIGTERM, previous_term);
+    std::signal(SIGUSR1, previous_usr1);
     if (comm.rank() != 0) return g_interrupted.load() ? 130 : 0;
     save_problem_set(o->out, problems);
     std::fprintf(stderr,

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "atrs/dist/comm.hpp"
 #include "atrs/rl/trainer.hpp"
 #include "atrs/solver/json_io.hpp"
 #include "commands.hpp"
@@ -51,7 +52,9 @@ Command register_train(CLI::App& app) {
       ->check(CLI::Range(0, 256));
   return [o]() {
     rl::TrainSettings st = o->config.empty() ? rl::TrainSettings{} : rl::load_train_settings(o->config);
-    check_writable_directory(o->out, "--out");  // before any work (train() checks again)
+    // Under mpirun rank 0 learns and writes; the other ranks step environments and stay quiet.
+    const bool talk = dist::Comm::world().rank() == 0;
+    if (talk) check_writable_directory(o->out, "--out");  // before any work (train() checks again)
     if (o->episodes > 0) st.episodes = o->episodes;
     if (o->seed >= 0) st.seed = static_cast<std::uint64_t>(o->seed);
     std::vector<Problem> problems;
@@ -64,8 +67,8 @@ Command register_train(CLI::App& app) {
     opt.resume = o->resume;
     opt.threads = o->threads;
     opt.interrupt = &g_stop;
-    opt.on_message = [](const std::string& m) { std::fprintf(stderr, "\ntrain: %s\n", m.c_str()); };
-    opt.progress = [](const rl::TrainProgress& p) {
+    if (talk) opt.on_message = [](const std::string& m) { std::fprintf(stderr, "\ntrain: %s\n", m.c_str()); };
+    if (talk) opt.progress = [](const rl::TrainProgress& p) {
       std::fprintf(stderr,
                    "train: %6d/%d episodes  success %5.1f%%  iterations %7.1f (fixed %7.1f, ratio %.3f)  reward %8.3f  "
                    "elapsed %s  eta %s\n",
@@ -73,14 +76,23 @@ Command register_train(CLI::App& app) {
                    p.k_base_mean > 0 ? p.iterations_mean / p.k_base_mean : 0.0, p.reward_mean, hms(p.elapsed).c_str(),
                    hms(p.eta).c_str());
     };
-    std::fprintf(stderr, "train: %zu problems, %d episodes, seed %llu%s\n", problems.size(), st.episodes,
-                 static_cast<unsigned long long>(st.seed), o->resume ? ", resuming" : "");
+    if (talk)
+      std::fprintf(stderr, "train: %zu problems, %d episodes, seed %llu%s%s\n", problems.size(), st.episodes,
+                   static_cast<unsigned long long>(st.seed), o->resume ? ", resuming" : "",
+                   dist::Comm::world().distributed()
+                       ? (", " + std::to_string(dist::Comm::world().size()) + " ranks (1 learner)").c_str()
+                       : "");
     g_stop.store(false);
     auto previous = std::signal(SIGINT, on_train_sigint);
     auto previous_term = std::signal(SIGTERM, on_train_sigint);
+    // mpirun forwards SIGUSR1 to every rank (SIGINT/SIGTERM it turns into SIGKILL within 1 s):
+    // `kill -USR1 <mpirun>` stops a distributed run at its next round with a checkpoint.
+    auto previous_usr1 = std::signal(SIGUSR1, on_train_sigint);
     const rl::TrainSummary s = rl::train(st, problems, opt);
     std::signal(SIGINT, previous);
     std::signal(SIGTERM, previous_term);
+    std::signal(SIGUSR1, previous_usr1);
+    if (!talk) return 0;
     std::fprintf(stderr,
                  "train: %s after %d episodes in %.1f s (baseline %.1f s, rollouts %.1f s, networks %.1f s, %lld "
                  "updates); checkpoint %s\n",

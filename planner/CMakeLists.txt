@@ -24,6 +24,8 @@ target_link_libraries(atrs_planner PUBLIC Eigen3::Eigen PRIVATE atrs_solver atrs
 if(TARGET atrs_rl)
   target_link_libraries(atrs_planner PRIVATE atrs_rl)
 endif()
+# The deployment library uses none of the trainer's MPI: record only the libraries it calls.
+target_link_options(atrs_planner PRIVATE LINKER:--as-needed)
 set_target_properties(atrs_planner PROPERTIES
   EXPORT_NAME planner
   OUTPUT_NAME atrs_planner

@@ -13,7 +13,7 @@ if(ATRS_WITH_TORCH)
   add_library(atrs_rl src/networks.cpp src/td3.cpp src/trainer.cpp src/torchscript_policy.cpp)
   add_library(atrs::rl ALIAS atrs_rl)
   find_package(OpenMP REQUIRED)
-  target_link_libraries(atrs_rl PUBLIC atrs_rl_env ${TORCH_LIBRARIES} PRIVATE atrs_solver_io OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
+  target_link_libraries(atrs_rl PUBLIC atrs_rl_env ${TORCH_LIBRARIES} PRIVATE atrs_solver_io atrs_dist OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
   # Torch headers trip -Wpedantic/-Wextra; keep our warnings for our code only.
   target_compile_options(atrs_rl PRIVATE -Wno-unused-parameter)
 endif()

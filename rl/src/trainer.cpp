@@ -8,6 +8,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -21,6 +22,7 @@
 #include <thread>
 #include <utility>
 
+#include "atrs/dist/comm.hpp"
 #include "atrs/rl/policy.hpp"
 #include "atrs/rl/td3.hpp"
 #include "atrs/rl/torchscript_policy.hpp"
@@ -61,6 +63,8 @@ struct LogBatch {
 
 struct Checkpointed {
   int episodes = 0;
+  std::int64_t owed_steps = 0;  ///< distributed: decision steps of the last round, whose updates are due
+  int ranks = 1;                ///< processes of the run that wrote it
   double wall_time = 0;  ///< summed over runs
   std::uint64_t action_rng = 0, sample_rng = 0;
   std::string log;       ///< log.csv rows so far (without header)
@@ -96,6 +100,8 @@ void write_checkpoint(const std::string& path, const TrainSettings& st, const Td
   ar.write("buffer_next_obs", next);
   ar.write("buffer_done", done);
   ar.write("episodes", torch::tensor(static_cast<std::int64_t>(c.episodes), torch::kInt64));
+  ar.write("owed_steps", torch::tensor(c.owed_steps, torch::kInt64));
+  ar.write("ranks", torch::tensor(static_cast<std::int64_t>(c.ranks), torch::kInt64));
   ar.write("wall_time", torch::tensor(c.wall_time, torch::kFloat64));
   ar.write("action_rng", torch::tensor(to_i64(c.action_rng), torch::kInt64));
   ar.write("sample_rng", torch::tensor(to_i64(c.sample_rng), torch::kInt64));
@@ -150,6 +156,9 @@ void load_checkpoint_state(const std::string& path, torch::serialize::InputArchi
       buffer.push(tr);
     }
     c.episodes = static_cast<int>(read_tensor(ar, "episodes").item<std::int64_t>());
+    torch::Tensor t;  // absent from checkpoints of single-process runs before distributed training
+    c.owed_steps = ar.try_read("owed_steps", t) ? t.item<std::int64_t>() : 0;
+    c.ranks = ar.try_read("ranks", t) ? static_cast<int>(t.item<std::int64_t>()) : 1;
     c.wall_time = read_tensor(ar, "wall_time").item<double>();
     c.action_rng = to_u64(read_tensor(ar, "action_rng").item<std::int64_t>());
     c.sample_rng = to_u64(read_tensor(ar, "sample_rng").item<std::int64_t>());
@@ -162,12 +171,113 @@ void load_checkpoint_state(const std::string& path, torch::serialize::InputArchi
   }
 }
 
+// ---- Distributed training (header: "Distributed training") ----
+
+/// An episode an actor rank finished: what the learner's log needs.
+struct EpisodeStat {
+  int episode = 0, instance = 0, iterations = 0, splits = 0;
+  int success = 0;
+  double ret = 0;
+};
+static_assert(std::is_trivially_copyable<Transition>::value && std::is_trivially_copyable<EpisodeStat>::value,
+              "sent as bytes");
+
+/// The learner's word at the start of a round.
+struct RoundControl {
+  int stop = 0;           ///< 1: no more rounds
+  int round_start = 0, round_end = 0;
+  int random_phase = 0;   ///< the warm-up's actions (buffer below learn_start)
+};
+
+/// Little-endian-agnostic byte packing between ranks of one job (same binary on every rank).
+struct Packer {
+  std::string bytes;
+  template <class T>
+  void put(const T& x) {
+    static_assert(std::is_trivially_copyable<T>::value, "bytes");
+    bytes.append(reinterpret_cast<const char*>(&x), sizeof x);
+  }
+  template <class T>
+  void put_vector(const std::vector<T>& v) {
+    put(static_cast<std::uint64_t>(v.size()));
+    if (!v.empty()) bytes.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+  }
+  void put_string(const std::string& t) {
+    put(static_cast<std::uint64_t>(t.size()));
+    bytes += t;
+  }
+};
+struct Unpacker {
+  const std::string& bytes;
+  std::size_t at = 0;
+  void need(std::size_t n) const {
+    if (at + n > bytes.size()) throw std::runtime_error("distributed training: truncated message");
+  }
+  template <class T>
+  T get() {
+    need(sizeof(T));
+    T x;
+    std::memcpy(&x, bytes.data() + at, sizeof x);
+    at += sizeof x;
+    return x;
+  }
+  template <class T>
+  std::vector<T> get_vector() {
+    const auto n = static_cast<std::size_t>(get<std::uint64_t>());
+    need(n * sizeof(T));
+    std::vector<T> v(n);
+    if (n) std::memcpy(v.data(), bytes.data() + at, n * sizeof(T));
+    at += n * sizeof(T);
+    return v;
+  }
+  std::string get_string() {
+    const auto n = static_cast<std::size_t>(get<std::uint64_t>());
+    need(n);
+    std::string t = bytes.substr(at, n);
+    at += n;
+    return t;
+  }
+};
+
+/// The actor's parameters as bytes (float32, in parameters() order) and back.
+std::string actor_weights(Actor& actor) {
+  std::string out;
+  for (const auto& p : actor->parameters()) {
+    const torch::Tensor t = p.detach().to(torch::kFloat32).contiguous();
+    out.append(reinterpret_cast<const char*>(t.data_ptr<float>()), static_cast<std::size_t>(t.numel()) * sizeof(float));
+  }
+  return out;
+}
+void load_actor_weights(Actor& actor, const std::string& bytes) {
+  torch::NoGradGuard no_grad;
+  std::size_t at = 0;
+  for (auto& p : actor->parameters()) {
+    const std::size_t n = static_cast<std::size_t>(p.numel()) * sizeof(float);
+    if (at + n > bytes.size()) throw std::runtime_error("distributed training: actor weights too short");
+    torch::Tensor t = torch::empty_like(p, torch::kFloat32);
+    std::memcpy(t.data_ptr<float>(), bytes.data() + at, n);
+    p.copy_(t);
+    at += n;
+  }
+  if (at != bytes.size()) throw std::runtime_error("distributed training: actor weights of another network");
+}
+
+/// The action and exploration generator of an actor rank in a round: a function of the seed,
+/// the round and the rank only, so a run is the same whatever the timing.
+std::uint64_t actor_rng_state(std::uint64_t seed, int round_start, int rank) {
+  return splitmix64_mix(seed ^ (0x9e3779b97f4a7c15ULL * static_cast<std::uint64_t>(round_start + 1)) ^
+                        (0xc2b2ae3d27d4eb4fULL * static_cast<std::uint64_t>(rank)));
+}
+
 /// K_base of every instance: the fixed structure's iterations (its cap when it fails) and success.
+/// In a distributed run each rank computes instances i % ranks == rank and all ranks exchange them.
 std::vector<Outcome> compute_k_base(const std::vector<Problem>& problems, const EnvSettings& env) {
+  dist::Comm& comm = dist::Comm::world();
   std::vector<Outcome> k(problems.size(), Outcome{env.solver.max_iterations, false});
   std::vector<std::exception_ptr> errors(problems.size());
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < static_cast<int>(problems.size()); ++i) {
+    if (!dist::owns(i, comm)) continue;
     try {
       ResplitEnv e(problems[i], 0, env);
       k[i] = e.continue_without_splits();
@@ -183,6 +293,18 @@ std::vector<Outcome> compute_k_base(const std::vector<Problem>& problems, const 
         throw std::invalid_argument("problem " + std::to_string(i) + ": " + e.what());
       }
     }
+  if (comm.distributed()) {
+    Packer mine;
+    std::vector<Outcome> own;
+    for (int i = comm.rank(); i < static_cast<int>(k.size()); i += comm.size()) own.push_back(k[static_cast<std::size_t>(i)]);
+    mine.put_vector(own);
+    const auto all = comm.all_gather(mine.bytes);
+    for (int r = 0; r < comm.size(); ++r) {
+      Unpacker u{all[static_cast<std::size_t>(r)]};
+      const auto theirs = u.get_vector<Outcome>();
+      for (std::size_t j = 0; j < theirs.size(); ++j) k[static_cast<std::size_t>(r) + j * comm.size()] = theirs[j];
+    }
+  }
   return k;
 }
 
@@ -245,6 +367,7 @@ class Worker {
 
 struct Slot {
   std::unique_ptr<ResplitEnv> env;
+  int episode = 0;   ///< global index of the slot's episode
   int instance = 0;
   double ret = 0;
   int splits = 0;
@@ -280,9 +403,15 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       throw std::invalid_argument("problem " + std::to_string(i) + ": " + e.what());
     }
   }
-  check_writable_directory(opt.out_dir, "--out");
+  // Distributed (header): rank 0 learns and writes every file, the other ranks only step
+  // environments, so only rank 0 needs the output directory.
+  dist::Comm& comm = dist::Comm::world();
+  enum class Role { Solo, Learner, Actor };
+  const Role role = !comm.distributed() ? Role::Solo : comm.rank() == 0 ? Role::Learner : Role::Actor;
+  if (role != Role::Actor) check_writable_directory(opt.out_dir, "--out");
   // Temporaries of a run that was killed mid-write (write_file_atomically names them FILE.tmp.*);
   // the files themselves are whole, old or new.
+  if (role != Role::Actor)
   for (const auto& entry : fs::directory_iterator(opt.out_dir)) {
     const std::string name = entry.path().filename().string();
     for (const char* f : {"checkpoint.pt.tmp.", "log.csv.tmp.", "k_base.csv.tmp."})
@@ -294,20 +423,23 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   const std::string ckpt_path = (fs::path(opt.out_dir) / "checkpoint.pt").string();
   const std::string log_path = (fs::path(opt.out_dir) / "log.csv").string();
 
-  const int threads = opt.threads > 0 ? opt.threads : std::max(1, omp_get_num_procs());
+  const int threads = opt.threads > 0 ? opt.threads
+                      : comm.distributed() ? comm.default_threads()  // the node's cores shared among its ranks
+                                           : std::max(1, omp_get_num_procs());
   omp_set_num_threads(threads);
   // One LibTorch and one OpenBLAS thread for the networks: with two LibTorch threads a batch-512
   // TD3 update is 3-4x slower on the 2-core machine (atrs_bench_td3, docs/BENCHMARKS.md); the
   // other cores step environments.
   set_network_threads(1);
-  const int env_threads = std::max(1, threads - 1);
+  const int env_threads = role == Role::Actor ? threads : std::max(1, threads - 1);
 
   Td3Agent agent(st.td3, st.seed);
   ReplayBuffer buffer(static_cast<std::size_t>(st.td3.buffer_size));
   Checkpointed c;
   c.action_rng = splitmix64_mix(st.seed ^ 0xac710aULL);
   c.sample_rng = splitmix64_mix(st.seed ^ 0x5a3b1eULL);
-  if (opt.resume) {
+  c.ranks = comm.size();
+  if (opt.resume && role != Role::Actor) {
     TrainSettings saved;
     auto ar = open_checkpoint(ckpt_path, &saved);
     saved.env.solver.num_threads = 1;
@@ -315,6 +447,10 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       throw std::invalid_argument("--resume: the settings differ from those of " + ckpt_path +
                                   " (only 'episodes' may change)");
     load_checkpoint_state(ckpt_path, ar, agent, buffer, c);
+    if (c.ranks != comm.size() && opt.on_message)
+      opt.on_message("resuming a run of " + std::to_string(c.ranks) + " process(es) on " + std::to_string(comm.size()) +
+                     ": valid, but not the weights an uninterrupted run would give");
+    c.ranks = comm.size();
   }
   SplitMix64 action_rng(c.action_rng), sample_rng(c.sample_rng);
 
@@ -328,7 +464,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   auto cost = [&](const Outcome& o) {
     return o.success ? static_cast<double>(o.iterations) : credit.failure_factor * st.env.solver.max_iterations;
   };
-  {
+  if (role != Role::Actor) {
     std::ostringstream os;
     os << "instance,k_base,success\n";
     for (std::size_t i = 0; i < k_base.size(); ++i) os << i << ',' << k_base[i] << ',' << (base[i].success ? 1 : 0) << '\n';
@@ -344,6 +480,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   double next_log = (episodes / st.log_every + 1) * st.log_every;
   double next_ckpt = (episodes / st.checkpoint_every + 1) * st.checkpoint_every;
   const double wall_before = c.wall_time;
+  std::int64_t owed_steps = c.owed_steps;
   auto noise_std = [&](int ep) {
     const double f = st.episodes > 1 ? std::min(1.0, static_cast<double>(ep) / (st.episodes - 1)) : 1.0;
     return st.td3.exploration_noise_start + f * (st.td3.exploration_noise_end - st.td3.exploration_noise_start);
@@ -360,6 +497,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   const std::string split_log_path = (fs::path(opt.out_dir) / "splits.csv").string();
   auto save_all = [&] {
     c.episodes = episodes;
+    c.owed_steps = owed_steps;
     c.wall_time = wall_before + seconds_since(t_start);
     if (st.credit.counterfactual) write_text_file(split_log_path, split_log);
     c.action_rng = action_rng.state();
@@ -402,39 +540,60 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   Worker learner;
   learner.start([] { set_network_threads(1); });  // LibTorch's thread count is per thread too
   learner.wait();
-  // An episode that ends: into the log batch, its slot freed.
-  auto finish_episode = [&](Slot& s) {
-    const Outcome o = s.env->outcome();
+  // An episode that ended: into the log batch.
+  auto record_episode = [&](const EpisodeStat& e) {
     batch.episodes += 1;
-    batch.successes += o.success ? 1 : 0;
-    batch.iterations += o.iterations;
-    batch.k_base += k_base[s.instance];
-    batch.reward += s.ret;
-    batch.splits += s.splits;
-    s.env.reset();
+    batch.successes += e.success;
+    batch.iterations += e.iterations;
+    batch.k_base += k_base[static_cast<std::size_t>(e.instance)];
+    batch.reward += e.ret;
+    batch.splits += e.splits;
     ++episodes;
     if (episodes >= next_log) {
       flush_log_row();
       while (next_log <= episodes) next_log += st.log_every;
     }
   };
-  while (episodes < st.episodes) {
-    if (opt.interrupt && opt.interrupt->load()) {
-      sum.interrupted = true;
-      break;
-    }
-    // One round: the episodes up to the next multiple of round_episodes (or checkpoint, or the
-    // end), stepped in lockstep on parallel_envs slots; a slot whose episode ends starts the
-    // round's next episode at once, so batches stay full. Rounds end at fixed episode counts, so
-    // an interrupted and resumed run makes the same rounds as an uninterrupted one.
-    const int round_end = std::min({st.episodes, (episodes / st.round_episodes + 1) * st.round_episodes,
-                                    static_cast<int>(next_ckpt)});
-    int started = episodes;
+  // An actor rank's round: what goes to the learner.
+  std::vector<Transition> outbox_transitions;
+  std::vector<EpisodeStat> outbox_episodes;
+  std::int64_t round_steps = 0;
+  auto push = [&](const Transition& t) {
+    if (role == Role::Actor)
+      outbox_transitions.push_back(t);
+    else
+      buffer.push(t);
+  };
+  // An episode that ends: logged (or, on an actor rank, sent), its slot freed.
+  auto finish_episode = [&](Slot& s) {
+    const Outcome o = s.env->outcome();
+    const EpisodeStat e{s.episode, s.instance, o.iterations, s.splits, o.success ? 1 : 0, s.ret};
+    s.env.reset();
+    if (role == Role::Actor)
+      outbox_episodes.push_back(e);
+    else
+      record_episode(e);
+  };
+  // One round: the episodes up to the next multiple of round_episodes (or checkpoint, or the
+  // end). Rounds end at fixed episode counts, so an interrupted and resumed run makes the same
+  // rounds as an uninterrupted one.
+  auto round_end_after = [&](int ep) {
+    return std::min({st.episodes, (ep / st.round_episodes + 1) * st.round_episodes, static_cast<int>(next_ckpt)});
+  };
+  // The rollout of episodes `todo` (global indices, in order), stepped in lockstep on
+  // parallel_envs slots; a slot whose episode ends starts the next one at once, so batches stay
+  // full. Solo: TD3 updates run beside every step. Actor rank: no updates; transitions and
+  // finished episodes go to the outbox; the warm-up phase is the learner's word.
+  std::vector<int> todo;
+  std::optional<bool> fixed_random_phase;
+  auto rollout = [&]() {
+    std::size_t next_todo = 0;
     // Starts episodes in slot e until one needs a decision (true) or the round is all started.
     auto refill = [&](int e) {
       Slot& s = slots[static_cast<std::size_t>(e)];
-      while (started < round_end) {
-        s.instance = instance_of_episode(started++, n_inst, st.seed);
+      while (next_todo < todo.size()) {
+        s.episode = todo[next_todo++];
+        s.instance = instance_of_episode(s.episode, n_inst, st.seed);
         s.env = std::make_unique<ResplitEnv>(problems[s.instance], k_base[s.instance], st.env);
         s.ret = 0;
         s.splits = 0;
@@ -458,6 +617,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
     std::vector<std::vector<Action>> actions(nslots);
     std::vector<char> exploring(nslots, 0);
     while (!active.empty()) {
+      ++round_steps;
       std::fill(exploring.begin(), exploring.end(), 0);
       const double zeta = std::max(0.0, 1.0 - episodes / std::max(1.0, st.guidance_decay_episodes));
       const double sigma = noise_std(episodes);
@@ -465,7 +625,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       const auto t_net = Clock::now();
       std::int64_t total = 0;
       for (int e : active) total += slots[e].env->num_segments();
-      const bool random_phase = buffer.size() < learn_start;
+      const bool random_phase = fixed_random_phase ? *fixed_random_phase : buffer.size() < learn_start;
       torch::Tensor out;
       if (!random_phase) {
         torch::Tensor obs = torch::empty({total, kObsDim});
@@ -528,7 +688,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       // TD3 updates (on the buffer as it was before this step) run on their own thread while the
       // environments advance, so the result does not depend on timing: the buffer is only
       // appended to after both finish.
-      const bool learning = buffer.size() >= learn_start;
+      const bool learning = role == Role::Solo && buffer.size() >= learn_start;
       if (learning && st.demo.enabled && agent.updates() == 0) {
         // Once, when the warm-up buffer (the teacher's transitions) is full: clone the teacher.
         // The TD3 updates of this same step follow, so updates() > 0 from then on (and after a
@@ -612,11 +772,11 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
             split_log += s.pending_row + tail;
             s.ret += s.pending_t.reward;
             s.c_prev = c;
-            buffer.push(s.pending_t);
+            push(s.pending_t);
             s.pending = false;
           };
           if (s.fork_t) {
-            buffer.push(*s.fork_t);
+            push(*s.fork_t);
             split_log += s.fork_row;
           }
           if (s.pending && s.continuation) finalize(*s.continuation);
@@ -639,7 +799,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
               s.pending_row = row;
             } else if (!(t.action[0] > st.env.gate_threshold) &&
                        action_rng.uniform01() < credit.keep_no_split / static_cast<double>(obs_before[e].size())) {
-              buffer.push(t);  // reward 0: not splitting changes nothing
+              push(t);  // reward 0: not splitting changes nothing
             }
           }
           if (r.done && s.pending) finalize(s.env->outcome());
@@ -652,7 +812,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
             t.reward = r.rewards[j];
             t.next_obs = next[static_cast<std::size_t>(r.next_index[j])];
             t.done = r.done;
-            buffer.push(t);
+            push(t);
             mean_r += r.rewards[j];
           }
           s.ret += mean_r / static_cast<double>(obs_before[e].size());
@@ -666,14 +826,132 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
         }
       }
       active.swap(still);
-
     }
-    const bool last = episodes >= st.episodes;
-    if (episodes >= next_ckpt || last) {
+  };
+
+  auto checkpoint_if_due = [&] {
+    if (episodes >= next_ckpt || episodes >= st.episodes) {
       flush_log_row();
       save_all();
       while (next_ckpt <= episodes) next_ckpt += st.checkpoint_every;
     }
+  };
+  if (role == Role::Solo) {
+    while (episodes < st.episodes) {
+      if (opt.interrupt && opt.interrupt->load()) {
+        sum.interrupted = true;
+        break;
+      }
+      const int round_end = round_end_after(episodes);
+      todo.clear();
+      for (int k = episodes; k < round_end; ++k) todo.push_back(k);
+      rollout();
+      checkpoint_if_due();
+    }
+  } else if (role == Role::Learner) {
+    // Per round: the actor's weights out; the updates owed by the previous round's decision steps
+    // (updates_per_step each, on the buffer as it stood at the round's start) while the actor
+    // ranks step their episodes; their transitions in, in rank order; the log in episode order.
+    for (;;) {
+      const bool stop = episodes >= st.episodes || (opt.interrupt && opt.interrupt->load());
+      sum.interrupted = stop && episodes < st.episodes;
+      RoundControl ctl;
+      ctl.stop = stop ? 1 : 0;
+      ctl.round_start = episodes;
+      ctl.round_end = stop ? episodes : round_end_after(episodes);
+      ctl.random_phase = buffer.size() < learn_start ? 1 : 0;
+      Packer word;
+      word.put(ctl);
+      word.put_string(ctl.random_phase || stop ? std::string() : actor_weights(agent.actor()));
+      comm.broadcast(word.bytes);
+      if (stop) break;
+      const auto t_upd = Clock::now();
+      const bool learning = buffer.size() >= learn_start;
+      if (learning && st.demo.enabled && agent.updates() == 0) {
+        sum.bc_loss = agent.behaviour_clone(buffer, st.demo.bc_steps, st.demo.bc_lr, sample_rng);
+        if (opt.on_message)
+          opt.on_message("behaviour cloning: " + std::to_string(st.demo.bc_steps) + " steps on " +
+                         std::to_string(buffer.size()) + " teacher transitions, loss " + std::to_string(sum.bc_loss));
+      }
+      if (learning)
+        for (std::int64_t u = 0; u < owed_steps * st.td3.updates_per_step; ++u) {
+          const UpdateInfo ui = agent.update(
+              make_batch(buffer, buffer.sample_indices(static_cast<std::size_t>(st.td3.batch_size), sample_rng)));
+          batch.critic_loss += ui.critic_loss;
+          batch.critic_updates += 1;
+          if (ui.actor_updated) {
+            batch.actor_loss += ui.actor_loss;
+            batch.actor_updates += 1;
+          }
+        }
+      sum.network_time += seconds_since(t_upd);
+      const auto shares = comm.gather(std::string());
+      std::vector<EpisodeStat> finished;
+      owed_steps = 0;
+      for (int r = 1; r < comm.size(); ++r) {
+        Unpacker u{shares[static_cast<std::size_t>(r)]};
+        if (u.get<int>() != 0)
+          throw std::runtime_error("train: rank " + std::to_string(r) + " of " + std::to_string(comm.size()) +
+                                   " failed (" + u.get_string() + "); the last checkpoint is " + ckpt_path);
+        for (const Transition& t : u.get_vector<Transition>()) buffer.push(t);
+        const auto eps = u.get_vector<EpisodeStat>();
+        finished.insert(finished.end(), eps.begin(), eps.end());
+        split_log += u.get_string();
+        owed_steps += u.get<std::int64_t>();
+        sum.rollout_time += u.get<double>();
+        sum.network_time += u.get<double>();
+      }
+      std::sort(finished.begin(), finished.end(),
+                [](const EpisodeStat& a, const EpisodeStat& b) { return a.episode < b.episode; });
+      if (static_cast<int>(finished.size()) != ctl.round_end - ctl.round_start)
+        throw std::runtime_error("train: the actor ranks returned " + std::to_string(finished.size()) +
+                                 " episodes of a round of " + std::to_string(ctl.round_end - ctl.round_start));
+      for (const EpisodeStat& e : finished) record_episode(e);
+      checkpoint_if_due();
+    }
+  } else {
+    // Actor rank: rounds as the learner says, with its weights; episodes (k - round_start) %
+    // actors == this actor's index; its generator a function of (seed, round, rank).
+    const int actors = comm.size() - 1, me = comm.rank() - 1;
+    for (;;) {
+      const std::string msg = comm.broadcast(std::string());
+      Unpacker u{msg};
+      const auto ctl = u.get<RoundControl>();
+      const std::string weights = u.get_string();
+      if (ctl.stop) break;
+      Packer out;
+      try {
+        dist::fault_point("train");
+        if (!weights.empty()) load_actor_weights(agent.actor(), weights);
+        todo.clear();
+        for (int k = ctl.round_start; k < ctl.round_end; ++k)
+          if ((k - ctl.round_start) % actors == me) todo.push_back(k);
+        fixed_random_phase = ctl.random_phase != 0;
+        episodes = ctl.round_start;  // noise, guidance and exploration schedules: the round's start
+        action_rng = SplitMix64(actor_rng_state(st.seed, ctl.round_start, comm.rank()));
+        outbox_transitions.clear();
+        outbox_episodes.clear();
+        split_log.clear();
+        round_steps = 0;
+        const double roll0 = sum.rollout_time, net0 = sum.network_time;
+        rollout();
+        out.put<int>(0);
+        out.put_vector(outbox_transitions);
+        out.put_vector(outbox_episodes);
+        out.put_string(split_log);
+        out.put(round_steps);
+        out.put(sum.rollout_time - roll0);
+        out.put(sum.network_time - net0);
+      } catch (const std::exception& e) {
+        out = Packer{};
+        out.put<int>(1);
+        out.put_string(e.what());
+      }
+      comm.gather(out.bytes);
+    }
+    sum.episodes = episodes;
+    sum.wall_time = seconds_since(t_start);
+    return sum;  // the learner writes every file
   }
   if (sum.interrupted) {
     flush_log_row();
