@@ -50,3 +50,13 @@ if(TARGET atrs_python)
             $<TARGET_FILE_DIR:atrs_python> $<TARGET_FILE:atrs> ${PROJECT_SOURCE_DIR})
   set_tests_properties(python_bindings PROPERTIES TIMEOUT 300)
 endif()
+
+if(ATRS_WITH_MPI AND TARGET atrs_rl)
+  # mpirun -np K atrs ... against the single-process run (tests/test_mpi.cpp).
+  add_executable(atrs_mpi_tests main.cpp test_mpi.cpp)
+  target_link_libraries(atrs_mpi_tests PRIVATE atrs_rl Catch2::Catch2 nlohmann_json::nlohmann_json)
+  target_compile_definitions(atrs_mpi_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ATRS_BINARY="$<TARGET_FILE:atrs>"
+                             ATRS_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+  add_dependencies(atrs_mpi_tests atrs)
+  catch_discover_tests(atrs_mpi_tests PROPERTIES TIMEOUT 600)
+endif()

@@ -68,6 +68,7 @@ struct Checkpointed {
   double wall_time = 0;  ///< summed over runs
   std::uint64_t action_rng = 0, sample_rng = 0;
   std::string log;       ///< log.csv rows so far (without header)
+  std::string split_log; ///< splits.csv rows so far (without header)
 };
 
 std::string settings_json_for_compare(TrainSettings s) {
@@ -106,6 +107,7 @@ void write_checkpoint(const std::string& path, const TrainSettings& st, const Td
   ar.write("action_rng", torch::tensor(to_i64(c.action_rng), torch::kInt64));
   ar.write("sample_rng", torch::tensor(to_i64(c.sample_rng), torch::kInt64));
   ar.write("log", c10::IValue(c.log));
+  ar.write("split_log", c10::IValue(c.split_log));
   write_file_atomically(path, [&](const std::string& tmp) { ar.save_to(tmp); });
 }
 
@@ -163,6 +165,8 @@ void load_checkpoint_state(const std::string& path, torch::serialize::InputArchi
     c.action_rng = to_u64(read_tensor(ar, "action_rng").item<std::int64_t>());
     c.sample_rng = to_u64(read_tensor(ar, "sample_rng").item<std::int64_t>());
     c.log = read_string(ar, "log");
+    c10::IValue splits;  // absent from checkpoints written before splits.csv survived a resume
+    if (ar.try_read("split_log", splits) && splits.isString()) c.split_log = splits.toStringRef();
   } catch (const c10::Error& e) {
     throw std::invalid_argument("checkpoint " + path + ": corrupt (" +
                                 std::string(e.what_without_backtrace()).substr(0, 200) + ")");
@@ -491,15 +495,17 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   };
 
   // splits.csv: every credited split of this run (counterfactual credit).
-  std::string split_log =
+  const std::string split_header =
       "episode,instance,segment,segments,iteration,spatial_ratio,time_offset,inflation,explored,saving,r_act,cost,"
       "success\n";
+  std::string split_log = c.split_log;  // the rows of the run so far (a resume continues them)
   const std::string split_log_path = (fs::path(opt.out_dir) / "splits.csv").string();
   auto save_all = [&] {
     c.episodes = episodes;
     c.owed_steps = owed_steps;
     c.wall_time = wall_before + seconds_since(t_start);
-    if (st.credit.counterfactual) write_text_file(split_log_path, split_log);
+    c.split_log = split_log;
+    if (st.credit.counterfactual) write_text_file(split_log_path, split_header + split_log);
     c.action_rng = action_rng.state();
     c.sample_rng = sample_rng.state();
     write_checkpoint(ckpt_path, st, agent, buffer, c);
