@@ -60,3 +60,8 @@ if(ATRS_WITH_MPI AND TARGET atrs_rl)
   add_dependencies(atrs_mpi_tests atrs)
   catch_discover_tests(atrs_mpi_tests PROPERTIES TIMEOUT 600)
 endif()
+
+# catch_discover_tests cuts a test name at ';' and the cut name matches no test case, so such a
+# test would "pass" without running: none may have one.
+add_test(NAME test_names_have_no_semicolon
+  COMMAND sh -c "! grep -n 'TEST_CASE(\"[^\"]*;' ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")

@@ -170,7 +170,7 @@ TEST_CASE("initial durations follow the trapezoidal profile", "[envgen]") {
   CHECK(T[9] == Approx(T[0]));     // symmetric
 }
 
-TEST_CASE("same seed gives byte-identical problem sets; JSON round trip; meta fields", "[envgen][io]") {
+TEST_CASE("same seed gives byte-identical problem sets, JSON round trip, meta fields", "[envgen][io]") {
   GeneratorSettings st = small_settings(MapKind::forest, 9);
   const std::string a = problem_set_to_json([&] {
     std::vector<Problem> v;

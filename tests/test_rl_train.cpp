@@ -118,7 +118,7 @@ CATCH_TEST_CASE("one TD3 update lowers the critic loss on a fixed batch", "[rl][
   CATCH_CHECK(critic_loss(ag, b, st.gamma) < 0.5 * before);
 }
 
-CATCH_TEST_CASE("targets move by tau after an actor update; policy delay is respected", "[rl][torch][td3]") {
+CATCH_TEST_CASE("targets move by tau after an actor update, and the policy delay is respected", "[rl][torch][td3]") {
   Td3Settings st;
   st.policy_delay = 2;
   st.tau = 0.25;
@@ -144,7 +144,7 @@ CATCH_TEST_CASE("targets move by tau after an actor update; policy delay is resp
   CATCH_CHECK(ag.updates() == 2);
 }
 
-CATCH_TEST_CASE("no actor step before actor_start_updates; TD3+BC pulls the actor to the buffer actions",
+CATCH_TEST_CASE("no actor step before actor_start_updates, and TD3+BC pulls the actor to the buffer actions",
                 "[rl][torch][td3]") {
   const ReplayBuffer buf = toy_buffer(256, 11);
   const Batch b = make_batch(buf, all_indices(buf));
