@@ -21,3 +21,14 @@ endif()
 
 add_executable(atrs_bench_stopping bench_stopping.cpp)
 target_link_libraries(atrs_bench_stopping PRIVATE atrs_solver atrs_solver_io atrs_testsupport nlohmann_json::nlohmann_json)
+
+if(TARGET atrs_rl AND ATRS_WITH_MPI)
+  # MPI against c10d/Gloo on distributed training's messages (mpirun -np 2 atrs_bench_dist).
+  add_executable(atrs_bench_dist bench_dist.cpp)
+  target_link_libraries(atrs_bench_dist PRIVATE atrs_rl atrs_dist)
+  find_path(GLOO_INCLUDE_DIR gloo/context.h)
+  if(GLOO_INCLUDE_DIR)
+    target_compile_definitions(atrs_bench_dist PRIVATE ATRS_BENCH_GLOO USE_C10D_GLOO USE_DISTRIBUTED)
+    target_include_directories(atrs_bench_dist PRIVATE ${GLOO_INCLUDE_DIR})
+  endif()
+endif()

@@ -63,7 +63,7 @@ struct LogBatch {
 
 struct Checkpointed {
   int episodes = 0;
-  std::int64_t owed_steps = 0;  ///< distributed: decision steps of the last round, whose updates are due
+  std::int64_t owed_steps = 0;  ///< distributed: lockstep-step equivalents of the last round, whose updates are due
   int ranks = 1;                ///< processes of the run that wrote it
   double wall_time = 0;  ///< summed over runs
   std::uint64_t action_rng = 0, sample_rng = 0;
@@ -563,7 +563,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   // An actor rank's round: what goes to the learner.
   std::vector<Transition> outbox_transitions;
   std::vector<EpisodeStat> outbox_episodes;
-  std::int64_t round_steps = 0;
+  std::int64_t round_steps = 0;  ///< environment decision steps (an actor rank's round)
   auto push = [&](const Transition& t) {
     if (role == Role::Actor)
       outbox_transitions.push_back(t);
@@ -623,7 +623,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
     std::vector<std::vector<Action>> actions(nslots);
     std::vector<char> exploring(nslots, 0);
     while (!active.empty()) {
-      ++round_steps;
+      round_steps += static_cast<std::int64_t>(active.size());
       std::fill(exploring.begin(), exploring.end(), 0);
       const double zeta = std::max(0.0, 1.0 - episodes / std::max(1.0, st.guidance_decay_episodes));
       const double sigma = noise_std(episodes);
@@ -855,9 +855,10 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       checkpoint_if_due();
     }
   } else if (role == Role::Learner) {
-    // Per round: the actor's weights out; the updates owed by the previous round's decision steps
-    // (updates_per_step each, on the buffer as it stood at the round's start) while the actor
-    // ranks step their episodes; their transitions in, in rank order; the log in episode order.
+    // Per round: the actor's weights out; the updates owed by the previous round (updates_per_step
+    // per parallel_envs decision steps, on the buffer as it stood at the round's start) while the
+    // actor ranks step their episodes; their transitions in, in rank order; the log in episode
+    // order.
     for (;;) {
       const bool stop = episodes >= st.episodes || (opt.interrupt && opt.interrupt->load());
       sum.interrupted = stop && episodes < st.episodes;
@@ -893,7 +894,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       sum.network_time += seconds_since(t_upd);
       const auto shares = comm.gather(std::string());
       std::vector<EpisodeStat> finished;
-      owed_steps = 0;
+      std::int64_t env_steps = 0;
       for (int r = 1; r < comm.size(); ++r) {
         Unpacker u{shares[static_cast<std::size_t>(r)]};
         if (u.get<int>() != 0)
@@ -903,7 +904,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
         const auto eps = u.get_vector<EpisodeStat>();
         finished.insert(finished.end(), eps.begin(), eps.end());
         split_log += u.get_string();
-        owed_steps += u.get<std::int64_t>();
+        env_steps += u.get<std::int64_t>();
         sum.rollout_time += u.get<double>();
         sum.network_time += u.get<double>();
       }
@@ -913,6 +914,9 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
         throw std::runtime_error("train: the actor ranks returned " + std::to_string(finished.size()) +
                                  " episodes of a round of " + std::to_string(ctl.round_end - ctl.round_start));
       for (const EpisodeStat& e : finished) record_episode(e);
+      // The next round's updates: one per parallel_envs decision steps (a full lockstep step of
+      // one process), so the update-to-data ratio is the single process's whatever the ranks.
+      owed_steps = (env_steps + st.parallel_envs - 1) / st.parallel_envs;
       checkpoint_if_due();
     }
   } else {

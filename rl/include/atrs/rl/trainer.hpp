@@ -31,6 +31,24 @@
 //   k_base.csv      the fixed-structure iterations of every training instance;
 //   splits.csv      every credited split of the run (counterfactual credit).
 // Checkpoints are written every `checkpoint_every` episodes, at the end, and on interruption.
+//
+// Distributed training (`mpirun -np K atrs train ...`, K >= 2; atrs/dist/comm.hpp). Rank 0 is the
+// learner: it owns the replay buffer, the TD3 updates, the log and every file. Ranks 1..K-1 are
+// actors: they step environments with a copy of the actor. Rounds are in lockstep:
+//   1. the learner broadcasts the round (its episodes, the warm-up flag) and the actor's weights;
+//   2. actor a runs the round's episodes k with (k - start) % (K-1) == a on its parallel_envs
+//      slots, as above but without updates; its action and exploration generator is a function of
+//      (seed, round, rank); its noise, guidance and exploration schedules are the round's start's;
+//   3. meanwhile the learner makes the updates owed by the previous round: updates_per_step per
+//      parallel_envs environment decision steps of that round (the single process's ratio);
+//   4. the actors send their transitions, finished episodes and splits.csv rows in one message;
+//      the learner appends the transitions in rank order and logs the episodes in index order.
+// So the actor is one round behind the learner (weights broadcast every round, M = the round's
+// updates), and the same seed and K give the same weights, whatever the timing; a resumed run
+// (the learner checkpoints, the owed updates included; actors restart from the broadcast) gives
+// an uninterrupted run's weights. With K = 1, or without a launcher, nothing of this runs: the
+// single process above, unchanged. Rounds are never asynchronous here: a learner that updated
+// while actors streamed transitions would be faster but its weights would depend on timing.
 
 #include <atomic>
 #include <functional>
