@@ -94,10 +94,11 @@ Command register_train(CLI::App& app) {
     std::signal(SIGUSR1, previous_usr1);
     if (!talk) return 0;
     std::fprintf(stderr,
-                 "train: %s after %d episodes in %.1f s (baseline %.1f s, rollouts %.1f s, networks %.1f s, %lld "
-                 "updates); checkpoint %s\n",
+                 "train: %s after %d episodes in %.1f s (baseline %.1f s, rollouts %.1f s for %lld decision steps, "
+                 "networks %.1f s, %lld updates); checkpoint %s\n",
                  s.interrupted ? "interrupted" : "done", s.episodes, s.wall_time, s.baseline_time, s.rollout_time,
-                 s.network_time, static_cast<long long>(s.updates), s.checkpoint.c_str());
+                 static_cast<long long>(s.decision_steps), s.network_time, static_cast<long long>(s.updates),
+                 s.checkpoint.c_str());
     return s.interrupted ? 130 : 0;
   };
 }

@@ -104,24 +104,27 @@ std::string Comm::broadcast(const std::string& data, int root) {
 std::vector<std::string> Comm::gather(const std::string& mine, int root) {
 #ifdef ATRS_HAVE_MPI
   if (mpi_ && size_ > 1) {
-    int n = to_int(mine.size());
-    std::vector<int> counts(rank_ == root ? size_ : 0), displs;
-    check(MPI_Gather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, root, MPI_COMM_WORLD), "MPI_Gather");
-    std::string all;
-    if (rank_ == root) {
-      std::size_t total = 0;
-      for (int c : counts) {
-        displs.push_back(to_int(total));
-        total += static_cast<std::size_t>(c);
-      }
-      all.resize(total);
+    // Point to point on a tag of its own, each message received into its own string: no count
+    // exchange, no concatenated copy (MPI_Gather + MPI_Gatherv + copies was 50x slower for a
+    // 1 MB round here, atrs_bench_dist). Messages of one sender and tag do not overtake, so
+    // successive gathers stay in order.
+    constexpr int kTag = 0x475;
+    if (rank_ != root) {
+      check(MPI_Send(mine.data(), to_int(mine.size()), MPI_BYTE, root, kTag, MPI_COMM_WORLD), "MPI_Send");
+      return {};
     }
-    check(MPI_Gatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), displs.data(), MPI_BYTE, root,
-                      MPI_COMM_WORLD),
-          "MPI_Gatherv");
-    std::vector<std::string> out;
-    if (rank_ == root)
-      for (int r = 0; r < size_; ++r) out.push_back(all.substr(static_cast<std::size_t>(displs[r]), static_cast<std::size_t>(counts[r])));
+    std::vector<std::string> out(static_cast<std::size_t>(size_));
+    out[static_cast<std::size_t>(root)] = mine;
+    for (int r = 0; r < size_; ++r) {
+      if (r == root) continue;
+      MPI_Status status;
+      check(MPI_Probe(r, kTag, MPI_COMM_WORLD, &status), "MPI_Probe");
+      int n = 0;
+      check(MPI_Get_count(&status, MPI_BYTE, &n), "MPI_Get_count");
+      std::string& s = out[static_cast<std::size_t>(r)];
+      s.resize(static_cast<std::size_t>(n));
+      check(MPI_Recv(s.data(), n, MPI_BYTE, r, kTag, MPI_COMM_WORLD, MPI_STATUS_IGNORE), "MPI_Recv");
+    }
     return out;
   }
 #endif

@@ -193,7 +193,8 @@ struct RoundControl {
   int random_phase = 0;   ///< the warm-up's actions (buffer below learn_start)
 };
 
-/// Little-endian-agnostic byte packing between ranks of one job (same binary on every rank).
+/// Byte packing between the ranks of one job, in native byte order (every rank runs the same
+/// binary on the same architecture).
 struct Packer {
   std::string bytes;
   template <class T>
@@ -415,15 +416,17 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   if (role != Role::Actor) check_writable_directory(opt.out_dir, "--out");
   // Temporaries of a run that was killed mid-write (write_file_atomically names them FILE.tmp.*);
   // the files themselves are whole, old or new.
-  if (role != Role::Actor)
-  for (const auto& entry : fs::directory_iterator(opt.out_dir)) {
-    const std::string name = entry.path().filename().string();
-    for (const char* f : {"checkpoint.pt.tmp.", "log.csv.tmp.", "k_base.csv.tmp."})
-      if (name.rfind(f, 0) == 0) {
-        std::error_code ec;
-        fs::remove(entry.path(), ec);
-      }
+  if (role != Role::Actor) {
+    for (const auto& entry : fs::directory_iterator(opt.out_dir)) {
+      const std::string name = entry.path().filename().string();
+      for (const char* f : {"checkpoint.pt.tmp.", "log.csv.tmp.", "k_base.csv.tmp.", "splits.csv.tmp."})
+        if (name.rfind(f, 0) == 0) {
+          std::error_code ec;
+          fs::remove(entry.path(), ec);
+        }
+    }
   }
+
   const std::string ckpt_path = (fs::path(opt.out_dir) / "checkpoint.pt").string();
   const std::string log_path = (fs::path(opt.out_dir) / "log.csv").string();
 
@@ -624,6 +627,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
     std::vector<char> exploring(nslots, 0);
     while (!active.empty()) {
       round_steps += static_cast<std::int64_t>(active.size());
+      sum.decision_steps += static_cast<std::int64_t>(active.size());
       std::fill(exploring.begin(), exploring.end(), 0);
       const double zeta = std::max(0.0, 1.0 - episodes / std::max(1.0, st.guidance_decay_episodes));
       const double sigma = noise_std(episodes);
@@ -904,7 +908,9 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
         const auto eps = u.get_vector<EpisodeStat>();
         finished.insert(finished.end(), eps.begin(), eps.end());
         split_log += u.get_string();
-        env_steps += u.get<std::int64_t>();
+        const auto steps = u.get<std::int64_t>();
+        env_steps += steps;
+        sum.decision_steps += steps;
         sum.rollout_time += u.get<double>();
         sum.network_time += u.get<double>();
       }

@@ -47,8 +47,10 @@
 // updates), and the same seed and K give the same weights, whatever the timing; a resumed run
 // (the learner checkpoints, the owed updates included; actors restart from the broadcast) gives
 // an uninterrupted run's weights. With K = 1, or without a launcher, nothing of this runs: the
-// single process above, unchanged. Rounds are never asynchronous here: a learner that updated
-// while actors streamed transitions would be faster but its weights would depend on timing.
+// single process above, unchanged. Rounds are never asynchronous here. If they were (actors
+// streaming transitions, the learner updating on whatever has arrived), the seed would still fix
+// which episodes run on which instances, K_base and each actor's exploration within a round, but
+// not the weights: they would depend on arrival order and timing, so two runs would differ.
 
 #include <atomic>
 #include <functional>
@@ -86,6 +88,7 @@ struct TrainSummary {
   double network_time = 0;       ///< s, batched inference and TD3 updates
   double baseline_time = 0;      ///< s, K_base computation
   std::int64_t updates = 0;
+  std::int64_t decision_steps = 0;  ///< environment decision steps of this run (all ranks)
   double bc_loss = 0;            ///< last behaviour-cloning loss (0: no cloning in this run)
   std::string checkpoint;        ///< path of the last checkpoint
 };
