@@ -68,9 +68,20 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "atrs: error: %s\n%s", one_line(e.what()).c_str(), where->help().c_str());
     return 2;
   }
-  // Under mpirun/srun every rank runs the same command; the commands that can share their work
-  // (generate, evaluate, train) do, the others run on every rank alike.
+  // Under mpirun/srun every rank runs the same command. generate, evaluate and train share their
+  // work across the ranks; the other commands would only repeat it (and race on their outputs),
+  // so they refuse to run under a launcher with more than one process.
   atrs::dist::Comm& comm = atrs::dist::Comm::world();
+  if (comm.distributed())
+    for (const auto& [sub, run] : commands)
+      if (sub->parsed() && sub->get_name() != "generate" && sub->get_name() != "evaluate" && sub->get_name() != "train") {
+        if (comm.rank() == 0)
+          std::fprintf(stderr,
+                       "atrs: error: atrs %s runs in one process: start it without mpirun/srun (generate, evaluate "
+                       "and train share their work across %d processes)\n",
+                       sub->get_name().c_str(), comm.size());
+        return 2;
+      }
   // Ranks sharing a node share its cores (unless OMP_NUM_THREADS says otherwise).
   if (comm.distributed() && !std::getenv("OMP_NUM_THREADS")) omp_set_num_threads(comm.default_threads());
   int code = 0;

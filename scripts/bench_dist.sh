@@ -28,10 +28,10 @@ launch() {  # ranks binary args...
   local k=$1; shift
   if [ "$k" = 1 ]; then "$@"; else "${mpi[@]}" -np "$k" "$@"; fi
 }
-seconds() {  # the wall time of a command, s
+seconds() {  # the wall time of a command, s (its stderr to $LOG, default /dev/null)
   local t0 t1
   t0=$(date +%s%N)
-  "$@" > /dev/null 2>&1
+  "$@" > /dev/null 2> "${LOG:-/dev/null}"
   t1=$(date +%s%N)
   awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.2f", (b - a) / 1e9 }'
 }
@@ -55,9 +55,12 @@ for k in $ranks_list; do
   echo "generate,$k,new,$t,$same,40 long instances" >> "$dir/scaling.csv"
   t=$(seconds launch "$k" "$atrs" evaluate "${sets[@]}" -m top,heuristic,atrs --policy data/models/atrs_policy.pt -o "$dir/eval_$k")
   echo "evaluate,$k,new,$t,$(same_results "$dir/eval_1/results.json" "$dir/eval_$k/results.json"),150 runs" >> "$dir/scaling.csv"
-  t=$(seconds launch "$k" "$atrs" train "${sets[@]}" -n "$episodes" -s 1 -o "$dir/train_$k")
-  tail -1 "$dir/train_$k/log.csv" | awk -F, -v k="$k" -v t="$t" -v n="$episodes" \
-    '{printf "train,%s,new,%s,,%d episodes; rollout_s %s; network_s %s; final iteration_ratio %s\n", k, t, n, $14, $15, $7}' >> "$dir/scaling.csv"
+  t=$(LOG="$dir/train_$k.err" seconds launch "$k" "$atrs" train "${sets[@]}" -n "$episodes" -s 1 -o "$dir/train_$k")
+  # "... rollouts R s for S decision steps, networks W s, U updates)": S and U, and the log's last row
+  steps=$(grep -o 'for [0-9]* decision steps' "$dir/train_$k.err" | tail -1 | awk '{print $2}')
+  updates=$(grep -o '[0-9]* updates)' "$dir/train_$k.err" | tail -1 | awk '{print $1}')
+  tail -1 "$dir/train_$k/log.csv" | awk -F, -v k="$k" -v t="$t" -v n="$episodes" -v s="$steps" -v u="$updates" \
+    '{printf "train,%s,new,%s,,%d episodes; %s decision steps; %s updates; rollout_s %s; network_s %s; final iteration_ratio %s\n", k, t, n, s, u, $14, $15, $7}' >> "$dir/scaling.csv"
 done
 if [ -n "${OLD:-}" ]; then
   for r in $(seq "$repeats"); do

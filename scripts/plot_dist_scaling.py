@@ -27,7 +27,7 @@ def main(path, out):
         axes[0].plot(ks, ts, "o-", label=task)
         axes[1].plot(ks, [base / t for t in ts], "o-", label=task)
     ks = sorted({int(r["ranks"]) for r in rows})
-    axes[1].plot(ks, [min(k, 2) for k in ks], "k--", lw=0.8, label="cores used (2-core machine)")
+    axes[1].plot(ks, [min(k, 2) for k in ks], "k--", lw=0.8, label="cores of the machine (2)")
     for ax in axes:
         ax.set_xlabel("ranks (mpirun -np; 1 = single process)")
         ax.set_xticks(ks)

@@ -117,6 +117,10 @@ CATCH_TEST_CASE("mpirun atrs generate writes the single-process set, whatever th
   CATCH_CHECK(solo.size() > 1000);
   CATCH_CHECK(slurp(d.path / "np2.json") == solo);
   CATCH_CHECK(slurp(d.path / "np3.json") == solo);
+  // Commands that do not share their work refuse a launcher with more than one process.
+  CATCH_CHECK(run(2, "config") == 2);
+  CATCH_CHECK(slurp(stderr_path()).find("runs in one process") != std::string::npos);
+  CATCH_CHECK(run(1, "config") == 0);
 }
 
 CATCH_TEST_CASE("mpirun atrs evaluate gives the single-process results, and a failed rank leaves none",
