@@ -4,7 +4,8 @@
 //
 //   mpirun -np 2 build/bench/atrs_bench_dist [repeats]
 //
-// Gloo takes its rank and size from OpenMPI's environment and meets through a FileStore in /tmp
+// Gloo takes its rank and size from OpenMPI's environment and meets through a FileStore in the
+// temporary directory
 // (c10d has no launcher of its own outside Python's torchrun). Messages:
 //   - the actor's weights (hidden 256, float32), broadcast from rank 0 every round;
 //   - a round's transitions from an actor, 1 000 and 10 000 of them (sizeof(Transition) bytes
@@ -15,6 +16,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -89,7 +91,9 @@ int main(int argc, char** argv) {
 #ifdef ATRS_BENCH_GLOO
   // c10d / Gloo over loopback TCP.
   {
-    const std::string path = "/tmp/atrs_bench_dist_store_" + std::string(std::getenv("OMPI_MCA_ess_base_jobid") ? std::getenv("OMPI_MCA_ess_base_jobid") : "0");
+    const char* job = std::getenv("OMPI_MCA_ess_base_jobid");
+    const std::string path =
+        (std::filesystem::temp_directory_path() / ("atrs_bench_dist_store_" + std::string(job ? job : "0"))).string();
     if (comm.rank() == 0) std::remove(path.c_str());
     comm.barrier();
     auto store = c10::make_intrusive<c10d::FileStore>(path, comm.size());

@@ -21,6 +21,8 @@
 #include "atrs/rl/train_settings.hpp"
 #include "atrs/solver/json_io.hpp"
 
+#include "support/files.hpp"
+
 #define CATCH_CONFIG_PREFIX_ALL
 #include <catch2/catch.hpp>
 
@@ -34,12 +36,7 @@ int run(const std::string& args) {
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+using atrs::testing::slurp;
 
 }  // namespace
 

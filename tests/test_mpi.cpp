@@ -20,6 +20,8 @@
 #include "atrs/rl/train_settings.hpp"
 #include "atrs/solver/random.hpp"
 
+#include "support/files.hpp"
+
 #define CATCH_CONFIG_PREFIX_ALL
 #include <catch2/catch.hpp>
 
@@ -50,12 +52,7 @@ int run(int ranks, const std::string& args, const std::string& env = "") {
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+using atrs::testing::slurp;
 
 std::vector<std::vector<std::string>> csv(const fs::path& p) {
   std::vector<std::vector<std::string>> rows;

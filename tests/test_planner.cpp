@@ -11,6 +11,8 @@
 
 #include <unistd.h>
 
+#include "support/files.hpp"
+
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
@@ -24,12 +26,7 @@ namespace {
 
 const std::string kData = std::string(ATRS_SOURCE_DIR) + "/data";
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+using atrs::testing::slurp;
 
 std::vector<const Polytope*> corridors_of(const Problem& pb, const std::vector<int>& origin) {
   std::vector<const Polytope*> out;

@@ -583,6 +583,34 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
     else
       record_episode(e);
   };
+  // Once, when the warm-up buffer (the teacher's transitions) is full: clone the teacher. The TD3
+  // updates of the same step (or round) follow, so updates() > 0 from then on (and after a
+  // resume): no flag needed.
+  auto clone_teacher_once = [&] {
+    if (!st.demo.enabled || agent.updates() != 0) return;
+    const auto t_bc = Clock::now();
+    sum.bc_loss = agent.behaviour_clone(buffer, st.demo.bc_steps, st.demo.bc_lr, sample_rng);
+    sum.network_time += seconds_since(t_bc);
+    if (opt.on_message)
+      opt.on_message("behaviour cloning: " + std::to_string(st.demo.bc_steps) + " steps on " +
+                     std::to_string(buffer.size()) + " teacher transitions, loss " + std::to_string(sum.bc_loss));
+  };
+  // n TD3 updates on batches sampled from the buffer; their losses go to the log batch.
+  auto td3_updates = [&](std::int64_t n) {
+    const auto t_upd = Clock::now();
+    for (std::int64_t u = 0; u < n; ++u) {
+      const UpdateInfo ui =
+          agent.update(make_batch(buffer, buffer.sample_indices(static_cast<std::size_t>(st.td3.batch_size), sample_rng)));
+      batch.critic_loss += ui.critic_loss;
+      batch.critic_updates += 1;
+      if (ui.actor_updated) {
+        batch.actor_loss += ui.actor_loss;
+        batch.actor_updates += 1;
+      }
+    }
+    sum.network_time += seconds_since(t_upd);
+  };
+
   // One round: the episodes up to the next multiple of round_episodes (or checkpoint, or the
   // end). Rounds end at fixed episode counts, so an interrupted and resumed run makes the same
   // rounds as an uninterrupted one.
@@ -699,32 +727,9 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       // environments advance, so the result does not depend on timing: the buffer is only
       // appended to after both finish.
       const bool learning = role == Role::Solo && buffer.size() >= learn_start;
-      if (learning && st.demo.enabled && agent.updates() == 0) {
-        // Once, when the warm-up buffer (the teacher's transitions) is full: clone the teacher.
-        // The TD3 updates of this same step follow, so updates() > 0 from then on (and after a
-        // resume): no flag needed.
-        const auto t_bc = Clock::now();
-        sum.bc_loss = agent.behaviour_clone(buffer, st.demo.bc_steps, st.demo.bc_lr, sample_rng);
-        sum.network_time += seconds_since(t_bc);
-        if (opt.on_message)
-          opt.on_message("behaviour cloning: " + std::to_string(st.demo.bc_steps) + " steps on " +
-                         std::to_string(buffer.size()) + " teacher transitions, loss " + std::to_string(sum.bc_loss));
-      }
       if (learning) {
-        learner.start([&] {
-          const auto t_upd = Clock::now();
-          for (int u = 0; u < st.td3.updates_per_step; ++u) {
-            const UpdateInfo ui = agent.update(
-                make_batch(buffer, buffer.sample_indices(static_cast<std::size_t>(st.td3.batch_size), sample_rng)));
-            batch.critic_loss += ui.critic_loss;
-            batch.critic_updates += 1;
-            if (ui.actor_updated) {
-              batch.actor_loss += ui.actor_loss;
-              batch.actor_updates += 1;
-            }
-          }
-          sum.network_time += seconds_since(t_upd);
-        });
+        clone_teacher_once();
+        learner.start([&] { td3_updates(st.td3.updates_per_step); });
       }
       const auto t_roll = Clock::now();
 #pragma omp parallel for schedule(dynamic, 1) num_threads(env_threads)
@@ -876,26 +881,10 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       word.put_string(ctl.random_phase || stop ? std::string() : actor_weights(agent.actor()));
       comm.broadcast(word.bytes);
       if (stop) break;
-      const auto t_upd = Clock::now();
-      const bool learning = buffer.size() >= learn_start;
-      if (learning && st.demo.enabled && agent.updates() == 0) {
-        sum.bc_loss = agent.behaviour_clone(buffer, st.demo.bc_steps, st.demo.bc_lr, sample_rng);
-        if (opt.on_message)
-          opt.on_message("behaviour cloning: " + std::to_string(st.demo.bc_steps) + " steps on " +
-                         std::to_string(buffer.size()) + " teacher transitions, loss " + std::to_string(sum.bc_loss));
+      if (buffer.size() >= learn_start) {
+        clone_teacher_once();
+        td3_updates(owed_steps * st.td3.updates_per_step);
       }
-      if (learning)
-        for (std::int64_t u = 0; u < owed_steps * st.td3.updates_per_step; ++u) {
-          const UpdateInfo ui = agent.update(
-              make_batch(buffer, buffer.sample_indices(static_cast<std::size_t>(st.td3.batch_size), sample_rng)));
-          batch.critic_loss += ui.critic_loss;
-          batch.critic_updates += 1;
-          if (ui.actor_updated) {
-            batch.actor_loss += ui.actor_loss;
-            batch.actor_updates += 1;
-          }
-        }
-      sum.network_time += seconds_since(t_upd);
       const auto shares = comm.gather(std::string());
       std::vector<EpisodeStat> finished;
       std::int64_t env_steps = 0;
