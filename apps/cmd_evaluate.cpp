@@ -213,10 +213,7 @@ Command register_evaluate(CLI::App& app) {
     int done = 0, mine_total = 0;
     for (int j = 0; j < total; ++j) mine_total += dist::owns(j, comm) ? 1 : 0;
     g_eval_stop.store(false);
-    auto previous = std::signal(SIGINT, on_eval_sigint);
-    // mpirun turns SIGINT into SIGTERM and, 1 s later, SIGKILL; SIGUSR1 it forwards as it is.
-    auto previous_term = std::signal(SIGTERM, on_eval_sigint);
-    auto previous_usr1 = std::signal(SIGUSR1, on_eval_sigint);
+    StopSignals stop_signals(on_eval_sigint);
     if (comm.rank() == 0)
       std::fprintf(stderr, "evaluate: %zu instances x %zu methods%s\n", items.size(), methods.size(),
                    comm.distributed() ? (" on " + std::to_string(comm.size()) + " ranks").c_str() : "");
@@ -272,9 +269,7 @@ Command register_evaluate(CLI::App& app) {
       if (!comm.distributed()) throw;
       rank_error = e.what();
     }
-    std::signal(SIGINT, previous);
-    std::signal(SIGTERM, previous_term);
-    std::signal(SIGUSR1, previous_usr1);
+    stop_signals.restore();
     if (comm.distributed()) {
       // Every rank's runs (and its error, if any) to rank 0.
       nlohmann::json mine;

@@ -90,10 +90,7 @@ Command register_generate(CLI::App& app) {
     if (!o->map_out.empty() && talk)
       write_file_atomically(o->map_out, [&](const std::string& tmp) { gen.map().write_ply(tmp); });
     g_interrupted.store(false);
-    auto previous = std::signal(SIGINT, on_sigint);
-    // mpirun turns SIGINT into SIGTERM and, 1 s later, SIGKILL; SIGUSR1 it forwards as it is.
-    auto previous_term = std::signal(SIGTERM, on_sigint);
-    auto previous_usr1 = std::signal(SIGUSR1, on_sigint);
+    StopSignals stop_signals(on_sigint);
     int failures = 0;
     envgen::StageTimes times;
     const auto t0 = std::chrono::steady_clock::now();
@@ -142,9 +139,7 @@ Command register_generate(CLI::App& app) {
       }
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::signal(SIGINT, previous);
-    std::signal(SIGTERM, previous_term);
-    std::signal(SIGUSR1, previous_usr1);
+    stop_signals.restore();
     if (comm.rank() != 0) return g_interrupted.load() ? 130 : 0;
     save_problem_set(o->out, problems);
     std::fprintf(stderr,

@@ -10,6 +10,7 @@
 #include "atrs/rl/trainer.hpp"
 #include "atrs/solver/json_io.hpp"
 #include "commands.hpp"
+#include "progress.hpp"
 
 namespace atrs::apps {
 
@@ -83,15 +84,9 @@ Command register_train(CLI::App& app) {
                        ? (", " + std::to_string(dist::Comm::world().size()) + " ranks (1 learner)").c_str()
                        : "");
     g_stop.store(false);
-    auto previous = std::signal(SIGINT, on_train_sigint);
-    auto previous_term = std::signal(SIGTERM, on_train_sigint);
-    // mpirun forwards SIGUSR1 to every rank (SIGINT/SIGTERM it turns into SIGKILL within 1 s):
-    // `kill -USR1 <mpirun>` stops a distributed run at its next round with a checkpoint.
-    auto previous_usr1 = std::signal(SIGUSR1, on_train_sigint);
+    StopSignals stop_signals(on_train_sigint);
     const rl::TrainSummary s = rl::train(st, problems, opt);
-    std::signal(SIGINT, previous);
-    std::signal(SIGTERM, previous_term);
-    std::signal(SIGUSR1, previous_usr1);
+    stop_signals.restore();
     if (!talk) return 0;
     std::fprintf(stderr,
                  "train: %s after %d episodes in %.1f s (baseline %.1f s, rollouts %.1f s for %lld decision steps, "
