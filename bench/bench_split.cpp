@@ -10,6 +10,7 @@
 //   atrs_bench_split null PROBLEMS.json [COUNT] [M]   (spread of TOP under tiny duration scalings)
 //   atrs_bench_split landscape PROBLEMS.json [COUNT] [AT]   (CSV: observation and ratio per split)
 //   atrs_bench_split oracle PROBLEMS.json [COUNT] [AT]   (ATRS_ORACLE_MAP=1: every segment x eta)
+//   atrs_bench_split inflate PROBLEMS.json [COUNT] [ETA]   (CSV: TOP with one duration x (1 + ETA), no split)
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -104,7 +105,7 @@ int run_landscape(const std::vector<Problem>& set, int count, int at) {
   env.solver.num_threads = 1;
   std::printf("instance,N,segment,eta,top,ratio");
   for (int k = 0; k < rl::kObsDim; ++k) std::printf(",o%d", k);
-  std::printf("\n");
+  std::printf(",corridor_multiplier,velocity_multiplier,acceleration_multiplier\n");
   for (int i = 0; i < count; ++i) {
     rl::ResplitEnv e(set[i], 0, env);
     if (e.done()) continue;
@@ -122,7 +123,8 @@ int run_landscape(const std::vector<Problem>& set, int count, int at) {
         std::printf("%d,%d,%d,%.2f,%d,%.4f", i, n, seg, std::max(0.0, 0.3 * a3), top.iterations,
                     cost / std::max(1, top.success ? top.iterations : 3000));
         for (float v : e.observations()[static_cast<std::size_t>(seg)]) std::printf(",%.4f", v);
-        std::printf("\n");
+        const SegmentMetrics& sm = e.solver().segment_metrics()[static_cast<std::size_t>(seg)];
+        std::printf(",%.4e,%.4e,%.4e\n", sm.corridor_multiplier, sm.velocity_multiplier, sm.acceleration_multiplier);
       }
     std::fflush(stdout);
   }
@@ -198,7 +200,36 @@ int run_presplit(const std::vector<Problem>& set, int count) {
   return 0;
 }
 
+// Is a split's gain the split or its extra time? TOP on the problem as posed against TOP with one
+// segment's duration scaled by 1 + eta and no split (the time an inflated split would add), every
+// segment: CSV rows instance,N,segment,eta,top,ratio (failures count as 3000, as in landscape).
+int run_inflate(const std::vector<Problem>& set, int count, double eta) {
+  CadmmSettings st = CadmmSettings::admm_only();
+  st.num_threads = 1;
+  auto iters = [&](const Problem& pb) {
+    const CadmmResult r = solve_problem(pb, st);
+    return r.success ? r.info.iterations : 3000;
+  };
+  std::printf("instance,N,segment,eta,top,ratio\n");
+  for (int i = 0; i < count; ++i) {
+    const Problem& pb = set[i];
+    const int top = iters(pb);
+    for (int seg = 0; seg < pb.num_segments(); ++seg) {
+      Problem q = pb;
+      q.segments[seg].duration *= 1.0 + eta;
+      std::printf("%d,%d,%d,%.2f,%d,%.4f\n", i, pb.num_segments(), seg, eta, top, static_cast<double>(iters(q)) / top);
+    }
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
 int main(int argc, char** argv) {
+  if (argc >= 3 && std::string(argv[1]) == "inflate") {
+    const auto set = load_problem_set(argv[2]);
+    const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
+    return run_inflate(set, count, argc > 4 ? std::atof(argv[4]) : 0.3);
+  }
   if (argc >= 3 && std::string(argv[1]) == "presplit") {
     const auto set = load_problem_set(argv[2]);
     return run_presplit(set, std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size())));

@@ -2,6 +2,8 @@
 // invariance, step-wise API and invalid-input errors.
 #include <catch2/catch.hpp>
 
+#include <memory>
+
 #include "atrs/solver/cadmm.hpp"
 #include "support/synthetic.hpp"
 #include "support/test_config.hpp"
@@ -174,6 +176,60 @@ TEST_CASE("step-wise API exposes per-segment metrics that track convergence", "[
   // Further steps after termination do nothing.
   CHECK(solver.step(5) == SolverStatus::solved);
   CHECK(solver.info().iterations == r.info.iterations);
+}
+
+TEST_CASE("constraint multipliers in the metrics vanish where nothing binds (complementary slackness)", "[cadmm][api]") {
+  const std::uint64_t seed = GENERATE(1, 2);
+  CAPTURE(seed);
+  ChainOptions opt;
+  opt.segments = 6;
+  opt.seed = seed;
+  Problem pb = make_unconstrained_chain(opt);
+  CadmmSettings st = tight_settings();
+  st.stop.polish = false;
+  st.stop.refine_interval = 0;  // the ADMM's own multipliers, converged
+  auto run = [&](const Problem& p) {
+    auto solver = std::make_unique<CadmmSolver>(st);
+    solver->setup(p);
+    solver->step(20000);
+    return solver;
+  };
+  auto max_speed = [](const Trajectory& t, int i) {
+    double v = 0;
+    for (int k = 0; k <= 200; ++k) v = std::max(v, t.evaluate_piece(i, t.pieces()[i].duration * k / 200.0, 1).norm());
+    return v;
+  };
+  // Nothing can bind: every multiplier is exactly zero.
+  const auto free = run(pb);
+  const Trajectory tf = free->iterate_trajectory();
+  double vmax_free = 0;
+  for (int i = 0; i < pb.num_segments(); ++i) {
+    const SegmentMetrics& m = free->segment_metrics()[i];
+    CHECK(m.corridor_multiplier == 0.0);
+    CHECK(m.velocity_multiplier == 0.0);
+    CHECK(m.acceleration_multiplier == 0.0);
+    vmax_free = std::max(vmax_free, max_speed(tf, i));
+  }
+  // A speed limit below the free optimum's peak binds somewhere: a positive multiplier there, and
+  // only on segments whose speed reaches the limit.
+  pb.limits.v_max = 0.85 * vmax_free;
+  const auto bound = run(pb);
+  REQUIRE(bound->info().status == SolverStatus::solved);
+  const Trajectory tb = bound->iterate_trajectory();
+  double largest = 0;
+  for (const SegmentMetrics& m : bound->segment_metrics()) largest = std::max(largest, m.velocity_multiplier);
+  REQUIRE(largest > 0);
+  // At the certified stop the ADMM's multipliers are converged to ~1e-6 of their scale, not exactly:
+  // "binding" is above 1e-3 of the largest.
+  for (int i = 0; i < pb.num_segments(); ++i) {
+    const SegmentMetrics& m = bound->segment_metrics()[i];
+    const double v = max_speed(tb, i);
+    CAPTURE(i, v, pb.limits.v_max, m.velocity_multiplier / largest);
+    CHECK(m.corridor_multiplier == 0.0);
+    CHECK(m.acceleration_multiplier == 0.0);
+    if (m.velocity_multiplier > 1e-3 * largest) CHECK(v > 0.99 * pb.limits.v_max);
+    if (v < 0.95 * pb.limits.v_max) CHECK(m.velocity_multiplier < 1e-3 * largest);
+  }
 }
 
 TEST_CASE("invalid problems are rejected with the bad field named", "[cadmm][errors]") {

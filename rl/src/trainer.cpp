@@ -435,10 +435,13 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
                                            : std::max(1, omp_get_num_procs());
   omp_set_num_threads(threads);
   // One LibTorch and one OpenBLAS thread for the networks: with two LibTorch threads a batch-512
-  // TD3 update is 3-4x slower on the 2-core machine (atrs_bench_td3, docs/BENCHMARKS.md); the
-  // other cores step environments.
+  // TD3 update is 3-4x slower on the 2-core machine (atrs_bench_td3, docs/BENCHMARKS.md). Every
+  // core steps environments, the learner thread's updates included: an update (~7 ms) is shorter
+  // than a step of the environments (~20 ms), so a core reserved for it idled ~2/3 of the time
+  // (measured on 2 cores: 320 episodes 34.5 s with 1 environment thread, 26.5 s with 2; the
+  // results do not depend on the thread count, the logs are identical).
   set_network_threads(1);
-  const int env_threads = role == Role::Actor ? threads : std::max(1, threads - 1);
+  const int env_threads = threads;
 
   Td3Agent agent(st.td3, st.seed);
   ReplayBuffer buffer(static_cast<std::size_t>(st.td3.buffer_size));

@@ -21,6 +21,9 @@ const std::vector<SegmentMetrics>& CadmmSolver::segment_metrics() const {
     m.duration = I.models[i].T;
     m.left_residual = std::sqrt(d.left2);
     m.right_residual = std::sqrt(d.right2);
+    m.corridor_multiplier = I.info.rho.corridor * d.wc.cwiseMax(0.0).sum();
+    m.velocity_multiplier = I.info.rho.velocity * d.wv.rowwise().norm().sum();
+    m.acceleration_multiplier = I.info.rho.acceleration * d.wa.rowwise().norm().sum();
     m.log_epsilon_history.resize(H);
     for (int h = 0; h < H; ++h) m.log_epsilon_history[h] = I.history[i][(I.history_head + h) % H];
   }

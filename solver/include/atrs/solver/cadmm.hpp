@@ -214,6 +214,10 @@ struct SegmentMetrics {
   double duration = 0;           ///< T_i (s)
   double left_residual = 0;      ///< ||r^p|| restricted to the left knot (m)
   double right_residual = 0;     ///< ||r^p|| restricted to the right knot (m)
+  /// The ADMM's constraint multipliers lambda = rho w of the segment (internal units), summed over
+  /// its samples: corridor rows (>= 0), and the norms of the velocity and acceleration ones. Zero
+  /// where nothing binds; not part of the policy's observation (diagnostics, atrs_bench_split).
+  double corridor_multiplier = 0, velocity_multiplier = 0, acceleration_multiplier = 0;
   std::vector<double> log_epsilon_history;  ///< last history_length values of log10(eps_i), oldest first
 };
 
