@@ -463,6 +463,25 @@ CATCH_TEST_CASE("resuming from a checkpoint gives the weights of an uninterrupte
   fs::remove_all(b);
 }
 
+CATCH_TEST_CASE("the thread count does not change the weights", "[rl][torch][train]") {
+  // Environments are stepped by every thread while the learner thread updates beside them; the
+  // buffer is appended to only after both finish, so timing cannot reach the weights.
+  const auto problems = small_problems(4);
+  std::vector<std::vector<torch::Tensor>> params;
+  for (int threads : {1, 3}) {
+    const fs::path dir = temp_dir("threads" + std::to_string(threads));
+    TrainOptions opt;
+    opt.threads = threads;
+    opt.out_dir = dir.string();
+    const TrainSummary s = train(smoke_settings(), problems, opt);
+    CATCH_REQUIRE(s.updates > 0);
+    params.push_back(actor_params((dir / "checkpoint.pt").string()));
+    fs::remove_all(dir);
+  }
+  CATCH_REQUIRE(params[0].size() == params[1].size());
+  for (std::size_t k = 0; k < params[0].size(); ++k) CATCH_CHECK(torch::equal(params[0][k], params[1][k]));
+}
+
 CATCH_TEST_CASE("truncated or foreign checkpoints give a clear error", "[rl][torch][train]") {
   const fs::path dir = temp_dir("badckpt");
   const auto problems = small_problems(2);
