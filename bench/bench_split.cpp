@@ -11,6 +11,7 @@
 //   atrs_bench_split landscape PROBLEMS.json [COUNT] [AT]   (CSV: observation and ratio per split)
 //   atrs_bench_split oracle PROBLEMS.json [COUNT] [AT]   (ATRS_ORACLE_MAP=1: every segment x eta)
 //   atrs_bench_split inflate PROBLEMS.json [COUNT] [ETA]   (CSV: TOP with one duration x (1 + ETA), no split)
+//   atrs_bench_split greedy PROBLEMS.json [COUNT] [SPLITS]   (several splits: the greedy oracle)
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -224,7 +225,63 @@ int run_inflate(const std::vector<Problem>& set, int count, double eta) {
   return 0;
 }
 
+// Can several splits beat the one-split ceiling? The greedy oracle: at iteration 20, the best
+// split over every segment and eta in {0, 0.15, 0.3} (with the outcome known, as in `oracle`); if
+// it beats not splitting, make it and search again one decision interval (20 iterations) later,
+// up to SPLITS splits. Prints per instance TOP's iterations and those after each greedy split.
+int run_greedy(const std::vector<Problem>& set, int count, int max_splits) {
+  rl::EnvSettings env;
+  env.solver.num_threads = 1;
+  auto cost = [&](const rl::Outcome& o) { return o.success ? o.iterations : 3000; };
+  std::printf("| instance | N | TOP | after 1 / 2 / ... greedy splits |\n|---|---|---|---|\n");
+  double sum_top = 0;
+  std::vector<double> sum_after(static_cast<std::size_t>(max_splits), 0.0);
+  for (int i = 0; i < count; ++i) {
+    rl::ResplitEnv e(set[i], 0, env);
+    const int top = e.done() ? e.outcome().iterations : cost(e.continue_without_splits());
+    int current = top;
+    std::printf("| %d | %d | %d |", i, set[i].num_segments(), top);
+    for (int k = 0; k < max_splits; ++k) {
+      if (!e.done()) {
+        const int n = e.num_segments();
+        std::vector<rl::Action> none(static_cast<std::size_t>(n), rl::Action{-1, 0, 0, -1}), best_act;
+        int best = current;
+        for (int seg = 0; seg < n; ++seg)
+          for (float a3 : {-1.0f, 0.5f, 1.0f}) {
+            std::vector<rl::Action> act = none;
+            act[static_cast<std::size_t>(seg)] = rl::Action{1.0f, 0.0f, 0.0f, a3};
+            rl::ResplitEnv c(e);
+            if (!c.elected(act)) continue;
+            c.step(act);
+            const int it = cost(c.continue_without_splits());
+            if (it < best) best = it, best_act = act;
+          }
+        if (best_act.empty()) {
+          e.step(none);  // no split pays now: look again one interval later
+        } else {
+          e.step(best_act);
+          current = best;
+        }
+      }
+      sum_after[static_cast<std::size_t>(k)] += current;
+      std::printf(" %d", current);
+    }
+    sum_top += top;
+    std::printf(" |\n");
+    std::fflush(stdout);
+  }
+  std::printf("\nmean TOP %.0f; ratio of means after 1 .. %d greedy splits:", sum_top / count, max_splits);
+  for (double v : sum_after) std::printf(" %.3f", v / sum_top);
+  std::printf("\n");
+  return 0;
+}
+
 int main(int argc, char** argv) {
+  if (argc >= 3 && std::string(argv[1]) == "greedy") {
+    const auto set = load_problem_set(argv[2]);
+    const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
+    return run_greedy(set, count, argc > 4 ? std::atoi(argv[4]) : 3);
+  }
   if (argc >= 3 && std::string(argv[1]) == "inflate") {
     const auto set = load_problem_set(argv[2]);
     const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
