@@ -13,6 +13,10 @@ beyond the observation). With --inflate CSV (`atrs_bench_split inflate`: TOP wit
 it compares each split with eta to lengthening the same segment by the same eta without a split.
 
   scripts/split_landscape.py LANDSCAPE.csv [...] [--inflate INFLATE.csv] [--second LANDSCAPE2.csv]
+                             [--fit TRAIN_LANDSCAPE.csv ...] [--multipliers]
+--fit: fit on other instances' landscapes (e.g. the training sets') instead of leave-one-out, with
+the k-NN and with a small neural regressor (python3-torch: 2 x 64 ReLU, MSE on the log ratio,
+Adam, 10 seeds averaged), and split where the prediction is lowest if below a threshold.
 --second: a landscape of the same instances at another split iteration; prints the correlation of
 the two (is a split's effect a property of the problem or of the solver's state?).
 """
@@ -66,6 +70,7 @@ def main():
     ap.add_argument("landscape", nargs="+")
     ap.add_argument("--inflate")
     ap.add_argument("--second")
+    ap.add_argument("--fit", nargs="+", help="landscapes of other instances to fit the predictors on")
     ap.add_argument("--multipliers", action="store_true",
                     help="k-NN also on the segment's constraint multipliers (landscape CSVs that have them)")
     a = ap.parse_args()
@@ -102,6 +107,52 @@ def main():
                 j = int(np.argmin(p))
                 choice[i] = (keys[np.flatnonzero(m)[j]][1], keys[np.flatnonzero(m)[j]][2]) if p[j] < thr else None
             print(f"  K = {K:2d}, split if predicted < {thr}: {ratio_of_means(g, lambda i, s: choice[i]):.3f}")
+    if a.fit:
+        fit = {}
+        for n, path in enumerate(a.fit):
+            for (i, sg, e), v in load(path).items():
+                fit[(i + 100000 * n, sg, e)] = v
+        fk = list(fit)
+        Xf = np.array([fit[k][3][:nf] + [3 * k[2]] for k in fk])
+        yf = np.log(np.array([fit[k][0] for k in fk]))
+        mu, sd = Xf.mean(0), Xf.std(0) + 1e-9
+        Xf = (Xf - mu) / sd
+        Xt = (np.array([d[k][3][:nf] + [3 * k[2]] for k in keys]) - mu) / sd
+        print(f"fitted on {len(fk)} labelled splits of {len({k[0] for k in fk})} other instances:")
+
+        def rule_from(pred, thr):
+            choice = {}
+            for i in g:
+                idx = np.flatnonzero(inst == i)
+                j = idx[int(np.argmin(pred[idx]))]
+                choice[i] = (keys[j][1], keys[j][2]) if pred[j] < np.log(thr) else None
+            return ratio_of_means(g, lambda i, s: choice[i])
+
+        for K in (5, 20, 50):
+            pred = np.array([yf[np.argpartition(np.sum((Xf - x) ** 2, 1), K)[:K]].mean() for x in Xt])
+            print(f"  k-NN K = {K:2d}: " + ", ".join(f"split if < {t}: {rule_from(pred, t):.3f}" for t in (0.97, 0.93, 0.9)))
+        import torch
+        preds = []
+        for seed in range(10):
+            torch.manual_seed(seed)
+            net = torch.nn.Sequential(torch.nn.Linear(Xf.shape[1], 64), torch.nn.ReLU(), torch.nn.Linear(64, 64),
+                                      torch.nn.ReLU(), torch.nn.Linear(64, 1))
+            opt = torch.optim.Adam(net.parameters(), lr=1e-3, weight_decay=1e-4)
+            xt, yt = torch.tensor(Xf, dtype=torch.float32), torch.tensor(yf, dtype=torch.float32)[:, None]
+            for epoch in range(300):
+                perm = torch.randperm(len(xt))
+                for b in range(0, len(xt), 256):
+                    sl = perm[b:b + 256]
+                    opt.zero_grad()
+                    loss = torch.mean((net(xt[sl]) - yt[sl]) ** 2)
+                    loss.backward()
+                    opt.step()
+            with torch.no_grad():
+                preds.append(net(torch.tensor(Xt, dtype=torch.float32))[:, 0].numpy())
+        pred = np.mean(preds, 0)
+        ytest = np.log(y)
+        print(f"  neural regressor: test correlation of predicted and true log ratio {np.corrcoef(pred, ytest)[0, 1]:.3f}; " +
+              ", ".join(f"split if < {t}: {rule_from(pred, t):.3f}" for t in (0.97, 0.93, 0.9)))
     if a.second:
         d2 = load(a.second)
         common = [k for k in d if k in d2]
