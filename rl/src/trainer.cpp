@@ -438,8 +438,8 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   // TD3 update is 3-4x slower on the 2-core machine (atrs_bench_td3, docs/BENCHMARKS.md). Every
   // core steps environments, the learner thread's updates included: an update (~7 ms) is shorter
   // than a step of the environments (~20 ms), so a core reserved for it idled ~2/3 of the time
-  // (measured on 2 cores: 320 episodes 34.5 s with 1 environment thread, 26.5 s with 2; the
-  // results do not depend on the thread count, the logs are identical).
+  // (measured on 2 cores: 320 episodes took 34.5 s with one environment thread, 21.6 s with two;
+  // the results do not depend on the thread count, the logs are identical).
   set_network_threads(1);
   const int env_threads = threads;
 
