@@ -277,34 +277,19 @@ int run_greedy(const std::vector<Problem>& set, int count, int max_splits) {
 }
 
 int main(int argc, char** argv) {
-  if (argc >= 3 && std::string(argv[1]) == "greedy") {
+  const std::string mode = argc >= 3 ? argv[1] : "";
+  if (mode == "greedy" || mode == "inflate" || mode == "presplit" || mode == "null" || mode == "landscape" ||
+      mode == "oracle") {
+    // Every mode: PROBLEMS.json [COUNT (20)] [its own number].
     const auto set = load_problem_set(argv[2]);
     const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
-    return run_greedy(set, count, argc > 4 ? std::atoi(argv[4]) : 3);
-  }
-  if (argc >= 3 && std::string(argv[1]) == "inflate") {
-    const auto set = load_problem_set(argv[2]);
-    const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
-    return run_inflate(set, count, argc > 4 ? std::atof(argv[4]) : 0.3);
-  }
-  if (argc >= 3 && std::string(argv[1]) == "presplit") {
-    const auto set = load_problem_set(argv[2]);
-    return run_presplit(set, std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size())));
-  }
-  if (argc >= 3 && std::string(argv[1]) == "null") {
-    const auto set = load_problem_set(argv[2]);
-    const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
-    return run_null(set, count, argc > 4 ? std::atoi(argv[4]) : 24);
-  }
-  if (argc >= 3 && std::string(argv[1]) == "landscape") {
-    const auto set = load_problem_set(argv[2]);
-    const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
-    return run_landscape(set, count, argc > 4 ? std::atoi(argv[4]) : 20);
-  }
-  if (argc >= 3 && std::string(argv[1]) == "oracle") {
-    const auto set = load_problem_set(argv[2]);
-    const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
-    return run_oracle(set, count, argc > 4 ? std::atoi(argv[4]) : 20);
+    const char* extra = argc > 4 ? argv[4] : nullptr;
+    if (mode == "greedy") return run_greedy(set, count, extra ? std::atoi(extra) : 3);
+    if (mode == "inflate") return run_inflate(set, count, extra ? std::atof(extra) : 0.3);
+    if (mode == "presplit") return run_presplit(set, count);
+    if (mode == "null") return run_null(set, count, extra ? std::atoi(extra) : 24);
+    if (mode == "landscape") return run_landscape(set, count, extra ? std::atoi(extra) : 20);
+    return run_oracle(set, count, extra ? std::atoi(extra) : 20);
   }
   if (argc < 2) {
     std::fprintf(stderr, "usage: %s PROBLEMS.json [COUNT]\n", argv[0]);
