@@ -82,6 +82,10 @@ py::dict metrics_dict(const std::vector<SegmentMetrics>& ms) {
   d["duration"] = col(&SegmentMetrics::duration);
   d["left_residual"] = col(&SegmentMetrics::left_residual);
   d["right_residual"] = col(&SegmentMetrics::right_residual);
+  d["constraint_residual"] = col(&SegmentMetrics::constraint_residual);
+  d["corridor_multiplier"] = col(&SegmentMetrics::corridor_multiplier);
+  d["velocity_multiplier"] = col(&SegmentMetrics::velocity_multiplier);
+  d["acceleration_multiplier"] = col(&SegmentMetrics::acceleration_multiplier);
   return d;
 }
 

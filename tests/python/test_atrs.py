@@ -66,6 +66,9 @@ solver.split(1, 0.5)
 after = solver.trajectory()
 assert solver.num_segments == n0 + 1
 assert len(solver.segment_metrics["epsilon"]) == n0 + 1
+for key in ("constraint_residual", "corridor_multiplier", "velocity_multiplier", "acceleration_multiplier"):
+    col = solver.segment_metrics[key]
+    assert len(col) == n0 + 1 and np.all(np.isfinite(col)) and np.all(col >= 0), key
 assert abs(after.duration - before.duration) < 1e-9
 s1, s2 = before.sample(200.0), after.sample(200.0)
 assert s1.shape == s2.shape and s1.shape[1] == 13
