@@ -8,7 +8,8 @@
 // density at its midpoint with full inflation while N < N_max; the trainer's demonstration
 // teacher, so ATRS can be compared with the rule it started from). Instances run one after another
 // on one solver thread by default, so that wall times compare like with like; the policy runs on
-// one LibTorch thread.
+// one LibTorch thread. --jobs J makes J runs at once, each on its own thread with its own copy of
+// the policy: the results are the same, the wall time of the whole evaluation shorter.
 //
 // Under mpirun the (instance, method) runs are dealt round robin to the ranks; rank 0 gathers
 // them and writes the same files as one process would (wall times aside; results.json records
@@ -22,9 +23,11 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -53,6 +56,7 @@ struct EvaluateOptions {
   std::string solver;
   std::string out;
   int threads = 1;
+  int jobs = 1;
   int limit = 0;
   int trace_instance = 0;
 };
@@ -162,6 +166,10 @@ Command register_evaluate(CLI::App& app) {
       ->check(CLI::ExistingFile);
   app.add_option("-o,--out", o->out, "Output directory (results.json, instances.csv, table.md)")->required();
   app.add_option("-t,--threads", o->threads, "Solver threads per instance")->check(CLI::Range(0, 256));
+  app.add_option("-j,--jobs", o->jobs,
+                 "Runs made at once, each on its own thread with its own copy of the policy (default 1; the "
+                 "results do not depend on it, the wall times do once jobs x threads exceed the cores)")
+      ->check(CLI::Range(1, 256));
   app.add_option("--trace-instance", o->trace_instance,
                  "Instance (index over all sets, in order) whose convergence every method records in convergence.csv")
       ->check(CLI::NonNegativeNumber);
@@ -217,53 +225,84 @@ Command register_evaluate(CLI::App& app) {
     if (comm.rank() == 0)
       std::fprintf(stderr, "evaluate: %zu instances x %zu methods%s\n", items.size(), methods.size(),
                    comm.distributed() ? (" on " + std::to_string(comm.size()) + " ranks").c_str() : "");
+    // Run j with the given copy of the learned policy (its counters give the run's inference time).
+    auto run_one = [&](int j, rl::TorchScriptPolicy* pol) {
+      const std::size_t item = static_cast<std::size_t>(j) / methods.size();
+      const std::string& m = methods[static_cast<std::size_t>(j) % methods.size()];
+      const Item& it = items[item];
+      rl::NonePolicy none;
+      rl::HeuristicPolicy heuristic;
+      rl::RulePolicy rule;
+      std::unique_ptr<NoInflation> noinf;
+      rl::Policy* policy = &none;
+      if (m == "heuristic") policy = &heuristic;
+      if (m == "rule") policy = &rule;
+      if (m == "atrs") policy = pol;
+      if (m == "atrs-noinflation") policy = (noinf = std::make_unique<NoInflation>(*pol)).get();
+      const double inf0 = pol ? pol->inference_time() : 0.0;
+      const auto t0 = std::chrono::steady_clock::now();
+      rl::ResplitEnv e(it.problem, 0, env);
+      std::function<void(const rl::ResplitEnv&)> record;
+      std::string& trace = traces[static_cast<std::size_t>(j)];
+      if (static_cast<int>(item) == o->trace_instance)
+        record = [&](const rl::ResplitEnv& env_now) {
+          char row[200];
+          std::snprintf(row, sizeof row, "%s,%d,%.6e,%.6e,%d\n", m.c_str(), env_now.iterations(),
+                        std::pow(10.0, env_now.observations().front()[6]), env_now.solver().info().primal_residual,
+                        env_now.num_segments());
+          trace += row;
+        };
+      const rl::EpisodeResult r = rl::run_episode(e, *policy, record);
+      const double wall = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      Run run;
+      run.group = group_of(it.problem);
+      run.file = it.file;
+      run.index = it.index;
+      run.success = r.success;
+      run.iterations = r.iterations;
+      run.segments = r.segments;
+      run.splits = r.splits;
+      run.time_ms = wall;
+      run.inference_ms = pol && m.rfind("atrs", 0) == 0 ? 1e3 * (pol->inference_time() - inf0) : 0.0;
+      run.energy = r.energy;
+      run.duration = e.solver().trajectory().total_duration();
+      return run;
+    };
+    // Workers take the next run of this rank until none is left, an error or a stop. One job runs
+    // on this thread, in order.
+    std::atomic<int> next{0};
+    std::mutex mu;  // the first error and the progress bar
+    std::exception_ptr first_error;
+    auto worker = [&](rl::TorchScriptPolicy* pol) {
+      rl::set_network_threads(1);  // per thread in LibTorch
+      for (int j; !g_eval_stop.load() && (j = next.fetch_add(1)) < total;) {
+        if (!dist::owns(j, comm)) continue;
+        try {
+          made[static_cast<std::size_t>(j)] = run_one(j, pol);
+        } catch (...) {
+          const std::lock_guard<std::mutex> lock(mu);
+          if (!first_error) first_error = std::current_exception();
+          g_eval_stop.store(true);  // the others stop at their next run
+          return;
+        }
+        const std::lock_guard<std::mutex> lock(mu);
+        ++done;
+        if (comm.rank() == 0) progress_bar(done, mine_total);
+      }
+    };
     std::string rank_error;
     try {
       if (comm.distributed()) dist::fault_point("evaluate");
-      for (int j = 0; j < total && !g_eval_stop.load(); ++j) {
-        if (!dist::owns(j, comm)) continue;
-        const std::size_t item = static_cast<std::size_t>(j) / methods.size();
-        const std::string& m = methods[static_cast<std::size_t>(j) % methods.size()];
-        const Item& it = items[item];
-        rl::NonePolicy none;
-        rl::HeuristicPolicy heuristic;
-        rl::RulePolicy rule;
-        std::unique_ptr<NoInflation> noinf;
-        rl::Policy* policy = &none;
-        if (m == "heuristic") policy = &heuristic;
-        if (m == "rule") policy = &rule;
-        if (m == "atrs") policy = learned.get();
-        if (m == "atrs-noinflation") policy = (noinf = std::make_unique<NoInflation>(*learned)).get();
-        const double inf0 = learned ? learned->inference_time() : 0.0;
-        const auto t0 = std::chrono::steady_clock::now();
-        rl::ResplitEnv e(it.problem, 0, env);
-        std::function<void(const rl::ResplitEnv&)> record;
-        std::string& trace = traces[static_cast<std::size_t>(j)];
-        if (static_cast<int>(item) == o->trace_instance)
-          record = [&](const rl::ResplitEnv& env_now) {
-            char row[200];
-            std::snprintf(row, sizeof row, "%s,%d,%.6e,%.6e,%d\n", m.c_str(), env_now.iterations(),
-                          std::pow(10.0, env_now.observations().front()[6]), env_now.solver().info().primal_residual,
-                          env_now.num_segments());
-            trace += row;
-          };
-        const rl::EpisodeResult r = rl::run_episode(e, *policy, record);
-        const double wall = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-        Run run;
-        run.group = group_of(it.problem);
-        run.file = it.file;
-        run.index = it.index;
-        run.success = r.success;
-        run.iterations = r.iterations;
-        run.segments = r.segments;
-        run.splits = r.splits;
-        run.time_ms = wall;
-        run.inference_ms = learned && m.rfind("atrs", 0) == 0 ? 1e3 * (learned->inference_time() - inf0) : 0.0;
-        run.energy = r.energy;
-        run.duration = e.solver().trajectory().total_duration();
-        made[static_cast<std::size_t>(j)] = std::move(run);
-        ++done;
-        if (comm.rank() == 0) progress_bar(done, mine_total);
+      const int jobs = std::max(1, std::min(o->jobs, mine_total));
+      std::vector<std::unique_ptr<rl::TorchScriptPolicy>> copies;  // one per extra job
+      for (int k = 1; k < jobs && learned; ++k) copies.push_back(std::make_unique<rl::TorchScriptPolicy>(o->policy));
+      std::vector<std::thread> pool;
+      for (int k = 1; k < jobs; ++k) pool.emplace_back(worker, learned ? copies[static_cast<std::size_t>(k - 1)].get() : nullptr);
+      worker(learned.get());
+      for (auto& t : pool) t.join();
+      if (first_error) {
+        g_eval_stop.store(false);  // an error, not an interruption
+        std::rethrow_exception(first_error);
       }
     } catch (const std::exception& e) {
       if (!comm.distributed()) throw;
@@ -313,6 +352,7 @@ Command register_evaluate(CLI::App& app) {
     res["problems"] = o->problems;
     res["policy"] = o->policy;
     res["solver_threads"] = o->threads;
+    res["jobs"] = o->jobs;
     res["ranks"] = comm.size();
     res["complete"] = done == total;
     res["runs"] = done;

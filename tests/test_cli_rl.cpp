@@ -261,21 +261,31 @@ CATCH_TEST_CASE("kill -9 during atrs train, then --resume: no corrupt file, the 
 
 CATCH_TEST_CASE("atrs evaluate is deterministic: identical results files apart from wall-time fields",
                 "[cli][evaluate][determinism]") {
+  // Twice one run at a time, and once three at a time (--jobs 3, each with its own policy copy).
   const fs::path dir = fs::temp_directory_path() / ("atrs_cli_det_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   const std::string set = std::string(ATRS_SOURCE_DIR) + "/data/problems/forest_short.json";
   const std::string policy = std::string(ATRS_SOURCE_DIR) + "/data/models/atrs_policy.pt";
-  for (const char* name : {"a", "b"})
+  for (const char* name : {"a", "b", "c"})
     CATCH_REQUIRE(run("evaluate --problems " + set + " --limit 3 --threads 1 --methods top,heuristic,atrs --policy " +
-                      policy + " --out " + (dir / name).string()) == 0);
+                      policy + " --out " + (dir / name).string() + (std::string(name) == "c" ? " --jobs 3" : "")) == 0);
   const auto ra = nlohmann::json::parse(slurp(dir / "a" / "results.json"));
   const auto rb = nlohmann::json::parse(slurp(dir / "b" / "results.json"));
+  auto rc = nlohmann::json::parse(slurp(dir / "c" / "results.json"));
   CATCH_CHECK(without_timings(ra) == without_timings(rb));
+  CATCH_CHECK(ra.at("jobs") == 1);
+  CATCH_CHECK(rc.at("jobs") == 3);
+  rc["jobs"] = 1;
+  CATCH_CHECK(without_timings(ra) == without_timings(rc));
+  CATCH_CHECK(rc.at("methods").at("atrs").at("overall").at("inference_ms_mean").get<double>() > 0);
   CATCH_CHECK(ra.at("methods").at("atrs").at("overall").at("count") == 3);
   const std::vector<std::string> timings = {"time_ms", "inference_ms"};
   CATCH_CHECK(drop_columns(slurp(dir / "a" / "instances.csv"), timings) ==
               drop_columns(slurp(dir / "b" / "instances.csv"), timings));
   CATCH_CHECK(slurp(dir / "a" / "convergence.csv") == slurp(dir / "b" / "convergence.csv"));
+  CATCH_CHECK(drop_columns(slurp(dir / "a" / "instances.csv"), timings) ==
+              drop_columns(slurp(dir / "c" / "instances.csv"), timings));
+  CATCH_CHECK(slurp(dir / "a" / "convergence.csv") == slurp(dir / "c" / "convergence.csv"));
   fs::remove_all(dir);
 }
 
