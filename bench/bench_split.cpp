@@ -26,6 +26,9 @@ using namespace atrs;
 
 namespace {
 
+/// Iterations a failed run counts as in landscape, inflate and greedy (1.5 x the 2000 cap).
+constexpr int kFailureCost = 3000;
+
 struct Probe {
   double first_primal = 0;
   int extra = 0;
@@ -120,9 +123,9 @@ int run_landscape(const std::vector<Problem>& set, int count, int at) {
         if (!c.elected(act)) continue;
         c.step(act);
         const rl::Outcome o = c.continue_without_splits();
-        const double cost = o.success ? o.iterations : 3000;
+        const double cost = o.success ? o.iterations : kFailureCost;
         std::printf("%d,%d,%d,%.2f,%d,%.4f", i, n, seg, std::max(0.0, 0.3 * a3), top.iterations,
-                    cost / std::max(1, top.success ? top.iterations : 3000));
+                    cost / std::max(1, top.success ? top.iterations : kFailureCost));
         for (float v : e.observations()[static_cast<std::size_t>(seg)]) std::printf(",%.4f", v);
         const SegmentMetrics& sm = e.solver().segment_metrics()[static_cast<std::size_t>(seg)];
         std::printf(",%.4e,%.4e,%.4e\n", sm.corridor_multiplier, sm.velocity_multiplier, sm.acceleration_multiplier);
@@ -203,13 +206,13 @@ int run_presplit(const std::vector<Problem>& set, int count) {
 
 // Is a split's gain the split or its extra time? TOP on the problem as posed against TOP with one
 // segment's duration scaled by 1 + eta and no split (the time an inflated split would add), every
-// segment: CSV rows instance,N,segment,eta,top,ratio (failures count as 3000, as in landscape).
+// segment: CSV rows instance,N,segment,eta,top,ratio (failures count as kFailureCost, as in landscape).
 int run_inflate(const std::vector<Problem>& set, int count, double eta) {
   CadmmSettings st = CadmmSettings::admm_only();
   st.num_threads = 1;
   auto iters = [&](const Problem& pb) {
     const CadmmResult r = solve_problem(pb, st);
-    return r.success ? r.info.iterations : 3000;
+    return r.success ? r.info.iterations : kFailureCost;
   };
   std::printf("instance,N,segment,eta,top,ratio\n");
   for (int i = 0; i < count; ++i) {
@@ -232,7 +235,7 @@ int run_inflate(const std::vector<Problem>& set, int count, double eta) {
 int run_greedy(const std::vector<Problem>& set, int count, int max_splits) {
   rl::EnvSettings env;
   env.solver.num_threads = 1;
-  auto cost = [&](const rl::Outcome& o) { return o.success ? o.iterations : 3000; };
+  auto cost = [&](const rl::Outcome& o) { return o.success ? o.iterations : kFailureCost; };
   std::printf("| instance | N | TOP | after 1 / 2 / ... greedy splits |\n|---|---|---|---|\n");
   double sum_top = 0;
   std::vector<double> sum_after(static_cast<std::size_t>(max_splits), 0.0);
