@@ -12,6 +12,8 @@
 //   atrs_bench_split oracle PROBLEMS.json [COUNT] [AT]   (ATRS_ORACLE_MAP=1: every segment x eta)
 //   atrs_bench_split inflate PROBLEMS.json [COUNT] [ETA]   (CSV: TOP with one duration x (1 + ETA), no split)
 //   atrs_bench_split greedy PROBLEMS.json [COUNT] [SPLITS]   (several splits: the greedy oracle)
+// Every mode but the first takes its solver settings from the JSON file named by ATRS_SOLVER if
+// set (default: CadmmSettings::admm_only(), the MDP's), always on one thread.
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -28,6 +30,15 @@ namespace {
 
 /// Iterations a failed run counts as in landscape, inflate and greedy (1.5 x the 2000 cap).
 constexpr int kFailureCost = 3000;
+
+/// The solver settings of every mode but the probe: the MDP's (CadmmSettings::admm_only()), or
+/// the file named by ATRS_SOLVER (e.g. adaptive rho off, other stop settings); one thread.
+CadmmSettings mode_settings() {
+  CadmmSettings st = CadmmSettings::admm_only();
+  if (const char* path = std::getenv("ATRS_SOLVER")) st = load_settings(path);
+  st.num_threads = 1;
+  return st;
+}
 
 struct Probe {
   double first_primal = 0;
@@ -55,8 +66,7 @@ Probe probe(const Problem& pb, bool neutral, int* first) {
 }  // namespace
 
 int run_oracle(const std::vector<Problem>& set, int count, int at) {
-  CadmmSettings st = CadmmSettings::admm_only();
-  st.num_threads = 1;
+  const CadmmSettings st = mode_settings();
   auto run = [&](const Problem& pb, int seg, double eta) {
     CadmmSolver s(st);
     s.setup(pb);
@@ -104,9 +114,8 @@ int run_oracle(const std::vector<Problem>& set, int count, int at) {
 // and the iterations of one split there (midpoint, neutral time, eta 0 / 0.15 / 0.3) over TOP's.
 int run_landscape(const std::vector<Problem>& set, int count, int at) {
   rl::EnvSettings env;
-  if (const char* path = std::getenv("ATRS_SOLVER")) env.solver = load_settings(path);  // e.g. other stop settings
+  env.solver = mode_settings();
   env.decision_interval = at;
-  env.solver.num_threads = 1;
   std::printf("instance,N,segment,eta,top,ratio");
   for (int k = 0; k < rl::kObsDim; ++k) std::printf(",o%d", k);
   std::printf(",corridor_multiplier,velocity_multiplier,acceleration_multiplier\n");
@@ -140,8 +149,7 @@ int run_landscape(const std::vector<Problem>& set, int count, int at) {
 // problem each time), as the ratio to k = 0. Its best-of-M is what an oracle that picks the best
 // of M equivalent runs "gains" from the spread alone.
 int run_null(const std::vector<Problem>& set, int count, int m) {
-  CadmmSettings st = CadmmSettings::admm_only();
-  st.num_threads = 1;
+  const CadmmSettings st = mode_settings();
   double sum_top = 0, sum_best = 0, sum_med = 0;
   std::printf("| instance | N | TOP | min / median / max ratio over %d scalings |\n|---|---|---|---|\n", m);
   for (int i = 0; i < count; ++i) {
@@ -170,9 +178,7 @@ int run_null(const std::vector<Problem>& set, int count, int m) {
 // on the same problem with segment i split at setup (knot at the midpoint of the front-end piece,
 // durations halved, same corridor): every segment of each instance, ratio of the iterations.
 int run_presplit(const std::vector<Problem>& set, int count) {
-  CadmmSettings st = CadmmSettings::admm_only();
-  if (const char* path = std::getenv("ATRS_SOLVER")) st = load_settings(path);
-  st.num_threads = 1;
+  const CadmmSettings st = mode_settings();
   auto iters = [&](const Problem& pb) {
     const CadmmResult r = solve_problem(pb, st);
     return r.success ? r.info.iterations : st.max_iterations;
@@ -208,8 +214,7 @@ int run_presplit(const std::vector<Problem>& set, int count) {
 // segment's duration scaled by 1 + eta and no split (the time an inflated split would add), every
 // segment: CSV rows instance,N,segment,eta,top,ratio (failures count as kFailureCost, as in landscape).
 int run_inflate(const std::vector<Problem>& set, int count, double eta) {
-  CadmmSettings st = CadmmSettings::admm_only();
-  st.num_threads = 1;
+  const CadmmSettings st = mode_settings();
   auto iters = [&](const Problem& pb) {
     const CadmmResult r = solve_problem(pb, st);
     return r.success ? r.info.iterations : kFailureCost;
@@ -234,7 +239,7 @@ int run_inflate(const std::vector<Problem>& set, int count, double eta) {
 // up to SPLITS splits. Prints per instance TOP's iterations and those after each greedy split.
 int run_greedy(const std::vector<Problem>& set, int count, int max_splits) {
   rl::EnvSettings env;
-  env.solver.num_threads = 1;
+  env.solver = mode_settings();
   auto cost = [&](const rl::Outcome& o) { return o.success ? o.iterations : kFailureCost; };
   std::printf("| instance | N | TOP | after 1 / 2 / ... greedy splits |\n|---|---|---|---|\n");
   double sum_top = 0;
