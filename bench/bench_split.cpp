@@ -12,6 +12,8 @@
 //   atrs_bench_split oracle PROBLEMS.json [COUNT] [AT]   (ATRS_ORACLE_MAP=1: every segment x eta)
 //   atrs_bench_split inflate PROBLEMS.json [COUNT] [ETA]   (CSV: TOP with one duration x (1 + ETA), no split)
 //   atrs_bench_split greedy PROBLEMS.json [COUNT] [SPLITS]   (several splits: the greedy oracle)
+//   atrs_bench_split retime PROBLEMS.json [COUNT] [ETA]   (a blind rule: segments 2-5 from each end
+//                                                          lengthened by 1 + ETA, or split with ETA)
 // Every mode but the first takes its solver settings from the JSON file named by ATRS_SOLVER if
 // set (default: CadmmSettings::admm_only(), the MDP's), always on one thread.
 #include <algorithm>
@@ -284,15 +286,84 @@ int run_greedy(const std::vector<Problem>& set, int count, int max_splits) {
   return 0;
 }
 
+// A blind re-timing rule against the same rule made of splits: the segments 2 to 5 from each end
+// of the chain (where the start from rest and the stop at rest put most of the energy) have their
+// durations scaled by 1 + eta at setup, no split; or are split one per decision interval (20
+// iterations, as the MDP elects one split per step) at the arc-length midpoint, neutral time ratio,
+// inflation eta. Prints per instance and in summary the iterations over TOP's (failures count as
+// kFailureCost) and the trajectory's duration and energy over TOP's: a re-timing changes the
+// problem, so its iterations are only comparable with the trajectory it buys.
+int run_retime(const std::vector<Problem>& set, int count, double eta) {
+  const CadmmSettings st = mode_settings();
+  constexpr int kFirst = 2, kLast = 5, kInterval = 20;
+  struct Run {
+    int iterations;
+    double duration, energy;
+  };
+  auto finish = [&](const CadmmResult& r) {
+    return Run{r.success ? r.info.iterations : kFailureCost, r.trajectory.total_duration(), r.trajectory.energy()};
+  };
+  double top_sum = 0;
+  double it_sum[2] = {0, 0}, dur[2] = {0, 0}, en[2] = {0, 0};
+  int ok[2] = {0, 0};
+  std::printf("| instance | N | TOP | lengthened: iterations, duration, energy / TOP | split: iterations, duration, energy / TOP |\n|---|---|---|---|---|\n");
+  for (int i = 0; i < count; ++i) {
+    const Problem& pb = set[i];
+    const int n = pb.num_segments();
+    std::vector<int> chosen;  // original indices, in the order they are split: 2, N-3, 3, N-4, ...
+    for (int p = kFirst; p <= kLast; ++p)
+      for (int seg : {p, n - 1 - p})
+        if (seg >= 0 && seg < n && std::find(chosen.begin(), chosen.end(), seg) == chosen.end()) chosen.push_back(seg);
+    const Run top = finish(solve_problem(pb, st));
+    Problem q = pb;
+    for (int seg : chosen) q.segments[static_cast<std::size_t>(seg)].duration *= 1.0 + eta;
+    const CadmmResult rl = solve_problem(q, st);
+    CadmmSolver s(st);
+    s.setup(pb);
+    std::vector<int> origin(static_cast<std::size_t>(n));  // original index of each current segment
+    for (int k = 0; k < n; ++k) origin[static_cast<std::size_t>(k)] = k;
+    for (int seg : chosen) {
+      if (s.step(kInterval) != SolverStatus::unsolved) break;
+      const int at = static_cast<int>(std::find(origin.begin(), origin.end(), seg) - origin.begin());
+      s.split({at, 0.5, std::clamp(s.split_time_fraction(at, 0.5), 0.1, 0.9), eta});
+      origin.insert(origin.begin() + at, -1);  // the two halves are not split again
+      origin[static_cast<std::size_t>(at) + 1] = -1;
+    }
+    s.solve();
+    const CadmmResult rs = s.result();
+    const Run run[2] = {finish(rl), finish(rs)};
+    top_sum += top.iterations;
+    std::printf("| %d | %d | %d |", i, n, top.iterations);
+    for (int v = 0; v < 2; ++v) {
+      it_sum[v] += run[v].iterations;
+      dur[v] += run[v].duration / top.duration;
+      en[v] += run[v].energy / top.energy;
+      ok[v] += (v == 0 ? rl : rs).success;
+      std::printf(" %.2f, %.3f, %.3f |", static_cast<double>(run[v].iterations) / top.iterations,
+                  run[v].duration / top.duration, run[v].energy / top.energy);
+    }
+    std::printf("\n");
+    std::fflush(stdout);
+  }
+  for (int v = 0; v < 2; ++v)
+    std::printf("\n%s (eta %.2f, segments %d-%d from each end): iterations %.3f x TOP (ratio of means), "
+                "duration %.3f x, energy %.3f x (means of ratios), %d / %d successful",
+                v == 0 ? "lengthened" : "split", eta, kFirst, kLast, it_sum[v] / top_sum, dur[v] / count, en[v] / count,
+                ok[v], count);
+  std::printf("\n");
+  return 0;
+}
+
 int main(int argc, char** argv) {
   const std::string mode = argc >= 3 ? argv[1] : "";
-  if (mode == "greedy" || mode == "inflate" || mode == "presplit" || mode == "null" || mode == "landscape" ||
+  if (mode == "greedy" || mode == "retime" || mode == "inflate" || mode == "presplit" || mode == "null" || mode == "landscape" ||
       mode == "oracle") {
     // Every mode: PROBLEMS.json [COUNT (20)] [its own number].
     const auto set = load_problem_set(argv[2]);
     const int count = std::min<int>(argc > 3 ? std::atoi(argv[3]) : 20, static_cast<int>(set.size()));
     const char* extra = argc > 4 ? argv[4] : nullptr;
     if (mode == "greedy") return run_greedy(set, count, extra ? std::atoi(extra) : 3);
+    if (mode == "retime") return run_retime(set, count, extra ? std::atof(extra) : 0.3);
     if (mode == "inflate") return run_inflate(set, count, extra ? std::atof(extra) : 0.3);
     if (mode == "presplit") return run_presplit(set, count);
     if (mode == "null") return run_null(set, count, extra ? std::atoi(extra) : 24);
