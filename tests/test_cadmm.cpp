@@ -163,12 +163,17 @@ TEST_CASE("step-wise API exposes per-segment metrics that track convergence", "[
   }
   const CadmmResult r = solver.solve();
   REQUIRE(r.info.status == SolverStatus::solved);
+  // Every segment's consensus residual falls by two orders of magnitude, and so does the largest
+  // eps_i. (The dual residual is in units of rho, which adaptive rho raises on this chain, so
+  // eps_i falls less than the primal residual does.)
   double early_max = 0, late_max = 0;
   for (int i = 0; i < 6; ++i) {
+    const SegmentMetrics& late = solver.segment_metrics()[i];
+    CHECK(late.primal_residual < 1e-2 * early[i].primal_residual);
     early_max = std::max(early_max, early[i].epsilon);
-    late_max = std::max(late_max, solver.segment_metrics()[i].epsilon);
+    late_max = std::max(late_max, late.epsilon);
   }
-  CHECK(late_max < 1e-3 * early_max);
+  CHECK(late_max < 1e-2 * early_max);
   // Per-segment energies (of the ADMM iterate, what the policy reads) sum to the iterate's energy.
   double J = 0;
   for (const auto& m : solver.segment_metrics()) J += m.energy;

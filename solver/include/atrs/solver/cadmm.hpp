@@ -74,12 +74,13 @@
 namespace atrs {
 
 /// ADMM penalty parameters, one per constraint family. The energy inside the ADMM is scaled by
-/// T_c^5, so these are dimensionless; defaults chosen by measurement (docs/BENCHMARKS.md).
+/// T_c^5, so these are dimensionless; defaults chosen by measurement under the certified stop
+/// with the ADMM alone (docs/BENCHMARKS.md, "Penalty defaults").
 struct Penalties {
-  double consensus = 10.0;     ///< rho_z for the p/v/a consensus rows, > 0
-  double corridor = 3.0;       ///< rho for corridor half-space rows, > 0
-  double velocity = 3.0;       ///< rho for velocity-ball rows, > 0
-  double acceleration = 3.0;   ///< rho for acceleration-ball rows, > 0
+  double consensus = 3.0;      ///< rho_z for the p/v/a consensus rows, > 0
+  double corridor = 0.7;       ///< rho for corridor half-space rows, > 0
+  double velocity = 0.7;       ///< rho for velocity-ball rows, > 0
+  double acceleration = 0.7;   ///< rho for acceleration-ball rows, > 0
 };
 
 /// Certified stopping test (header comment, "Stopping test").
@@ -122,7 +123,7 @@ struct CadmmSettings {
   /// q in the per-segment consensus penalty rho_i = rho.consensus (T_c / T_i)^q: short, stiff
   /// segments get a stiffer consensus; z is then the rho-weighted average at each knot. [0, 3]
   double consensus_duration_exponent = 1.0;
-  double relaxation = 1.6;          ///< over-relaxation alpha (Boyd 3.4.3), in (0, 2)
+  double relaxation = 1.8;          ///< over-relaxation alpha (Boyd 3.4.3), in (0, 2)
   /// Anderson acceleration of the ADMM map (cadmm_anderson.cpp): memory m (0: off), the
   /// safeguard factor (a mixed point whose fixed-point residual exceeds this times the last one's
   /// is dropped) and the ridge of the least-squares problem (relative to its trace).
@@ -131,7 +132,7 @@ struct CadmmSettings {
   double anderson_regularization = 1e-10;  ///< >= 0
   bool adaptive_rho = true;         ///< rescale all penalties by sqrt((r/s_p)/(d/s_d)) (OSQP rule)
   int adaptive_rho_interval = 25;   ///< iterations between adaptive-rho checks, >= 1
-  double adaptive_rho_mu = 10.0;    ///< act only when that factor leaves [1/mu, mu], > 1
+  double adaptive_rho_mu = 5.0;     ///< act only when that factor leaves [1/mu, mu], > 1
   double adaptive_rho_tau = 2.0;    ///< and change rho by at most this factor per update, > 1
   /// Balance scales of the adaptive-rho rule: s_p for ||r||_inf (m), and per segment
   /// s_d = dual_abs + dual_rel ||A_i'y_i||_inf for ||d_i||_inf. They were the stopping
