@@ -1,12 +1,18 @@
-// Penalty selection: for each candidate (rho_consensus, rho_constraints, the adaptive-rho balance
-// scales, adaptive), solve a set of instances with default settings otherwise (iteration cap 2000, the
-// paper's budget) and report mean iterations, successes and the worst relative energy error of
-// the successful solves against a tightly converged reference (certified gap 1e-5, cap 100000).
-//   atrs_bench_penalties                 six synthetic 10-segment chains
-//   atrs_bench_penalties PROBLEMS.json   a generated problem set (atrs generate)
-#include <algorithm>
-#include <cmath>
+// Penalty selection under the certified stop with the ADMM alone (CadmmSettings::admm_only(): the
+// MDP's and `atrs evaluate`'s settings; with polishing every candidate stops at the first
+// refinement). For each problem set and each candidate (rho consensus, rho for the three
+// constraint families, over-relaxation alpha, adaptive-rho band mu) it solves every instance on
+// one thread, cap 2000, and prints the mean iterations (failures counted at the cap), the
+// successes and the mean wall time per solve, relative to the first candidate (the previous
+// defaults). The certified stop bounds every success's energy within 1 % of the optimum, so no
+// energy check is needed.
+//   atrs_bench_penalties SET.json[:COUNT] ...   (generated sets; COUNT: the first COUNT instances)
+//   atrs_bench_penalties                         six synthetic 10-segment chains
+#include <chrono>
 #include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
 
 #include "atrs/solver/cadmm.hpp"
 #include "atrs/solver/json_io.hpp"
@@ -15,67 +21,83 @@
 using namespace atrs;
 using namespace atrs::testing;
 
+namespace {
+
+struct Candidate {
+  double consensus, constraints, relaxation, mu;
+};
+
+CadmmSettings settings_of(const Candidate& c) {
+  CadmmSettings st = CadmmSettings::admm_only();
+  st.rho = {c.consensus, c.constraints, c.constraints, c.constraints};
+  st.relaxation = c.relaxation;
+  st.adaptive_rho_mu = c.mu;
+  st.num_threads = 1;
+  return st;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-  struct Candidate {
-    double rz, rc, eps, rel;
-    bool adaptive;
-  };
+  const CadmmSettings defaults;
   const Candidate candidates[] = {
-      {10, 3, 1e-4, 1e-2, false}, {30, 30, 1e-4, 1e-2, false}, {10, 3, 1e-4, 1e-2, true}, {10, 3, 3e-4, 1e-2, true},
-      {10, 3, 1e-4, 3e-2, true},  {10, 3, 3e-4, 3e-2, true},   {10, 3, 1e-3, 3e-2, true}, {10, 3, 3e-4, 1e-1, true},
-      {10, 3, 1e-3, 1e-1, true},  {10, 3, 5e-4, 1e-2, true},   {10, 3, 5e-4, 2e-2, true}};
-  std::vector<Problem> problems;
+      {10, 3, 1.6, 10},  // the defaults before 2026-12-18 (chosen under the old stopping test)
+      {defaults.rho.consensus, defaults.rho.corridor, defaults.relaxation, defaults.adaptive_rho_mu},  // today's
+      {10, 1, 1.6, 10}, {3, 0.7, 1.8, 10}, {3, 0.7, 1.8, 3}, {3, 0.7, 1.8, 7}, {3, 0.7, 1.6, 5},
+      {5, 1, 1.8, 5},   {3, 0.5, 1.8, 5},  {3, 1, 1.8, 5},   {10, 3, 1.6, 5}};
+  std::vector<std::pair<std::string, std::vector<Problem>>> sets;
   if (argc > 1) {
-    problems = load_problem_set(argv[1]);
+    for (int a = 1; a < argc; ++a) {
+      std::string path = argv[a];
+      std::size_t count = 0;
+      if (const auto colon = path.rfind(':'); colon != std::string::npos) {
+        count = static_cast<std::size_t>(std::atoi(path.c_str() + colon + 1));
+        path.resize(colon);
+      }
+      std::vector<Problem> set = load_problem_set(path);
+      if (count > 0 && count < set.size()) set.resize(count);
+      sets.emplace_back(path.substr(path.find_last_of('/') + 1), std::move(set));
+    }
   } else {
+    std::vector<Problem> set;
     for (std::uint64_t seed = 1; seed <= 6; ++seed) {
       ChainOptions opt;
       opt.segments = 10;
       opt.seed = seed;
-      problems.push_back(make_chain(opt));
+      set.push_back(make_chain(opt));
     }
+    sets.emplace_back("synthetic N = 10", std::move(set));
   }
-  // Reference: the same solver certified to 1e-5 of the sampled optimum with adaptive rho (which
-  // gets there far sooner than fixed rho on map instances), cap 100000; instances it does not
-  // solve are left out.
-  std::vector<double> reference;
-  int referenced = 0;
-  for (const Problem& pb : problems) {
-    CadmmSettings ref;
-    ref.stop.gap_rel = 1e-5;  // certified to 1e-5 of the sampled problem's optimum
-    ref.dense_samples = ref.samples_per_segment;
-    ref.feasibility = {1e-6, 1e-5, 1e-5, 1e-5};
-    ref.adaptive_rho = true;
-    ref.max_iterations = 100000;
-    const CadmmResult r = solve_problem(pb, ref);
-    reference.push_back(r.success ? r.trajectory.energy() : std::nan(""));
-    referenced += r.success ? 1 : 0;
-  }
-  std::printf("Reference solved for %d of %zu instances.\n\n", referenced, problems.size());
-  std::printf("| rho consensus | rho constraints | adaptive_rho_primal_scale | adaptive_rho_dual_rel | adaptive | mean iterations | successes | "
-              "median / worst energy error | successes > 1 %% off |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|\n");
-  for (const Candidate& c : candidates) {
-    int total = 0, ok = 0, off = 0;
-    std::vector<double> errs;
-    for (size_t k = 0; k < problems.size(); ++k) {
-      CadmmSettings st;
-      st.rho = {c.rz, c.rc, c.rc, c.rc};
-      st.adaptive_rho_primal_scale = c.eps;
-      st.adaptive_rho_dual_rel = c.rel;
-      st.adaptive_rho = c.adaptive;
-      const CadmmResult r = solve_problem(problems[k], st);
-      total += r.info.iterations;
-      ok += r.success ? 1 : 0;
-      if (r.success && std::isfinite(reference[k])) {
-        errs.push_back(std::abs(r.trajectory.energy() / reference[k] - 1.0));
-        off += errs.back() > 0.01 ? 1 : 0;
+  std::printf("Candidates (rho consensus / rho constraints / alpha / mu); cells: mean iterations (cap counted) relative to the "
+              "first, successes, ms per solve relative to the first.\n\n| set | n | first: iterations, ms |");
+  for (const Candidate& c : candidates) std::printf(" %g / %g / %g / %g |", c.consensus, c.constraints, c.relaxation, c.mu);
+  std::printf("\n|---|---|---|");
+  for (std::size_t k = 0; k < std::size(candidates); ++k) std::printf("---|");
+  std::printf("\n");
+  for (const auto& [name, set] : sets) {
+    const double n = static_cast<double>(set.size());
+    double first_iterations = 0, first_ms = 0;
+    std::printf("| %s | %zu |", name.c_str(), set.size());
+    std::string cells;
+    for (const Candidate& c : candidates) {
+      const CadmmSettings st = settings_of(c);
+      double iterations = 0;
+      int ok = 0;
+      const auto t0 = std::chrono::steady_clock::now();
+      for (const Problem& pb : set) {
+        const CadmmResult r = solve_problem(pb, st);
+        iterations += r.info.iterations;
+        ok += r.success ? 1 : 0;
       }
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / n;
+      iterations /= n;
+      if (&c == &candidates[0]) first_iterations = iterations, first_ms = ms;
+      char buf[96];
+      std::snprintf(buf, sizeof buf, " %.2f, %d/%zu, %.2f |", iterations / first_iterations, ok, set.size(), ms / first_ms);
+      cells += buf;
     }
-    std::sort(errs.begin(), errs.end());
-    std::printf("| %g | %g | %g | %g | %s | %.0f | %d/%zu | %.2e / %.2e | %d |\n", c.rz, c.rc, c.eps, c.rel,
-                c.adaptive ? "yes" : "no", static_cast<double>(total) / problems.size(), ok, problems.size(),
-                errs.empty() ? 0.0 : errs[errs.size() / 2], errs.empty() ? 0.0 : errs.back(), off);
+    std::printf(" %.0f, %.1f |%s\n", first_iterations, first_ms, cells.c_str());
+    std::fflush(stdout);
   }
   return 0;
 }
