@@ -7,8 +7,9 @@ working-set QP solution). Prints per instance and in summary:
   - TOP's iterations, and which stopping criterion was met last: "gap" (the certified energy gap,
     (J^ - L) / L <= 1 %) or "feasibility" (the rebuilt trajectory's sampled violation);
   - the first check at which the lower bound L is within 0.1 % of J* (the certificate's part);
-  - the gap's slope over the last 20 % of the run, in % of J* per 100 iterations (the stop is the
-    crossing of this curve with the 1 % threshold: a shallow slope makes the stop sensitive);
+  - the gap's slope over the last 20 % of the run, in % of J* per 100 iterations (where the gap is
+    met last, the stop is the crossing of this curve with the 1 % threshold: a shallow slope makes
+    the stop sensitive; the summary's median is over those runs);
   - the share of J* in the three segments at each end of the chain (the start from rest and the
     stop at rest), and the share of the ADMM iterate's excess energy |J_i - J*_i| there at half of
     TOP's iterations.
@@ -106,12 +107,13 @@ def main():
               f"{r['excess_share_ends']:.2f} ({r['uniform_share']:.2f}) |", flush=True)
     if not out:
         sys.exit("tail_anatomy.py: no instance with a solved reference")
-    med = lambda key: float(np.median([r[key] for r in out if r[key] is not None]))
-    gap_bound = sum(r["binding"] == "gap" for r in out)
-    print(f"\n{len(out)} instances: the gap was met last on {gap_bound}; median TOP {med('top'):.0f}, "
-          f"L within 0.1 % of J* by iteration {med('bound_within_0p1'):.0f}; median gap slope "
-          f"{med('gap_slope'):.3f} % per 100 iterations; ends ({2 * a.ends} segments, median uniform share "
-          f"{med('uniform_share'):.2f}) hold {med('energy_share_ends'):.2f} of J* and "
+    med = lambda key, rows=out: float(np.median([r[key] for r in rows if r[key] is not None])) if rows else float("nan")
+    gap_rows = [r for r in out if r["binding"] == "gap"]
+    print(f"\n{len(out)} instances: the gap was met last on {len(gap_rows)} (median TOP {med('top', gap_rows):.0f}, "
+          f"median gap slope {med('gap_slope', gap_rows):.3f} % per 100 iterations), feasibility on the others "
+          f"(median TOP {med('top', [r for r in out if r['binding'] != 'gap']):.0f}); "
+          f"L within 0.1 % of J* by iteration {med('bound_within_0p1'):.0f} (median); ends ({2 * a.ends} segments, "
+          f"median uniform share {med('uniform_share'):.2f}) hold {med('energy_share_ends'):.2f} of J* and "
           f"{med('excess_share_ends'):.2f} of the excess at half time")
     if a.csv:
         with open(a.csv, "w", newline="") as f:
