@@ -317,7 +317,7 @@ int run_retime(const std::vector<Problem>& set, int count, double eta) {
     const Run top = finish(solve_problem(pb, st));
     Problem q = pb;
     for (int seg : chosen) q.segments[static_cast<std::size_t>(seg)].duration *= 1.0 + eta;
-    const CadmmResult rl = solve_problem(q, st);
+    const CadmmResult lengthened = solve_problem(q, st);
     CadmmSolver s(st);
     s.setup(pb);
     std::vector<int> origin(static_cast<std::size_t>(n));  // original index of each current segment
@@ -330,15 +330,15 @@ int run_retime(const std::vector<Problem>& set, int count, double eta) {
       origin[static_cast<std::size_t>(at) + 1] = -1;
     }
     s.solve();
-    const CadmmResult rs = s.result();
-    const Run run[2] = {finish(rl), finish(rs)};
+    const CadmmResult split = s.result();
+    const Run run[2] = {finish(lengthened), finish(split)};
     top_sum += top.iterations;
     std::printf("| %d | %d | %d |", i, n, top.iterations);
     for (int v = 0; v < 2; ++v) {
       it_sum[v] += run[v].iterations;
       dur[v] += run[v].duration / top.duration;
       en[v] += run[v].energy / top.energy;
-      ok[v] += (v == 0 ? rl : rs).success;
+      ok[v] += (v == 0 ? lengthened : split).success;
       std::printf(" %.2f, %.3f, %.3f |", static_cast<double>(run[v].iterations) / top.iterations,
                   run[v].duration / top.duration, run[v].energy / top.energy);
     }
