@@ -7,7 +7,7 @@
 #   2. The whole ~85 m route of each run (first draw within 5 % of 85 m) with TOP, the heuristic and
 #      ATRS, same solver settings (cap 2000 iterations).
 #   SOLVER: solver settings for the local solves and the global routes (default
-#   configs/solver_tight.json, atrs replan's built-in default, with which no cycle failed;
+#   configs/solver_tight.json, atrs replan's built-in default; docs/BENCHMARKS.md "Deployment" has its figures;
 #   configs/solver.json = the solver's general defaults).
 # Usage: scripts/bench_replan.sh     SEEDS="1 2 3 4 5" POLICY=other.pt DIR=runs/other SOLVER=configs/solver.json scripts/bench_replan.sh
 set -euo pipefail
