@@ -5,7 +5,7 @@ For each instance of a problem set, runs the solver with the MDP's settings (ADM
 certified stop) and, as the reference optimum J*, the defaults (polishing: the certified
 working-set QP solution). Prints per instance and in summary:
   - TOP's iterations, and which stopping criterion was met last: "gap" (the certified energy gap,
-    (J^ - L) / L <= 1 %) or "feasibility" (the rebuilt trajectory's sampled violation);
+    (J^ - L) / L <= stop.gap_rel, 1 %) or "feasibility" (the rebuilt trajectory's sampled violation);
   - the first check at which the lower bound L is within 0.1 % of J* (the certificate's part);
   - the gap's slope over the last 20 % of the run, in % of J* per 100 iterations (where the gap is
     met last, the stop is the crossing of this curve with the 1 % threshold: a shallow slope makes
@@ -18,6 +18,7 @@ working-set QP solution). Prints per instance and in summary:
 """
 import argparse
 import csv
+import json
 import sys
 
 import numpy as np
@@ -60,7 +61,8 @@ def run(pb, settings, ends):
         i = s.info
         rows.append((i["iterations"], i["relative_gap"], i["sample_violation"], i["lower_bound"]))
     top = rows[-1][0]
-    gap_last = max((r[0] for r in rows if r[1] > 0.01), default=0)
+    gap_rel = json.loads(settings)["stop"]["gap_rel"]
+    gap_last = max((r[0] for r in rows if r[1] > gap_rel), default=0)
     viol_last = max((r[0] for r in rows if r[2] > 1.0), default=0)
     bound_at = next((r[0] for r in rows if r[3] >= (1 - 1e-3) * j_star), None)
     tail = [r for r in rows if r[0] >= 0.8 * top]
