@@ -166,6 +166,13 @@ PYBIND11_MODULE(atrs, m) {
       .def_property_readonly("num_segments", &Trajectory::num_segments)
       .def_property_readonly("duration", &Trajectory::total_duration)
       .def_property_readonly("energy", &Trajectory::energy)
+      .def_property_readonly("piece_energies",
+                             [](const Trajectory& t) {
+                               Eigen::VectorXd e(t.num_segments());
+                               for (int i = 0; i < t.num_segments(); ++i) e[i] = t.piece_energy(i);
+                               return e;
+                             },
+                             "Closed-form jerk energy of each piece (sums to energy)")
       .def_property_readonly("knot_times", &Trajectory::knot_times)
       .def("sample", &sample, py::arg("rate_hz"),
            "(M, 13) array: t, position, velocity, acceleration, jerk at t = k / rate_hz");

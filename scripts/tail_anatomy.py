@@ -28,21 +28,6 @@ try:
 except ImportError:
     sys.exit("tail_anatomy.py: cannot import atrs (build it, then PYTHONPATH=build/python)")
 
-RATE_HZ = 1000.0
-
-
-def segment_energies(traj):
-    """Jerk energy of each segment, integrated from samples at RATE_HZ (rectangle rule)."""
-    s = traj.sample(RATE_HZ)
-    t, jerk = s[:, 0], s[:, 10:13]
-    kt = np.asarray(traj.knot_times)
-    e = np.empty(len(kt) - 1)
-    for i, (a, b) in enumerate(zip(kt[:-1], kt[1:])):
-        m = (t >= a) & (t < b)
-        e[i] = np.sum(jerk[m] ** 2) / RATE_HZ
-    return e
-
-
 def run(pb, settings, ends):
     n = pb.num_segments
     ref = atrs.Solver(atrs.default_settings_json())
@@ -51,7 +36,7 @@ def run(pb, settings, ends):
     if ref.info["status"] != "solved":
         return None
     j_star = ref.info["energy"]
-    e_star = segment_energies(ref.trajectory())
+    e_star = np.asarray(ref.trajectory().piece_energies)
     s = atrs.Solver(settings)
     s.setup(pb)
     rows = []  # (iteration, gap, violation, lower bound)
@@ -70,7 +55,7 @@ def run(pb, settings, ends):
     half = atrs.Solver(settings)
     half.setup(pb)
     half.step(max(5, top // 2))
-    excess = np.abs(segment_energies(half.trajectory()) - e_star)
+    excess = np.abs(np.asarray(half.trajectory().piece_energies) - e_star)
     end_idx = np.r_[0:min(ends, n), max(0, n - ends):n]
     end_idx = np.unique(end_idx)
     return dict(N=n, status=status, top=top, binding="gap" if gap_last >= viol_last else "feasibility",

@@ -78,6 +78,15 @@ print("neutral split: largest position change %.2e m" % gap)
 jerk = s2[:, 10:13]
 numeric = float(np.sum(np.sum(jerk ** 2, axis=1)[:-1]) / 200.0)
 assert abs(numeric - after.energy) <= 0.05 * after.energy, (numeric, after.energy)
+# Each piece's closed-form energy against its own samples (the jerk integrated at 2 kHz).
+fine = after.sample(2000.0)
+kt = np.asarray(after.knot_times)
+pieces = np.asarray(after.piece_energies)
+assert len(pieces) == after.num_segments
+for i in range(after.num_segments):
+    m = (fine[:, 0] >= kt[i]) & (fine[:, 0] < kt[i + 1])
+    num_i = float(np.sum(fine[m, 10:13] ** 2) / 2000.0)
+    assert abs(num_i - pieces[i]) <= 0.02 * pieces[i] + 1e-9 * after.energy, (i, num_i, pieces[i])
 while solver.step(50) == "unsolved" and solver.info["iterations"] < 2000:
     pass
 assert solver.result()["success"]
