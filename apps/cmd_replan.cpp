@@ -70,6 +70,7 @@ struct ReplanOptions {
   double hard_cap_factor = 1.0;
   double min_duration = 0.05;
   std::string goal_direction = "path";
+  std::string braking_piece = "on";
   std::string out;
   // --cloud: the user's own map (PLY) and the route's ends
   std::string cloud, start, goal;
@@ -175,6 +176,10 @@ Command register_replan(CLI::App& app) {
                  "Direction of the local goal's velocity: path (the local path's last piece, inside the last "
                  "corridor) or route (the global route's tangent)")
       ->check(CLI::IsMember({"path", "route"}));
+  app.add_option("--braking-piece", o->braking_piece,
+                 "on: a local path begins with the start's straight stop when that stop leaves the first corridor "
+                 "(FrontEndSettings::start_braking_piece); off: the plain A* path")
+      ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--cloud", o->cloud, "Replan on this point cloud (PLY) instead of a generated map (with --start, --goal)")
       ->check(CLI::ExistingFile);
   app.add_option("--start", o->start, "With --cloud: the route's start x,y,z");
@@ -186,7 +191,8 @@ Command register_replan(CLI::App& app) {
   return [o]() {
     if (o->method.empty()) o->method = o->policy.empty() ? "heuristic" : "atrs";
     if (o->method == "atrs" && o->policy.empty()) throw std::invalid_argument("--policy: required by --method atrs");
-    PlannerOptions popt;
+    // The library's replanning defaults (ReplannerOptions::default_planner_options), then the flags.
+    PlannerOptions popt = ReplannerOptions::default_planner_options();
     popt.method = planner_method_from_string(o->method);
     if (popt.method == PlannerMethod::policy) popt.policy_path = o->policy;
     // Online local problems start in motion and pass their goal at speed: the tight-duration
@@ -197,10 +203,7 @@ Command register_replan(CLI::App& app) {
     popt.front_end.duration_floor.min_duration = o->min_duration;
     popt.front_end.max_piece_length = o->max_piece;
     popt.front_end.goal_velocity_along_path = o->goal_direction == "path";
-    // Local A*: a small box around start and goal and a bounded search keep the front end's
-    // latency bounded; a cycle whose A* fails keeps the previous trajectory.
-    popt.front_end.astar.search_margin = 5.0;
-    popt.front_end.astar.max_expansions = 400000;
+    popt.front_end.start_braking_piece = o->braking_piece == "on";
     Planner planner(popt);
     check_writable_directory(o->out, "--out");  // before any work, like the other commands
 
@@ -303,11 +306,11 @@ Command register_replan(CLI::App& app) {
     double t = 0, s_cur = 0;
     std::vector<TrajectoryPiece> executed;
     std::vector<double> latency, latency_cpu, lat_astar, lat_corr, lat_solve, lat_inf;
-    int failed = 0, splits = 0, clamped = 0, run = 0;
+    int failed = 0, splits = 0, clamped = 0, run = 0, braking = 0;
     nlohmann::json local = nlohmann::json::array();
     std::ostringstream csv;
     csv << "cycle,t,success,front_end,status,segments_initial,segments,splits,iterations,astar_ms,corridor_ms,"
-           "solve_ms,inference_ms,total_ms,cpu_ms,route_s,px,py,pz,speed\n";
+           "solve_ms,inference_ms,total_ms,cpu_ms,route_s,px,py,pz,speed,braking_piece\n";
     bool reached = false;
     for (int c = 0; c < o->cycles; ++c) {
       if (replanner.goal_reached(x)) {
@@ -321,6 +324,7 @@ Command register_replan(CLI::App& app) {
       const double total = rr.total_ms;
       s_cur = rr.route_s;
       clamped += rr.start_clamped ? 1 : 0;
+      braking += rr.start_braking ? 1 : 0;
       latency_cpu.push_back(cpu);
       ++run;
       const bool ok = rr.success;
@@ -332,15 +336,16 @@ Command register_replan(CLI::App& app) {
       splits += r.num_splits;
       if (!ok) ++failed;
       char row[512];
-      std::snprintf(row, sizeof row, "%d,%.4f,%d,%s,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f\n",
+      std::snprintf(row, sizeof row, "%d,%.4f,%d,%s,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d\n",
                     c, t, ok ? 1 : 0, to_string(rr.front_end), to_string(r.status), rr.segments_initial,
                     r.trajectory.num_segments(), r.num_splits, r.iterations, rr.astar_ms, rr.corridor_ms, rr.solve_ms,
-                    rr.inference_ms, total, cpu, s_cur, x.p.x(), x.p.y(), x.p.z(), x.v.norm());
+                    rr.inference_ms, total, cpu, s_cur, x.p.x(), x.p.y(), x.p.z(), x.v.norm(), rr.start_braking ? 1 : 0);
       csv << row;
       nlohmann::json lc = {{"cycle", c}, {"t", t}, {"success", ok}, {"front_end", to_string(rr.front_end)},
                            {"start", vec(x.p)}, {"local_goal", vec(rr.local_goal.p)}, {"splits", r.num_splits}};
       if (!rr.message.empty()) lc["message"] = rr.message;
       if (rr.start_snapped) lc["start_snapped"] = true;
+      if (rr.start_braking) lc["braking_piece"] = true;
       if (rr.front_end == FrontEndStatus::ok && !ok) lc["problem"] = nlohmann::json::parse(problem_to_json(rr.problem));
       if (r.trajectory.num_segments() > 0) {
         lc["trajectory"] = nlohmann::json::parse(trajectory_to_json(r.trajectory));
@@ -397,11 +402,13 @@ Command register_replan(CLI::App& app) {
     s["hard_cap_factor"] = o->hard_cap_factor;
     s["min_duration_s"] = o->min_duration;
     s["goal_direction"] = o->goal_direction;
+    s["braking_piece"] = o->braking_piece == "on";
     s["solver_config"] = o->config.empty() ? std::string("built-in: CadmmSettings::tight_durations()") : o->config;
     s["cycles"] = run;
     s["failed_cycles"] = failed;
     s["splits"] = splits;
     s["start_state_clamped"] = clamped;
+    s["braking_piece_cycles"] = braking;
     s["reached_goal"] = reached;
     s["latency_ms_median"] = median(latency);
     s["latency_ms_p99"] = percentile(latency, 99);

@@ -347,6 +347,7 @@ PYBIND11_MODULE(atrs, m) {
              d["iterations"] = rr.plan.iterations;
              d["splits"] = rr.plan.num_splits;
              d["route_s"] = rr.route_s;
+             d["braking_piece"] = rr.start_braking;
              d["astar_ms"] = rr.astar_ms;
              d["corridor_ms"] = rr.corridor_ms;
              d["solve_ms"] = rr.solve_ms;

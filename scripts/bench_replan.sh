@@ -9,6 +9,7 @@
 #   SOLVER: solver settings for the local solves and the global routes (default
 #   configs/solver_tight.json, atrs replan's built-in default; docs/BENCHMARKS.md "Deployment" has its figures;
 #   configs/solver.json = the solver's general defaults).
+#   BRAKING: on (default) or off, atrs replan's --braking-piece (the braking-aware start).
 # Usage: scripts/bench_replan.sh     SEEDS="1 2 3 4 5" POLICY=other.pt DIR=runs/other SOLVER=configs/solver.json scripts/bench_replan.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,13 +18,14 @@ policy=${POLICY:-data/models/atrs_policy.pt}
 dir=${DIR:-runs/bench_replan}
 seeds=${SEEDS:-1 2 3}
 solver=${SOLVER:-configs/solver_tight.json}
+braking=${BRAKING:-on}
 mkdir -p "$dir"
 for setting in "perlin 0.2" "forest -" "maze -"; do
   set -- $setting
   run_seeds=$seeds
   [ "$1" = maze ] && run_seeds=$(echo $seeds | cut -d' ' -f1)
   for seed in $run_seeds; do
-    args=(replan --map "$1" --seed "$seed" --horizon 10 --cycles 80 --policy "$policy" -c "$solver" --out "$dir/$1_$seed")
+    args=(replan --map "$1" --seed "$seed" --horizon 10 --cycles 80 --policy "$policy" -c "$solver" --braking-piece "$braking" --out "$dir/$1_$seed")
     [ "$2" != - ] && args+=(--density "$2")
     "$atrs" "${args[@]}" > /dev/null 2>&1
   done
@@ -32,8 +34,8 @@ done
 import json, sys
 d, seeds = sys.argv[1], sys.argv[2:]
 maps = [("perlin", "A (perlin, ρ = 0.2)"), ("forest", "B (forest)"), ("maze", "C (maze)")]
-print("| map | seed | cycles | failed | splits | latency median (ms) | p99 (ms) | max (ms) | CPU median / p99 (ms) | A* / corridors / solve / inference median (ms) |")
-print("|---|---|---|---|---|---|---|---|---|---|")
+print("| map | seed | cycles | failed | braking pieces | splits | latency median (ms) | p99 (ms) | max (ms) | CPU median / p99 (ms) | A* / corridors / solve / inference median (ms) |")
+print("|---|---|---|---|---|---|---|---|---|---|---|")
 runs = {}
 for k, name in maps:
     for s in seeds:
@@ -42,7 +44,7 @@ for k, name in maps:
         j = json.load(open(f"{d}/{k}_{s}/summary.json"))
         runs[(k, s)] = j
         st = j["stage_ms_median"]
-        print(f"| {name} | {s} | {j['cycles']} | {j['failed_cycles']} | {j['splits']} | {j['latency_ms_median']:.2f} | "
+        print(f"| {name} | {s} | {j['cycles']} | {j['failed_cycles']} | {j.get('braking_piece_cycles', 0)} | {j['splits']} | {j['latency_ms_median']:.2f} | "
               f"{j['latency_ms_p99']:.2f} | {j['latency_ms_max']:.2f} | {j['latency_cpu_ms_median']:.2f} / {j['latency_cpu_ms_p99']:.2f} | "
               f"{st['astar']:.2f} / {st['corridor']:.2f} / {st['solve']:.2f} / {st['inference']:.2f} |")
 print()

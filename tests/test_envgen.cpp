@@ -77,6 +77,33 @@ TEST_CASE("front end: A* path is free and shortening keeps it free", "[envgen]")
   CHECK(classify_length(inst->length) == LengthClass::short_);
 }
 
+TEST_CASE("A*: the search box, its cover region and the whole-map fallback", "[envgen]") {
+  // A wall between start and goal with one gap far above them: no path in the start/goal box.
+  VoxelMap map({0, 0, 0}, 0.5, 40, 40, 3);
+  for (int k = 0; k < 3; ++k)
+    for (int j = 0; j < 32; ++j) map.set(8, j, k, true);  // x in [4, 4.5), y in [0, 16)
+  const Eigen::Vector3d a(2, 10, 0.75), b(6, 10, 0.75);
+  AStarSettings st;
+  st.search_margin = 1.0;
+  st.whole_map_fallback = false;
+  CHECK_FALSE(astar(map, a, b, st).found);
+  // Covering the route around the wall's end (the region known to hold a path) finds it in the box.
+  st.cover_lo = {2, 10, 0.75};
+  st.cover_hi = {6, 17, 0.75};
+  const AStarResult covered = astar(map, a, b, st);
+  REQUIRE(covered.found);
+  for (size_t i = 1; i < covered.path.size(); ++i) CHECK(map.segment_free(covered.path[i - 1], covered.path[i]));
+  CHECK(path_length(covered.path) >= 2 * 6.0 + 0.5);  // up past y = 16 and back down on both sides
+  // An empty cover (lo > hi) is ignored; the whole-map fallback finds the same length.
+  st.cover_lo = Eigen::Vector3d::Constant(1);
+  st.cover_hi = Eigen::Vector3d::Constant(-1);
+  CHECK_FALSE(astar(map, a, b, st).found);
+  st.whole_map_fallback = true;
+  const AStarResult whole = astar(map, a, b, st);
+  REQUIRE(whole.found);
+  CHECK(path_length(whole.path) == Approx(path_length(covered.path)).epsilon(0.05));
+}
+
 TEST_CASE("short pieces: merged or moved wherever the map allows, never through an obstacle", "[envgen]") {
   const MapKind kind = GENERATE(MapKind::perlin, MapKind::forest, MapKind::maze);
   CAPTURE(to_string(kind));

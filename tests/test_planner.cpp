@@ -277,6 +277,87 @@ TEST_CASE("front end: goal_velocity_along_path keeps the goal speed along the la
   CHECK(build_problem(map, start, goal, fs).problem.goal.v.norm() == 0.0);
 }
 
+namespace {
+/// Open space with one pillar ahead-right of a start that moves fast along +x while the goal lies
+/// along +y: the A* path heads up +y and its first corridor is cut by the pillar's tangent plane
+/// across the start's velocity.
+PlanningMap pillar_map() {
+  envgen::VoxelMap raw({-3, -3, 0}, 0.1, 80, 160, 30);
+  for (int k = 0; k < raw.nz(); ++k)
+    for (int j = 0; j < raw.ny(); ++j)
+      for (int i = 0; i < raw.nx(); ++i) {
+        const Eigen::Vector3d c = raw.center(i, j, k);
+        if (c.x() > 0.9 && c.x() < 1.3 && c.y() > 1.2 && c.y() < 1.8) raw.set(i, j, k, true);
+      }
+  return PlanningMap::from_raw(raw, 0.3, 0.5);
+}
+/// Largest a_n = v_n^2 / (2 dist) over the faces of `c` the start moves towards: a trajectory with
+/// |a| <= a_max that starts there stays behind every face only if this is <= a_max.
+double stop_deceleration(const Polytope& c, const State& s) {
+  double worst = 0;
+  for (int r = 0; r < c.rows(); ++r) {
+    const Eigen::Vector3d n = c.A.row(r).transpose();
+    const double dist = (c.b[r] - n.dot(s.p)) / n.norm(), vn = n.dot(s.v) / n.norm();
+    if (vn > 0) worst = std::max(worst, vn * vn / (2 * std::max(dist, 1e-12)));
+  }
+  return worst;
+}
+}  // namespace
+
+TEST_CASE("front end: start_braking_piece keeps the start's straight stop in the first corridor", "[planner][map]") {
+  const PlanningMap map = pillar_map();
+  State start, goal;
+  start.p = {0, 0, 1.5};
+  start.v = {2.9, 0, 0};
+  goal.p = {0, 10, 1.5};
+  FrontEndSettings fs;
+  const FrontEndResult plain = build_problem(map, start, goal, fs);
+  REQUIRE(plain.status == FrontEndStatus::ok);
+  CHECK_FALSE(plain.start_braking);
+  const double a_b = fs.accel_factor * fs.limits.a_max;
+  const Eigen::Vector3d p_b = start.p + start.v.squaredNorm() / (2 * a_b) * start.v.normalized();
+  const Polytope& c0 = plain.problem.segments[0].corridor;
+  // The scene does what it is built for: the plain first corridor cuts the stop, so sharply that
+  // the plain problem is infeasible as posed (measured: 6.5 m/s^2 needed against a_max = 5).
+  REQUIRE_FALSE(c0.contains(p_b));
+  CHECK(stop_deceleration(c0, start) > fs.limits.a_max);
+
+  fs.start_braking_piece = true;
+  const FrontEndResult braking = build_problem(map, start, goal, fs);
+  REQUIRE(braking.status == FrontEndStatus::ok);
+  CHECK(braking.start_braking);
+  const Problem& pb = braking.problem;
+  REQUIRE(pb.knots.size() >= 3);
+  CHECK((pb.knots[0] - start.p).norm() == 0.0);
+  CHECK((pb.knots[1] - p_b).norm() < 1e-12);
+  CHECK(pb.segments[0].corridor.contains(start.p));
+  CHECK(pb.segments[0].corridor.contains(p_b));
+  CHECK((pb.knots.back() - goal.p).norm() == 0.0);
+  CHECK(stop_deceleration(pb.segments[0].corridor, start) <= a_b + 1e-9);  // measured 1.0 m/s^2
+
+  // Solved (success = certified and densely feasible); the plain problem, infeasible, is not.
+  PlannerOptions opt;
+  opt.solver = CadmmSettings::tight_durations();
+  Planner planner(opt);
+  CHECK(planner.plan(pb).success);
+  CHECK_FALSE(planner.plan(plain.problem).success);
+
+  // A start whose stop stays in the first corridor keeps the plain path: at rest, and slow.
+  for (const double speed : {0.0, 0.5}) {
+    CAPTURE(speed);
+    State s = start;
+    s.v = {speed, 0, 0};
+    fs.start_braking_piece = false;
+    const FrontEndResult off = build_problem(map, s, goal, fs);
+    fs.start_braking_piece = true;
+    const FrontEndResult on = build_problem(map, s, goal, fs);
+    REQUIRE(on.status == FrontEndStatus::ok);
+    CHECK_FALSE(on.start_braking);
+    CHECK(on.problem.knots == off.problem.knots);
+    CHECK(on.problem.segments[0].corridor.b == off.problem.segments[0].corridor.b);
+  }
+}
+
 TEST_CASE("atrs replan writes summary.json with the cycle figures", "[planner][cli]") {
   const fs::path dir = fs::temp_directory_path() / ("atrs_replan_" + std::to_string(::getpid()));
   fs::remove_all(dir);

@@ -98,10 +98,15 @@ AStarResult astar(const VoxelMap& map, const Eigen::Vector3d& start, const Eigen
   if (map.occupied_at(start) || map.occupied_at(goal)) return {};
   const Eigen::Vector3i s = map.voxel_of(start), g = map.voxel_of(goal);
   const Eigen::Vector3i dims(map.nx() - 1, map.ny() - 1, map.nz() - 1);
-  const int m = static_cast<int>(std::ceil(st.search_margin / map.resolution()));
-  Box box{(s.cwiseMin(g).array() - m).max(0).matrix(), (s.cwiseMax(g).array() + m).min(dims.array()).matrix()};
+  const int m = static_cast<int>(std::ceil(std::min(st.search_margin / map.resolution(), 1e8)));
+  Eigen::Vector3i lo = s.cwiseMin(g), hi = s.cwiseMax(g);
+  if ((st.cover_lo.array() <= st.cover_hi.array()).all()) {
+    lo = lo.cwiseMin(map.voxel_of(st.cover_lo));
+    hi = hi.cwiseMax(map.voxel_of(st.cover_hi));
+  }
+  Box box{(lo.array() - m).max(0).matrix(), (hi.array() + m).min(dims.array()).matrix()};
   AStarResult r = search(map, start, goal, st, box);
-  if (r.found) return r;
+  if (r.found || !st.whole_map_fallback) return r;
   const Box whole{Eigen::Vector3i::Zero(), dims};
   if (whole.size() == box.size()) return r;
   const long used = r.expansions;

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <stdexcept>
 
 #include "atrs/rl/env.hpp"
@@ -188,27 +189,75 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
     out.message = "goal in an inflated obstacle or outside the map";
     return out;
   }
-  // Prefer the clearance map (wider corridors, fewer short pieces), as atrs generate does.
-  const bool use_clearance = !map.clearance.occupied_at(search_start) && !map.clearance.occupied_at(goal.p);
-  envgen::AStarResult path;
-  if (use_clearance) path = envgen::astar(map.clearance, search_start, goal.p, st.astar);
-  const envgen::VoxelMap& planning = path.found ? map.clearance : map.inflated;
-  if (!path.found) {
-    const long used = path.expansions;
-    path = envgen::astar(map.inflated, search_start, goal.p, st.astar);
-    path.expansions += used;
-  }
-  out.expansions = path.expansions;
-  if (!path.found) {
+  // A* on the clearance map if it can (as atrs generate does: wider corridors, fewer short
+  // pieces), else on the inflated map; first both within the search box, then both on the whole
+  // map (a clearance search of the whole map that finds nothing costs ~0.4 s on a 200 m map, where
+  // the inflated map often has a path in the box). Then line-of-sight shortening; the path
+  // starts at `from`.
+  auto front_path = [&](const Eigen::Vector3d& search_from, const Eigen::Vector3d& from, long& expansions,
+                        std::vector<Eigen::Vector3d>& pieces) {
+    const bool use_clearance = !map.clearance.occupied_at(search_from) && !map.clearance.occupied_at(goal.p);
+    envgen::AStarSettings in_box = st.astar, whole = st.astar;
+    in_box.whole_map_fallback = false;
+    whole.search_margin = map.inflated.extent().maxCoeff() + 1.0;  // the box is then the whole map
+    envgen::AStarResult path;
+    const envgen::VoxelMap* planning = nullptr;
+    for (const envgen::AStarSettings* as : {&in_box, &whole}) {
+      if (as == &whole && !st.astar.whole_map_fallback) break;
+      for (const envgen::VoxelMap* m : {&map.clearance, &map.inflated}) {
+        if (m == &map.clearance && !use_clearance) continue;
+        path = envgen::astar(*m, search_from, goal.p, *as);
+        expansions += path.expansions;
+        if (path.found) {
+          planning = m;
+          break;
+        }
+      }
+      if (planning) break;
+    }
+    if (!planning) return false;
+    pieces = envgen::shortened_pieces(*planning, map.inflated, path.path, st.min_piece_length);
+    pieces.front() = from;
+    return true;
+  };
+  if (!front_path(search_start, start.p, out.expansions, out.path)) {
     out.status = FrontEndStatus::no_path;
-    out.message = "A* found no path (" + std::to_string(path.expansions) + " expansions)";
+    out.message = "A* found no path (" + std::to_string(out.expansions) + " expansions)";
     out.astar_ms = ms_since(t0);
     return out;
   }
-  out.path = envgen::shortened_pieces(planning, map.inflated, path.path, st.min_piece_length);
-  out.path.front() = start.p;
-  const std::vector<Eigen::Vector3d> knots = envgen::split_long_pieces(out.path, st.max_piece_length);
-  out.astar_ms = ms_since(t0);
+  std::vector<Eigen::Vector3d> knots = envgen::split_long_pieces(out.path, st.max_piece_length);
+  // Braking-aware start (FrontEndSettings::start_braking_piece): if the straight stop from the
+  // start leaves the first corridor, the path begins with the stop itself.
+  std::optional<Polytope> first_corridor;
+  double first_corridor_ms = 0;  // counted with the corridors, not with A*
+  if (st.start_braking_piece && start.v.norm() > 0 && knots.size() >= 2) {
+    const double a_b = st.accel_factor * st.limits.a_max;
+    const double speed = std::min(start.v.norm(), st.limits.v_max);
+    const double d = std::max(speed * speed / (2 * a_b), 2 * map.inflated.resolution());
+    const Eigen::Vector3d p_b = start.p + d * start.v.normalized();
+    const auto tc = Clock::now();
+    try {
+      first_corridor = envgen::segment_corridor(map.inflated, knots[0], knots[1], st.corridor);
+    } catch (const std::runtime_error&) {
+      // reported by the corridor loop below
+    }
+    first_corridor_ms = ms_since(tc);
+    const bool inside = first_corridor && first_corridor->contains(p_b);
+    std::vector<Eigen::Vector3d> rest;
+    long more = 0;
+    if (!inside && !map.inflated.occupied_at(p_b) && map.inflated.segment_free(start.p, p_b) &&
+        (goal.p - p_b).norm() > d && front_path(p_b, p_b, more, rest)) {
+      std::vector<Eigen::Vector3d> path{start.p};
+      path.insert(path.end(), rest.begin(), rest.end());
+      out.path = std::move(path);
+      knots = envgen::split_long_pieces(out.path, st.max_piece_length);
+      first_corridor.reset();
+      out.start_braking = true;
+    }
+    out.expansions += more;
+  }
+  out.astar_ms = ms_since(t0) - first_corridor_ms;
 
   const auto t1 = Clock::now();
   Problem& pb = out.problem;
@@ -228,16 +277,17 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
     Segment seg;
     seg.duration = T[i];
     try {
-      seg.corridor = envgen::segment_corridor(map.inflated, knots[i], knots[i + 1], st.corridor);
+      seg.corridor = i == 0 && first_corridor ? *first_corridor
+                                              : envgen::segment_corridor(map.inflated, knots[i], knots[i + 1], st.corridor);
     } catch (const std::runtime_error& e) {
       out.status = FrontEndStatus::corridor_failed;
       out.message = "piece " + std::to_string(i) + ": " + e.what();
-      out.corridor_ms = ms_since(t1);
+      out.corridor_ms = ms_since(t1) + first_corridor_ms;
       return out;
     }
     pb.segments.push_back(std::move(seg));
   }
-  out.corridor_ms = ms_since(t1);
+  out.corridor_ms = ms_since(t1) + first_corridor_ms;
   try {
     validate(pb);
   } catch (const ProblemError& e) {

@@ -8,6 +8,8 @@
 #include <string>
 #include <utility>
 
+#include <Eigen/Geometry>
+
 namespace atrs {
 
 namespace {
@@ -65,6 +67,7 @@ PlannerOptions ReplannerOptions::default_planner_options() {
   p.hard_cap_factor = 1.0;
   p.front_end.duration_floor.min_duration = 0.05;
   p.front_end.goal_velocity_along_path = true;
+  p.front_end.start_braking_piece = true;
   // Local A*: a small box around start and goal and a bounded search keep the latency bounded.
   p.front_end.astar.search_margin = 5.0;
   p.front_end.astar.max_expansions = 400000;
@@ -141,12 +144,22 @@ ReplanResult Replanner::replan(const State& state, double time) {
   if (x0.v.norm() > vmax) x0.v *= 0.999 * vmax / x0.v.norm(), res.start_clamped = true;
   if (x0.a.norm() > amax) x0.a *= 0.999 * amax / x0.a.norm(), res.start_clamped = true;
   res.start = x0;
-  const FrontEndResult fe = build_problem(I.map, x0, g, popt.front_end);
+  // The local A* box also covers the route from here to the local goal, which holds a path: a
+  // winding route (a maze) otherwise leaves the start/goal box and the whole map is searched.
+  FrontEndSettings fe_settings = popt.front_end;
+  Eigen::AlignedBox3d cover(route.at(I.s_cur));
+  cover.extend(g.p);
+  for (std::size_t i = 0; i < route.p.size(); ++i)
+    if (route.s[i] > I.s_cur && route.s[i] < s_goal) cover.extend(route.p[i]);
+  fe_settings.astar.cover_lo = cover.min();
+  fe_settings.astar.cover_hi = cover.max();
+  const FrontEndResult fe = build_problem(I.map, x0, g, fe_settings);
   res.front_end = fe.status;
   res.astar_ms = fe.astar_ms;
   res.corridor_ms = fe.corridor_ms;
   res.segments_initial = fe.problem.num_segments();
   res.start_snapped = fe.start_snapped;
+  res.start_braking = fe.start_braking;
   if (fe.status == FrontEndStatus::ok) {
     res.problem = fe.problem;
     res.plan = I.planner.plan(fe.problem);

@@ -58,6 +58,15 @@ struct FrontEndSettings {
   /// direction taken from elsewhere (the global route's tangent) can point 25-50 degrees across the
   /// local corridor and makes the solve far slower (docs/BENCHMARKS.md, "Deployment").
   bool goal_velocity_along_path = false;
+  /// Braking-aware start, for starts in motion (online replanning). The straight stop from the
+  /// start, at the profile's deceleration accel_factor * a_max, ends at
+  ///   p_b = start.p + d v / ||v||,  d = max(||v||^2 / (2 accel_factor a_max), 2 resolution).
+  /// If p_b lies outside the first corridor, the segment start.p-p_b is free, and A* finds a path
+  /// from p_b, the path becomes start.p, p_b, then that path: the first corridor then contains the
+  /// stop. Otherwise the path is unchanged. Without it, a start that moves fast towards a face of
+  /// its first corridor can make the local problem infeasible as posed (docs/BENCHMARKS.md,
+  /// "Deployment").
+  bool start_braking_piece = false;
   Limits limits{3.0, 5.0};        ///< dynamic limits of the planned problem
   envgen::AStarSettings astar;    ///< A* settings (search box margin, expansion cap, weight)
   envgen::CorridorSettings corridor;
@@ -127,6 +136,8 @@ struct FrontEndResult {
   long expansions = 0;                   ///< A* node expansions
   bool start_snapped = false;            ///< the start was in an inflated obstacle voxel: A* left from the
                                          ///< nearest free voxel (within two), the path from the start
+  bool start_braking = false;             ///< the path begins with the start's braking piece
+                                         ///< (FrontEndSettings::start_braking_piece)
   double astar_ms = 0;                   ///< A*, shortening and piece splitting
   double corridor_ms = 0;                ///< corridors and durations
   std::string message;                   ///< detail when status != ok

@@ -9,7 +9,8 @@
 // stop at the end; the end itself is reached at rest. A start velocity or acceleration above the
 // limits (the executed trajectory meets them to the feasibility tolerances only) is clamped to
 // 0.999 of the limit. The front end (A*, corridors, durations: atrs::build_problem) and the solve
-// (atrs::Planner: TOP, heuristic or the policy) follow.
+// (atrs::Planner: TOP, heuristic or the policy) follow. The local A* searches the box around the
+// start, the local goal and the route between them, grown by front_end.astar.search_margin.
 //
 // On success the new trajectory becomes the active one, starting at `time`. On a failed cycle
 // (front end or solve) the previous one stays active; the cycle's result says why. reference(t)
@@ -46,7 +47,8 @@ struct ReplannerOptions {
   double path_clearance = 0.5;  ///< (m) extra clearance A* prefers (raw-map constructor only), >= 0
 
   /// The planner options atrs replan uses: tight solver preset, hard cap factor 1 (a local chain
-  /// gets no more than its budget), goal velocity along the path.
+  /// gets no more than its budget), goal velocity along the path, the braking-aware start
+  /// (FrontEndSettings::start_braking_piece), a local A* box.
   static PlannerOptions default_planner_options();
   /// Throws std::invalid_argument naming the bad field.
   void validate() const;
@@ -60,6 +62,7 @@ struct ReplanResult {
   Problem problem;               ///< the local problem (valid when front_end == ok)
   int segments_initial = 0;      ///< segments of the local problem before any split
   bool start_snapped = false;    ///< A* left from the nearest free voxel (FrontEndResult::start_snapped)
+  bool start_braking = false;    ///< the local path begins with the start's braking piece (FrontEndResult::start_braking)
   State start;                   ///< the start state used (after clamping)
   State local_goal;
   bool start_clamped = false;

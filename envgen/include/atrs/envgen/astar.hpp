@@ -14,9 +14,15 @@ namespace atrs::envgen {
 struct AStarSettings {
   double heuristic_weight = 1.5;  ///< f = g + w h, w >= 1 (w = 1: optimal; larger: faster, w-suboptimal)
   double search_margin = 15.0;    ///< first search inside the start/goal bounding box grown by this (m);
-                                  ///< the whole map is searched if that fails
+                                  ///< the whole map is searched if that fails (and whole_map_fallback)
+  bool whole_map_fallback = true; ///< search the whole map when the box holds no path
   long max_expansions = 30000000; ///< give up after this many node expansions
   double max_length = 0.0;        ///< prune nodes whose g + h exceeds this (m); 0 = no bound
+  /// The first search box also covers [cover_lo, cover_hi] (m) before the margin is added; empty
+  /// (the default) when any cover_lo > cover_hi. For a region known to hold a path, e.g. the part of
+  /// a global route between start and goal (atrs::Replanner): without it, a winding route leaves
+  /// the start/goal box and the whole map is searched (~0.4 s on a 200 m maze).
+  Eigen::Vector3d cover_lo = Eigen::Vector3d::Constant(1.0), cover_hi = Eigen::Vector3d::Constant(-1.0);
 };
 
 struct AStarResult {
