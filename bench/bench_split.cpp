@@ -14,8 +14,8 @@
 //   atrs_bench_split greedy PROBLEMS.json [COUNT] [SPLITS]   (several splits: the greedy oracle)
 //   atrs_bench_split retime PROBLEMS.json [COUNT] [ETA]   (a blind rule: segments 2-5 from each end
 //                                                          lengthened by 1 + ETA, or split with ETA)
-// Every mode but the first takes its solver settings from the JSON file named by ATRS_SOLVER if
-// set (default: CadmmSettings::admm_only(), the MDP's), always on one thread.
+// Every mode takes its solver settings from the JSON file named by ATRS_SOLVER if set (default:
+// CadmmSettings::admm_only(), the MDP's), always on one thread; the probe raises the cap to 20000.
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -48,8 +48,9 @@ struct Probe {
 };
 
 Probe probe(const Problem& pb, bool neutral, int* first) {
-  CadmmSettings st;
+  CadmmSettings st = mode_settings();  // ADMM alone: a polished stop leaves the ADMM iterate unconverged
   st.max_iterations = 20000;
+  st.check_interval = 1;  // the primal residual one iteration after the split, not at the last check
   CadmmSolver s(st);
   s.setup(pb);
   s.solve();

@@ -51,6 +51,25 @@ AStarResult search(const VoxelMap& map, const Eigen::Vector3d& start, const Eige
   open.push({h(s), static_cast<std::int32_t>(s_id)});
   static const float kStep[4] = {0.f, 1.f, std::sqrt(2.f), std::sqrt(3.f)};
   const float bound = static_cast<float>(st.max_length / map.resolution());  // in voxel units
+  // The 26 neighbours in a fixed order (dk, dj, di from -1 to 1, x fastest), with their offsets
+  // in the box's and the map's linear indices: only a node on the box's boundary needs the
+  // per-neighbour bounds test.
+  struct Neighbour {
+    Eigen::Vector3i d;
+    long box_off, map_off;
+    float step;
+  };
+  std::vector<Neighbour> nb;
+  nb.reserve(26);
+  for (int dk = -1; dk <= 1; ++dk)
+    for (int dj = -1; dj <= 1; ++dj)
+      for (int di = -1; di <= 1; ++di) {
+        const int m = std::abs(di) + std::abs(dj) + std::abs(dk);
+        if (m == 0) continue;
+        nb.push_back({Eigen::Vector3i(di, dj, dk), di + static_cast<long>(box.sx()) * (dj + static_cast<long>(box.sy()) * dk),
+                      di + static_cast<long>(map.nx()) * (dj + static_cast<long>(map.ny()) * dk), kStep[m]});
+      }
+  const std::vector<std::uint8_t>& cells = map.cells();
   while (!open.empty()) {
     const Node cur = open.top();
     open.pop();
@@ -59,24 +78,24 @@ AStarResult search(const VoxelMap& map, const Eigen::Vector3d& start, const Eige
     if (++res.expansions > st.max_expansions) return res;
     if (cur.id == g_id) break;
     const Eigen::Vector3i v = box.voxel(cur.id);
-    for (int dk = -1; dk <= 1; ++dk)
-      for (int dj = -1; dj <= 1; ++dj)
-        for (int di = -1; di <= 1; ++di) {
-          const int m = std::abs(di) + std::abs(dj) + std::abs(dk);
-          if (m == 0) continue;
-          const Eigen::Vector3i w = v + Eigen::Vector3i(di, dj, dk);
-          if (!box.inside(w) || map.occupied(w.x(), w.y(), w.z())) continue;
-          const long id = box.local(w);
-          if (closed[id]) continue;
-          const float c = cost[cur.id] + kStep[m];
-          // g + (unweighted) h is a lower bound of any path through w: prune beyond max_length.
-          if (bound > 0 && c + h(w) / static_cast<float>(st.heuristic_weight) > bound) continue;
-          if (c < cost[id]) {
-            cost[id] = c;
-            parent[id] = cur.id;
-            open.push({c + h(w), static_cast<std::int32_t>(id)});
-          }
-        }
+    const long v_map = map.index(v.x(), v.y(), v.z());
+    const bool interior = (v.array() > box.lo.array()).all() && (v.array() < box.hi.array()).all();
+    const float c_cur = cost[cur.id];
+    for (const Neighbour& n : nb) {
+      if (!interior && !box.inside(v + n.d)) continue;
+      if (cells[static_cast<size_t>(v_map + n.map_off)] != 0) continue;
+      const long id = cur.id + n.box_off;
+      if (closed[id]) continue;
+      const float c = c_cur + n.step;
+      if (!(c < cost[id])) continue;  // before the bound test: the two commute, and h is computed once
+      const Eigen::Vector3i w = v + n.d;
+      const float hw = h(w);
+      // g + (unweighted) h is a lower bound of any path through w: prune beyond max_length.
+      if (bound > 0 && c + hw / static_cast<float>(st.heuristic_weight) > bound) continue;
+      cost[id] = c;
+      parent[id] = cur.id;
+      open.push({c + hw, static_cast<std::int32_t>(id)});
+    }
   }
   if (!closed[g_id]) return res;
   std::vector<Eigen::Vector3d> rev;
