@@ -254,6 +254,7 @@ PYBIND11_MODULE(atrs, m) {
           d["splits"] = r.splits;
           d["segments"] = r.segments;
           d["energy"] = r.energy;
+          d["trajectory"] = env.solver().trajectory();
           return d;
         },
         py::arg("problem"), py::arg("policy") = "none", py::arg("settings") = py::none(),

@@ -358,6 +358,22 @@ TEST_CASE("front end: start_braking_piece keeps the start's straight stop in the
   }
 }
 
+TEST_CASE("atrs config prints the presets, with --admm-only without polishing", "[planner][cli]") {
+  const fs::path out = fs::temp_directory_path() / ("atrs_config_" + std::to_string(::getpid()) + ".json");
+  auto printed = [&](const std::string& args) {
+    const std::string cmd = std::string(ATRS_BINARY) + " config " + args + " > " + out.string() + " 2>/dev/null";
+    REQUIRE(std::system(cmd.c_str()) == 0);
+    return settings_from_json(slurp(out));
+  };
+  CHECK(settings_to_json(printed("")) == settings_to_json(CadmmSettings{}));
+  CHECK(settings_to_json(printed("--admm-only")) == settings_to_json(CadmmSettings::admm_only()));
+  CHECK(settings_to_json(printed("--preset tight")) == settings_to_json(CadmmSettings::tight_durations()));
+  CadmmSettings tight_admm = CadmmSettings::tight_durations();
+  tight_admm.stop.polish = false;
+  CHECK(settings_to_json(printed("--preset tight --admm-only")) == settings_to_json(tight_admm));
+  fs::remove(out);
+}
+
 TEST_CASE("atrs replan writes summary.json with the cycle figures", "[planner][cli]") {
   const fs::path dir = fs::temp_directory_path() / ("atrs_replan_" + std::to_string(::getpid()));
   fs::remove_all(dir);

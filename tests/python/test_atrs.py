@@ -52,6 +52,9 @@ for i in range(4):
     cpp = atrs.run_episode(problems[i], "heuristic", admm)
     assert (env.iterations, splits, env.success) == (cpp["iterations"], cpp["splits"], cpp["success"]), (
         i, env.iterations, splits, cpp)
+    # The episode's trajectory comes with it: its pieces and energy are the episode's.
+    assert cpp["trajectory"].num_segments == cpp["segments"], cpp
+    assert abs(float(np.sum(cpp["trajectory"].piece_energies)) - cpp["energy"]) <= 1e-9 * max(1.0, cpp["energy"]), cpp
 
 # 3. The step/split API: a neutral split (no inflation, time ratio from the arc length) keeps the
 # trajectory; its energy re-evaluated from samples agrees with the closed form.

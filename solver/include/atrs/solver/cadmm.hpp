@@ -156,11 +156,12 @@ struct CadmmSettings {
   /// Throws std::invalid_argument naming the bad field.
   void validate() const;
 
-  /// The best fixed settings measured for *tight* problems (front-end durations at 0.9 v_max, and
-  /// the local problems of online replanning, which start in motion): the defaults with the
-  /// adaptive-rho band [1/2, 2], changes of up to x5 every 50 iterations and rho 3 / 1. On the
-  /// generator's default (generous) durations the defaults are better. configs/solver_tight.json
-  /// holds the same settings (a test keeps them equal); docs/BENCHMARKS.md, "Issue 5 result".
+  /// A preset for *short tight* problems (front-end durations at 0.9 v_max): the defaults with the
+  /// adaptive-rho band [1/2, 2], changes of up to x5 every 50 iterations and rho 3 / 1. ADMM alone
+  /// it needs fewer iterations than the defaults on short tight chains (148 against 162) and more
+  /// on medium and long ones (Map A: 345 / 510 against 220 / 270) and on generous durations; with
+  /// polishing both stop at the first refinement. configs/solver_tight.json holds the same settings
+  /// (a test keeps them equal); docs/BENCHMARKS.md, "Penalty defaults" and "Tight durations".
   static CadmmSettings tight_durations();
 
   /// The defaults without polishing (stop.polish = false): the solve stops when the ADMM's own
