@@ -14,7 +14,7 @@ int main() {
   atrs::rl::Actor actor;
   actor->eval();
   std::printf("| N | us per decision step (1 thread) |\n|---|---|\n");
-  for (int N : {10, 50, 200}) {
+  for (int N : {10, 50, 100, 150, 200, 400}) {
     const torch::Tensor obs = torch::randn({N, atrs::rl::kObsDim});
     double best = 1e300;
     for (int r = 0; r < 220; ++r) {
