@@ -30,7 +30,7 @@ using namespace atrs;
 
 namespace {
 
-/// Iterations a failed run counts as in landscape, inflate and greedy (1.5 x the 2000 cap).
+/// Iterations a failed run counts as in every mode but the probe (1.5 x the 2000 cap).
 constexpr int kFailureCost = 3000;
 
 /// The solver settings of every mode but the probe: the MDP's (CadmmSettings::admm_only()), or
@@ -78,7 +78,7 @@ int run_oracle(const std::vector<Problem>& set, int count, int at) {
       s.split({seg, 0.5, std::clamp(s.split_time_fraction(seg, 0.5), 0.1, 0.9), eta});
     s.solve();
     const CadmmResult r = s.result();
-    return r.success ? r.info.iterations : st.max_iterations;
+    return r.success ? r.info.iterations : kFailureCost;
   };
   std::printf("| instance | N | TOP iterations | best one split: iterations (segment, eta) | ratio |\n|---|---|---|---|---|\n");
   double sum_top = 0, sum_best = 0;
@@ -162,7 +162,7 @@ int run_null(const std::vector<Problem>& set, int count, int m) {
       Problem pb = set[i];
       for (auto& seg : pb.segments) seg.duration *= 1.0 + 0.002 * k;
       const CadmmResult res = solve_problem(pb, st);
-      const int it = res.success ? res.info.iterations : st.max_iterations;
+      const int it = res.success ? res.info.iterations : kFailureCost;
       if (k == 0) top = it;
       r.push_back(static_cast<double>(it) / top);
     }
@@ -184,7 +184,7 @@ int run_presplit(const std::vector<Problem>& set, int count) {
   const CadmmSettings st = mode_settings();
   auto iters = [&](const Problem& pb) {
     const CadmmResult r = solve_problem(pb, st);
-    return r.success ? r.info.iterations : st.max_iterations;
+    return r.success ? r.info.iterations : kFailureCost;
   };
   double sum = 0;
   int n = 0;
