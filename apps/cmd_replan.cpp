@@ -195,9 +195,8 @@ Command register_replan(CLI::App& app) {
     PlannerOptions popt = ReplannerOptions::default_planner_options();
     popt.method = planner_method_from_string(o->method);
     if (popt.method == PlannerMethod::policy) popt.policy_path = o->policy;
-    // Online local problems start in motion and pass their goal at speed: the tight-duration
-    // settings are the default here (no failed cycle on Maps A and B; docs/BENCHMARKS.md).
-    popt.solver = o->config.empty() ? CadmmSettings::tight_durations() : load_settings(o->config);
+    // Solver: the library default (the tight-duration preset, CadmmSettings::tight_durations()) unless -c.
+    if (!o->config.empty()) popt.solver = load_settings(o->config);
     popt.threads = o->threads;
     popt.hard_cap_factor = o->hard_cap_factor;
     popt.front_end.duration_floor.min_duration = o->min_duration;
