@@ -141,14 +141,19 @@ Command register_generate(CLI::App& app) {
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     stop_signals.restore();
     if (comm.rank() != 0) return g_interrupted.load() ? 130 : 0;
-    save_problem_set(o->out, problems);
+    // An interrupted run keeps what it made, but not under the requested name: scripts that skip a
+    // set whose file exists must not take a partial set for the whole one.
+    const bool interrupted = g_interrupted.load();
+    const std::string path = interrupted ? o->out + ".partial" : o->out;
+    save_problem_set(path, problems);
     std::fprintf(stderr,
                  "generate: wrote %zu problems to %s (%d not generated%s); instances %.2f s wall, "
                  "A* %.2f s, corridors %.2f s (CPU, summed)%s\n",
-                 problems.size(), o->out.c_str(), failures, g_interrupted.load() ? ", interrupted" : "", wall,
+                 problems.size(), path.c_str(), failures,
+                 interrupted ? (", interrupted: " + o->out + " not written").c_str() : "", wall,
                  times.astar, times.corridor,
                  comm.distributed() ? (", " + std::to_string(comm.size()) + " ranks").c_str() : "");
-    return g_interrupted.load() ? 130 : 0;
+    return interrupted ? 130 : 0;
   };
 }
 

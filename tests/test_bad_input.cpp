@@ -1,16 +1,20 @@
 // Bad input through the real `atrs` binary: every file of the corpus tests/data/bad/ (listed with
 // its command and the expected field in MANIFEST.tsv), absurd sizes generated on the fly, and
 // command-line errors. Each must end with exit status 2 and, for files, exactly one line on
-// stderr that names the file and the field: never a crash (signal), a hang or a second line.
+// stderr that names the file and the field: never a crash (signal), a hang or a second line. And an
+// interrupted generate, which must not leave a partial set under the requested name.
 #include <catch2/catch.hpp>
 
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "support/files.hpp"
@@ -210,5 +214,38 @@ TEST_CASE("unwritable or unusable output paths fail before any work", "[cli][err
     CHECK(lines(o.err) == 1);
     CHECK(o.err.find("cannot write 1 MiB") != std::string::npos);
   }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("an interrupted atrs generate keeps its instances in OUT.partial and never writes OUT", "[cli][faults]") {
+  // Scripts skip a set whose file exists (scripts/eval_paper_table.sh): a partial set under the
+  // requested name would silently shrink every later table. SIGINT once the first progress line
+  // is out (generation under way, the handler installed); the run must stop with 130.
+  const fs::path dir = scratch("interrupt");
+  const fs::path out = dir / "set.json", err = dir / "stderr.txt";
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    std::freopen("/dev/null", "w", stdout);
+    std::freopen(err.c_str(), "w", stderr);
+    ::execl(ATRS_BINARY, "atrs", "generate", "--map", "perlin", "--length", "long", "--count", "2000", "--seed", "7",
+            "--out", out.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  while (slurp(err).find("%)") == std::string::npos && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(600))
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  ::kill(pid, SIGINT);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  CAPTURE(slurp(err));
+  REQUIRE(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 130);
+  CHECK_FALSE(fs::exists(out));
+  const fs::path partial = dir / "set.json.partial";
+  REQUIRE(fs::exists(partial));
+  const std::string text = slurp(partial);
+  CHECK(text.find("atrs-problems/1") != std::string::npos);
+  CHECK(slurp(err).find("set.json not written") != std::string::npos);
   fs::remove_all(dir);
 }
