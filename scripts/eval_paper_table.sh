@@ -8,7 +8,9 @@
 # generator's 0.6; the tight regime of docs/BENCHMARKS.md uses 0.9), DIR (output directory,
 # default runs/paper_table), LIMIT (evaluate only the first LIMIT instances of each set),
 # METHODS (default top,heuristic,rule,atrs,atrs-noinflation), SOLVER (solver settings JSON for every
-# method, e.g. configs/solver_tight.json: the best fixed settings found for tight durations).
+# method, e.g. configs/solver_tight.json: the best fixed settings found for tight durations), PRESET
+# (instead of SOLVER: a preset of `atrs config --preset NAME --admm-only`, written to DIR/solver.json;
+# the at-limit regime uses PRESET=tight SPEED_FACTOR=1.0 and data/models/atrs_policy_limit.pt).
 # The Map A evaluation starts as soon as its sets exist, while Maps B and C are generated.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,9 +20,13 @@ atrs=build/apps/atrs
 dir=${DIR:-runs/paper_table}
 sf=()
 if [ -n "${SPEED_FACTOR:-}" ]; then sf=(--speed-factor "$SPEED_FACTOR"); fi
+mkdir -p "$dir"
 solver=()
 if [ -n "${SOLVER:-}" ]; then solver=(--solver "$SOLVER"); fi
-mkdir -p "$dir"
+if [ -n "${PRESET:-}" ]; then
+  "$atrs" config --preset "$PRESET" --admm-only > "$dir/solver.json"
+  solver=(--solver "$dir/solver.json")
+fi
 sets_a=()
 sets_bc=()
 seed=201

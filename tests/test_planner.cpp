@@ -147,6 +147,48 @@ TEST_CASE("planner with the shipped policy reports inference apart from solve", 
   CHECK(successes >= 2);
 }
 
+TEST_CASE("the at-limit policy splits where durations are at the speed limit and needs fewer iterations than TOP",
+          "[planner][policy]") {
+  // Map A short chains generated with cruise at v_max (speed factor 1.0; seed 121 is neither a
+  // training nor an evaluation seed), every method on the tight preset without polishing (the
+  // settings the policy was trained on, and the fixed structure's best there: docs/BENCHMARKS.md,
+  // "At the speed limit"). Oracles: TOP on the same problems, and the dense re-check of every
+  // policy trajectory against the input corridors.
+  const fs::path dir = fs::temp_directory_path() / ("atrs_limit_policy_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string set = (dir / "limit.json").string();
+  REQUIRE(std::system((std::string(ATRS_BINARY) + " generate --map perlin --density 0.2 --length short --count 8 " +
+                       "--seed 121 --speed-factor 1.0 --out " + set + " 2>/dev/null").c_str()) == 0);
+  const auto problems = load_problem_set(set);
+  fs::remove_all(dir);
+  PlannerOptions top;
+  top.solver = CadmmSettings::tight_durations();
+  top.solver.stop.polish = false;
+  PlannerOptions pol = top;
+  pol.method = PlannerMethod::policy;
+  pol.policy_path = kData + "/models/atrs_policy_limit.pt";
+  Planner p_top(top), p_pol(pol);
+  const int cap = top.solver.max_iterations;
+  int it_top = 0, it_pol = 0, splits = 0, ok_top = 0, ok_pol = 0;
+  for (const Problem& pb : problems) {
+    const PlanResult a = p_top.plan(pb), b = p_pol.plan(pb);
+    CHECK(a.num_splits == 0);
+    it_top += a.success ? a.iterations : cap;
+    it_pol += b.success ? b.iterations : cap;
+    ok_top += a.success ? 1 : 0;
+    ok_pol += b.success ? 1 : 0;
+    splits += b.num_splits;
+    if (b.success) {
+      const FeasibilityReport fr = check_feasibility(b.trajectory, corridors_of(pb, b.piece_origin), pb.limits,
+                                                     pb.start, pb.goal, 100);
+      CHECK(fr.within(top.solver.feasibility));
+    }
+  }
+  CHECK(splits > 0);
+  CHECK(ok_pol >= ok_top);
+  CHECK(it_pol < it_top);
+}
+
 TEST_CASE("planner options are validated with the field named", "[planner]") {
   PlannerOptions opt;
   opt.method = PlannerMethod::policy;

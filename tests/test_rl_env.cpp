@@ -310,4 +310,11 @@ TEST_CASE("training configuration: defaults file, round trip, bad fields named",
   expect.td3.warmup_transitions = demo.td3.warmup_transitions;
   CHECK(train_settings_to_json(demo) == train_settings_to_json(expect));  // nothing else differs
   CHECK(demo.td3.actor_lr == file.td3.actor_lr);
+  // The at-limit policy's config (REGIME=limit scripts/train_policy.sh): the same, on the tight
+  // solver preset without polishing, the fixed structure's best settings at those durations.
+  const TrainSettings limit = load_train_settings(ATRS_SOURCE_DIR "/configs/train_policy_limit.json");
+  expect.env.solver = CadmmSettings::tight_durations();
+  expect.env.solver.stop.polish = false;
+  CHECK(train_settings_to_json(limit) == train_settings_to_json(expect));
+  CHECK(limit.env.solver.adaptive_rho_mu != demo.env.solver.adaptive_rho_mu);
 }
