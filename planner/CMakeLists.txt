@@ -60,5 +60,6 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/atrsConfigVersion.c
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/atrsConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/atrsConfigVersion.cmake
   DESTINATION ${ATRS_CMAKE_DIR})
 # The shipped policy and the bundled problem sets, so that an installed tree plans out of the box.
-install(FILES ${PROJECT_SOURCE_DIR}/data/models/atrs_policy.pt DESTINATION ${CMAKE_INSTALL_DATADIR}/atrs/models)
+install(FILES ${PROJECT_SOURCE_DIR}/data/models/atrs_policy.pt ${PROJECT_SOURCE_DIR}/data/models/atrs_policy_limit.pt
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/atrs/models)
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/data/problems/ DESTINATION ${CMAKE_INSTALL_DATADIR}/atrs/problems)
