@@ -17,6 +17,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -54,6 +55,7 @@ struct EvaluateOptions {
   std::string policy;
   std::string config;
   std::string solver;
+  bool policy_solver = false;
   std::string out;
   int threads = 1;
   int jobs = 1;
@@ -164,6 +166,8 @@ Command register_evaluate(CLI::App& app) {
   app.add_option("-s,--solver", o->solver,
                  "Solver settings JSON (atrs plan -c format) for every method, replacing the config's env.solver")
       ->check(CLI::ExistingFile);
+  app.add_flag("--policy-solver", o->policy_solver,
+               "Every method runs with the solver settings the policy was trained with (recorded by atrs export)");
   app.add_option("-o,--out", o->out, "Output directory (results.json, instances.csv, table.md)")->required();
   app.add_option("-t,--threads", o->threads, "Solver threads per instance")->check(CLI::Range(0, 256));
   app.add_option("-j,--jobs", o->jobs,
@@ -194,12 +198,40 @@ Command register_evaluate(CLI::App& app) {
     rl::TrainSettings ts = o->config.empty() ? rl::TrainSettings{} : rl::load_train_settings(o->config);
     rl::EnvSettings env = ts.env;
     if (!o->solver.empty()) env.solver = load_settings(o->solver);
-    env.solver.num_threads = o->threads;
+    if (o->policy_solver && !o->solver.empty()) throw std::invalid_argument("--policy-solver: not with --solver");
+    if (o->policy_solver && !needs_policy) throw std::invalid_argument("--policy-solver: needs an atrs method and --policy");
     std::unique_ptr<rl::TorchScriptPolicy> learned;
     if (needs_policy) {
       rl::set_network_threads(1);
       learned = std::make_unique<rl::TorchScriptPolicy>(o->policy);
+      // The solver settings the policy was trained with: its observations depend on them.
+      const nlohmann::json meta = nlohmann::json::parse(learned->metadata());
+      const bool recorded = meta.contains("training_env") && meta["training_env"].contains("solver");
+      if (o->policy_solver) {
+        if (!recorded)
+          throw std::invalid_argument("--policy-solver: " + o->policy +
+                                      " records no training solver settings (exported before they were recorded)");
+        env.solver = settings_from_json(meta["training_env"]["solver"].dump());
+      } else if (recorded && dist::Comm::world().rank() == 0) {
+        const nlohmann::json trained = nlohmann::json::parse(settings_to_json(settings_from_json(meta["training_env"]["solver"].dump())));
+        const nlohmann::json used = nlohmann::json::parse(settings_to_json(env.solver));
+        std::string diff;
+        int n = 0;
+        for (const auto& d : nlohmann::json::diff(trained, used)) {
+          const std::string path = d.value("path", "");
+          if (path == "/num_threads" || path == "/max_iterations") continue;
+          std::string field = path.substr(1);
+          std::replace(field.begin(), field.end(), '/', '.');
+          if (n++ < 3) diff += (diff.empty() ? "" : ", ") + field;
+        }
+        if (n > 0)
+          std::fprintf(stderr,
+                       "evaluate: note: %s was trained with other solver settings (%s%s); --policy-solver runs "
+                       "every method with them\n",
+                       o->policy.c_str(), diff.c_str(), n > 3 ? ", ..." : "");
+      }
     }
+    env.solver.num_threads = o->threads;
 
     struct Item {
       Problem problem;

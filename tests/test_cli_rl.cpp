@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "atrs/rl/networks.hpp"
+#include "atrs/rl/torchscript_policy.hpp"
 #include "atrs/rl/train_settings.hpp"
 #include "atrs/solver/json_io.hpp"
 
@@ -108,6 +109,21 @@ CATCH_TEST_CASE("atrs evaluate writes results.json, instances.csv and table.md",
                   (dir / "x").string()) == 2);
   CATCH_CHECK(run("export --checkpoint " + (dir / "none.pt").string() + " --out " + (dir / "p.pt").string()) == 2);
   CATCH_CHECK(run("train --problems " + set + " --out " + (dir / "t").string() + " --episodes 0") == 2);
+
+  // --policy-solver: every method on the solver settings recorded in the policy file (the at-limit
+  // policy's: the tight preset without polishing); refused without a record or with --solver.
+  const std::string limit = std::string(ATRS_SOURCE_DIR) + "/data/models/atrs_policy_limit.pt";
+  CATCH_REQUIRE(run("evaluate --problems " + set + " --limit 1 --methods top,atrs --policy " + limit +
+                    " --policy-solver --out " + (dir / "ev_ps").string()) == 0);
+  atrs::CadmmSettings tight = atrs::CadmmSettings::tight_durations();
+  tight.stop.polish = false;
+  tight.num_threads = 1;
+  CATCH_CHECK(nlohmann::json::parse(slurp(dir / "ev_ps" / "results.json")).at("solver") ==
+              nlohmann::json::parse(atrs::settings_to_json(tight)));
+  CATCH_CHECK(run("evaluate --problems " + set + " --limit 1 --methods atrs --policy " + policy +
+                  " --policy-solver --out " + (dir / "x").string()) == 2);  // a file without the record
+  CATCH_CHECK(run("evaluate --problems " + set + " --limit 1 --methods atrs --policy " + limit + " --policy-solver --solver " +
+                  (dir / "solver.json").string() + " --out " + (dir / "x").string()) == 2);
   fs::remove_all(dir);
 }
 
@@ -249,6 +265,15 @@ CATCH_TEST_CASE("kill -9 during atrs train, then --resume: no corrupt file, the 
   const auto w_again = checkpoint_actor(again / "checkpoint.pt", 32);
   CATCH_CHECK(same_weights(w_straight, w_again));    // same seed and threads: identical weights
   CATCH_CHECK(same_weights(w_resumed, w_straight));  // killed + resumed = uninterrupted
+
+  // The export records the run's environment settings (the solver above all) with the actor.
+  CATCH_REQUIRE(run("export --checkpoint " + (straight / "checkpoint.pt").string() + " --out " +
+                    (dir / "rec.pt").string()) == 0);
+  auto recorded = nlohmann::json::parse(atrs::rl::TorchScriptPolicy((dir / "rec.pt").string()).metadata()).at("training_env");
+  auto expected = nlohmann::json::parse(atrs::rl::train_settings_to_json(atrs::rl::load_train_settings(cfg))).at("env");
+  recorded["solver"].erase("num_threads");  // the trainer runs each environment's solver on one thread
+  expected["solver"].erase("num_threads");
+  CATCH_CHECK(recorded == expected);
 
   // A checkpoint cut short (what a non-atomic write would leave) is refused with exit 2.
   fs::copy_file(straight / "checkpoint.pt", dir / "cut.pt");

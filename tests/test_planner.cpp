@@ -164,10 +164,14 @@ TEST_CASE("the at-limit policy splits where durations are at the speed limit and
   PlannerOptions top;
   top.solver = CadmmSettings::tight_durations();
   top.solver.stop.polish = false;
-  PlannerOptions pol = top;
+  PlannerOptions pol;  // the solver from the policy file: the settings recorded by atrs export
   pol.method = PlannerMethod::policy;
   pol.policy_path = kData + "/models/atrs_policy_limit.pt";
+  pol.solver_from_policy = true;
   Planner p_top(top), p_pol(pol);
+  CadmmSettings expect = top.solver;
+  expect.num_threads = pol.threads;
+  CHECK(settings_to_json(p_pol.solver_settings()) == settings_to_json(expect));
   const int cap = top.solver.max_iterations;
   int it_top = 0, it_pol = 0, splits = 0, ok_top = 0, ok_pol = 0;
   for (const Problem& pb : problems) {
@@ -187,6 +191,22 @@ TEST_CASE("the at-limit policy splits where durations are at the speed limit and
   CHECK(splits > 0);
   CHECK(ok_pol >= ok_top);
   CHECK(it_pol < it_top);
+}
+
+TEST_CASE("solver_from_policy takes the training run's solver settings, or says why not", "[planner][policy]") {
+  // The general policy was trained on the defaults without polishing (configs/train_policy.json).
+  PlannerOptions opt;
+  opt.method = PlannerMethod::policy;
+  opt.policy_path = kData + "/models/atrs_policy.pt";
+  opt.solver_from_policy = true;
+  opt.solver.max_iterations = 7;  // replaced
+  const Planner p(opt);
+  CadmmSettings expect = CadmmSettings::admm_only();
+  expect.num_threads = 1;
+  CHECK(settings_to_json(p.solver_settings()) == settings_to_json(expect));
+  opt = PlannerOptions{};
+  opt.solver_from_policy = true;
+  CHECK_THROWS_WITH(Planner(opt), Catch::Contains("planner.solver_from_policy"));
 }
 
 TEST_CASE("planner options are validated with the field named", "[planner]") {

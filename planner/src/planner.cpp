@@ -7,6 +7,8 @@
 #include <optional>
 #include <stdexcept>
 
+#include <nlohmann/json.hpp>
+
 #include "atrs/rl/env.hpp"
 #include "atrs/rl/policy.hpp"
 #ifdef ATRS_PLANNER_WITH_TORCH
@@ -124,6 +126,7 @@ void PlannerOptions::validate() const {
   if (method == PlannerMethod::policy && policy_path.empty()) bad("policy_path", "required by method policy");
   if (method != PlannerMethod::policy && !policy_path.empty())
     bad("policy_path", std::string("given, but method is ") + to_string(method) + " (set method = policy)");
+  if (solver_from_policy && method != PlannerMethod::policy) bad("solver_from_policy", "needs method policy");
   if (threads < 0) bad("threads", "must be >= 0");
   if (decision_interval < 1) bad("decision_interval", "must be >= 1");
   if (!(gate_threshold > -1 && gate_threshold < 1)) bad("gate_threshold", "must be in (-1, 1)");
@@ -330,6 +333,15 @@ Planner::Planner(PlannerOptions options) : impl_(std::make_unique<Impl>()) {
       rl::set_network_threads(1);
       I.learned = std::make_unique<rl::TorchScriptPolicy>(I.opt.policy_path);
       I.policy = I.learned.get();
+      if (I.opt.solver_from_policy) {
+        const nlohmann::json meta = nlohmann::json::parse(I.learned->metadata());
+        if (!meta.contains("training_env") || !meta["training_env"].contains("solver"))
+          throw std::invalid_argument("planner.solver_from_policy: " + I.opt.policy_path +
+                                      " records no training solver settings (exported before they were recorded)");
+        I.env.solver = settings_from_json(meta["training_env"]["solver"].dump());
+        I.env.solver.num_threads = I.opt.threads;
+        I.env.validate();
+      }
       // TorchScript's profiling executor optimizes the graph over the first calls (the first takes
       // milliseconds): warm up here so that the first plan() is not the slow one.
       for (int k = 0; k < 3; ++k) I.policy->act(std::vector<rl::Observation>(4, rl::Observation{}));
@@ -345,6 +357,7 @@ Planner::Planner(Planner&&) noexcept = default;
 Planner& Planner::operator=(Planner&&) noexcept = default;
 
 const PlannerOptions& Planner::options() const { return impl_->opt; }
+const CadmmSettings& Planner::solver_settings() const { return impl_->env.solver; }
 
 PlanResult Planner::plan(const Problem& problem) {
   Impl& I = *impl_;

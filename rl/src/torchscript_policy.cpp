@@ -50,7 +50,8 @@ const std::vector<std::string>& action_layout() {
   return v;
 }
 
-void save_actor_torchscript(Actor& actor, const std::string& path, const std::string& source) {
+void save_actor_torchscript(Actor& actor, const std::string& path, const std::string& source,
+                            const std::string& training_env) {
   torch::NoGradGuard ng;
   torch::jit::Module m("AtrsPolicy");
   for (const auto& p : actor->named_parameters()) m.register_parameter(name_of(p.key()), p.value().detach().clone(), false);
@@ -72,6 +73,7 @@ def forward(self, obs: Tensor) -> Tensor:
                          {"act_dim", kActDim},               {"observation", observation_layout()},
                          {"action", action_layout()},        {"hidden", hidden},
                          {"source", source}};
+  if (!training_env.empty()) meta["training_env"] = nlohmann::json::parse(training_env);
   torch::jit::ExtraFilesMap extra{{kMetaFile, meta.dump(2)}};
   write_file_atomically(path, [&](const std::string& tmp) { m.save(tmp, extra); });
 }

@@ -22,6 +22,8 @@
 #include <thread>
 #include <utility>
 
+#include <nlohmann/json.hpp>
+
 #include "atrs/dist/comm.hpp"
 #include "atrs/rl/policy.hpp"
 #include "atrs/rl/td3.hpp"
@@ -990,7 +992,8 @@ void export_checkpoint(const std::string& checkpoint_path, const std::string& po
                                 std::string(e.what_without_backtrace()).substr(0, 200) + ")");
   }
   try {
-    save_actor_torchscript(actor, policy_path, fs::path(checkpoint_path).filename().string());
+    save_actor_torchscript(actor, policy_path, fs::path(checkpoint_path).filename().string(),
+                           nlohmann::json::parse(train_settings_to_json(st, -1)).at("env").dump());
   } catch (const std::exception& e) {
     throw std::runtime_error("--out " + policy_path + ": cannot write the policy (" + std::string(e.what()) + ")");
   }

@@ -78,6 +78,10 @@ struct PlannerOptions {
   CadmmSettings solver;           ///< solver settings; solver.max_iterations is the iteration budget.
                                   ///< For online replanning (local problems that start in motion) or
                                   ///< tight durations, CadmmSettings::tight_durations() is better
+  /// method policy only: replace `solver` by the solver settings recorded in the policy file
+  /// (`atrs export` records the training run's; a policy's observations depend on them, e.g.
+  /// models/atrs_policy_limit.pt was trained on the tight preset without polishing).
+  bool solver_from_policy = false;
   int threads = 1;                ///< solver worker threads (0 = all; overrides solver.num_threads);
                                   ///< inference always runs on 1 thread
   // Decision loop; the defaults are those the shipped policy was trained with (configs/train.json).
@@ -164,6 +168,8 @@ class Planner {
   Planner& operator=(Planner&&) noexcept;
 
   const PlannerOptions& options() const;
+  /// The solver settings plan() uses (options().solver, or the policy's with solver_from_policy).
+  const CadmmSettings& solver_settings() const;
 
   /// Solves a problem. Throws ProblemError / std::invalid_argument naming the bad field.
   PlanResult plan(const Problem& problem);

@@ -37,7 +37,10 @@ void soft_update(torch::nn::Module& target, const torch::nn::Module& source, dou
 void hard_update(torch::nn::Module& target, const torch::nn::Module& source);
 
 /// Writes `actor` as a TorchScript policy file (layout in torchscript_policy.hpp), atomically
-/// (temp file + rename). `source` is recorded in the metadata (for example the checkpoint path).
-void save_actor_torchscript(Actor& actor, const std::string& path, const std::string& source);
+/// (temp file + rename). `source` is recorded in the metadata (for example the checkpoint path);
+/// so is `training_env`, if not empty: the JSON of the EnvSettings the policy was trained in (its
+/// solver settings above all, which the policy's observations depend on).
+void save_actor_torchscript(Actor& actor, const std::string& path, const std::string& source,
+                            const std::string& training_env = "");
 
 }  // namespace atrs::rl

@@ -6,7 +6,9 @@
 // bias, inflation), with the extra file "atrs_policy.json":
 //   {"format": "atrs-policy/1", "obs_dim": 11, "act_dim": 4,
 //    "observation": ["log10_eps", ...], "action": ["gate", "ratio", "bias", "inflation"],
-//    "hidden": 256, "source": "<checkpoint>", ...}
+//    "hidden": 256, "source": "<checkpoint>",
+//    "training_env": {...}}   (atrs export: the EnvSettings of the training run, solver included;
+//                              absent in files written before 2026-12-18's second policy)
 // Loading refuses a file without that record or with a different format, dimension or layout.
 // Python: torch.jit.load(path, _extra_files={"atrs_policy.json": ""}) loads the same file.
 
