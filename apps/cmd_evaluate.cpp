@@ -14,10 +14,10 @@
 // Under mpirun the (instance, method) runs are dealt round robin to the ranks; rank 0 gathers
 // them and writes the same files as one process would (wall times aside; results.json records
 // `ranks`). A rank that fails makes rank 0 report it and write nothing.
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -205,15 +205,14 @@ Command register_evaluate(CLI::App& app) {
       rl::set_network_threads(1);
       learned = std::make_unique<rl::TorchScriptPolicy>(o->policy);
       // The solver settings the policy was trained with: its observations depend on them.
-      const nlohmann::json meta = nlohmann::json::parse(learned->metadata());
-      const bool recorded = meta.contains("training_env") && meta["training_env"].contains("solver");
+      const std::optional<CadmmSettings> trained_solver = learned->training_solver();
       if (o->policy_solver) {
-        if (!recorded)
+        if (!trained_solver)
           throw std::invalid_argument("--policy-solver: " + o->policy +
                                       " records no training solver settings (exported before they were recorded)");
-        env.solver = settings_from_json(meta["training_env"]["solver"].dump());
-      } else if (recorded && dist::Comm::world().rank() == 0) {
-        const nlohmann::json trained = nlohmann::json::parse(settings_to_json(settings_from_json(meta["training_env"]["solver"].dump())));
+        env.solver = *trained_solver;
+      } else if (trained_solver && dist::Comm::world().rank() == 0) {
+        const nlohmann::json trained = nlohmann::json::parse(settings_to_json(*trained_solver));
         const nlohmann::json used = nlohmann::json::parse(settings_to_json(env.solver));
         std::string diff;
         int n = 0;

@@ -7,8 +7,6 @@
 #include <optional>
 #include <stdexcept>
 
-#include <nlohmann/json.hpp>
-
 #include "atrs/rl/env.hpp"
 #include "atrs/rl/policy.hpp"
 #ifdef ATRS_PLANNER_WITH_TORCH
@@ -334,11 +332,11 @@ Planner::Planner(PlannerOptions options) : impl_(std::make_unique<Impl>()) {
       I.learned = std::make_unique<rl::TorchScriptPolicy>(I.opt.policy_path);
       I.policy = I.learned.get();
       if (I.opt.solver_from_policy) {
-        const nlohmann::json meta = nlohmann::json::parse(I.learned->metadata());
-        if (!meta.contains("training_env") || !meta["training_env"].contains("solver"))
+        const std::optional<CadmmSettings> trained = I.learned->training_solver();
+        if (!trained)
           throw std::invalid_argument("planner.solver_from_policy: " + I.opt.policy_path +
                                       " records no training solver settings (exported before they were recorded)");
-        I.env.solver = settings_from_json(meta["training_env"]["solver"].dump());
+        I.env.solver = *trained;
         I.env.solver.num_threads = I.opt.threads;
         I.env.validate();
       }

@@ -144,6 +144,12 @@ std::vector<Action> TorchScriptPolicy::act(const std::vector<Observation>& obs) 
 }
 
 const std::string& TorchScriptPolicy::metadata() const { return impl_->meta; }
+
+std::optional<CadmmSettings> TorchScriptPolicy::training_solver() const {
+  const nlohmann::json meta = nlohmann::json::parse(impl_->meta);
+  if (!meta.contains("training_env") || !meta["training_env"].contains("solver")) return std::nullopt;
+  return settings_from_json(meta["training_env"]["solver"].dump());
+}
 double TorchScriptPolicy::inference_time() const { return impl_->time; }
 long TorchScriptPolicy::calls() const { return impl_->calls; }
 

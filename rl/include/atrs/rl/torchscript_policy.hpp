@@ -13,6 +13,7 @@
 // Python: torch.jit.load(path, _extra_files={"atrs_policy.json": ""}) loads the same file.
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -43,6 +44,9 @@ class TorchScriptPolicy final : public Policy {
 
   /// The layout record (JSON text) stored with the policy.
   const std::string& metadata() const;
+  /// The solver settings of the training run, from the record's "training_env" (atrs export);
+  /// nullopt for files exported before they were recorded.
+  std::optional<CadmmSettings> training_solver() const;
   /// Total time spent in act() so far (s) and the number of calls.
   double inference_time() const;
   long calls() const;
