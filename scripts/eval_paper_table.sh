@@ -24,6 +24,7 @@ mkdir -p "$dir"
 solver=()
 if [ -n "${SOLVER:-}" ]; then solver=(--solver "$SOLVER"); fi
 if [ -n "${PRESET:-}" ]; then
+  if [ -n "${SOLVER:-}" ]; then echo "eval_paper_table.sh: PRESET and SOLVER are exclusive" >&2; exit 2; fi
   "$atrs" config --preset "$PRESET" --admm-only > "$dir/solver.json"
   solver=(--solver "$dir/solver.json")
 fi
