@@ -82,14 +82,15 @@ struct Run {
   std::string file;
   int index = 0;
   bool success = false;
-  int iterations = 0, segments = 0, splits = 0;
-  double time_ms = 0, inference_ms = 0, energy = 0, duration = 0;
+  int iterations = 0, segments = 0, splits = 0, refinements = 0;
+  double time_ms = 0, inference_ms = 0, refine_ms = 0, energy = 0, duration = 0;
 };
 
 nlohmann::json to_json(const Run& r) {
   return {{"group", r.group},   {"file", r.file},         {"index", r.index},       {"success", r.success},
           {"iterations", r.iterations}, {"segments", r.segments}, {"splits", r.splits}, {"time_ms", r.time_ms},
-          {"inference_ms", r.inference_ms}, {"energy", r.energy}, {"duration", r.duration}};
+          {"inference_ms", r.inference_ms}, {"refinements", r.refinements}, {"refine_ms", r.refine_ms},
+          {"energy", r.energy}, {"duration", r.duration}};
 }
 
 Run run_from_json(const nlohmann::json& j) {
@@ -103,6 +104,8 @@ Run run_from_json(const nlohmann::json& j) {
   r.splits = j.at("splits").get<int>();
   r.time_ms = j.at("time_ms").get<double>();
   r.inference_ms = j.at("inference_ms").get<double>();
+  r.refinements = j.at("refinements").get<int>();
+  r.refine_ms = j.at("refine_ms").get<double>();
   r.energy = j.at("energy").get<double>();
   r.duration = j.at("duration").get<double>();
   return r;
@@ -295,6 +298,8 @@ Command register_evaluate(CLI::App& app) {
       run.splits = r.splits;
       run.time_ms = wall;
       run.inference_ms = pol && m.rfind("atrs", 0) == 0 ? 1e3 * (pol->inference_time() - inf0) : 0.0;
+      run.refinements = e.solver().info().refinements;
+      run.refine_ms = 1e3 * e.solver().info().refine_time;
       run.energy = r.energy;
       run.duration = e.solver().trajectory().total_duration();
       return run;
@@ -405,13 +410,14 @@ Command register_evaluate(CLI::App& app) {
     namespace fs = std::filesystem;
     write_text_file((fs::path(o->out) / "results.json").string(), res.dump(2) + "\n");
     std::ostringstream csv;
-    csv << "method,file,index,group,success,iterations,time_ms,inference_ms,energy,duration,segments,splits\n";
+    csv << "method,file,index,group,success,iterations,time_ms,inference_ms,refine_ms,energy,duration,refinements,"
+           "segments,splits\n";
     for (const auto& m : methods)
       for (const Run& r : runs[m]) {
         char row[512];
-        std::snprintf(row, sizeof row, "%s,%s,%d,%s,%d,%d,%.4f,%.4f,%.8g,%.6f,%d,%d\n", m.c_str(), r.file.c_str(), r.index,
-                      r.group.c_str(), r.success ? 1 : 0, r.iterations, r.time_ms, r.inference_ms, r.energy, r.duration,
-                      r.segments, r.splits);
+        std::snprintf(row, sizeof row, "%s,%s,%d,%s,%d,%d,%.4f,%.4f,%.4f,%.8g,%.6f,%d,%d,%d\n", m.c_str(), r.file.c_str(),
+                      r.index, r.group.c_str(), r.success ? 1 : 0, r.iterations, r.time_ms, r.inference_ms, r.refine_ms,
+                      r.energy, r.duration, r.refinements, r.segments, r.splits);
         csv << row;
       }
     write_text_file((fs::path(o->out) / "instances.csv").string(), csv.str());

@@ -304,7 +304,7 @@ CATCH_TEST_CASE("atrs evaluate is deterministic: identical results files apart f
   CATCH_CHECK(without_timings(ra) == without_timings(rc));
   CATCH_CHECK(rc.at("methods").at("atrs").at("overall").at("inference_ms_mean").get<double>() > 0);
   CATCH_CHECK(ra.at("methods").at("atrs").at("overall").at("count") == 3);
-  const std::vector<std::string> timings = {"time_ms", "inference_ms"};
+  const std::vector<std::string> timings = {"time_ms", "inference_ms", "refine_ms"};
   CATCH_CHECK(drop_columns(slurp(dir / "a" / "instances.csv"), timings) ==
               drop_columns(slurp(dir / "b" / "instances.csv"), timings));
   CATCH_CHECK(slurp(dir / "a" / "convergence.csv") == slurp(dir / "b" / "convergence.csv"));

@@ -140,8 +140,8 @@ CATCH_TEST_CASE("mpirun atrs evaluate gives the single-process results, and a fa
     const auto r = nlohmann::json::parse(slurp(d.path / k / "results.json"));
     CATCH_CHECK(r["ranks"] == (std::string(k) == "np2" ? 2 : 3));
     CATCH_CHECK(strip_times(r) == strip_times(solo));
-    CATCH_CHECK(without(csv(d.path / k / "instances.csv"), {"time_ms", "inference_ms"}) ==
-                without(solo_csv, {"time_ms", "inference_ms"}));
+    CATCH_CHECK(without(csv(d.path / k / "instances.csv"), {"time_ms", "inference_ms", "refine_ms"}) ==
+                without(solo_csv, {"time_ms", "inference_ms", "refine_ms"}));
     CATCH_CHECK(slurp(d.path / k / "convergence.csv") == slurp(d.path / "solo" / "convergence.csv"));
     // table.md: every cell but the Time column (the 3rd of each method's 4).
     auto cells = [](const std::string& text) {

@@ -3,6 +3,7 @@
 //  - the certificate's lower bound never exceeds Ipopt's optimum and closes on it;
 //  - no false success on the referenced instances of data/ (Ipopt / certified references);
 //  - splitting short segments does not loosen the test (Ipopt on the split problem);
+//  - a split after refinements (which keeps the other segments' working rows) neither;
 //  - a chain that is infeasible beyond the tolerances never reports success.
 #include <catch2/catch.hpp>
 
@@ -245,4 +246,42 @@ TEST_CASE("the dual refinement certifies a medium chain the ADMM's own multiplie
   const FeasibilityReport rep = dense_recheck(with, pb);
   CAPTURE(rep.to_string());
   CHECK(rep.within(CadmmSettings{}.feasibility));
+}
+
+TEST_CASE("a split after refinements keeps the certificate exact and closing", "[cadmm][stopping][split][ipopt]") {
+  // The refinement's working rows of the segments a split leaves alone are kept (renumbered past
+  // the split); the split segment's are dropped. At the first, a middle and the last segment
+  // (whose rows carry the fixed start or goal), the bound stays below Ipopt's optimum of the split
+  // problem at every check, and the solve still ends certified within gap_rel.
+  // perlin_0.2_short #5 (N = 10): certified after three refinements.
+  const std::vector<Problem> problems = load_problem_set(ATRS_SOURCE_DIR "/data/problems/perlin_0.2_short.json");
+  const Problem& pb = problems[5];
+  const int last = static_cast<int>(pb.segments.size()) - 1;
+  const int where = GENERATE_COPY(0, last / 2, last);
+  CAPTURE(where);
+  CadmmSettings st = CadmmSettings::admm_only();
+  st.max_iterations = 20000;
+  CadmmSolver s(st);
+  s.setup(pb);
+  while (s.info().refinements == 0 && s.info().status == SolverStatus::unsolved) s.step(st.check_interval);
+  const int before = s.info().refinements;
+  REQUIRE(before > 0);
+  s.split({where, 0.5, 0.5, 0.1});  // a solved chain becomes unsolved: a new problem
+  REQUIRE(s.info().status == SolverStatus::unsolved);
+  const IpoptReferenceResult ref = solve_with_ipopt(current_problem(s, pb), st.samples_per_segment);
+  REQUIRE(ref.ok);
+  double worst = -1e300;
+  while (s.info().status == SolverStatus::unsolved) {
+    s.step(st.check_interval);
+    worst = std::max(worst, s.info().lower_bound / ref.energy - 1.0);
+  }
+  const CadmmResult r = s.result();
+  CAPTURE(r.info.iterations, r.info.refinements, r.info.lower_bound, r.info.energy, ref.energy);
+  REQUIRE(r.success);
+  CHECK(r.info.refinements > before);
+  CHECK(worst <= 1e-6);  // weak duality, up to Ipopt's own tolerance
+  CHECK(r.info.relative_gap <= st.stop.gap_rel);
+  CHECK(r.trajectory.energy() <= 1.01 * ref.energy);
+  CHECK(r.info.refine_time > 0);
+  CHECK(r.info.refine_time <= r.info.solve_time);
 }

@@ -64,6 +64,7 @@ void CadmmSettings::validate() const {
   if (!(stop.refine_near_limit >= 0)) bad("stop.refine_near_limit", "must be >= 0");
   if (!(stop.refine_backoff >= 1 && stop.refine_backoff <= 100)) bad("stop.refine_backoff", "must be in [1, 100]");
   if (stop.refine_iterations < 1) bad("stop.refine_iterations", "must be >= 1");
+  if (!(stop.refine_tolerance > 0 && stop.refine_tolerance <= 1e-2)) bad("stop.refine_tolerance", "must be in (0, 1e-2]");
   if (stop.refine_rounds < 1) bad("stop.refine_rounds", "must be >= 1");
   if (stop.refine_max_rows < 1) bad("stop.refine_max_rows", "must be >= 1");
   if (!(margin.corridor >= 0 && margin.corridor <= 0.5)) bad("margin.corridor", "must be in [0, 0.5] (m)");

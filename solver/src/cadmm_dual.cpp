@@ -26,15 +26,29 @@ namespace atrs {
 
 namespace {
 
+// Interior-point tolerance of the cutting-plane rounds before the closing one (measured on Map A
+// medium chains at the speed limit: 1e-3 saves a quarter of the refinement time and changes no
+// stop; 1e-2 changes some).
+constexpr double kRoundTolerance = 1e-3;
+
 enum class RowKind { corridor, velocity, acceleration };
 
 struct DualRow {
   int segment = 0, sample = 0, index = 0;  // index: corridor row, or tangent plane number of a ball
   RowKind kind = RowKind::corridor;
   Eigen::Vector3d direction = Eigen::Vector3d::Zero();  // a_r, or the ball's tangent-plane normal
-  Mat33 left = Mat33::Zero(), right = Mat33::Zero();    // a_r on knot i and knot i+1 (rows p, v, a; columns axes)
   double beta = 0;                                      // bound, fixed knots moved to this side
   double warm = 0;                                      // multiplier it starts from
+  int group = 0;                                        // its (segment, sample, kind) in DualCache::groups
+};
+
+// The rows of one (segment, sample, kind) share the sample's basis weights: left = wl d', right =
+// wr d' with d the row's direction, so vec(left) = kron(d, wl) and the Newton matrix's share of
+// the group is kron(sum_r w_r d_r d_r', wl wl') (and wr wr', wl wr'): one 9 x 9 update per group,
+// not per row.
+struct RowGroup {
+  int segment = 0;
+  Eigen::Vector3d wl = Eigen::Vector3d::Zero(), wr = Eigen::Vector3d::Zero();  // zero on a fixed knot
 };
 
 using Vec9 = Eigen::Matrix<double, 9, 1>;
@@ -42,6 +56,8 @@ using Mat9 = Eigen::Matrix<double, 9, 9>;
 
 inline Eigen::Map<const Vec9> vec(const Mat33& m) { return Eigen::Map<const Vec9>(m.data()); }
 inline Eigen::Map<Vec9> vec(Mat33& m) { return Eigen::Map<Vec9>(m.data()); }
+inline Eigen::Map<const Mat33> knot(const Vec9& v) { return Eigen::Map<const Mat33>(v.data()); }
+inline Eigen::Map<Mat33> knot(Vec9& v) { return Eigen::Map<Mat33>(v.data()); }
 
 // kron(I_3, B): the 3 x 3 per-axis block acting on the column-major vec of a knot's Mat33.
 Mat9 per_axis(const Mat33& B) {
@@ -77,37 +93,67 @@ struct BlockTridiagonal {
   }
 };
 
+// Key of row `index` (corridor face, or tangent plane of a ball) at sample k of segment i.
+inline long long row_key(int K, int i, int k, RowKind kind, int index) {
+  return ((static_cast<long long>(i) * K + k) * 3 + static_cast<int>(kind)) * (kMaxCorridorRows + 1) + index;
+}
+
+// out += kron(M, a b'): block (p, q) of 3 x 3 is M(p, q) a b' (the column-major vec of a knot's
+// Mat33 has the axes as the outer index).
+inline void add_kron(const Mat33& M, const Eigen::Vector3d& a, const Eigen::Vector3d& b, Mat9& out) {
+  const Mat33 ab = a * b.transpose();
+  for (int q = 0; q < 3; ++q)
+    for (int p = 0; p < 3; ++p) out.block<3, 3>(3 * p, 3 * q) += M(p, q) * ab;
+}
+
 }  // namespace
 
 /// The refinement's rows, kept between checks: they depend only on the chain's durations, so a
 /// later refinement starts from the last one's set (grown by its cutting planes) and multipliers.
-/// Dropped on setup and split.
+/// Dropped on setup; on a split only the split segment's rows go (split_dual_cache).
 struct DualCache {
   std::vector<DualRow> rows;
   std::unordered_map<long long, int> index;  // row key -> position
   std::unordered_map<long long, int> planes; // (segment, sample, ball) -> tangent planes so far
+  std::vector<RowGroup> groups;
+  std::unordered_map<long long, int> group_index;  // (segment, sample, kind) -> position in groups
   Eigen::VectorXd lambda;                    // last multipliers, per row
+  Eigen::VectorXd slack;                     // last slacks, per row of the last solve (resume)
   std::vector<Mat33> z0;                     // unconstrained chain optimum (fixed ends included)
   std::vector<Mat9> P_diag, P_up;            // the energy Hessian P = 2 K, per interior knot
+  bool chain_stale = true;                   // z0, P_diag, P_up to be (re)computed
 };
 
 namespace {
 
 // Primal-dual interior point (Mehrotra) on the knot QP of the rows in dc; z (interior knots)
 // starts from `z` and returns the solution, lambda from dc.lambda (>= 0 on return). Stops when
-// the complementarity gap is below 1e-9 of the energy scale and both residuals are ~0, or after
-// max_iterations.
-void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iterations, double energy_scale) {
+// the complementarity gap and the dual residual are below `tolerance` of the energy scale and the
+// primal residual below `tolerance`, or after max_iterations.
+void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iterations, double tolerance, double energy_scale,
+                   bool resume = false) {
   const int m = static_cast<int>(dc.rows.size());
-  auto row_value = [&](const DualRow& r, const std::vector<Vec9>& x) {
-    double v = 0;
-    if (r.segment >= 1) v += vec(r.left).dot(x[r.segment]);
-    if (r.segment + 1 <= n - 1) v += vec(r.right).dot(x[r.segment + 1]);
-    return v;
+  const int ng = static_cast<int>(dc.groups.size());
+  std::vector<Eigen::Vector3d> gv(ng);
+  // out = A v. Row r of group g: a_r' v = d_r' (V_i' wl + V_{i+1}' wr), V_j knot j's 3 x 3.
+  auto rows_times = [&](const std::vector<Vec9>& v, Eigen::VectorXd& out) {
+    for (int g = 0; g < ng; ++g) {
+      const RowGroup& grp = dc.groups[g];
+      gv[g].setZero();
+      if (grp.segment >= 1) gv[g].noalias() += knot(v[grp.segment]).transpose() * grp.wl;
+      if (grp.segment + 1 <= n - 1) gv[g].noalias() += knot(v[grp.segment + 1]).transpose() * grp.wr;
+    }
+    for (int r = 0; r < m; ++r) out(r) = gv[dc.rows[r].group].dot(dc.rows[r].direction);
   };
-  auto add_At = [&](const DualRow& r, double w, std::vector<Vec9>& out) {  // out += w a_r
-    if (r.segment >= 1) out[r.segment] += w * vec(r.left);
-    if (r.segment + 1 <= n - 1) out[r.segment + 1] += w * vec(r.right);
+  // out += A' w: V_i += wl (sum_r w_r d_r)', V_{i+1} += wr (...)' per group.
+  auto add_At = [&](const Eigen::VectorXd& w, std::vector<Vec9>& out) {
+    std::fill(gv.begin(), gv.end(), Eigen::Vector3d::Zero());
+    for (int r = 0; r < m; ++r) gv[dc.rows[r].group] += w(r) * dc.rows[r].direction;
+    for (int g = 0; g < ng; ++g) {
+      const RowGroup& grp = dc.groups[g];
+      if (grp.segment >= 1) knot(out[grp.segment]).noalias() += grp.wl * gv[g].transpose();
+      if (grp.segment + 1 <= n - 1) knot(out[grp.segment + 1]).noalias() += grp.wr * gv[g].transpose();
+    }
   };
   std::vector<Vec9> x(n + 1, Vec9::Zero()), x0(n + 1, Vec9::Zero());
   for (int j = 1; j < n; ++j) x[j] = vec(z[j]), x0[j] = vec(dc.z0[j]);
@@ -120,21 +166,27 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
   };
   // Starting point: slacks at least a small positive value, multipliers warm (ADMM or last
   // refinement) and at least mu0 / s, so that the first complementarity is balanced.
-  Eigen::VectorXd s(m), lam(m), ax(m);
+  Eigen::VectorXd s(m), lam(m), ax(m), wr(m), adx(m);
   const double mu0 = 1e-3 * std::max(energy_scale, 1e-12) / std::max(m, 1);
-  for (int r = 0; r < m; ++r) {
-    ax(r) = row_value(dc.rows[r], x);
-    s(r) = std::max(dc.rows[r].beta - ax(r), 1e-3);
-    lam(r) = std::max(r < dc.lambda.size() ? dc.lambda(r) : dc.rows[r].warm, mu0 / s(r));
+  rows_times(x, ax);
+  if (resume && dc.slack.size() == m && dc.lambda.size() == m) {  // continue the last solve's iterate
+    s = dc.slack;
+    lam = dc.lambda.cwiseMax(1e-300);
+  } else {
+    for (int r = 0; r < m; ++r) {
+      s(r) = std::max(std::abs(dc.rows[r].beta - ax(r)), 1e-3);
+      lam(r) = std::max(r < dc.lambda.size() ? dc.lambda(r) : dc.rows[r].warm, mu0 / s(r));
+    }
   }
   std::vector<Vec9> rd(n + 1), px(n + 1), dx(n + 1), rhs(n + 1), tmp(n + 1);
   Eigen::VectorXd rp(m), ds(m), dl(m), dsa(m), dla(m), rc(m);
   BlockTridiagonal Nm(n);
+  std::vector<Mat33> M(dc.groups.size());
   for (int it = 0; it < max_iterations; ++it) {
     // Residuals: r_d = P (x - x0) + A' lambda, r_p = A x + s - beta.
     for (int j = 1; j < n; ++j) tmp[j] = x[j] - x0[j];
     P_times(tmp, rd);
-    for (int r = 0; r < m; ++r) add_At(dc.rows[r], lam(r), rd);
+    add_At(lam, rd);
     double pinf = 0;
     for (int r = 0; r < m; ++r) {
       rp(r) = ax(r) + s(r) - dc.rows[r].beta;
@@ -143,27 +195,35 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
     const double mu = m ? s.dot(lam) / m : 0.0;
     double dinf = 0;
     for (int j = 1; j < n; ++j) dinf = std::max(dinf, rd[j].lpNorm<Eigen::Infinity>());
-    if (m == 0 || (mu * m <= 1e-9 * energy_scale && pinf <= 1e-9 && dinf <= 1e-9 * std::max(1.0, energy_scale))) break;
-    // Newton matrix P + A' diag(lambda / s) A.
+    if (m == 0 || (mu * m <= tolerance * energy_scale && pinf <= tolerance && dinf <= tolerance * std::max(1.0, energy_scale)))
+      break;
+    // Newton matrix P + A' diag(lambda / s) A, by groups (RowGroup).
     for (int j = 1; j < n; ++j) Nm.D[j] = dc.P_diag[j], Nm.E[j] = dc.P_up[j];
+    std::fill(M.begin(), M.end(), Mat33::Zero());
     for (int r = 0; r < m; ++r) {
       const DualRow& row = dc.rows[r];
-      const double w = lam(r) / s(r);
-      const bool l = row.segment >= 1, rr = row.segment + 1 <= n - 1;
-      if (l) Nm.D[row.segment].noalias() += w * vec(row.left) * vec(row.left).transpose();
-      if (rr) Nm.D[row.segment + 1].noalias() += w * vec(row.right) * vec(row.right).transpose();
-      if (l && rr) Nm.E[row.segment].noalias() += w * vec(row.left) * vec(row.right).transpose();
+      M[row.group].noalias() += (lam(r) / s(r)) * row.direction * row.direction.transpose();
+    }
+    for (std::size_t g = 0; g < dc.groups.size(); ++g) {
+      const RowGroup& grp = dc.groups[g];
+      const int i = grp.segment;
+      const bool l = i >= 1, rr = i + 1 <= n - 1;
+      if (l) add_kron(M[g], grp.wl, grp.wl, Nm.D[i]);
+      if (rr) add_kron(M[g], grp.wr, grp.wr, Nm.D[i + 1]);
+      if (l && rr) add_kron(M[g], grp.wl, grp.wr, Nm.E[i]);
     }
     if (!Nm.factor()) break;
     // One Newton direction for complementarity target r_c (S Lambda e - target):
     //   N dx = -r_d + A' S^{-1} (r_c - Lambda r_p),  ds = -r_p - A dx,  dl = S^{-1} (-r_c - Lambda ds).
     auto direction = [&](const Eigen::VectorXd& rcv, Eigen::VectorXd& ds_out, Eigen::VectorXd& dl_out) {
       for (int j = 1; j < n; ++j) rhs[j] = -rd[j];
-      for (int r = 0; r < m; ++r) add_At(dc.rows[r], (rcv(r) - lam(r) * rp(r)) / s(r), rhs);
+      wr = (rcv - lam.cwiseProduct(rp)).cwiseQuotient(s);
+      add_At(wr, rhs);
       Nm.solve(rhs);
       dx = rhs;
+      rows_times(dx, adx);
       for (int r = 0; r < m; ++r) {
-        ds_out(r) = -rp(r) - row_value(dc.rows[r], dx);
+        ds_out(r) = -rp(r) - adx(r);
         dl_out(r) = (-rcv(r) - lam(r) * ds_out(r)) / s(r);
       }
     };
@@ -184,9 +244,10 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
     for (int j = 1; j < n; ++j) x[j] += a * dx[j];
     s += a * ds;
     lam += a * dl;
-    for (int r = 0; r < m; ++r) ax(r) = row_value(dc.rows[r], x);
+    rows_times(x, ax);
   }
   dc.lambda = lam.cwiseMax(0.0);
+  dc.slack = s;
   for (int j = 1; j < n; ++j) vec(z[j]) = x[j];
 }
 
@@ -196,14 +257,50 @@ std::shared_ptr<DualCache> CadmmSolver::Impl::copy_dual_cache(const std::shared_
   return c ? std::make_shared<DualCache>(*c) : nullptr;
 }
 
+void CadmmSolver::Impl::split_dual_cache(int segment) {
+  if (!dual_cache) return;
+  DualCache& dc = *dual_cache;
+  const int K = st.samples_per_segment;
+  DualCache out;
+  std::vector<int> group_map(dc.groups.size(), -1);
+  std::vector<double> lambda;
+  for (std::size_t r = 0; r < dc.rows.size(); ++r) {
+    DualRow row = dc.rows[r];
+    if (row.segment == segment) continue;
+    if (row.segment > segment) ++row.segment;
+    int& g = group_map[static_cast<std::size_t>(row.group)];
+    if (g < 0) {
+      g = static_cast<int>(out.groups.size());
+      RowGroup grp = dc.groups[static_cast<std::size_t>(row.group)];
+      grp.segment = row.segment;
+      out.groups.push_back(grp);
+      out.group_index[row_key(K, row.segment, row.sample, row.kind, 0)] = g;
+    }
+    row.group = g;
+    out.index[row_key(K, row.segment, row.sample, row.kind, row.index)] = static_cast<int>(out.rows.size());
+    if (row.kind != RowKind::corridor) {
+      int& planes = out.planes[row_key(K, row.segment, row.sample, row.kind, 0)];
+      planes = std::max(planes, row.index + 1);
+    }
+    if (static_cast<Eigen::Index>(r) < dc.lambda.size()) lambda.push_back(dc.lambda(static_cast<Eigen::Index>(r)));
+    out.rows.push_back(row);
+  }
+  // Multipliers exist for a prefix of the rows (those of the last solve); the kept rows keep
+  // their order, so they stay a prefix.
+  out.lambda = Eigen::Map<const Eigen::VectorXd>(lambda.data(), static_cast<Eigen::Index>(lambda.size()));
+  out.chain_stale = true;
+  dc = std::move(out);
+}
+
 bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& primal, Multipliers& lam) {
   const int n = N();
   if (n < 2) return false;
   const int K = st.samples_per_segment;
   const double v_posed = Tc * problem.limits.v_max, a_posed = Tc * Tc * problem.limits.a_max;
-  if (!dual_cache) {
-    dual_cache = std::make_shared<DualCache>();
+  if (!dual_cache) dual_cache = std::make_shared<DualCache>();
+  if (dual_cache->chain_stale) {
     DualCache& dc = *dual_cache;
+    dc.chain_stale = false;
     // z0: the unconstrained chain optimum (its end entries are the fixed knots; the rows see only
     // interior knots, as their fixed-knot parts are on their bound's side).
     dc.z0 = chain_minimizer(std::vector<Mat33>(n + 1, Mat33::Zero()), ChainFactor(models));
@@ -215,9 +312,7 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
     }
   }
   DualCache& dc = *dual_cache;
-  auto key = [&](int i, int k, RowKind kind, int index) {
-    return ((static_cast<long long>(i) * K + k) * 3 + static_cast<int>(kind)) * (kMaxCorridorRows + 1) + index;
-  };
+  const auto key = [K](int i, int k, RowKind kind, int index) { return row_key(K, i, k, kind, index); };
   auto add = [&](int i, RowKind kind, int k, int index, const Eigen::Vector3d& dir, double beta, double lambda0) {
     const long long id = key(i, k, kind, index);
     if (dc.index.count(id)) return;
@@ -231,15 +326,22 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
     r.direction = dir;
     const auto& P = kind == RowKind::corridor ? m.Pp : kind == RowKind::velocity ? m.Pv : m.Pa;
     const Basis w = P.row(k) * m.Bminv;
-    for (int q = 0; q < 3; ++q) {
-      r.left.row(q) = w(q) * dir.transpose();
-      r.right.row(q) = w(q + 3) * dir.transpose();
-    }
+    // a_r on knot i and knot i+1 (rows p, v, a; columns axes): wl d', wr d' (RowGroup).
+    const Eigen::Vector3d wl = w.head<3>().transpose(), wr = w.tail<3>().transpose();
     r.beta = beta;
     // Fixed knots (the chain's ends) move to the bound's side.
-    if (i == 0) r.beta -= r.left.cwiseProduct(z_start.topRows<3>()).sum(), r.left.setZero();
-    if (i == n - 1) r.beta -= r.right.cwiseProduct(z_goal.topRows<3>()).sum(), r.right.setZero();
+    if (i == 0) r.beta -= (wl * dir.transpose()).cwiseProduct(z_start.topRows<3>()).sum();
+    if (i == n - 1) r.beta -= (wr * dir.transpose()).cwiseProduct(z_goal.topRows<3>()).sum();
     r.warm = std::max(0.0, lambda0);
+    const auto [g, fresh] = dc.group_index.emplace(key(i, k, kind, 0), static_cast<int>(dc.groups.size()));
+    if (fresh) {
+      RowGroup grp;
+      grp.segment = i;
+      if (i > 0) grp.wl = wl;
+      if (i < n - 1) grp.wr = wr;
+      dc.groups.push_back(grp);
+    }
+    r.group = g->second;
     dc.rows.push_back(r);
   };
   // Rows of the trajectory through `knots`: in the first pass those within (near_c, near_b) of
@@ -290,9 +392,15 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
       dual_cache.reset();
       return false;
     }
-    solve_knot_qp(dc, n, knots, st.stop.refine_iterations, std::abs(rebuilt.energy));
+    // A round that is not the last only needs the QP's solution, to find the violated rows:
+    // it stops at kRoundTolerance, and the closing round's iterate is continued to the tolerance.
+    const bool last = round + 1 == st.stop.refine_rounds;
+    const double loose = std::max(st.stop.refine_tolerance, kRoundTolerance);
+    solve_knot_qp(dc, n, knots, st.stop.refine_iterations, last ? st.stop.refine_tolerance : loose, std::abs(rebuilt.energy));
     collect(knots, false);
     if (static_cast<int>(dc.rows.size()) == m) {  // nothing violated: the QP's solution is feasible
+      if (!last && loose > st.stop.refine_tolerance)
+        solve_knot_qp(dc, n, knots, st.stop.refine_iterations, st.stop.refine_tolerance, std::abs(rebuilt.energy), true);
       refine_closed = true;
       break;
     }

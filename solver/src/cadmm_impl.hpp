@@ -438,6 +438,10 @@ struct CadmmSolver::Impl {
   std::shared_ptr<DualCache> dual_cache;  // the refinement's rows and multipliers (cadmm_dual.cpp)
   /// Deep copy of dual_cache (a solver copy must not share its refinement state).
   static std::shared_ptr<DualCache> copy_dual_cache(const std::shared_ptr<DualCache>& c);
+  /// After segment `segment` was split in two: drops its rows from dual_cache and renumbers the
+  /// later segments' rows (the other segments' rows and multipliers stay valid, so the next
+  /// refinement starts from them instead of from nothing).
+  void split_dual_cache(int segment);
   /// Trajectory through the given knots, world coordinates.
   Trajectory trajectory_through(const std::vector<Mat33>& knots) const;
 
@@ -452,9 +456,9 @@ struct CadmmSolver::Impl {
   int refine_at = 0;              // iteration of the next dual refinement (at a check)
   int refine_wait = 0;            // its current interval: stop.refine_interval, doubled when the cuts close
   bool refine_closed = false;     // set by refine_multipliers: its QP solution violated no row
-  void reset_refinement() {
+  void reset_refinement(bool keep_cache = false) {
     best_bound = -INFINITY;
-    dual_cache.reset();
+    if (!keep_cache) dual_cache.reset();
     refine_wait = st.stop.refine_interval;
     refine_at = info.iterations + refine_wait;
   }

@@ -154,7 +154,8 @@ void CadmmSolver::split(const SplitAction& a) {
     d.left2 = d.right2 = d.dual2 = 0.0;
   }
   I.info.num_segments = I.N();
-  I.reset_refinement();  // a new problem: earlier bounds do not apply
+  I.reset_refinement(/*keep_cache=*/true);  // a new problem: earlier bounds do not apply
+  I.split_dual_cache(i);                     // but the other segments' working rows do
   I.anderson_reset();
   I.returned_knots.clear();
   ++I.info.num_splits;

@@ -140,6 +140,7 @@ void CadmmSolver::Impl::check_convergence() {
   const bool worth = st.stop.polish ? (best.violation > 1.0 || open_gap())
                                     : (best.violation <= st.stop.refine_violation && open_gap());
   if (st.stop.refine_interval > 0 && info.iterations >= refine_at && best.valid && worth) {
+    const Clock::time_point t_refine = Clock::now();
     Candidate cand;
     Multipliers lam;
     refine_closed = false;
@@ -158,6 +159,7 @@ void CadmmSolver::Impl::check_convergence() {
     if (refine_closed)
       refine_wait = static_cast<int>(std::min(1e6, std::ceil(refine_wait * st.stop.refine_backoff)));
     refine_at = info.iterations + refine_wait;
+    info.refine_time += seconds_since(t_refine);
   }
   const double bound = best_bound;
   const double scale = std::pow(Tc, 5);  // the ADMM's energy is the physical one times T_c^5

@@ -205,6 +205,7 @@ const std::map<std::string, SettingField>& settings_fields() {
       {"stop.refine_near_limit", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_near_limit)},
       {"stop.refine_backoff", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_backoff)},
       {"stop.refine_iterations", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_iterations)},
+      {"stop.refine_tolerance", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_tolerance)},
       {"stop.polish", make_nested(&CadmmSettings::stop, &StoppingCriteria::polish)},
       {"stop.refine_rounds", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_rounds)},
       {"stop.refine_max_rows", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_max_rows)},

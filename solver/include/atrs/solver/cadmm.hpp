@@ -48,9 +48,10 @@
 // rows of the rebuilt trajectory, grown by cutting planes: rows the QP's solution violates), by
 // solving the knot QP on that set with a primal-dual interior-point method whose Newton systems
 // are block tridiagonal (O(N) per step). Any lambda >= 0 gives a valid bound, and the best one
-// since the last setup or split is kept. Once a refinement's cutting planes close (its QP solution
-// violates no row), its bound is within the tangent-plane relaxation of the optimum, and the
-// interval to the next one grows by stop.refine_backoff. The QP's solution is the optimum of the
+// since the last setup or split is kept (the working rows of the segments a split leaves alone
+// are kept too: they depend only on those segments). Once a refinement's cutting planes close
+// (its QP solution violates no row), its bound is within the tangent-plane relaxation of the
+// optimum, and the interval to the next one grows by stop.refine_backoff. The QP's solution is the optimum of the
 // working-set problem and a second candidate trajectory (stop.polish, on by default, like OSQP's
 // polishing): the test and the returned trajectory use whichever candidate is densely feasible
 // and lower. The ADMM's part is then to identify the active rows, which it does in tens of
@@ -100,6 +101,10 @@ struct StoppingCriteria {
   double refine_backoff = 2.0;        ///< the interval is multiplied by this after a refinement whose cuts close, >= 1
   int refine_iterations = 100;        ///< interior-point iterations per cutting-plane round (at most; it stops
                                       ///< on convergence, typically 10-30), >= 1
+  /// Interior-point convergence, relative to the rebuilt energy (complementarity, dual residual)
+  /// and absolute in normalized units (primal residual). The bound is then within about this
+  /// fraction of the working set's best, far inside gap_rel. (0, 1e-2]
+  double refine_tolerance = 1e-6;
   int refine_rounds = 8;              ///< cutting-plane rounds (rows violated by the QP's solution added), >= 1
   int refine_max_rows = 100000;       ///< skip the refinement above this many rows (~250 bytes each), >= 1
   /// Polishing: the refinement's QP solution is also a candidate trajectory (quintics through
@@ -202,6 +207,7 @@ struct CadmmInfo {
   Penalties rho;               ///< current penalties
   double setup_time = 0;       ///< s, setup() including factorization
   double solve_time = 0;       ///< s, spent in step() and split() so far
+  double refine_time = 0;      ///< s, of solve_time spent in the dual refinements (`refinements`)
   std::string message;         ///< reason for invalid_input / diverged
 };
 
