@@ -30,6 +30,7 @@ namespace {
 // medium chains at the speed limit: 1e-3 saves a quarter of the refinement time and changes no
 // stop; 1e-2 changes some).
 constexpr double kRoundTolerance = 1e-3;
+constexpr double kPolishTolerance = 1e-9;  // StoppingCriteria::refine_tolerance
 
 enum class RowKind { corridor, velocity, acceleration };
 
@@ -395,12 +396,15 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
     // A round that is not the last only needs the QP's solution, to find the violated rows:
     // it stops at kRoundTolerance, and the closing round's iterate is continued to the tolerance.
     const bool last = round + 1 == st.stop.refine_rounds;
-    const double loose = std::max(st.stop.refine_tolerance, kRoundTolerance);
-    solve_knot_qp(dc, n, knots, st.stop.refine_iterations, last ? st.stop.refine_tolerance : loose, std::abs(rebuilt.energy));
+    // With polishing the QP's solution is a candidate trajectory: every round is solved to at
+    // most kPolishTolerance (loose rounds changed 3 of 1500 polished stops, a 1e-6 tolerance 1 of
+    // 1500 more; measured on the held-out sets).
+    const double tol = st.stop.polish ? std::min(st.stop.refine_tolerance, kPolishTolerance) : st.stop.refine_tolerance;
+    const double loose = st.stop.polish ? tol : std::max(tol, kRoundTolerance);
+    solve_knot_qp(dc, n, knots, st.stop.refine_iterations, last ? tol : loose, std::abs(rebuilt.energy));
     collect(knots, false);
     if (static_cast<int>(dc.rows.size()) == m) {  // nothing violated: the QP's solution is feasible
-      if (!last && loose > st.stop.refine_tolerance)
-        solve_knot_qp(dc, n, knots, st.stop.refine_iterations, st.stop.refine_tolerance, std::abs(rebuilt.energy), true);
+      if (!last && loose > tol) solve_knot_qp(dc, n, knots, st.stop.refine_iterations, tol, std::abs(rebuilt.energy), true);
       refine_closed = true;
       break;
     }

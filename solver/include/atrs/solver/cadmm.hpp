@@ -103,7 +103,8 @@ struct StoppingCriteria {
                                       ///< on convergence, typically 10-30), >= 1
   /// Interior-point convergence, relative to the rebuilt energy (complementarity, dual residual)
   /// and absolute in normalized units (primal residual). The bound is then within about this
-  /// fraction of the working set's best, far inside gap_rel. (0, 1e-2]
+  /// fraction of the working set's best, far inside gap_rel. With polish the QP's solution is a
+  /// candidate trajectory and min(refine_tolerance, 1e-9) applies. (0, 1e-2]
   double refine_tolerance = 1e-6;
   int refine_rounds = 8;              ///< cutting-plane rounds (rows violated by the QP's solution added), >= 1
   int refine_max_rows = 100000;       ///< skip the refinement above this many rows (~250 bytes each), >= 1
