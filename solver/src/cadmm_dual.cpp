@@ -167,7 +167,7 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
   };
   // Starting point: slacks at least a small positive value, multipliers warm (ADMM or last
   // refinement) and at least mu0 / s, so that the first complementarity is balanced.
-  Eigen::VectorXd s(m), lam(m), ax(m), wr(m), adx(m);
+  Eigen::VectorXd s(m), lam(m), ax(m), w_rhs(m), adx(m);
   const double mu0 = 1e-3 * std::max(energy_scale, 1e-12) / std::max(m, 1);
   rows_times(x, ax);
   if (resume && dc.slack.size() == m && dc.lambda.size() == m) {  // continue the last solve's iterate
@@ -218,8 +218,8 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
     //   N dx = -r_d + A' S^{-1} (r_c - Lambda r_p),  ds = -r_p - A dx,  dl = S^{-1} (-r_c - Lambda ds).
     auto direction = [&](const Eigen::VectorXd& rcv, Eigen::VectorXd& ds_out, Eigen::VectorXd& dl_out) {
       for (int j = 1; j < n; ++j) rhs[j] = -rd[j];
-      wr = (rcv - lam.cwiseProduct(rp)).cwiseQuotient(s);
-      add_At(wr, rhs);
+      w_rhs = (rcv - lam.cwiseProduct(rp)).cwiseQuotient(s);
+      add_At(w_rhs, rhs);
       Nm.solve(rhs);
       dx = rhs;
       rows_times(dx, adx);
