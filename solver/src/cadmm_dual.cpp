@@ -30,7 +30,10 @@ namespace {
 // medium chains at the speed limit: 1e-3 saves a quarter of the refinement time and changes no
 // stop; 1e-2 changes some).
 constexpr double kRoundTolerance = 1e-3;
-constexpr double kPolishTolerance = 1e-9;  // StoppingCriteria::refine_tolerance
+// With polishing the QP's solution is a candidate trajectory: every round is solved to at most
+// this (on the 1500 held-out polished runs, loose rounds moved 3 stops and a 1e-6 tolerance 1
+// more; StoppingCriteria::refine_tolerance).
+constexpr double kPolishTolerance = 1e-9;
 
 enum class RowKind { corridor, velocity, acceleration };
 
@@ -387,20 +390,17 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
   // modes let it move metres for little energy where no row holds it), solve again from there.
   // Each round can only raise the bound.
   std::vector<Mat33> knots = rebuilt.knots;
+  // A round that is not the last only needs the QP's solution, to find the violated rows: it
+  // stops at `loose`, and the closing round's iterate is continued to `tol`.
+  const double tol = st.stop.polish ? std::min(st.stop.refine_tolerance, kPolishTolerance) : st.stop.refine_tolerance;
+  const double loose = st.stop.polish ? tol : std::max(tol, kRoundTolerance);
   for (int round = 0; round < st.stop.refine_rounds; ++round) {
     const int m = static_cast<int>(dc.rows.size());
     if (m > st.stop.refine_max_rows) {
       dual_cache.reset();
       return false;
     }
-    // A round that is not the last only needs the QP's solution, to find the violated rows:
-    // it stops at kRoundTolerance, and the closing round's iterate is continued to the tolerance.
     const bool last = round + 1 == st.stop.refine_rounds;
-    // With polishing the QP's solution is a candidate trajectory: every round is solved to at
-    // most kPolishTolerance (loose rounds changed 3 of 1500 polished stops, a 1e-6 tolerance 1 of
-    // 1500 more; measured on the held-out sets).
-    const double tol = st.stop.polish ? std::min(st.stop.refine_tolerance, kPolishTolerance) : st.stop.refine_tolerance;
-    const double loose = st.stop.polish ? tol : std::max(tol, kRoundTolerance);
     solve_knot_qp(dc, n, knots, st.stop.refine_iterations, last ? tol : loose, std::abs(rebuilt.energy));
     collect(knots, false);
     if (static_cast<int>(dc.rows.size()) == m) {  // nothing violated: the QP's solution is feasible
