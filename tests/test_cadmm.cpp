@@ -269,6 +269,11 @@ TEST_CASE("invalid problems are rejected with the bad field named", "[cadmm][err
   bad = CadmmSettings{};
   bad.rho.corridor = -1;
   CHECK_THROWS_WITH(bad.validate(), Catch::Contains("settings.rho.corridor"));
+  for (double tol : {0.0, -1e-6, 0.1, std::nan("")}) {
+    bad = CadmmSettings{};
+    bad.stop.refine_tolerance = tol;
+    CHECK_THROWS_WITH(bad.validate(), Catch::Contains("settings.stop.refine_tolerance"));
+  }
   CHECK_THROWS_AS(CadmmSolver().step(), std::logic_error);
 }
 
