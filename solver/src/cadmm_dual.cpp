@@ -182,10 +182,10 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
       lam(r) = std::max(r < dc.lambda.size() ? dc.lambda(r) : dc.rows[r].warm, mu0 / s(r));
     }
   }
-  std::vector<Vec9> rd(n + 1), px(n + 1), dx(n + 1), rhs(n + 1), tmp(n + 1);
+  std::vector<Vec9> rd(n + 1), dx(n + 1), rhs(n + 1), tmp(n + 1);
   Eigen::VectorXd rp(m), ds(m), dl(m), dsa(m), dla(m), rc(m);
   BlockTridiagonal Nm(n);
-  std::vector<Mat33> M(dc.groups.size());
+  std::vector<Mat33> M(ng);
   for (int it = 0; it < max_iterations; ++it) {
     // Residuals: r_d = P (x - x0) + A' lambda, r_p = A x + s - beta.
     for (int j = 1; j < n; ++j) tmp[j] = x[j] - x0[j];
@@ -208,7 +208,7 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
       const DualRow& row = dc.rows[r];
       M[row.group].noalias() += (lam(r) / s(r)) * row.direction * row.direction.transpose();
     }
-    for (std::size_t g = 0; g < dc.groups.size(); ++g) {
+    for (int g = 0; g < ng; ++g) {
       const RowGroup& grp = dc.groups[g];
       const int i = grp.segment;
       const bool l = i >= 1, rr = i + 1 <= n - 1;
