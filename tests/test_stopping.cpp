@@ -111,6 +111,37 @@ TEST_CASE("the certificate's lower bound never exceeds Ipopt's optimum and close
   CHECK(s.info().energy == Approx(ref.energy).epsilon(1e-5));
 }
 
+TEST_CASE("at the speed limit one refinement's bound closes on Ipopt's optimum", "[cadmm][stopping][ipopt]") {
+  // Mean speed near v_max (3 m/s): the speed balls are active at many samples. The refinement
+  // treats each ball as a second-order cone, so the first refinement's bound is the working-set
+  // QP's optimum, not a tangent-plane relaxation's: within 1e-5 of Ipopt's optimum of the sampled
+  // problem, and never above it.
+  const std::uint64_t seed = GENERATE(31, 32, 34);
+  const double speed = GENERATE(2.4, 2.5);
+  CAPTURE(seed, speed);
+  ChainOptions opt;
+  opt.segments = 8;
+  opt.seed = seed;
+  opt.speed = speed;
+  const Problem pb = make_chain(opt);
+  const CadmmSettings st;
+  const IpoptReferenceResult ref = solve_with_ipopt(pb, st.samples_per_segment);
+  REQUIRE(ref.ok);
+  CadmmSolver s(st);
+  s.setup(pb);
+  while (s.info().refinements == 0 && s.info().status == SolverStatus::unsolved) s.step(st.check_interval);
+  CAPTURE(s.info().iterations, s.info().lower_bound, s.info().energy, ref.energy);
+  REQUIRE(s.info().refinements == 1);
+  CHECK(s.info().lower_bound <= ref.energy * (1 + 1e-6));  // weak duality, up to Ipopt's own tolerance
+  CHECK(s.info().lower_bound >= ref.energy * (1 - 1e-5));
+  // The limit is active: the optimum runs at the speed limit somewhere.
+  const CadmmResult r = s.solve();
+  REQUIRE(r.success);
+  double top = 0;
+  for (int k = 0; k <= 2000; ++k) top = std::max(top, r.trajectory.velocity(r.trajectory.total_duration() * k / 2000).norm());
+  CHECK(top >= 0.99 * pb.limits.v_max);
+}
+
 TEST_CASE("no false success on the referenced instances in data/", "[cadmm][stopping][references]") {
   const std::string set = GENERATE(as<std::string>{}, "perlin_0.2_short", "perlin_0.2_short_tight", "forest_short",
                                    "maze_short", "perlin_0.2_medium", "forest_medium", "maze_medium",

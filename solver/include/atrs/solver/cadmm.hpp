@@ -47,11 +47,13 @@
 // primal, so the bound is also maximized over lambda >= 0 on a working set of rows (near-active
 // rows of the rebuilt trajectory, grown by cutting planes: rows the QP's solution violates), by
 // solving the knot QP on that set with a primal-dual interior-point method whose Newton systems
-// are block tridiagonal (O(N) per step). Any lambda >= 0 gives a valid bound, and the best one
-// since the last setup or split is kept (the working rows of the segments a split leaves alone
-// are kept too: they depend only on those segments). Once a refinement's cutting planes close
-// (its QP solution violates no row), its bound is within the tangent-plane relaxation of the
-// optimum, and the interval to the next one grows by stop.refine_backoff. The QP's solution is the optimum of the
+// are block tridiagonal (O(N) per step); corridor faces are linear rows, speed and acceleration
+// balls second-order cones (Nesterov-Todd scaling). Any dual-feasible lambda gives a valid bound,
+// and the best one since the last setup or split is kept (the working rows of the segments a split
+// leaves alone are kept too: they depend only on those segments). Once a refinement's cutting
+// planes close (its QP solution violates no row or ball), its bound is the sampled problem's
+// optimum up to the interior point's tolerance, and the interval to the next one grows by
+// stop.refine_backoff. The QP's solution is the optimum of the
 // working-set problem and a second candidate trajectory (stop.polish, on by default, like OSQP's
 // polishing): the test and the returned trajectory use whichever candidate is densely feasible
 // and lower. The ADMM's part is then to identify the active rows, which it does in tens of
@@ -93,7 +95,7 @@ struct StoppingCriteria {
   /// rebuilt trajectory is infeasible or the gap open; without, once its sampled violation is
   /// below refine_violation times its tolerance and the gap is open. The working set starts with
   /// the rows within refine_near_corridor (m) of a corridor face or refine_near_limit (relative)
-  /// of a limit, and the rows with a positive ADMM multiplier.
+  /// of a limit (a ball, as a cone), and those with a positive ADMM multiplier.
   int refine_interval = 25;           ///< >= 0
   double refine_violation = 10.0;     ///< > 0
   double refine_near_corridor = 0.05; ///< m, >= 0
@@ -106,8 +108,8 @@ struct StoppingCriteria {
   /// fraction of the working set's best, far inside gap_rel. With polish the QP's solution is a
   /// candidate trajectory and min(refine_tolerance, 1e-9) applies. (0, 1e-2]
   double refine_tolerance = 1e-6;
-  int refine_rounds = 8;              ///< cutting-plane rounds (rows violated by the QP's solution added), >= 1
-  int refine_max_rows = 100000;       ///< skip the refinement above this many rows (~250 bytes each), >= 1
+  int refine_rounds = 8;              ///< cutting-plane rounds (rows and balls violated by the QP's solution added), >= 1
+  int refine_max_rows = 100000;       ///< skip the refinement above this many rows and balls (~250 bytes each), >= 1
   /// Polishing: the refinement's QP solution is also a candidate trajectory (quintics through
   /// knots, so continuous); the test and the returned trajectory use whichever candidate is
   /// densely feasible and lower (header comment). false: the stop waits for the ADMM's own
