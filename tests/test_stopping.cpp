@@ -58,6 +58,15 @@ ReferencedSet load_referenced(const std::string& set) {
   return r;
 }
 
+/// An 8-segment synthetic chain at mean speed `speed` (m/s, v_max = 3).
+Problem eight_segment_chain(std::uint64_t seed, double speed) {
+  ChainOptions opt;
+  opt.segments = 8;
+  opt.seed = seed;
+  opt.speed = speed;
+  return make_chain(opt);
+}
+
 }  // namespace
 
 TEST_CASE("the returned trajectory is continuous by construction at every iteration", "[cadmm][stopping]") {
@@ -89,11 +98,7 @@ TEST_CASE("the certificate's lower bound never exceeds Ipopt's optimum and close
   const std::uint64_t seed = GENERATE(31, 32, 33);
   const double speed = GENERATE(1.6, 2.2);
   CAPTURE(seed, speed);
-  ChainOptions opt;
-  opt.segments = 8;
-  opt.seed = seed;
-  opt.speed = speed;
-  const Problem pb = make_chain(opt);
+  const Problem pb = eight_segment_chain(seed, speed);
   const IpoptReferenceResult ref = solve_with_ipopt(pb, CadmmSettings{}.samples_per_segment);
   REQUIRE(ref.ok);
   CadmmSettings st = tight_settings();
@@ -119,11 +124,7 @@ TEST_CASE("at the speed limit one refinement's bound closes on Ipopt's optimum",
   const std::uint64_t seed = GENERATE(31, 32, 34);
   const double speed = GENERATE(2.4, 2.5);
   CAPTURE(seed, speed);
-  ChainOptions opt;
-  opt.segments = 8;
-  opt.seed = seed;
-  opt.speed = speed;
-  const Problem pb = make_chain(opt);
+  const Problem pb = eight_segment_chain(seed, speed);
   const CadmmSettings st;
   const IpoptReferenceResult ref = solve_with_ipopt(pb, st.samples_per_segment);
   REQUIRE(ref.ok);

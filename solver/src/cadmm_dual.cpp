@@ -15,10 +15,9 @@
 // solvers", 2010): its share of the Newton matrix is the 3 x 3 block of W^-2 on u. S starts as
 // the rows the rebuilt trajectory nearly touches and the rows with a positive ADMM multiplier,
 // and grows by cutting planes: the corridor rows and balls the QP's solution violates, until none
-// is. The multipliers
-// are only a candidate: their bound is evaluated by the same exact lagrangian_bound() as the
-// ADMM's own, over every row, so an inexact interior-point solve can only give a weaker bound,
-// never an invalid one.
+// is. The multipliers are only a candidate: their bound is evaluated by the same exact
+// lagrangian_bound() as the ADMM's own, over every row, so an inexact interior-point solve can
+// only give a weaker bound, never an invalid one.
 #include <algorithm>
 #include <cmath>
 #include <unordered_map>
@@ -267,7 +266,7 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
   // refinement) and at least mu0 / s, so that the first complementarity is balanced.
   Eigen::VectorXd s(m), lam(m), ax(m), w_rhs(m), adx(m);
   std::vector<Eigen::Vector3d> cx(nc), cdx(nc), y_rhs(nc), ylam(nc);
-  std::vector<Vec4> cs(nc), cz(nc), crz(nc), cds(nc), cdz(nc), cdsa(nc), cdza(nc), cwt(nc), crc(nc);  // cwt: t per cone
+  std::vector<Vec4> cs(nc), cz(nc), crz(nc), cds(nc), cdz(nc), cdsa(nc), cdza(nc), ct(nc), crc(nc);  // ct: lambda \ r_c per cone
   std::vector<SocScaling> scal(nc);
   const double mu0 = 1e-3 * std::max(energy_scale, 1e-12) / std::max(degree, 1);
   rows_times(x, ax, cx);
@@ -354,8 +353,8 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
       // W^-2 (r_p + W t) = W^-1 (W^-1 r_p + t): applied so, not through W (ill-conditioned near
       // the cone's boundary).
       for (int c = 0; c < nc; ++c) {
-        cwt[c] = soc_divide(scal[c].lambda, crcv[c]);  // t
-        y_rhs[c] = -scal[c].Winv(scal[c].Winv(crz[c]) + cwt[c]).tail<3>();
+        ct[c] = soc_divide(scal[c].lambda, crcv[c]);  // t
+        y_rhs[c] = -scal[c].Winv(scal[c].Winv(crz[c]) + ct[c]).tail<3>();
       }
       add_At(w_rhs, y_rhs, rhs);
       Nm.solve(rhs);
@@ -369,7 +368,7 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
         Vec4 gdx;
         gdx << 0.0, cdx[c];
         cds_out[c] = -crz[c] - gdx;
-        cdz_out[c] = scal[c].Winv(scal[c].Winv(gdx + crz[c]) + cwt[c]);
+        cdz_out[c] = scal[c].Winv(scal[c].Winv(gdx + crz[c]) + ct[c]);
       }
     };
     auto max_step = [&](const Eigen::VectorXd& v, const Eigen::VectorXd& dv, const std::vector<Vec4>& cv,
