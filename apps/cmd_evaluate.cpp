@@ -4,9 +4,10 @@
 //
 // Methods: top (fixed structure), heuristic (largest residual, 0.5 / 0.5, no inflation), atrs
 // (the TorchScript policy), atrs-noinflation (the same policy with its inflation head forced to
-// 0: the ablation), rule (the fixed rule rl::RulePolicy: split the segment of highest energy
-// density at its midpoint with full inflation while N < N_max; the trainer's demonstration
-// teacher, so ATRS can be compared with the rule it started from). Instances run one after another
+// 0: the ablation), rule (the fixed rule rl::RulePolicy of the config's demo.rule, by default:
+// split the segment of highest energy density at its midpoint with full inflation while
+// N < N_max; the trainer's demonstration teacher, so ATRS can be compared with the rule it
+// started from). Instances run one after another
 // on one solver thread by default, so that wall times compare like with like; the policy runs on
 // one LibTorch thread. --jobs J makes J runs at once, each on its own thread with its own copy of
 // the policy: the results are the same, the wall time of the whole evaluation shorter.
@@ -164,7 +165,7 @@ Command register_evaluate(CLI::App& app) {
   app.add_option("-p,--problems", o->problems, "Problem set(s) (atrs-problems/1 JSON)")->required()->check(CLI::ExistingFile);
   app.add_option("-m,--methods", o->methods, "Comma-separated: top, heuristic, rule, atrs, atrs-noinflation");
   app.add_option("--policy", o->policy, "TorchScript policy (atrs export) for atrs and atrs-noinflation");
-  app.add_option("-c,--config", o->config, "Training settings JSON whose env (solver, cadence) is used (default: built-in)")
+  app.add_option("-c,--config", o->config, "Training settings JSON whose env (solver, cadence) and demo.rule (the rule method) are used (default: built-in)")
       ->check(CLI::ExistingFile);
   app.add_option("-s,--solver", o->solver,
                  "Solver settings JSON (atrs plan -c format) for every method, replacing the config's env.solver")
@@ -266,7 +267,7 @@ Command register_evaluate(CLI::App& app) {
       const Item& it = items[item];
       rl::NonePolicy none;
       rl::HeuristicPolicy heuristic;
-      rl::RulePolicy rule;
+      rl::RulePolicy rule(ts.demo.rule);
       std::unique_ptr<NoInflation> noinf;
       rl::Policy* policy = &none;
       if (m == "heuristic") policy = &heuristic;

@@ -10,7 +10,10 @@
 # METHODS (default top,heuristic,rule,atrs,atrs-noinflation), SOLVER (solver settings JSON for every
 # method, e.g. configs/solver_tight.json: the best fixed settings found for tight durations), PRESET
 # (instead of SOLVER: a preset of `atrs config --preset NAME --admm-only`, written to DIR/solver.json;
-# the at-limit regime uses PRESET=tight SPEED_FACTOR=1.0 and data/models/atrs_policy_limit.pt).
+# the at-limit regime uses PRESET=tight SPEED_FACTOR=1.0 and data/models/atrs_policy_limit.pt),
+# CONFIG (training settings whose decision cadence and demo.rule, the rule method, are used; the
+# policy's own training config, so that the rule column is its teacher; default: the built-in
+# settings, whose cadence and rule are configs/train_policy.json's).
 # The Map A evaluation starts as soon as its sets exist, while Maps B and C are generated.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,6 +24,8 @@ dir=${DIR:-runs/paper_table}
 sf=()
 if [ -n "${SPEED_FACTOR:-}" ]; then sf=(--speed-factor "$SPEED_FACTOR"); fi
 mkdir -p "$dir"
+config=()
+if [ -n "${CONFIG:-}" ]; then config=(--config "$CONFIG"); fi
 solver=()
 if [ -n "${SOLVER:-}" ]; then solver=(--solver "$SOLVER"); fi
 if [ -n "${PRESET:-}" ]; then
@@ -43,7 +48,7 @@ done
 # Two single-threaded evaluations side by side (Map A; Maps B and C), one per core.
 methods=${METHODS:-top,heuristic,rule,atrs,atrs-noinflation}
 limit=${LIMIT:-0}
-"$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --limit "$limit" "${solver[@]}" --out "$dir/eval_a" 2>"$dir/eval_a.log" &
+"$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --limit "$limit" "${config[@]}" "${solver[@]}" --out "$dir/eval_a" 2>"$dir/eval_a.log" &
 for kind in forest:211 maze:221; do
   k=${kind%%:*}
   s=${kind##*:}
@@ -54,7 +59,7 @@ for kind in forest:211 maze:221; do
     s=$((s + 1))
   done
 done
-"$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --limit "$limit" "${solver[@]}" --out "$dir/eval_bc" 2>"$dir/eval_bc.log" &
+"$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --limit "$limit" "${config[@]}" "${solver[@]}" --out "$dir/eval_bc" 2>"$dir/eval_bc.log" &
 wait
 /usr/bin/python3 scripts/plot_eval.py "$dir/eval_a" --out "$dir/eval_a/fig" --title "Map A (held-out)"
 /usr/bin/python3 scripts/plot_eval.py "$dir/eval_bc" --out "$dir/eval_bc/fig" --title "Maps B and C (never seen in training)"

@@ -91,6 +91,28 @@ CATCH_TEST_CASE("atrs evaluate writes results.json, instances.csv and table.md",
     CATCH_CHECK(res_s.at("methods").at(m).at("overall").at("iterations_median").get<double>() == 7.0);
     CATCH_CHECK(res_s.at("methods").at(m).at("overall").at("success_rate").get<double>() == 0.0);
   }
+  // --config: its demo.rule is the rule method. The longest segment, once (max_fill 0.672 against
+  // N / N_max = 0.667 at the start): at most one split per run, where the default rule makes
+  // several.
+  {
+    std::ofstream f(dir / "rule.json");
+    f << R"({"demo": {"rule": {"key": 4, "max_fill": 0.672}}})";
+  }
+  const auto rule_splits = [&](const std::string& extra, const fs::path& out) {
+    CATCH_REQUIRE(run("evaluate --problems " + set + " --limit 3 --methods rule " + extra + " --out " + out.string()) == 0);
+    std::ifstream in(out / "instances.csv");
+    std::string row;
+    std::getline(in, row);
+    std::vector<int> splits;
+    while (std::getline(in, row)) splits.push_back(std::stoi(row.substr(row.rfind(',') + 1)));
+    return splits;
+  };
+  const std::vector<int> once = rule_splits("--config " + (dir / "rule.json").string(), dir / "ev_rule");
+  const std::vector<int> often = rule_splits("", dir / "ev_rule_default");
+  CATCH_REQUIRE(once.size() == 3);
+  CATCH_REQUIRE(often.size() == 3);
+  CATCH_CHECK(*std::max_element(once.begin(), once.end()) == 1);
+  CATCH_CHECK(*std::max_element(often.begin(), often.end()) > 1);
   {
     std::ofstream f(dir / "solver_bad.json");
     f << R"({"adaptive_rho_muu": 2.0})";

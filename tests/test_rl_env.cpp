@@ -263,9 +263,20 @@ TEST_CASE("the rule policy elects the largest key entry, inflates fully, and sto
   CHECK_FALSE(elect(RulePolicy(partial).act(obs), 0.3).has_value());
   for (auto& o : obs) o[10] = 1.0f;  // N = N_max
   CHECK_FALSE(elect(rule.act(obs), 0.3).has_value());
+  RuleSettings longest;  // key 4: the longest segment
+  longest.key = 4;
+  for (auto& o : obs) o[10] = 0.5f;
+  obs[0][4] = 1.2f;
+  obs[1][4] = 0.4f;
+  obs[2][4] = 0.9f;
+  a = RulePolicy(longest).act(obs);
+  CHECK(elect(a, 0.3) == std::optional<int>(0));
+  CHECK(a[2][0] == Approx(0.4f));  // 0.3 s shorter: 1 - 2 * 0.3
   RuleSettings bad;
-  bad.key = 4;
-  CHECK_THROWS_WITH(RulePolicy(bad), Catch::Contains("rule.key"));
+  for (int key : {-1, 3, 5}) {  // 3 is the residual history's slope, not a size
+    bad.key = key;
+    CHECK_THROWS_WITH(RulePolicy(bad), Catch::Contains("rule.key"));
+  }
   bad = RuleSettings{};
   bad.eta = 0.5;
   CHECK_THROWS_WITH(RulePolicy(bad), Catch::Contains("rule.eta"));

@@ -18,7 +18,7 @@ std::vector<Action> HeuristicPolicy::act(const std::vector<Observation>& obs) {
 }
 
 void RuleSettings::validate() const {
-  if (key < 0 || key > 2) throw std::invalid_argument("rule.key: must be 0, 1 or 2");
+  if (key < 0 || key > 4 || key == 3) throw std::invalid_argument("rule.key: must be 0, 1, 2 or 4");
   if (!(slope >= -1.0 && slope <= 1.0)) throw std::invalid_argument("rule.slope: must be in [-1, 1]");
   if (!(eta >= 0.0 && eta <= 0.3)) throw std::invalid_argument("rule.eta: must be in [0, 0.3]");
   if (!(max_fill > 0.0 && max_fill <= 1.0)) throw std::invalid_argument("rule.max_fill: must be in (0, 1]");
@@ -27,7 +27,8 @@ void RuleSettings::validate() const {
 RulePolicy::RulePolicy(RuleSettings settings) : st_(settings) { st_.validate(); }
 
 std::vector<Action> RulePolicy::act(const std::vector<Observation>& obs) {
-  // Graded gates: 1 at the largest key entry, falling by 2 per decade below it (clipped at -1), so
+  // Graded gates: 1 at the largest key entry, falling by 2 per unit of it below (a decade of the
+  // logarithmic entries, a second of the duration; clipped at -1), so
   // the election picks the rule's segment (or, if that one is too short to split, the next in
   // line); ratio, bias and inflation are the same for every agent. Smooth targets make the rule
   // easy to clone; only the elected agent's split parameters matter.
