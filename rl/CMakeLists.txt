@@ -10,10 +10,11 @@ target_link_libraries(atrs_rl_env PUBLIC atrs_solver PRIVATE atrs_solver_io nloh
 # atrs_rl: networks and TD3 (LibTorch, found in the root CMakeLists so that its imported targets
 # are visible everywhere). The only library that includes torch headers.
 if(ATRS_WITH_TORCH)
-  add_library(atrs_rl src/networks.cpp src/td3.cpp src/trainer.cpp src/torchscript_policy.cpp)
+  add_library(atrs_rl src/networks.cpp src/td3.cpp src/trainer.cpp src/torchscript_policy.cpp src/direct_actor.cpp)
   add_library(atrs::rl ALIAS atrs_rl)
   find_package(OpenMP REQUIRED)
-  target_link_libraries(atrs_rl PUBLIC atrs_rl_env ${TORCH_LIBRARIES} PRIVATE atrs_solver_io atrs_dist OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
+  find_package(BLAS REQUIRED)  # the direct actor's sgemm: the BLAS LibTorch uses (OpenBLAS, libopenblas-dev)
+  target_link_libraries(atrs_rl PUBLIC atrs_rl_env ${TORCH_LIBRARIES} PRIVATE atrs_solver_io atrs_dist OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json BLAS::BLAS ${CMAKE_DL_LIBS})
   # Torch headers trip -Wpedantic/-Wextra; keep our warnings for our code only.
   target_compile_options(atrs_rl PRIVATE -Wno-unused-parameter)
 endif()

@@ -1,4 +1,5 @@
 // TD3 updates, TorchScript export and the training loop (smoke run, resume, bad checkpoints).
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -241,10 +242,52 @@ CATCH_TEST_CASE("TorchScript export round trip in C++ and Python", "[rl][torch][
     for (int d = 0; d < kObsDim; ++d) x[i][d] = obs[i][d];
   torch::NoGradGuard ng;
   const torch::Tensor ref = actor->forward(x);
-  double worst = 0;
+  // Both evaluations of the file, the direct one (BLAS, no dispatcher) and forward(), against
+  // the actor module itself.
+  CATCH_CHECK(policy.direct());
+  TorchScriptPolicy scripted(path, PolicyEvaluation::torchscript);
+  CATCH_CHECK_FALSE(scripted.direct());
+  const auto as = scripted.act(obs);
+  double worst = 0, worst_s = 0;
   for (int i = 0; i < 37; ++i)
-    for (int d = 0; d < kActDim; ++d) worst = std::max(worst, std::abs(a[i][d] - ref[i][d].item<double>()));
+    for (int d = 0; d < kActDim; ++d) {
+      worst = std::max(worst, std::abs(a[i][d] - ref[i][d].item<double>()));
+      worst_s = std::max(worst_s, std::abs(as[i][d] - ref[i][d].item<double>()));
+    }
   CATCH_CHECK(worst <= 1e-6);
+  CATCH_CHECK(worst_s <= 1e-6);
+
+  // A file with the actor's parameters but another forward() is evaluated by its forward().
+  {
+    torch::jit::Module m("Negated");
+    for (const auto& p : actor->named_parameters()) {
+      std::string n = p.key();
+      std::replace(n.begin(), n.end(), '.', '_');
+      m.register_parameter(n, p.value().detach().clone(), false);
+    }
+    m.define(R"(
+def forward(self, obs: Tensor) -> Tensor:
+    x = torch.linear(obs, self.encoder_0_weight, self.encoder_0_bias)
+    x = torch.relu(torch.layer_norm(x, [256], self.encoder_1_weight, self.encoder_1_bias, 1e-05, False))
+    x = torch.linear(x, self.encoder_3_weight, self.encoder_3_bias)
+    x = torch.relu(torch.layer_norm(x, [256], self.encoder_4_weight, self.encoder_4_bias, 1e-05, False))
+    g = torch.linear(x, self.gate_weight, self.gate_bias)
+    r = torch.linear(x, self.ratio_weight, self.ratio_bias)
+    b = torch.linear(x, self.bias_weight, self.bias_bias)
+    i = torch.linear(x, self.inflation_weight, self.inflation_bias)
+    return -torch.tanh(torch.cat([g, r, b, i], 1))
+)");
+    torch::jit::ExtraFilesMap extra{{"atrs_policy.json", policy.metadata()}};
+    const std::string other = (dir / "negated.pt").string();
+    m.save(other, extra);
+    TorchScriptPolicy negated(other);
+    CATCH_CHECK_FALSE(negated.direct());
+    const auto an = negated.act(obs);
+    double worst_n = 0;
+    for (int i = 0; i < 37; ++i)
+      for (int d = 0; d < kActDim; ++d) worst_n = std::max(worst_n, std::abs(an[i][d] + ref[i][d].item<double>()));
+    CATCH_CHECK(worst_n <= 1e-6);
+  }
 
   // Python (python3-torch from Debian): same file, same outputs.
   if (std::system("/usr/bin/python3 -c 'import torch' >/dev/null 2>&1") == 0) {

@@ -5,13 +5,17 @@
 #include <torch/script.h>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
+#include <iterator>
+#include <map>
 
 #include <nlohmann/json.hpp>
 
 #include "atrs/rl/networks.hpp"
 #include "atrs/rl/torchscript_policy.hpp"
 #include "atrs/solver/json_io.hpp"
+#include "direct_actor.hpp"
 
 namespace atrs::rl {
 
@@ -81,11 +85,56 @@ def forward(self, obs: Tensor) -> Tensor:
 struct TorchScriptPolicy::Impl {
   torch::jit::Module module;
   std::string meta;
+  std::optional<detail::DirectActor> direct;  // set when the file's forward() is atrs export's
+  std::vector<float> x, y, scratch;  // the direct path's buffers
   double time = 0;
   long calls = 0;
 };
 
-TorchScriptPolicy::TorchScriptPolicy(const std::string& path) : impl_(std::make_unique<Impl>()) {
+namespace {
+
+// The actor's weights from the module's parameters, if it has exactly those of atrs export's
+// actor; nullopt otherwise (another architecture: act() then calls forward()).
+std::optional<detail::DirectActor> direct_from(const torch::jit::Module& module) {
+  std::map<std::string, torch::Tensor> p;
+  for (const auto& np : module.named_parameters(/*recurse=*/false)) p[np.name] = np.value.detach().to(torch::kFloat32).contiguous();
+  const char* names[] = {"encoder_0_weight", "encoder_0_bias", "encoder_1_weight", "encoder_1_bias", "encoder_3_weight",
+                         "encoder_3_bias",   "encoder_4_weight", "encoder_4_bias", "gate_weight",     "gate_bias",
+                         "ratio_weight",     "ratio_bias",       "bias_weight",    "bias_bias",       "inflation_weight",
+                         "inflation_bias"};
+  if (p.size() != std::size(names)) return std::nullopt;
+  for (const char* n : names)
+    if (!p.count(n)) return std::nullopt;
+  const auto values = [&](const char* n) {
+    const torch::Tensor& t = p.at(n);
+    return std::vector<float>(t.data_ptr<float>(), t.data_ptr<float>() + t.numel());
+  };
+  const torch::Tensor& w0 = p.at("encoder_0_weight");
+  if (w0.dim() != 2) return std::nullopt;
+  detail::DirectActor a;
+  a.hidden = static_cast<int>(w0.size(0));
+  a.in = static_cast<int>(w0.size(1));
+  a.out = kActDim;
+  a.w0 = values("encoder_0_weight"), a.b0 = values("encoder_0_bias");
+  a.g1 = values("encoder_1_weight"), a.o1 = values("encoder_1_bias");
+  a.w3 = values("encoder_3_weight"), a.b3 = values("encoder_3_bias");
+  a.g4 = values("encoder_4_weight"), a.o4 = values("encoder_4_bias");
+  for (const char* head : {"gate", "ratio", "bias", "inflation"}) {
+    const std::vector<float> w = values((std::string(head) + "_weight").c_str()), b = values((std::string(head) + "_bias").c_str());
+    a.wh.insert(a.wh.end(), w.begin(), w.end());
+    a.bh.insert(a.bh.end(), b.begin(), b.end());
+  }
+  try {
+    a.check();
+  } catch (const std::invalid_argument&) {
+    return std::nullopt;
+  }
+  return a;
+}
+
+}  // namespace
+
+TorchScriptPolicy::TorchScriptPolicy(const std::string& path, PolicyEvaluation how) : impl_(std::make_unique<Impl>()) {
   auto fail = [&](const std::string& why) { throw std::invalid_argument("policy " + path + ": " + why); };
   if (!std::filesystem::is_regular_file(path)) fail("no such file");
   torch::jit::ExtraFilesMap extra{{kMetaFile, ""}};
@@ -120,6 +169,21 @@ TorchScriptPolicy::TorchScriptPolicy(const std::string& path) : impl_(std::make_
   } catch (const c10::Error& e) {
     fail("forward() fails on a probe input (" + std::string(e.what_without_backtrace()).substr(0, 160) + ")");
   }
+  if (how == PolicyEvaluation::direct) {
+    // The direct path is taken only if it reproduces forward() on a probe batch spanning the
+    // observations' ranges (to float round-off: BLAS sums in another order).
+    std::optional<detail::DirectActor> d = direct_from(impl_->module);
+    if (d && d->in == kObsDim) {
+      torch::InferenceMode guard;
+      const torch::Tensor probe = torch::linspace(-6.0, 6.0, 64 * kObsDim).reshape({64, kObsDim}).sin() * 4.0;
+      const torch::Tensor ref = impl_->module.forward({probe}).toTensor().contiguous();
+      std::vector<float> y(64 * kActDim);
+      d->forward(64, probe.data_ptr<float>(), y.data(), impl_->scratch);
+      float worst = 0;
+      for (std::size_t i = 0; i < y.size(); ++i) worst = std::max(worst, std::abs(y[i] - ref.data_ptr<float>()[i]));
+      if (worst <= 1e-5f) impl_->direct = std::move(d);
+    }
+  }
 }
 
 TorchScriptPolicy::~TorchScriptPolicy() = default;
@@ -129,7 +193,14 @@ TorchScriptPolicy& TorchScriptPolicy::operator=(TorchScriptPolicy&&) noexcept = 
 std::vector<Action> TorchScriptPolicy::act(const std::vector<Observation>& obs) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<Action> out(obs.size());
-  if (!obs.empty()) {
+  if (!obs.empty() && impl_->direct) {
+    impl_->x.resize(obs.size() * kObsDim);
+    float* p = impl_->x.data();
+    for (const Observation& o : obs) p = std::copy(o.begin(), o.end(), p);
+    impl_->y.resize(obs.size() * kActDim);
+    impl_->direct->forward(static_cast<int>(obs.size()), impl_->x.data(), impl_->y.data(), impl_->scratch);
+    for (std::size_t i = 0; i < obs.size(); ++i) std::copy_n(impl_->y.data() + i * kActDim, kActDim, out[i].begin());
+  } else if (!obs.empty()) {
     torch::InferenceMode guard;
     torch::Tensor x = torch::empty({static_cast<std::int64_t>(obs.size()), kObsDim});
     float* p = x.data_ptr<float>();
@@ -150,6 +221,7 @@ std::optional<CadmmSettings> TorchScriptPolicy::training_solver() const {
   if (!meta.contains("training_env") || !meta["training_env"].contains("solver")) return std::nullopt;
   return settings_from_json(meta["training_env"]["solver"].dump());
 }
+bool TorchScriptPolicy::direct() const { return impl_->direct.has_value(); }
 double TorchScriptPolicy::inference_time() const { return impl_->time; }
 long TorchScriptPolicy::calls() const { return impl_->calls; }
 

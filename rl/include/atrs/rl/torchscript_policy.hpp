@@ -30,11 +30,19 @@ const std::vector<std::string>& action_layout();
 /// update on the 2-core machine (atrs_bench_td3, atrs_bench_inference).
 void set_network_threads(int n);
 
+/// How TorchScriptPolicy::act evaluates the network.
+///  - direct (default): the file's weights through BLAS, without LibTorch's dispatcher (about
+///    40 us less per decision step; docs/BENCHMARKS.md, "Batched actor inference"). Taken only
+///    when the file has exactly the parameters of atrs export's actor and reproduces its
+///    forward() on a probe batch within 1e-5; otherwise as torchscript.
+///  - torchscript: the file's forward().
+enum class PolicyEvaluation { direct, torchscript };
+
 class TorchScriptPolicy final : public Policy {
  public:
   /// Throws std::invalid_argument naming the file and the problem (unreadable, not TorchScript,
   /// missing or mismatched layout record, wrong output shape on a probe input).
-  explicit TorchScriptPolicy(const std::string& path);
+  explicit TorchScriptPolicy(const std::string& path, PolicyEvaluation how = PolicyEvaluation::direct);
   ~TorchScriptPolicy() override;
   TorchScriptPolicy(TorchScriptPolicy&&) noexcept;
   TorchScriptPolicy& operator=(TorchScriptPolicy&&) noexcept;
@@ -47,6 +55,8 @@ class TorchScriptPolicy final : public Policy {
   /// The solver settings of the training run, from the record's "training_env" (atrs export);
   /// nullopt for files exported before they were recorded.
   std::optional<CadmmSettings> training_solver() const;
+  /// Whether act() takes the direct path (PolicyEvaluation).
+  bool direct() const;
   /// Total time spent in act() so far (s) and the number of calls.
   double inference_time() const;
   long calls() const;
