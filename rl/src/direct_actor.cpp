@@ -19,7 +19,7 @@ void linear(int rows, int k, int n, const float* x, const std::vector<float>& w,
 }
 
 // In place, per row of n: relu((z - mean) / sqrt(var + 1e-5) * g + o), var biased (torch's
-// layer_norm, eps 1e-5). Two passes in float, as torch's CPU kernel; the loops vectorize.
+// layer_norm, eps 1e-5). Two passes in float.
 void layer_norm_relu(int rows, int n, const std::vector<float>& g, const std::vector<float>& o, float* z) {
   const float* gp = g.data();
   const float* op = o.data();

@@ -3,7 +3,7 @@
 // same arithmetic as the TorchScript forward() of torchscript_policy.cpp,
 //   h1 = relu(LN(W0 x + b0)), h2 = relu(LN(W3 h1 + b3)), y = tanh(Wh h2 + bh)
 // (LN: layer norm over the hidden units, biased variance, eps 1e-5, then gain and offset; Wh the
-// four heads gate, ratio, bias, inflation stacked), in float32, with the two wide products as
+// four heads gate, ratio, bias, inflation stacked), in float32, with the three products as
 // BLAS sgemm calls. At the batch sizes of a decision step (N = 4-60 segments) LibTorch spends more
 // on dispatch (~40 us per forward) than on the arithmetic; this path does not.
 #include <vector>

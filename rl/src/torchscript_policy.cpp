@@ -170,8 +170,8 @@ TorchScriptPolicy::TorchScriptPolicy(const std::string& path, PolicyEvaluation h
     fail("forward() fails on a probe input (" + std::string(e.what_without_backtrace()).substr(0, 160) + ")");
   }
   if (how == PolicyEvaluation::direct) {
-    // The direct path is taken only if it reproduces forward() on a probe batch spanning the
-    // observations' ranges (to float round-off: BLAS sums in another order).
+    // The direct path is taken only if it reproduces forward() on a probe batch (to float
+    // round-off: BLAS and the layer norm sum in another order).
     std::optional<detail::DirectActor> d = direct_from(impl_->module);
     if (d && d->in == kObsDim) {
       torch::InferenceMode guard;
@@ -179,9 +179,9 @@ TorchScriptPolicy::TorchScriptPolicy(const std::string& path, PolicyEvaluation h
       const torch::Tensor ref = impl_->module.forward({probe}).toTensor().contiguous();
       std::vector<float> y(64 * kActDim);
       d->forward(64, probe.data_ptr<float>(), y.data(), impl_->scratch);
-      float worst = 0;
-      for (std::size_t i = 0; i < y.size(); ++i) worst = std::max(worst, std::abs(y[i] - ref.data_ptr<float>()[i]));
-      if (worst <= 1e-5f) impl_->direct = std::move(d);
+      bool same = true;  // written so that a NaN on either side counts as a difference
+      for (std::size_t i = 0; i < y.size(); ++i) same = same && std::abs(y[i] - ref.data_ptr<float>()[i]) <= 1e-5f;
+      if (same) impl_->direct = std::move(d);
     }
   }
 }
