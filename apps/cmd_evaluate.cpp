@@ -57,6 +57,7 @@ struct EvaluateOptions {
   std::string config;
   std::string solver;
   bool policy_solver = false;
+  std::string policy_evaluation = "direct";
   std::string out;
   int threads = 1;
   int jobs = 1;
@@ -172,6 +173,10 @@ Command register_evaluate(CLI::App& app) {
       ->check(CLI::ExistingFile);
   app.add_flag("--policy-solver", o->policy_solver,
                "Every method runs with the solver settings the policy was trained with (recorded by atrs export)");
+  app.add_option("--policy-evaluation", o->policy_evaluation,
+                 "direct (default: the exported weights through BLAS, when the file is atrs export's) or torchscript "
+                 "(the file's forward(), as before 2026-12-20); they round differently, which moves a few split runs")
+      ->check(CLI::IsMember({"direct", "torchscript"}));
   app.add_option("-o,--out", o->out, "Output directory (results.json, instances.csv, table.md)")->required();
   app.add_option("-t,--threads", o->threads, "Solver threads per instance")->check(CLI::Range(0, 256));
   app.add_option("-j,--jobs", o->jobs,
@@ -204,10 +209,12 @@ Command register_evaluate(CLI::App& app) {
     if (!o->solver.empty()) env.solver = load_settings(o->solver);
     if (o->policy_solver && !o->solver.empty()) throw std::invalid_argument("--policy-solver: not with --solver");
     if (o->policy_solver && !needs_policy) throw std::invalid_argument("--policy-solver: needs an atrs method and --policy");
+    const rl::PolicyEvaluation how =
+        o->policy_evaluation == "torchscript" ? rl::PolicyEvaluation::torchscript : rl::PolicyEvaluation::direct;
     std::unique_ptr<rl::TorchScriptPolicy> learned;
     if (needs_policy) {
       rl::set_network_threads(1);
-      learned = std::make_unique<rl::TorchScriptPolicy>(o->policy);
+      learned = std::make_unique<rl::TorchScriptPolicy>(o->policy, how);
       // The solver settings the policy was trained with: its observations depend on them.
       const std::optional<CadmmSettings> trained_solver = learned->training_solver();
       if (o->policy_solver) {
@@ -332,7 +339,7 @@ Command register_evaluate(CLI::App& app) {
       if (comm.distributed()) dist::fault_point("evaluate");
       const int jobs = std::max(1, std::min(o->jobs, mine_total));
       std::vector<std::unique_ptr<rl::TorchScriptPolicy>> copies;  // one per extra job
-      for (int k = 1; k < jobs && learned; ++k) copies.push_back(std::make_unique<rl::TorchScriptPolicy>(o->policy));
+      for (int k = 1; k < jobs && learned; ++k) copies.push_back(std::make_unique<rl::TorchScriptPolicy>(o->policy, how));
       std::vector<std::thread> pool;
       for (int k = 1; k < jobs; ++k) pool.emplace_back(worker, learned ? copies[static_cast<std::size_t>(k - 1)].get() : nullptr);
       worker(learned.get());
@@ -388,6 +395,8 @@ Command register_evaluate(CLI::App& app) {
         "energy_mean and duration_mean are over successful runs only (null when none)";
     res["problems"] = o->problems;
     res["policy"] = o->policy;
+    // How the policy ran: "direct" only when the file allowed it (TorchScriptPolicy::direct).
+    if (learned) res["policy_evaluation"] = learned->direct() ? "direct" : "torchscript";
     res["solver_threads"] = o->threads;
     res["jobs"] = o->jobs;
     res["ranks"] = comm.size();

@@ -76,6 +76,12 @@ CATCH_TEST_CASE("atrs evaluate writes results.json, instances.csv and table.md",
   CATCH_CHECK(rows == 12);
   CATCH_CHECK(slurp(dir / "ev" / "table.md").find("| perlin/0.2/short |") != std::string::npos);
   CATCH_CHECK(res.at("solver").at("max_iterations") == 2000);  // the settings every method ran with
+  CATCH_CHECK(res.at("policy_evaluation") == "direct");        // atrs export's file: the direct path
+  CATCH_REQUIRE(run("evaluate --problems " + set + " --limit 1 --methods atrs --policy " + policy +
+                    " --policy-evaluation torchscript --out " + (dir / "ev_ts").string()) == 0);
+  CATCH_CHECK(nlohmann::json::parse(slurp(dir / "ev_ts" / "results.json")).at("policy_evaluation") == "torchscript");
+  CATCH_CHECK(run("evaluate --problems " + set + " --methods atrs --policy " + policy +
+                  " --policy-evaluation fast --out " + (dir / "x").string()) != 0);
 
   // --solver replaces the solver settings of every method (and is recorded in results.json).
   {
