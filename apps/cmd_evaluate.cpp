@@ -7,10 +7,11 @@
 // 0: the ablation), rule (the fixed rule rl::RulePolicy of the config's demo.rule, by default:
 // split the segment of highest energy density at its midpoint with full inflation while
 // N < N_max; the trainer's demonstration teacher, so ATRS can be compared with the rule it
-// started from). Instances run one after another
-// on one solver thread by default, so that wall times compare like with like; the policy runs on
-// one LibTorch thread. --jobs J makes J runs at once, each on its own thread with its own copy of
-// the policy: the results are the same, the wall time of the whole evaluation shorter.
+// started from). Instances run one after another on one solver thread by default, so that wall
+// times compare like with like; the policy runs on one thread, through BLAS directly
+// (--policy-evaluation, rl::PolicyEvaluation). --jobs J makes J runs at once, each on its own
+// thread with its own copy of the policy: the results are the same, the wall time of the whole
+// evaluation shorter.
 //
 // Under mpirun the (instance, method) runs are dealt round robin to the ranks; rank 0 gathers
 // them and writes the same files as one process would (wall times aside; results.json records

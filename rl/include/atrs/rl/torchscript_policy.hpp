@@ -31,8 +31,9 @@ const std::vector<std::string>& action_layout();
 void set_network_threads(int n);
 
 /// How TorchScriptPolicy::act evaluates the network.
-///  - direct (default): the file's weights through BLAS, without LibTorch's dispatcher (about
-///    40 us less per decision step; docs/BENCHMARKS.md, "Batched actor inference"). Taken only
+///  - direct (default): the file's weights through BLAS, without LibTorch's dispatcher (20-50 us
+///    less per decision step at N <= 100 segments; docs/BENCHMARKS.md, "Batched actor
+///    inference"). Same outputs to ~1e-6, not bit for bit. Taken only
 ///    when the file has exactly the parameters of atrs export's actor and reproduces its
 ///    forward() on a probe batch within 1e-5; otherwise as torchscript.
 ///  - torchscript: the file's forward().
