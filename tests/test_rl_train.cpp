@@ -257,6 +257,21 @@ CATCH_TEST_CASE("TorchScript export round trip in C++ and Python", "[rl][torch][
   CATCH_CHECK(worst <= 1e-6);
   CATCH_CHECK(worst_s <= 1e-6);
 
+  // Another hidden width takes the direct path too, with the same outputs.
+  {
+    Actor narrow(32);
+    const std::string narrow_path = (dir / "narrow.pt").string();
+    save_actor_torchscript(narrow, narrow_path, "test");
+    TorchScriptPolicy pn(narrow_path);
+    CATCH_CHECK(pn.direct());
+    const auto an = pn.act(obs);
+    const torch::Tensor rn = narrow->forward(x);
+    double worst_n = 0;
+    for (int i = 0; i < 37; ++i)
+      for (int d = 0; d < kActDim; ++d) worst_n = std::max(worst_n, std::abs(an[i][d] - rn[i][d].item<double>()));
+    CATCH_CHECK(worst_n <= 1e-6);
+  }
+
   // A file with the actor's parameters but another forward() is evaluated by its forward().
   {
     torch::jit::Module m("Negated");
