@@ -5,8 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
-#include <stdexcept>
-#include <string>
 
 namespace atrs::rl::detail {
 
@@ -47,24 +45,11 @@ void layer_norm_relu(int rows, int n, const std::vector<float>& g, const std::ve
 
 }  // namespace
 
-void DirectActor::check() const {
-  auto need = [](const std::vector<float>& v, std::size_t n, const char* name) {
-    if (v.size() != n)
-      throw std::invalid_argument(std::string("actor parameter ") + name + ": " + std::to_string(v.size()) +
-                                  " values, expected " + std::to_string(n));
-  };
-  if (in <= 0 || hidden <= 0 || out <= 0) throw std::invalid_argument("actor: sizes must be positive");
-  const auto h = static_cast<std::size_t>(hidden);
-  need(w0, h * in, "encoder_0_weight");
-  need(b0, h, "encoder_0_bias");
-  need(g1, h, "encoder_1_weight");
-  need(o1, h, "encoder_1_bias");
-  need(w3, h * h, "encoder_3_weight");
-  need(b3, h, "encoder_3_bias");
-  need(g4, h, "encoder_4_weight");
-  need(o4, h, "encoder_4_bias");
-  need(wh, h * out, "heads' weights");
-  need(bh, static_cast<std::size_t>(out), "heads' biases");
+bool DirectActor::consistent() const {
+  if (in <= 0 || hidden <= 0 || out <= 0) return false;
+  const auto h = static_cast<std::size_t>(hidden), i = static_cast<std::size_t>(in), o = static_cast<std::size_t>(out);
+  return w0.size() == h * i && b0.size() == h && g1.size() == h && o1.size() == h && w3.size() == h * h &&
+         b3.size() == h && g4.size() == h && o4.size() == h && wh.size() == h * o && bh.size() == o;
 }
 
 void DirectActor::forward(int rows, const float* x, float* y, std::vector<float>& scratch) const {

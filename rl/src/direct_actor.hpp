@@ -14,8 +14,8 @@ struct DirectActor {
   int in = 0, hidden = 0, out = 0;
   // Row-major weights as stored by torch (out x in) and the biases, layer-norm gains and offsets.
   std::vector<float> w0, b0, g1, o1, w3, b3, g4, o4, wh, bh;
-  /// Throws std::invalid_argument if the sizes do not fit together.
-  void check() const;
+  /// Whether the sizes fit together.
+  bool consistent() const;
   /// y (rows x out) = forward(x (rows x in)); scratch is resized as needed.
   void forward(int rows, const float* x, float* y, std::vector<float>& scratch) const;
 };

@@ -124,11 +124,7 @@ std::optional<detail::DirectActor> direct_from(const torch::jit::Module& module)
     a.wh.insert(a.wh.end(), w.begin(), w.end());
     a.bh.insert(a.bh.end(), b.begin(), b.end());
   }
-  try {
-    a.check();
-  } catch (const std::invalid_argument&) {
-    return std::nullopt;
-  }
+  if (!a.consistent()) return std::nullopt;
   return a;
 }
 
