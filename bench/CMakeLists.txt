@@ -1,5 +1,5 @@
 add_executable(atrs_bench_solver bench_solver.cpp)
-target_link_libraries(atrs_bench_solver PRIVATE atrs_solver atrs_testsupport)
+target_link_libraries(atrs_bench_solver PRIVATE atrs_solver atrs_solver_io atrs_testsupport)
 
 add_executable(atrs_make_example_chains make_example_chains.cpp)
 target_link_libraries(atrs_make_example_chains PRIVATE atrs_solver_io atrs_testsupport)

@@ -1,14 +1,20 @@
 // Solver benchmarks: per-iteration cost vs N and threads, CADMM vs centralized Ipopt, and
 // iterations to convergence vs N. Prints markdown tables for docs/BENCHMARKS.md.
-//   atrs_bench_solver [--quick]
+//   atrs_bench_solver [--quick] [--problems SET.json ...]
+// The per-iteration cost is measured on synthetic chains (0.6 m boxes: 6 corridor faces per
+// segment) and on generated instances (default: the bundled sets under data/problems, when run
+// from the repository's root; their corridors have 6-32 faces).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
+#include <string>
 #include <thread>
 #include <vector>
 
 #include "atrs/solver/cadmm.hpp"
+#include "atrs/solver/json_io.hpp"
 #include "support/ipopt_reference.hpp"
 #include "support/synthetic.hpp"
 
@@ -36,10 +42,11 @@ Problem chain(int N, std::uint64_t seed) {
 // bare: the ADMM iteration alone (no stopping checks, no refinement); otherwise the certified
 // test runs as in a solve that never certifies (checks every 5 iterations, refinements as the
 // schedule allows).
-double us_per_segment_iteration(const Problem& pb, int threads, int iterations, int repeats, bool bare) {
+double us_per_segment_iteration(const Problem& pb, int threads, int iterations, int repeats, bool bare,
+                                const CadmmSettings& base = chain_settings()) {
   double best = 1e300;
   for (int r = 0; r < repeats; ++r) {
-    CadmmSettings st = chain_settings();
+    CadmmSettings st = base;
     st.num_threads = threads;
     if (bare) {
       st.check_interval = iterations + 1;
@@ -61,10 +68,59 @@ double us_per_segment_iteration(const Problem& pb, int threads, int iterations, 
   return best;
 }
 
+// The same columns on generated instances, with the solver's defaults (ADMM alone): the mean over
+// the first `count` instances of a set of each instance's best of `repeats`.
+void per_iteration_on_sets(const std::vector<std::string>& paths, bool quick) {
+  std::printf("\n## Per-iteration cost on generated instances (K = 10, defaults, best of %d runs per instance)\n\n",
+              quick ? 1 : 3);
+  std::printf(
+      "| set | instances | mean N | corridor faces per segment | ADMM iteration alone, us/segment-iteration, 1 thread "
+      "| 2 threads | with the certified test (never certifying), 1 thread | 2 threads |\n|---|---|---|---|---|---|---|---|\n");
+  const int count = quick ? 2 : 5, repeats = quick ? 1 : 3;
+  for (const std::string& path : paths) {
+    const std::vector<Problem> set = load_problem_set(path);
+    const int n = std::min<int>(count, static_cast<int>(set.size()));
+    double segs = 0, faces = 0, b1 = 0, b2 = 0, t1 = 0, t2 = 0;
+    for (int k = 0; k < n; ++k) {
+      const Problem& pb = set[static_cast<std::size_t>(k)];
+      const int N = pb.num_segments();
+      segs += N;
+      for (const auto& seg : pb.segments) faces += static_cast<double>(seg.corridor.A.rows()) / N;
+      const int iters = std::max(50, (quick ? 20000 : 100000) / N);
+      const CadmmSettings st;
+      b1 += us_per_segment_iteration(pb, 1, iters, repeats, true, st);
+      b2 += us_per_segment_iteration(pb, 2, iters, repeats, true, st);
+      t1 += us_per_segment_iteration(pb, 1, iters, repeats, false, st);
+      t2 += us_per_segment_iteration(pb, 2, iters, repeats, false, st);
+    }
+    if (n == 0) continue;
+    std::printf("| %s | %d | %.1f | %.1f | %.3f | %.3f | %.3f | %.3f |\n",
+                std::filesystem::path(path).stem().string().c_str(), n, segs / n, faces / n, b1 / n, b2 / n, t1 / n,
+                t2 / n);
+    std::fflush(stdout);
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  bool quick = false;
+  std::vector<std::string> sets;
+  for (int a = 1; a < argc; ++a) {
+    if (std::strcmp(argv[a], "--quick") == 0) {
+      quick = true;
+    } else if (std::strcmp(argv[a], "--problems") == 0) {
+      while (a + 1 < argc && argv[a + 1][0] != '-') sets.emplace_back(argv[++a]);
+    } else {
+      std::fprintf(stderr, "usage: atrs_bench_solver [--quick] [--problems SET.json ...]\n");
+      return 2;
+    }
+  }
+  if (sets.empty())
+    for (const char* name : {"perlin_0.2_short", "perlin_0.2_medium", "perlin_0.2_long", "forest_long", "maze_long"}) {
+      const std::string path = std::string("data/problems/") + name + ".json";
+      if (std::filesystem::exists(path)) sets.push_back(path);
+    }
   std::printf("hardware threads: %u\n\n", std::thread::hardware_concurrency());
 
   std::printf("## Per-iteration cost (K = 10, best of %d runs)\n\n", quick ? 1 : 5);
@@ -81,6 +137,8 @@ int main(int argc, char** argv) {
     std::printf("| %d | %.3f | %.3f | %.2fx | %.3f | %.3f |\n", N, b1, b2, b1 / b2, t1, t2);
     std::fflush(stdout);
   }
+  if (sets.empty()) std::printf("\n(no generated instances: run from the repository's root or pass --problems)\n");
+  else per_iteration_on_sets(sets, quick);
 
   std::printf("\n## CADMM (rho 30, 1 and 2 threads) vs centralized Ipopt (tol 1e-8), same instance\n\n");
   std::printf("| N | CADMM iters | CADMM 1 thr (ms) | CADMM 2 thr (ms) | Ipopt iters | Ipopt (ms) | Ipopt / CADMM-2 | energy diff |\n");
