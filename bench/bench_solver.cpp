@@ -3,11 +3,12 @@
 //   atrs_bench_solver [--quick] [--problems SET.json ...]
 // The per-iteration cost is measured on synthetic chains (0.6 m boxes: 6 corridor faces per
 // segment) and on generated instances (default: the bundled sets under data/problems, when run
-// from the repository's root; their corridors have 6-32 faces).
+// from the repository's root; 8-13 corridor faces per segment on average).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <exception>
 #include <filesystem>
 #include <string>
 #include <thread>
@@ -137,8 +138,16 @@ int main(int argc, char** argv) {
     std::printf("| %d | %.3f | %.3f | %.2fx | %.3f | %.3f |\n", N, b1, b2, b1 / b2, t1, t2);
     std::fflush(stdout);
   }
-  if (sets.empty()) std::printf("\n(no generated instances: run from the repository's root or pass --problems)\n");
-  else per_iteration_on_sets(sets, quick);
+  if (sets.empty()) {
+    std::printf("\n(no generated instances: run from the repository's root or pass --problems)\n");
+  } else {
+    try {
+      per_iteration_on_sets(sets, quick);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "atrs_bench_solver: %s\n", e.what());
+      return 1;
+    }
+  }
 
   std::printf("\n## CADMM (rho 30, 1 and 2 threads) vs centralized Ipopt (tol 1e-8), same instance\n\n");
   std::printf("| N | CADMM iters | CADMM 1 thr (ms) | CADMM 2 thr (ms) | Ipopt iters | Ipopt (ms) | Ipopt / CADMM-2 | energy diff |\n");
