@@ -44,7 +44,7 @@ Problem chain(int N, std::uint64_t seed) {
 // test runs as in a solve that never certifies (checks every 5 iterations, refinements as the
 // schedule allows).
 double us_per_segment_iteration(const Problem& pb, int threads, int iterations, int repeats, bool bare,
-                                const CadmmSettings& base = chain_settings()) {
+                                const CadmmSettings& base) {
   double best = 1e300;
   for (int r = 0; r < repeats; ++r) {
     CadmmSettings st = base;
@@ -69,6 +69,18 @@ double us_per_segment_iteration(const Problem& pb, int threads, int iterations, 
   return best;
 }
 
+// The four columns of a per-iteration row: alone and with the test, on 1 and 2 threads.
+struct IterationCosts {
+  double bare1 = 0, bare2 = 0, test1 = 0, test2 = 0;
+};
+IterationCosts iteration_costs(const Problem& pb, int iterations, int repeats,
+                               const CadmmSettings& base = chain_settings()) {
+  return {us_per_segment_iteration(pb, 1, iterations, repeats, true, base),
+          us_per_segment_iteration(pb, 2, iterations, repeats, true, base),
+          us_per_segment_iteration(pb, 1, iterations, repeats, false, base),
+          us_per_segment_iteration(pb, 2, iterations, repeats, false, base)};
+}
+
 // The same columns on generated instances, with the solver's defaults (ADMM alone): the mean over
 // the first `count` instances of a set of each instance's best of `repeats`.
 void per_iteration_on_sets(const std::vector<std::string>& paths, bool quick) {
@@ -88,11 +100,11 @@ void per_iteration_on_sets(const std::vector<std::string>& paths, bool quick) {
       segs += N;
       for (const auto& seg : pb.segments) faces += static_cast<double>(seg.corridor.A.rows()) / N;
       const int iters = std::max(50, (quick ? 20000 : 100000) / N);
-      const CadmmSettings st;
-      b1 += us_per_segment_iteration(pb, 1, iters, repeats, true, st);
-      b2 += us_per_segment_iteration(pb, 2, iters, repeats, true, st);
-      t1 += us_per_segment_iteration(pb, 1, iters, repeats, false, st);
-      t2 += us_per_segment_iteration(pb, 2, iters, repeats, false, st);
+      const IterationCosts c = iteration_costs(pb, iters, repeats, CadmmSettings{});
+      b1 += c.bare1;
+      b2 += c.bare2;
+      t1 += c.test1;
+      t2 += c.test2;
     }
     if (n == 0) continue;
     std::printf("| %s | %d | %.1f | %.1f | %.3f | %.3f | %.3f | %.3f |\n",
@@ -131,11 +143,9 @@ int main(int argc, char** argv) {
   for (int N : {10, 50, 200, 1000}) {
     const Problem pb = chain(N, 7);
     const int iters = std::max(50, (quick ? 20000 : 100000) / N);
-    const double b1 = us_per_segment_iteration(pb, 1, iters, quick ? 1 : 5, true);
-    const double b2 = us_per_segment_iteration(pb, 2, iters, quick ? 1 : 5, true);
-    const double t1 = us_per_segment_iteration(pb, 1, iters, quick ? 1 : 5, false);
-    const double t2 = us_per_segment_iteration(pb, 2, iters, quick ? 1 : 5, false);
-    std::printf("| %d | %.3f | %.3f | %.2fx | %.3f | %.3f |\n", N, b1, b2, b1 / b2, t1, t2);
+    const IterationCosts c = iteration_costs(pb, iters, quick ? 1 : 5);
+    std::printf("| %d | %.3f | %.3f | %.2fx | %.3f | %.3f |\n", N, c.bare1, c.bare2, c.bare1 / c.bare2, c.test1,
+                c.test2);
     std::fflush(stdout);
   }
   if (sets.empty()) {
