@@ -280,6 +280,46 @@ TEST_CASE("the dual refinement certifies a medium chain the ADMM's own multiplie
   CHECK(rep.within(CadmmSettings{}.feasibility));
 }
 
+TEST_CASE("an exact bound ends the refinements until a split, and the stop waits only for the ADMM", "[cadmm][stopping][split][references]") {
+  // Once a refinement's cuts close and its interior point meets the tolerance, its bound is the
+  // sampled problem's optimum (the reference's, within 1e-5): no later refinement can raise it,
+  // so none runs until the structure changes. ADMM alone, so that the stop waits for the iterate
+  // after the first refinement. perlin_0.2_medium #2 (N = 37), whose ADMM multipliers alone
+  // certify nothing (the test above).
+  const auto [problems, refs] = load_referenced("perlin_0.2_medium");
+  const Problem& pb = problems[2];
+  const double optimum = refs.at("entries")[2].at("reference");
+  CadmmSettings st = CadmmSettings::admm_only();
+  st.max_iterations = 20000;
+  CadmmSolver s(st);
+  s.setup(pb);
+  while (s.info().refinements == 0 && s.info().status == SolverStatus::unsolved) s.step(st.check_interval);
+  REQUIRE(s.info().refinements == 1);
+  REQUIRE(s.info().status == SolverStatus::unsolved);
+  const int first = s.info().iterations;
+  const double bound = s.info().lower_bound;
+  CAPTURE(first, bound, optimum);
+  CHECK(bound >= optimum * (1 - 1e-6));  // the bound is already exact
+  CHECK(bound <= optimum * (1 + 1e-6));
+  const CadmmResult r = s.solve();
+  CAPTURE(r.info.iterations, r.info.refinements, r.info.energy);
+  REQUIRE(r.success);
+  // The run went on for several refinement intervals, and none of them refined again.
+  CHECK(r.info.iterations - first > 4 * st.stop.refine_interval);
+  CHECK(r.info.refinements == 1);
+  CHECK(r.info.lower_bound == bound);
+  CHECK(r.info.relative_gap <= st.stop.gap_rel);
+  // A split poses a new problem: the refinements resume on it.
+  CadmmSolver t(st);
+  t.setup(pb);
+  while (t.info().refinements == 0 && t.info().status == SolverStatus::unsolved) t.step(st.check_interval);
+  t.split({5, 0.5, 0.5, 0.1});
+  const CadmmResult after = t.solve();
+  CAPTURE(after.info.iterations, after.info.refinements);
+  REQUIRE(after.success);
+  CHECK(after.info.refinements >= 2);
+}
+
 TEST_CASE("a split after refinements keeps the certificate exact and closing", "[cadmm][stopping][split][ipopt]") {
   // The refinement's working rows of the segments a split leaves alone are kept (renumbered past
   // the split); the split segment's are dropped. At the first, a middle and the last segment

@@ -221,9 +221,9 @@ namespace {
 // Primal-dual interior point (Mehrotra) on the knot QP of the rows and cones in dc; z (interior
 // knots) starts from `z` and returns the solution, the multipliers from dc.lambda / dc.cone_z
 // (in the cones on return). Stops when the complementarity gap and the dual residual are below
-// `tolerance` of the energy scale and the primal residual below `tolerance`, or after
-// max_iterations.
-void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iterations, double tolerance, double energy_scale,
+// `tolerance` of the energy scale and the primal residual below `tolerance` (returns true), or
+// after max_iterations or a failed factorization or scaling (returns false).
+bool solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iterations, double tolerance, double energy_scale,
                    bool resume = false) {
   const int m = static_cast<int>(dc.rows.size());
   const int nc = static_cast<int>(dc.cones.size());
@@ -298,6 +298,7 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
   Eigen::VectorXd rp(m), ds(m), dl(m), dsa(m), dla(m), rc(m);
   BlockTridiagonal Nm(n);
   std::vector<Mat33> M(ng);
+  bool converged = false;
   for (int it = 0; it < max_iterations; ++it) {
     // Residuals: r_d = P (x - x0) + A' lambda + U' y, r_p = A x + s - beta (rows) and
     // G x + s - h (cones).
@@ -319,8 +320,10 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
     const double mu = degree ? gap / degree : 0.0;
     double dinf = 0;
     for (int j = 1; j < n; ++j) dinf = std::max(dinf, rd[j].lpNorm<Eigen::Infinity>());
-    if (degree == 0 || (gap <= tolerance * energy_scale && pinf <= tolerance && dinf <= tolerance * std::max(1.0, energy_scale)))
+    if (degree == 0 || (gap <= tolerance * energy_scale && pinf <= tolerance && dinf <= tolerance * std::max(1.0, energy_scale))) {
+      converged = true;
       break;
+    }
     // Newton matrix P + A' diag(lambda / s) A + U' W^-2_uu U, by groups (RowGroup).
     bool scaled = true;
     for (int c = 0; c < nc && scaled; ++c) scaled = scal[c].compute(cs[c], cz[c]);
@@ -405,6 +408,7 @@ void solve_knot_qp(DualCache& dc, int n, std::vector<Mat33>& z, int max_iteratio
   dc.cone_s = cs;
   dc.cone_z = cz;
   for (int j = 1; j < n; ++j) vec(z[j]) = x[j];
+  return converged;
 }
 
 }  // namespace
@@ -577,9 +581,14 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
   // Each round can only raise the bound.
   std::vector<Mat33> knots = rebuilt.knots;
   // A round that is not the last only needs the QP's solution, to find the violated rows: it
-  // stops at `loose`, and the closing round's iterate is continued to `tol`.
+  // stops at `loose`. Once that violates nothing, it is continued to `tol`, relative to its own
+  // energy (the working set's optimum; the rebuilt trajectory's energy, the rounds' scale, can be
+  // tens of times larger at an early refinement), and checked again: a loose interior iterate can
+  // satisfy rows that the working set's optimum violates, and only a set whose optimum violates
+  // nothing is closed (its bound the sampled problem's optimum, so none later can raise it).
   const double tol = st.stop.polish ? std::min(st.stop.refine_tolerance, kPolishTolerance) : st.stop.refine_tolerance;
   const double loose = st.stop.polish ? tol : std::max(tol, kRoundTolerance);
+  const double scale = std::abs(rebuilt.energy);
   for (int round = 0; round < st.stop.refine_rounds; ++round) {
     const std::size_t size = dc.rows.size() + dc.cones.size();
     if (static_cast<int>(size) > st.stop.refine_max_rows) {
@@ -587,13 +596,21 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
       return false;
     }
     const bool last = round + 1 == st.stop.refine_rounds;
-    solve_knot_qp(dc, n, knots, st.stop.refine_iterations, last ? tol : loose, std::abs(rebuilt.energy));
+    bool converged = solve_knot_qp(dc, n, knots, st.stop.refine_iterations, last ? tol : loose, scale);
     collect(knots, false);
-    if (dc.rows.size() + dc.cones.size() == size) {  // nothing violated: the QP's solution is feasible
-      if (!last && loose > tol) solve_knot_qp(dc, n, knots, st.stop.refine_iterations, tol, std::abs(rebuilt.energy), true);
-      refine_closed = true;
-      break;
+    if (dc.rows.size() + dc.cones.size() != size) continue;  // rows violated: the next round adds them
+    Candidate qp;
+    qp.knots = knots;
+    evaluate_candidate(qp);
+    const double optimum = std::isfinite(qp.energy) ? std::min(scale, std::abs(qp.energy)) : scale;
+    if (loose > tol || optimum < scale) {
+      converged = solve_knot_qp(dc, n, knots, st.stop.refine_iterations, tol, optimum, true);
+      collect(knots, false);
+      if (dc.rows.size() + dc.cones.size() != size) continue;
     }
+    refine_closed = true;
+    refine_exact = converged;
+    break;
   }
   // Outputs: multipliers in the solver's layout, and the Lagrangian minimizer's knots.
   lam.corridor.resize(n);

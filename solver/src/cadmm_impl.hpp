@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <stdexcept>
 #include <vector>
@@ -456,6 +457,7 @@ struct CadmmSolver::Impl {
   int refine_at = 0;              // iteration of the next dual refinement (at a check)
   int refine_wait = 0;            // its current interval: stop.refine_interval, doubled when the cuts close
   bool refine_closed = false;     // set by refine_multipliers: its QP solution violated no row
+  bool refine_exact = false;      // ... and its interior point met the tolerance: the bound is final
   void reset_refinement(bool keep_cache = false) {
     best_bound = -INFINITY;
     if (!keep_cache) dual_cache.reset();

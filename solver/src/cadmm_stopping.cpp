@@ -143,7 +143,7 @@ void CadmmSolver::Impl::check_convergence() {
     const Clock::time_point t_refine = Clock::now();
     Candidate cand;
     Multipliers lam;
-    refine_closed = false;
+    refine_closed = refine_exact = false;
     if (refine_multipliers(best, cand, lam)) {
       const double lr = lagrangian_bound(lam);
       if (std::isfinite(lr)) best_bound = std::max(best_bound, lr);
@@ -155,10 +155,17 @@ void CadmmSolver::Impl::check_convergence() {
         }
       }
     }
-    // A closed working set gives (nearly) the best bound there is: refine less often after it.
-    if (refine_closed)
-      refine_wait = static_cast<int>(std::min(1e6, std::ceil(refine_wait * st.stop.refine_backoff)));
-    refine_at = info.iterations + refine_wait;
+    // A closed working set whose QP met the tolerance gives the sampled problem's optimum: no
+    // later refinement can raise the bound (nor, with polishing, change the QP's solution) until
+    // the structure changes, so none runs before the next setup or split. Closed but short of
+    // the tolerance (the interior point's iteration cap): refine less often.
+    if (refine_closed && refine_exact) {
+      refine_at = std::numeric_limits<int>::max();
+    } else {
+      if (refine_closed)
+        refine_wait = static_cast<int>(std::min(1e6, std::ceil(refine_wait * st.stop.refine_backoff)));
+      refine_at = info.iterations + refine_wait;
+    }
     info.refine_time += seconds_since(t_refine);
   }
   const double bound = best_bound;

@@ -51,9 +51,11 @@
 // balls second-order cones (Nesterov-Todd scaling). Any dual-feasible lambda gives a valid bound,
 // and the best one since the last setup or split is kept (the working rows of the segments a split
 // leaves alone are kept too: they depend only on those segments). Once a refinement's cutting
-// planes close (its QP solution violates no row or ball), its bound is the sampled problem's
-// optimum up to the interior point's tolerance, and the interval to the next one grows by
-// stop.refine_backoff. The QP's solution is the optimum of the
+// planes close (its QP solution violates no row or ball) and its interior point meets
+// stop.refine_tolerance, its bound is the sampled problem's optimum up to that tolerance: no
+// later refinement could raise it, so none runs until the next setup or split (closed but
+// stopped by the interior point's iteration cap: the interval grows by stop.refine_backoff).
+// The QP's solution is the optimum of the
 // working-set problem and a second candidate trajectory (stop.polish, on by default, like OSQP's
 // polishing): the test and the returned trajectory use whichever candidate is densely feasible
 // and lower. The ADMM's part is then to identify the active rows, which it does in tens of
@@ -100,7 +102,8 @@ struct StoppingCriteria {
   double refine_violation = 10.0;     ///< > 0
   double refine_near_corridor = 0.05; ///< m, >= 0
   double refine_near_limit = 0.02;    ///< -, >= 0
-  double refine_backoff = 2.0;        ///< the interval is multiplied by this after a refinement whose cuts close, >= 1
+  double refine_backoff = 2.0;        ///< the interval is multiplied by this after a refinement whose cuts close short of
+                                      ///< refine_tolerance (one that meets it ends the refinements until setup or a split), >= 1
   int refine_iterations = 100;        ///< interior-point iterations per cutting-plane round (at most; it stops
                                       ///< on convergence, typically 10-30), >= 1
   /// Interior-point convergence, relative to the rebuilt energy (complementarity, dual residual)
