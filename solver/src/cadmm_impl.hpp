@@ -455,7 +455,7 @@ struct CadmmSolver::Impl {
   double dual_balance = 0;  // worst per-segment ||d_i|| / s_d of the last residual scan
   double best_bound = -INFINITY;  // best Lagrangian bound since setup or the last split (internal units)
   int refine_at = 0;              // iteration of the next dual refinement (at a check)
-  int refine_wait = 0;            // its current interval: stop.refine_interval, doubled when the cuts close
+  int refine_wait = 0;            // its current interval: stop.refine_interval, x refine_backoff when the cuts close inexactly
   bool refine_closed = false;     // set by refine_multipliers: its QP solution violated no row
   bool refine_exact = false;      // ... and its interior point met the tolerance: the bound is final
   void reset_refinement(bool keep_cache = false) {
