@@ -282,7 +282,7 @@ TEST_CASE("the dual refinement certifies a medium chain the ADMM's own multiplie
 
 TEST_CASE("an exact bound ends the refinements until a split, and the stop waits only for the ADMM", "[cadmm][stopping][split][references]") {
   // Once a refinement's cuts close and its interior point meets the tolerance, its bound is the
-  // sampled problem's optimum (the reference's, within 1e-5): no later refinement can raise it,
+  // sampled problem's optimum (the reference's, within 1e-6): no later refinement can raise it,
   // so none runs until the structure changes. ADMM alone, so that the stop waits for the iterate
   // after the first refinement. perlin_0.2_medium #2 (N = 37), whose ADMM multipliers alone
   // certify nothing (the test above).

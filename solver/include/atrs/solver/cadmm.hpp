@@ -106,9 +106,10 @@ struct StoppingCriteria {
                                       ///< refine_tolerance (one that meets it ends the refinements until setup or a split), >= 1
   int refine_iterations = 100;        ///< interior-point iterations per cutting-plane round (at most; it stops
                                       ///< on convergence, typically 10-30), >= 1
-  /// Interior-point convergence, relative to the rebuilt energy (complementarity, dual residual)
-  /// and absolute in normalized units (primal residual). The bound is then within about this
-  /// fraction of the working set's best, far inside gap_rel. With polish the QP's solution is a
+  /// Interior-point convergence of the closing solve, relative to the working set's optimum
+  /// (complementarity, dual residual; the earlier cutting-plane rounds stop at 1e-3 of the
+  /// rebuilt energy) and absolute in normalized units (primal residual). The bound is then within
+  /// about this fraction of the working set's best, far inside gap_rel. With polish the QP's solution is a
   /// candidate trajectory and min(refine_tolerance, 1e-9) applies. (0, 1e-2]
   double refine_tolerance = 1e-6;
   int refine_rounds = 8;              ///< cutting-plane rounds (rows and balls violated by the QP's solution added), >= 1
