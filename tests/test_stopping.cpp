@@ -58,6 +58,11 @@ ReferencedSet load_referenced(const std::string& set) {
   return r;
 }
 
+/// Steps `s` by `interval` until its first dual refinement has run (or it has stopped).
+void step_to_first_refinement(CadmmSolver& s, int interval) {
+  while (s.info().refinements == 0 && s.info().status == SolverStatus::unsolved) s.step(interval);
+}
+
 /// An 8-segment synthetic chain at mean speed `speed` (m/s, v_max = 3).
 Problem eight_segment_chain(std::uint64_t seed, double speed) {
   ChainOptions opt;
@@ -130,7 +135,7 @@ TEST_CASE("at the speed limit one refinement's bound closes on Ipopt's optimum",
   REQUIRE(ref.ok);
   CadmmSolver s(st);
   s.setup(pb);
-  while (s.info().refinements == 0 && s.info().status == SolverStatus::unsolved) s.step(st.check_interval);
+  step_to_first_refinement(s, st.check_interval);
   CAPTURE(s.info().iterations, s.info().lower_bound, s.info().energy, ref.energy);
   REQUIRE(s.info().refinements == 1);
   CHECK(s.info().lower_bound <= ref.energy * (1 + 1e-6));  // weak duality, up to Ipopt's own tolerance
@@ -293,7 +298,7 @@ TEST_CASE("an exact bound ends the refinements until a split, and the stop waits
   st.max_iterations = 20000;
   CadmmSolver s(st);
   s.setup(pb);
-  while (s.info().refinements == 0 && s.info().status == SolverStatus::unsolved) s.step(st.check_interval);
+  step_to_first_refinement(s, st.check_interval);
   REQUIRE(s.info().refinements == 1);
   REQUIRE(s.info().status == SolverStatus::unsolved);
   const int first = s.info().iterations;
@@ -301,6 +306,7 @@ TEST_CASE("an exact bound ends the refinements until a split, and the stop waits
   CAPTURE(first, bound, optimum);
   CHECK(bound >= optimum * (1 - 1e-6));  // the bound is already exact
   CHECK(bound <= optimum * (1 + 1e-6));
+  CadmmSolver t = s;  // the same state, to be split below
   const CadmmResult r = s.solve();
   CAPTURE(r.info.iterations, r.info.refinements, r.info.energy);
   REQUIRE(r.success);
@@ -310,9 +316,6 @@ TEST_CASE("an exact bound ends the refinements until a split, and the stop waits
   CHECK(r.info.lower_bound == bound);
   CHECK(r.info.relative_gap <= st.stop.gap_rel);
   // A split poses a new problem: the refinements resume on it.
-  CadmmSolver t(st);
-  t.setup(pb);
-  while (t.info().refinements == 0 && t.info().status == SolverStatus::unsolved) t.step(st.check_interval);
   t.split({5, 0.5, 0.5, 0.1});
   const CadmmResult after = t.solve();
   CAPTURE(after.info.iterations, after.info.refinements);
@@ -335,7 +338,7 @@ TEST_CASE("a split after refinements keeps the certificate exact and closing", "
   st.max_iterations = 20000;
   CadmmSolver s(st);
   s.setup(pb);
-  while (s.info().refinements == 0 && s.info().status == SolverStatus::unsolved) s.step(st.check_interval);
+  step_to_first_refinement(s, st.check_interval);
   const int before = s.info().refinements;
   REQUIRE(before > 0);
   s.split({where, 0.5, 0.5, 0.1});  // a solved chain becomes unsolved: a new problem
