@@ -291,7 +291,7 @@ Command register_evaluate(CLI::App& app) {
         record = [&](const rl::ResplitEnv& env_now) {
           char row[200];
           std::snprintf(row, sizeof row, "%s,%d,%.6e,%.6e,%d\n", m.c_str(), env_now.iterations(),
-                        std::pow(10.0, env_now.observations().front()[6]), env_now.solver().info().primal_residual,
+                        std::pow(10.0, env_now.observations().front()[rl::kObsLogMaxEps]), env_now.solver().info().primal_residual,
                         env_now.num_segments());
           trace += row;
         };

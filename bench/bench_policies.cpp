@@ -32,7 +32,7 @@ class StagnationRule final : public Policy {
     int w = 0;
     for (int i = 1; i < static_cast<int>(obs.size()); ++i)
       if (obs[i][key_] > obs[w][key_]) w = i;
-    if (obs[w][3] > slope_ && obs[w][0] > min_log_eps_) {
+    if (obs[w][rl::kObsEpsSlope] > slope_ && obs[w][rl::kObsLogEps] > min_log_eps_) {
       a[w] = Action{1.0f, 0.0f, 0.0f, static_cast<float>(eta_ / 0.3)};
       ++splits_;
     }

@@ -130,7 +130,7 @@ int run_landscape(const std::vector<Problem>& set, int count, int at) {
     for (int seg = 0; seg < n; ++seg)
       for (double a3 : {-1.0, 0.5, 1.0}) {
         rl::ResplitEnv c(e);
-        std::vector<rl::Action> act(static_cast<std::size_t>(n), rl::Action{-1, 0, 0, -1});
+        std::vector<rl::Action> act(static_cast<std::size_t>(n), rl::kNoSplitAction);
         act[static_cast<std::size_t>(seg)] = rl::Action{1.0f, 0.0f, 0.0f, static_cast<float>(a3)};
         if (!c.elected(act)) continue;
         c.step(act);
@@ -255,7 +255,7 @@ int run_greedy(const std::vector<Problem>& set, int count, int max_splits) {
     for (int k = 0; k < max_splits; ++k) {
       if (!e.done()) {
         const int n = e.num_segments();
-        std::vector<rl::Action> none(static_cast<std::size_t>(n), rl::Action{-1, 0, 0, -1}), best_act;
+        std::vector<rl::Action> none(static_cast<std::size_t>(n), rl::kNoSplitAction), best_act;
         int best = current;
         for (int seg = 0; seg < n; ++seg)
           for (float a3 : {-1.0f, 0.5f, 1.0f}) {

@@ -86,6 +86,9 @@ py::dict metrics_dict(const std::vector<SegmentMetrics>& ms) {
   d["corridor_multiplier"] = col(&SegmentMetrics::corridor_multiplier);
   d["velocity_multiplier"] = col(&SegmentMetrics::velocity_multiplier);
   d["acceleration_multiplier"] = col(&SegmentMetrics::acceleration_multiplier);
+  d["peak_speed_ratio"] = col(&SegmentMetrics::peak_speed_ratio);
+  d["peak_acceleration_ratio"] = col(&SegmentMetrics::peak_acceleration_ratio);
+  d["mean_speed_ratio"] = col(&SegmentMetrics::mean_speed_ratio);
   return d;
 }
 
@@ -209,7 +212,7 @@ PYBIND11_MODULE(atrs, m) {
       .def("trajectory", &CadmmSolver::trajectory)
       .def("result", [](const CadmmSolver& s) { return result_dict(s.result()); });
 
-  // The re-splitting MDP: observations (N, 11), actions (N, 4) = [gate, ratio, bias, inflation].
+  // The re-splitting MDP: observations (N, 16), actions (N, 4) = [gate, ratio, bias, inflation].
   py::class_<rl::ResplitEnv>(m, "ResplitEnv", "The re-splitting MDP around the solver (one episode)")
       .def(py::init([](const Problem& pb, int k_base, const std::optional<std::string>& settings) {
              rl::EnvSettings st;

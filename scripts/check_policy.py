@@ -3,8 +3,8 @@
 
   scripts/check_policy.py POLICY.pt [--obs OBS.txt] [--out ACT.txt]
 
-Prints the layout record stored with the policy. With --obs (whitespace-separated rows of 11
-features) writes one row of 4 actions per observation to --out (or stdout); without it, runs one
+Prints the layout record stored with the policy. With --obs (whitespace-separated rows of
+obs_dim features: 16, or 11 for a policy over the paper's observation) writes one row of 4 actions per observation to --out (or stdout); without it, runs one
 zero observation. Exit status 1 if the file lacks the layout record or has another layout.
 """
 import argparse
@@ -27,7 +27,7 @@ def main():
         print(f"{args.policy}: no atrs_policy.json layout record", file=sys.stderr)
         return 1
     meta = json.loads(raw)
-    if meta.get("format") != "atrs-policy/1" or meta.get("obs_dim") != 11 or meta.get("act_dim") != 4:
+    if meta.get("format") != "atrs-policy/1" or meta.get("obs_dim") not in (11, 16) or meta.get("act_dim") != 4:
         print(f"{args.policy}: unexpected layout {meta}", file=sys.stderr)
         return 1
     print(json.dumps({k: meta[k] for k in ("format", "obs_dim", "act_dim", "hidden")}), file=sys.stderr)

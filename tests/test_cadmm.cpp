@@ -237,6 +237,39 @@ TEST_CASE("constraint multipliers in the metrics vanish where nothing binds (com
   }
 }
 
+TEST_CASE("peak and mean speed ratios in the metrics are the iterate's at its samples", "[cadmm][api]") {
+  const int iterations = GENERATE(0, 7, 60);
+  ChainOptions opt;
+  opt.segments = 5;
+  const Problem pb = make_chain(opt);
+  CadmmSettings st = CadmmSettings::admm_only();
+  CadmmSolver solver(st);
+  solver.setup(pb);
+  solver.step(iterations);
+  CAPTURE(iterations);
+  // Oracle: the iterate's polynomials evaluated at the K sample times t_k = k T_i / (K - 1).
+  const Trajectory t = solver.iterate_trajectory();
+  const int K = st.samples_per_segment;
+  for (int i = 0; i < pb.num_segments(); ++i) {
+    const double T = t.pieces()[i].duration;
+    double v = 0, a = 0;
+    for (int k = 0; k < K; ++k) {
+      const double tk = T * k / (K - 1);
+      v = std::max(v, t.evaluate_piece(i, tk, 1).norm());
+      a = std::max(a, t.evaluate_piece(i, tk, 2).norm());
+    }
+    // The mean speed is the consensus knots': the trajectory rebuilt from them has them as ends.
+    const Trajectory knots = solver.trajectory();
+    const double T_knots = knots.pieces()[i].duration;
+    const double length = (knots.evaluate_piece(i, T_knots, 0) - knots.evaluate_piece(i, 0.0, 0)).norm();
+    const SegmentMetrics& m = solver.segment_metrics()[i];
+    CAPTURE(i, v, a, length);
+    CHECK(m.peak_speed_ratio == Approx(v / pb.limits.v_max).epsilon(1e-9));
+    CHECK(m.peak_acceleration_ratio == Approx(a / pb.limits.a_max).epsilon(1e-9));
+    CHECK(m.mean_speed_ratio == Approx(length / T_knots / pb.limits.v_max).epsilon(1e-9));
+  }
+}
+
 TEST_CASE("invalid problems are rejected with the bad field named", "[cadmm][errors]") {
   ChainOptions opt;
   opt.segments = 4;

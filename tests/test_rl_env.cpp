@@ -52,6 +52,25 @@ TEST_CASE("observation features computed by hand", "[rl]") {
     CHECK(o[9] == Approx(std::log10(0.5 * (1e-2 + 1e-4))));
     CHECK(o[10] == Approx(0.5f));                    // N / N_max
   }
+  // The extended entries: peak ratios clipped to [0, 4] (a NaN reads as 4), and their chain maxima.
+  m[0].mean_speed_ratio = 0.93;  // durations 2 and 0.5 s: chain mean speed (0.93 * 2 + 0.3 * 0.5) / 2.5
+  m[0].peak_speed_ratio = 1.02;
+  m[1].mean_speed_ratio = 0.3;
+  m[1].peak_speed_ratio = std::nan("");
+  const auto ext = build_observations(m, 4, 10, ObservationSet::extended);
+  CHECK(ext[0][kObsMeanSpeedRatio] == Approx(0.93f));
+  CHECK(ext[0][kObsPeakSpeedRatio] == Approx(1.02f));
+  CHECK(ext[1][kObsMeanSpeedRatio] == Approx(0.3f));
+  CHECK(ext[1][kObsPeakSpeedRatio] == 4.0f);
+  for (const auto& o : ext) {
+    CHECK(o[kObsMaxMeanSpeedRatio] == Approx(0.93f));
+    CHECK(o[kObsMaxPeakSpeedRatio] == 4.0f);
+    CHECK(o[kObsChainSpeedRatio] == Approx((0.93 * 2.0 + 0.3 * 0.5) / 2.5));
+  }
+  // The paper's observation: the same first 11 entries, the extended ones 0.
+  const auto paper = build_observations(m, 4, 10, ObservationSet::paper);
+  for (std::size_t i = 0; i < 2; ++i)
+    for (int d = 0; d < kObsDim; ++d) CHECK(paper[i][d] == (d < kPaperObsDim ? ext[i][d] : 0.0f));
 }
 
 TEST_CASE("action mappings and clipping", "[rl]") {
@@ -272,8 +291,14 @@ TEST_CASE("the rule policy elects the largest key entry, inflates fully, and sto
   a = RulePolicy(longest).act(obs);
   CHECK(elect(a, 0.3) == std::optional<int>(0));
   CHECK(a[2][0] == Approx(0.4f));  // 0.3 s shorter: 1 - 2 * 0.3
+  // Gated by the chain's mean speed: no split below min_speed_ratio, the same split at or above it.
+  longest.min_speed_ratio = 0.8;
+  for (auto& o : obs) o[kObsChainSpeedRatio] = 0.79f;
+  CHECK_FALSE(elect(RulePolicy(longest).act(obs), 0.3).has_value());
+  for (auto& o : obs) o[kObsChainSpeedRatio] = 0.8f;
+  CHECK(elect(RulePolicy(longest).act(obs), 0.3) == std::optional<int>(0));
   RuleSettings bad;
-  for (int key : {-1, 3, 5}) {  // 3 is the residual history's slope, not a size
+  for (int key : {-1, 3, 5, 13, 16}) {  // 3 is the residual history's slope, 13 a chain maximum
     bad.key = key;
     CHECK_THROWS_WITH(RulePolicy(bad), Catch::Contains("rule.key"));
   }
@@ -306,26 +331,37 @@ TEST_CASE("training configuration: defaults file, round trip, bad fields named",
   CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"decision_interval": 0}})"), Catch::Contains("env.decision_interval"));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"demo": {"rule": {"key": 7}}})"), Catch::Contains("train.demo.rule.key"));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"td3": {"bc_alpha": -1}})"), Catch::Contains("train.td3.bc_alpha"));
-  // The config of the shipped policy (scripts/train_policy.sh): the defaults with rule
-  // demonstrations as a warm start, then TD3 with counterfactual credit (actor steps from the start).
-  const TrainSettings demo = load_train_settings(ATRS_SOURCE_DIR "/configs/train_policy.json");
-  CHECK(demo.demo.enabled);
-  CHECK(demo.demo.rule.key == 2);
-  CHECK(demo.demo.bc_steps > 0);
-  CHECK(demo.credit.counterfactual);
-  CHECK(demo.td3.warmup_transitions <= demo.td3.buffer_size);
-  CHECK(demo.td3.actor_start_updates == 0);
-  CHECK(demo.episodes == 10000);
+  // The at-limit policy's config (REGIME=limit scripts/train_policy.sh): the defaults with rule
+  // demonstrations as a warm start, then TD3 with counterfactual credit (actor steps from the
+  // start), on the paper's observation and the tight solver preset without polishing, the fixed
+  // structure's best settings at those durations.
+  const TrainSettings limit = load_train_settings(ATRS_SOURCE_DIR "/configs/train_policy_limit.json");
+  CHECK(limit.demo.enabled);
+  CHECK(limit.demo.rule.key == 2);
+  CHECK(limit.demo.bc_steps > 0);
+  CHECK(limit.credit.counterfactual);
+  CHECK(limit.td3.warmup_transitions <= limit.td3.buffer_size);
+  CHECK(limit.td3.actor_start_updates == 0);
+  CHECK(limit.episodes == 10000);
   TrainSettings expect;
   expect.demo.enabled = true;
-  expect.td3.warmup_transitions = demo.td3.warmup_transitions;
-  CHECK(train_settings_to_json(demo) == train_settings_to_json(expect));  // nothing else differs
-  CHECK(demo.td3.actor_lr == file.td3.actor_lr);
-  // The at-limit policy's config (REGIME=limit scripts/train_policy.sh): the same, on the tight
-  // solver preset without polishing, the fixed structure's best settings at those durations.
-  const TrainSettings limit = load_train_settings(ATRS_SOURCE_DIR "/configs/train_policy_limit.json");
+  expect.td3.warmup_transitions = limit.td3.warmup_transitions;
   expect.env.solver = CadmmSettings::tight_durations();
   expect.env.solver.stop.polish = false;
-  CHECK(train_settings_to_json(limit) == train_settings_to_json(expect));
-  CHECK(limit.env.solver.adaptive_rho_mu != demo.env.solver.adaptive_rho_mu);
+  expect.env.observation = ObservationSet::paper;
+  CHECK(train_settings_to_json(limit) == train_settings_to_json(expect));  // nothing else differs
+  CHECK(limit.td3.actor_lr == file.td3.actor_lr);
+  CHECK(limit.env.solver.adaptive_rho_mu != file.env.solver.adaptive_rho_mu);
+  // The shipped policy's config (scripts/train_policy.sh): the same on the extended observation,
+  // with the teacher inflating the longest segment once where the chain runs at >= 0.8 v_max.
+  const TrainSettings mixed = load_train_settings(ATRS_SOURCE_DIR "/configs/train_policy.json");
+  expect.env.observation = ObservationSet::extended;
+  expect.demo.rule.key = kObsDuration;
+  expect.demo.rule.max_fill = 0.672;
+  expect.demo.rule.min_speed_ratio = 0.8;
+  CHECK(train_settings_to_json(mixed) == train_settings_to_json(expect));
+  CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"observation": "full"}})"), Catch::Contains("train.env.observation"));
+  CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"observation": 3}})"), Catch::Contains("train.env.observation"));
+  CHECK_THROWS_WITH(train_settings_from_json(R"({"demo": {"rule": {"min_speed_ratio": -1}}})"),
+                    Catch::Contains("train.demo.rule.min_speed_ratio"));
 }

@@ -272,6 +272,36 @@ CATCH_TEST_CASE("TorchScript export round trip in C++ and Python", "[rl][torch][
     CATCH_CHECK(worst_n <= 1e-6);
   }
 
+  // An actor over the paper's observation: its file reads the first 11 entries (obs_dim 11), both
+  // evaluations agree with the actor on those columns, and the extended entries change nothing.
+  {
+    Actor paper(64, kPaperObsDim);
+    const std::string paper_path = (dir / "paper.pt").string();
+    save_actor_torchscript(paper, paper_path, "test");
+    TorchScriptPolicy pp(paper_path), ps(paper_path, PolicyEvaluation::torchscript);
+    CATCH_CHECK(pp.metadata().find("\"obs_dim\": 11") != std::string::npos);
+    CATCH_CHECK(pp.direct());
+    std::vector<Observation> changed = obs;
+    for (auto& o : changed)
+      for (int d = kPaperObsDim; d < kObsDim; ++d) o[static_cast<std::size_t>(d)] = 3.5f;
+    const auto ap = pp.act(obs), apc = pp.act(changed), aps = ps.act(changed);
+    const torch::Tensor rp = paper->forward(x.narrow(1, 0, kPaperObsDim));
+    double worst_p = 0;
+    for (int i = 0; i < 37; ++i)
+      for (int d = 0; d < kActDim; ++d) {
+        worst_p = std::max(worst_p, std::abs(ap[i][d] - rp[i][d].item<double>()));
+        worst_p = std::max(worst_p, std::abs(aps[i][d] - rp[i][d].item<double>()));
+        CATCH_CHECK(apc[i][d] == ap[i][d]);
+      }
+    CATCH_CHECK(worst_p <= 1e-6);
+  }
+  // The previous shipped at-limit policy, exported over the paper's 11 features, still loads.
+  {
+    TorchScriptPolicy old(ATRS_SOURCE_DIR "/data/models/atrs_policy_limit.pt");
+    CATCH_CHECK(old.metadata().find("\"obs_dim\": 11") != std::string::npos);
+    CATCH_CHECK(old.act(obs).size() == obs.size());
+  }
+
   // A file with the actor's parameters but another forward() is evaluated by its forward().
   {
     torch::jit::Module m("Negated");

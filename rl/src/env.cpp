@@ -11,6 +11,8 @@ namespace {
 
 double safe_log10(double x) { return std::log10(std::max(x, 1e-12)); }
 double energy_density(const SegmentMetrics& m) { return safe_log10(m.energy / m.duration); }
+// A peak-to-limit ratio as observed: clipped to [0, 4] (a NaN iterate reads 4, i.e. "far over").
+double tightness(double ratio) { return std::isnan(ratio) ? 4.0 : std::clamp(ratio, 0.0, 4.0); }
 
 }  // namespace
 
@@ -60,8 +62,16 @@ double history_slope(const std::vector<double>& y) {
   return sxy / sxx;
 }
 
+const char* to_string(ObservationSet s) { return s == ObservationSet::paper ? "paper" : "extended"; }
+
+ObservationSet observation_set_from_string(const std::string& s, const std::string& field) {
+  if (s == "paper") return ObservationSet::paper;
+  if (s == "extended") return ObservationSet::extended;
+  throw std::invalid_argument(field + ": must be \"paper\" or \"extended\", not \"" + s + "\"");
+}
+
 std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& metrics, int n_max,
-                                            int decision_interval) {
+                                            int decision_interval, ObservationSet set) {
   const int n = static_cast<int>(metrics.size());
   std::vector<Observation> obs(n);
   if (n == 0) return obs;
@@ -72,21 +82,35 @@ std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& m
     max_jbar = std::max(max_jbar, energy_density(m));
     mean_eps += m.epsilon / n;
   }
+  const bool extended = set == ObservationSet::extended;
+  double max_mean = 0, max_peak = 0, distance = 0, time = 0;
+  for (const auto& m : metrics) {
+    max_mean = std::max(max_mean, tightness(m.mean_speed_ratio));
+    max_peak = std::max(max_peak, tightness(m.peak_speed_ratio));
+    distance += tightness(m.mean_speed_ratio) * m.duration;
+    time += m.duration;
+  }
+  const double chain_speed = time > 0 ? distance / time : 0.0;
   for (int i = 0; i < n; ++i) {
     const SegmentMetrics& m = metrics[i];
     const double eps_l = m.left_residual * m.left_residual, eps_r = m.right_residual * m.right_residual;
     Observation& o = obs[i];
-    o[0] = static_cast<float>(safe_log10(m.epsilon));
-    o[1] = static_cast<float>(safe_log10(m.dual_norm));
-    o[2] = static_cast<float>(energy_density(m));
-    o[3] = static_cast<float>(std::tanh(history_slope(m.log_epsilon_history) * decision_interval));
-    o[4] = static_cast<float>(m.duration);
-    o[5] = static_cast<float>(std::tanh(safe_log10(eps_r) - safe_log10(eps_l)));
-    o[6] = static_cast<float>(safe_log10(max_eps));
-    o[7] = static_cast<float>(safe_log10(max_y));
-    o[8] = static_cast<float>(max_jbar);
-    o[9] = static_cast<float>(safe_log10(mean_eps));
-    o[10] = static_cast<float>(static_cast<double>(n) / n_max);
+    o[kObsLogEps] = static_cast<float>(safe_log10(m.epsilon));
+    o[kObsLogDualNorm] = static_cast<float>(safe_log10(m.dual_norm));
+    o[kObsEnergyDensity] = static_cast<float>(energy_density(m));
+    o[kObsEpsSlope] = static_cast<float>(std::tanh(history_slope(m.log_epsilon_history) * decision_interval));
+    o[kObsDuration] = static_cast<float>(m.duration);
+    o[kObsBoundaryBalance] = static_cast<float>(std::tanh(safe_log10(eps_r) - safe_log10(eps_l)));
+    o[kObsLogMaxEps] = static_cast<float>(safe_log10(max_eps));
+    o[kObsLogMaxDualNorm] = static_cast<float>(safe_log10(max_y));
+    o[kObsMaxEnergyDensity] = static_cast<float>(max_jbar);
+    o[kObsLogMeanEps] = static_cast<float>(safe_log10(mean_eps));
+    o[kObsFill] = static_cast<float>(static_cast<double>(n) / n_max);
+    o[kObsMeanSpeedRatio] = extended ? static_cast<float>(tightness(m.mean_speed_ratio)) : 0.0f;
+    o[kObsPeakSpeedRatio] = extended ? static_cast<float>(tightness(m.peak_speed_ratio)) : 0.0f;
+    o[kObsMaxMeanSpeedRatio] = extended ? static_cast<float>(max_mean) : 0.0f;
+    o[kObsMaxPeakSpeedRatio] = extended ? static_cast<float>(max_peak) : 0.0f;
+    o[kObsChainSpeedRatio] = extended ? static_cast<float>(chain_speed) : 0.0f;
   }
   return obs;
 }
@@ -142,12 +166,14 @@ Outcome ResplitEnv::outcome() const { return {iterations(), success_}; }
 Outcome ResplitEnv::continue_without_splits() const {
   if (done_) return outcome();
   ResplitEnv copy(*this);
-  const std::vector<Action> none(static_cast<std::size_t>(copy.num_segments()), Action{-1.0f, 0.0f, 0.0f, -1.0f});
+  const std::vector<Action> none(static_cast<std::size_t>(copy.num_segments()), kNoSplitAction);
   while (!copy.done()) copy.step(none);
   return copy.outcome();
 }
 
-void ResplitEnv::observe() { obs_ = build_observations(solver_.segment_metrics(), n_max_, st_.decision_interval); }
+void ResplitEnv::observe() {
+  obs_ = build_observations(solver_.segment_metrics(), n_max_, st_.decision_interval, st_.observation);
+}
 
 StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_decay) {
   const int n = num_segments();

@@ -12,8 +12,8 @@ torch::nn::Sequential mlp_trunk(int in, int hidden) {
 
 }  // namespace
 
-ActorImpl::ActorImpl(int hidden) {
-  encoder = register_module("encoder", mlp_trunk(kObsDim, hidden));
+ActorImpl::ActorImpl(int hidden, int obs_dim_) : obs_dim(obs_dim_) {
+  encoder = register_module("encoder", mlp_trunk(obs_dim, hidden));
   gate = register_module("gate", torch::nn::Linear(hidden, 1));
   ratio = register_module("ratio", torch::nn::Linear(hidden, 1));
   bias = register_module("bias", torch::nn::Linear(hidden, 1));
@@ -21,17 +21,17 @@ ActorImpl::ActorImpl(int hidden) {
 }
 
 torch::Tensor ActorImpl::forward(const torch::Tensor& obs) {
-  const torch::Tensor h = encoder->forward(obs);
+  const torch::Tensor h = encoder->forward(obs.size(1) > obs_dim ? obs.narrow(1, 0, obs_dim) : obs);
   return torch::tanh(torch::cat({gate->forward(h), ratio->forward(h), bias->forward(h), inflation->forward(h)}, 1));
 }
 
-CriticImpl::CriticImpl(int hidden) {
-  net = register_module("net", mlp_trunk(kObsDim + kActDim, hidden));
+CriticImpl::CriticImpl(int hidden, int obs_dim_) : obs_dim(obs_dim_) {
+  net = register_module("net", mlp_trunk(obs_dim + kActDim, hidden));
   net->push_back(torch::nn::Linear(hidden, 1));
 }
 
 torch::Tensor CriticImpl::forward(const torch::Tensor& obs, const torch::Tensor& act) {
-  return net->forward(torch::cat({obs, act}, 1));
+  return net->forward(torch::cat({obs.size(1) > obs_dim ? obs.narrow(1, 0, obs_dim) : obs, act}, 1));
 }
 
 void soft_update(torch::nn::Module& target, const torch::nn::Module& source, double tau) {

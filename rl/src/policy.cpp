@@ -6,7 +6,7 @@
 namespace atrs::rl {
 
 std::vector<Action> NonePolicy::act(const std::vector<Observation>& obs) {
-  return std::vector<Action>(obs.size(), Action{-1.0f, 0.0f, 0.0f, -1.0f});
+  return std::vector<Action>(obs.size(), kNoSplitAction);
 }
 
 std::vector<Action> HeuristicPolicy::act(const std::vector<Observation>& obs) {
@@ -18,10 +18,14 @@ std::vector<Action> HeuristicPolicy::act(const std::vector<Observation>& obs) {
 }
 
 void RuleSettings::validate() const {
-  if (key < 0 || key > 4 || key == 3) throw std::invalid_argument("rule.key: must be 0, 1, 2 or 4");
+  if (!(key == kObsLogEps || key == kObsLogDualNorm || key == kObsEnergyDensity || key == kObsDuration ||
+        key == kObsMeanSpeedRatio || key == kObsPeakSpeedRatio))
+    throw std::invalid_argument("rule.key: must be 0, 1, 2, 4, 11 or 12");
   if (!(slope >= -1.0 && slope <= 1.0)) throw std::invalid_argument("rule.slope: must be in [-1, 1]");
   if (!(eta >= 0.0 && eta <= 0.3)) throw std::invalid_argument("rule.eta: must be in [0, 0.3]");
   if (!(max_fill > 0.0 && max_fill <= 1.0)) throw std::invalid_argument("rule.max_fill: must be in (0, 1]");
+  if (!(min_speed_ratio >= 0.0 && min_speed_ratio <= 4.0))
+    throw std::invalid_argument("rule.min_speed_ratio: must be in [0, 4]");
 }
 
 RulePolicy::RulePolicy(RuleSettings settings) : st_(settings) { st_.validate(); }
@@ -38,7 +42,10 @@ std::vector<Action> RulePolicy::act(const std::vector<Observation>& obs) {
   const auto w = static_cast<std::size_t>(
       std::max_element(obs.begin(), obs.end(), [k](const Observation& x, const Observation& y) { return x[k] < y[k]; }) -
       obs.begin());
-  if (!(obs[w][10] < static_cast<float>(st_.max_fill) && (st_.slope <= -1.0 || obs[w][3] > st_.slope))) return a;
+  const Observation& o = obs[w];
+  if (!(o[kObsFill] < static_cast<float>(st_.max_fill) && (st_.slope <= -1.0 || o[kObsEpsSlope] > st_.slope) &&
+        o[kObsChainSpeedRatio] >= static_cast<float>(st_.min_speed_ratio)))
+    return a;
   for (std::size_t j = 0; j < obs.size(); ++j) {
     const float gate = std::clamp(1.0f - 2.0f * (obs[w][k] - obs[j][k]), -1.0f, 1.0f);
     a[j] = Action{gate, 0.0f, 0.0f, static_cast<float>(st_.eta / 0.3)};

@@ -60,15 +60,15 @@ Batch make_batch(const ReplayBuffer& buffer, const std::vector<std::size_t>& ind
   return out;
 }
 
-Td3Agent::Td3Agent(const Td3Settings& settings, std::uint64_t seed)
+Td3Agent::Td3Agent(const Td3Settings& settings, std::uint64_t seed, int obs_dim)
     : st_(settings), noise_rng_(splitmix64_mix(seed ^ 0x7d3a5e11ULL)) {
   torch::manual_seed(static_cast<std::uint64_t>(seed));
-  actor_ = Actor(st_.hidden);
-  q1_ = Critic(st_.hidden);
-  q2_ = Critic(st_.hidden);
-  actor_t_ = Actor(st_.hidden);
-  q1_t_ = Critic(st_.hidden);
-  q2_t_ = Critic(st_.hidden);
+  actor_ = Actor(st_.hidden, obs_dim);
+  q1_ = Critic(st_.hidden, obs_dim);
+  q2_ = Critic(st_.hidden, obs_dim);
+  actor_t_ = Actor(st_.hidden, obs_dim);
+  q1_t_ = Critic(st_.hidden, obs_dim);
+  q2_t_ = Critic(st_.hidden, obs_dim);
   hard_update(*actor_t_, *actor_);
   hard_update(*q1_t_, *q1_);
   hard_update(*q2_t_, *q2_);

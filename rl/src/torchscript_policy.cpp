@@ -45,7 +45,10 @@ const std::vector<std::string>& observation_layout() {
   static const std::vector<std::string> v = {"log10_eps",       "log10_dual_norm", "log10_energy_density",
                                              "tanh_eps_slope",  "duration",        "tanh_log_eps_right_minus_left",
                                              "log10_max_eps",   "log10_max_dual_norm", "max_log10_energy_density",
-                                             "log10_mean_eps",  "segments_over_n_max"};
+                                             "log10_mean_eps",  "segments_over_n_max",
+                                             "mean_speed_over_limit", "peak_speed_over_limit",
+                                             "max_mean_speed_over_limit", "max_peak_speed_over_limit",
+                                             "chain_mean_speed_over_limit"};
   return v;
 }
 
@@ -58,6 +61,7 @@ void save_actor_torchscript(Actor& actor, const std::string& path, const std::st
                             const std::string& training_env) {
   torch::NoGradGuard ng;
   torch::jit::Module m("AtrsPolicy");
+  const int in = actor->obs_dim;  // the file reads the first `in` observation entries
   for (const auto& p : actor->named_parameters()) m.register_parameter(name_of(p.key()), p.value().detach().clone(), false);
   const auto hidden = actor->gate->weight.size(1);
   const std::string h = std::to_string(hidden);
@@ -73,8 +77,9 @@ def forward(self, obs: Tensor) -> Tensor:
     i = torch.linear(x, self.inflation_weight, self.inflation_bias)
     return torch.tanh(torch.cat([g, r, b, i], 1))
 )");
-  nlohmann::json meta = {{"format", kPolicyFormat},          {"obs_dim", kObsDim},
-                         {"act_dim", kActDim},               {"observation", observation_layout()},
+  const std::vector<std::string> layout(observation_layout().begin(), observation_layout().begin() + in);
+  nlohmann::json meta = {{"format", kPolicyFormat},          {"obs_dim", in},
+                         {"act_dim", kActDim},               {"observation", layout},
                          {"action", action_layout()},        {"hidden", hidden},
                          {"source", source}};
   if (!training_env.empty()) meta["training_env"] = nlohmann::json::parse(training_env);
@@ -89,6 +94,7 @@ struct TorchScriptPolicy::Impl {
   std::vector<float> x, y, scratch;  // the direct path's buffers
   double time = 0;
   long calls = 0;
+  int in = kObsDim;  // observation entries the file's actor reads (the first ones)
 };
 
 namespace {
@@ -152,16 +158,24 @@ TorchScriptPolicy::TorchScriptPolicy(const std::string& path, PolicyEvaluation h
     return meta[key];
   };
   if (field("format") != kPolicyFormat) fail("field 'format' is not " + std::string(kPolicyFormat));
-  if (field("obs_dim") != kObsDim) fail("field 'obs_dim' is " + field("obs_dim").dump() + ", expected " + std::to_string(kObsDim));
+  // A policy reads the first obs_dim entries of the current layout: the paper's 11 (files exported
+  // before the extended observation) or all of them.
+  if (field("obs_dim") != kObsDim && field("obs_dim") != kPaperObsDim)
+    fail("field 'obs_dim' is " + field("obs_dim").dump() + ", expected " + std::to_string(kPaperObsDim) + " or " +
+         std::to_string(kObsDim));
+  const int in = field("obs_dim").get<int>();
+  impl_->in = in;
   if (field("act_dim") != kActDim) fail("field 'act_dim' is " + field("act_dim").dump() + ", expected " + std::to_string(kActDim));
-  if (field("observation") != nlohmann::json(observation_layout()))
+  const std::vector<std::string> layout(observation_layout().begin(), observation_layout().begin() + in);
+  if (field("observation") != nlohmann::json(layout))
     fail("field 'observation': the policy was trained on a different observation layout");
   if (field("action") != nlohmann::json(action_layout())) fail("field 'action': different action layout");
   impl_->module.eval();
   try {
     torch::InferenceMode guard;
-    const torch::Tensor out = impl_->module.forward({torch::zeros({2, kObsDim})}).toTensor();
-    if (out.dim() != 2 || out.size(0) != 2 || out.size(1) != kActDim) fail("forward() does not map (B, 11) to (B, 4)");
+    const torch::Tensor out = impl_->module.forward({torch::zeros({2, in})}).toTensor();
+    if (out.dim() != 2 || out.size(0) != 2 || out.size(1) != kActDim)
+      fail("forward() does not map (B, " + std::to_string(in) + ") to (B, 4)");
   } catch (const c10::Error& e) {
     fail("forward() fails on a probe input (" + std::string(e.what_without_backtrace()).substr(0, 160) + ")");
   }
@@ -169,9 +183,9 @@ TorchScriptPolicy::TorchScriptPolicy(const std::string& path, PolicyEvaluation h
     // The direct path is taken only if it reproduces forward() on a probe batch (to float
     // round-off: BLAS and the layer norm sum in another order).
     std::optional<detail::DirectActor> d = direct_from(impl_->module);
-    if (d && d->in == kObsDim) {
+    if (d && d->in == in) {
       torch::InferenceMode guard;
-      const torch::Tensor probe = torch::linspace(-6.0, 6.0, 64 * kObsDim).reshape({64, kObsDim}).sin() * 4.0;
+      const torch::Tensor probe = torch::linspace(-6.0, 6.0, 64 * in).reshape({64, in}).sin() * 4.0;
       const torch::Tensor ref = impl_->module.forward({probe}).toTensor().contiguous();
       std::vector<float> y(64 * kActDim);
       d->forward(64, probe.data_ptr<float>(), y.data(), impl_->scratch);
@@ -190,17 +204,17 @@ std::vector<Action> TorchScriptPolicy::act(const std::vector<Observation>& obs) 
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<Action> out(obs.size());
   if (!obs.empty() && impl_->direct) {
-    impl_->x.resize(obs.size() * kObsDim);
+    impl_->x.resize(obs.size() * static_cast<std::size_t>(impl_->in));
     float* p = impl_->x.data();
-    for (const Observation& o : obs) p = std::copy(o.begin(), o.end(), p);
+    for (const Observation& o : obs) p = std::copy_n(o.begin(), impl_->in, p);
     impl_->y.resize(obs.size() * kActDim);
     impl_->direct->forward(static_cast<int>(obs.size()), impl_->x.data(), impl_->y.data(), impl_->scratch);
     for (std::size_t i = 0; i < obs.size(); ++i) std::copy_n(impl_->y.data() + i * kActDim, kActDim, out[i].begin());
   } else if (!obs.empty()) {
     torch::InferenceMode guard;
-    torch::Tensor x = torch::empty({static_cast<std::int64_t>(obs.size()), kObsDim});
+    torch::Tensor x = torch::empty({static_cast<std::int64_t>(obs.size()), impl_->in});
     float* p = x.data_ptr<float>();
-    for (const Observation& o : obs) p = std::copy(o.begin(), o.end(), p);
+    for (const Observation& o : obs) p = std::copy_n(o.begin(), impl_->in, p);
     const torch::Tensor y = impl_->module.forward({x}).toTensor().contiguous();
     const float* q = y.data_ptr<float>();
     for (std::size_t i = 0; i < obs.size(); ++i) std::copy_n(q + i * kActDim, kActDim, out[i].begin());

@@ -42,6 +42,19 @@ Field field(Getter ref) {
 
 #define ATRS_FIELD(type, name, expr) {name, field<type>([](TrainSettings& s) -> type& { return expr; })}
 
+// env.observation: "paper" or "extended".
+Field observation_field() {
+  return {[](const TrainSettings& s) { return json(to_string(s.env.observation)); },
+          [](TrainSettings& s, const json& j, const std::string& path) {
+            if (!j.is_string()) fail(path, "expected \"paper\" or \"extended\"");
+            try {
+              s.env.observation = observation_set_from_string(j.get<std::string>(), path);
+            } catch (const std::invalid_argument& e) {
+              throw JsonError(e.what());
+            }
+          }};
+}
+
 const std::map<std::string, Field>& fields() {
   static const std::map<std::string, Field> f = {
       ATRS_FIELD(double, "td3.actor_lr", s.td3.actor_lr),
@@ -74,6 +87,7 @@ const std::map<std::string, Field>& fields() {
       ATRS_FIELD(double, "demo.rule.slope", s.demo.rule.slope),
       ATRS_FIELD(double, "demo.rule.eta", s.demo.rule.eta),
       ATRS_FIELD(double, "demo.rule.max_fill", s.demo.rule.max_fill),
+      ATRS_FIELD(double, "demo.rule.min_speed_ratio", s.demo.rule.min_speed_ratio),
       ATRS_FIELD(int, "demo.bc_steps", s.demo.bc_steps),
       ATRS_FIELD(double, "demo.bc_lr", s.demo.bc_lr),
       ATRS_FIELD(int, "env.decision_interval", s.env.decision_interval),
@@ -82,6 +96,7 @@ const std::map<std::string, Field>& fields() {
       ATRS_FIELD(double, "env.hard_cap_factor", s.env.hard_cap_factor),
       ATRS_FIELD(double, "env.min_split_duration", s.env.min_split_duration),
       ATRS_FIELD(bool, "env.time_ratio_from_arc", s.env.time_ratio_from_arc),
+      {"env.observation", observation_field()},
       ATRS_FIELD(double, "env.reward.progress", s.env.reward.progress),
       ATRS_FIELD(double, "env.reward.step", s.env.reward.step),
       ATRS_FIELD(double, "env.reward.iteration_bonus", s.env.reward.iteration_bonus),

@@ -445,7 +445,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   set_network_threads(1);
   const int env_threads = threads;
 
-  Td3Agent agent(st.td3, st.seed);
+  Td3Agent agent(st.td3, st.seed, network_obs_dim(st.env.observation));
   ReplayBuffer buffer(static_cast<std::size_t>(st.td3.buffer_size));
   Checkpointed c;
   c.action_rng = splitmix64_mix(st.seed ^ 0xac710aULL);
@@ -747,7 +747,7 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
           s.fork_t.reset();
           if (s.fork) {  // counterfactual exploration: the split on a copy, credited against C_0
             ResplitEnv copy(*s.env);
-            std::vector<Action> only(static_cast<std::size_t>(copy.num_segments()), Action{-1.0f, 0.0f, 0.0f, -1.0f});
+            std::vector<Action> only(static_cast<std::size_t>(copy.num_segments()), kNoSplitAction);
             only[static_cast<std::size_t>(s.fork->first)] = s.fork->second;
             if (copy.elected(only)) {
               const StepResult fr = copy.step(only, zeta);
@@ -981,7 +981,7 @@ namespace atrs::rl {
 void export_checkpoint(const std::string& checkpoint_path, const std::string& policy_path) {
   TrainSettings st;
   auto ar = open_checkpoint(checkpoint_path, &st);
-  Actor actor(st.td3.hidden);
+  Actor actor(st.td3.hidden, network_obs_dim(st.env.observation));
   try {
     torch::serialize::InputArchive agent_ar, actor_ar;
     ar.read("agent", agent_ar);

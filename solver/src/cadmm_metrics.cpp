@@ -24,6 +24,10 @@ const std::vector<SegmentMetrics>& CadmmSolver::segment_metrics() const {
     m.corridor_multiplier = I.info.rho.corridor * d.wc.cwiseMax(0.0).sum();
     m.velocity_multiplier = I.info.rho.velocity * d.wv.rowwise().norm().sum();
     m.acceleration_multiplier = I.info.rho.acceleration * d.wa.rowwise().norm().sum();
+    m.peak_speed_ratio = d.gv.rowwise().norm().maxCoeff() / I.v_radius;
+    m.peak_acceleration_ratio = d.ga.rowwise().norm().maxCoeff() / I.a_radius;
+    // zt rows 0 and 3: the positions of the segment's copies of its knots z_{i-1}, z_i (m).
+    m.mean_speed_ratio = (I.zt[i].row(3) - I.zt[i].row(0)).norm() / m.duration / (I.v_radius / I.Tc);
     m.log_epsilon_history.resize(H);
     for (int h = 0; h < H; ++h) m.log_epsilon_history[h] = I.history[i][(I.history_head + h) % H];
   }

@@ -1,4 +1,4 @@
-// CadmmSolver::split: the re-split of one segment and its warm start (METHOD.md Sec. 3).
+// CadmmSolver::split: the re-split of one segment and its warm start (docs/METHOD.md, section 2).
 #include "cadmm_impl.hpp"
 
 namespace atrs {

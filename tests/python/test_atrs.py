@@ -44,7 +44,7 @@ for i in range(4):
     splits = 0
     while not env.done:
         obs = env.observations()
-        assert obs.shape == (env.num_segments, 11) and obs.dtype == np.float32
+        assert obs.shape == (env.num_segments, 16) and obs.dtype == np.float32
         act = np.tile(np.array([-1.0, 0.0, 0.0, -1.0], dtype=np.float32), (env.num_segments, 1))
         act[int(np.argmax(obs[:, 0])), 0] = 1.0  # the heuristic: split the largest residual
         step = env.step(act)

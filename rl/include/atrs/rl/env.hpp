@@ -1,11 +1,22 @@
 #pragma once
-// The re-splitting MDP around the CADMM solver (paper Sec. III-B to III-D; METHOD.md Sec. 4).
+// The re-splitting MDP around the CADMM solver (paper Sec. III-B to III-D; docs/METHOD.md, section 3).
 // Torch-free: the networks and TD3 live in atrs_rl; this part is shared with deployment.
 //
 // Every segment is an agent with the same policy. A decision step runs `decision_interval` ADMM
-// iterations, then every segment observes 11 features
+// iterations, then every segment observes the paper's 11 features
 //   local  [log10 eps_i, log10 ||y_i||, Jbar_i = log10(J_i / T_i), tanh(k_slope), T_i, delta_i]
 //   global [log10 max eps, log10 max ||y||, max Jbar, log10 mean eps, N / N_max]
+// and, with EnvSettings::observation = extended (the default; a departure from the paper,
+// docs/METHOD.md, section 3), 5 more that say how tight the durations are:
+//   local  [s_i = mean speed / v_max (knot-to-knot distance / T_i), v_i = peak sampled speed / v_max]
+//   global [max_i s_i, max_i v_i, S = sum_i s_i T_i / sum_i T_i]
+// (SegmentMetrics::mean_speed_ratio / peak_speed_ratio, each clipped to [0, 4]). S, the chain's
+// mean speed over v_max, is a property of the structure: about the front end's cruise speed factor
+// times the share of time spent cruising (0.54-0.60 on Map A chains generated at speed factor 0.6,
+// 0.67-0.79 at 0.8, 0.81-0.98 at 1.0). The converged solution moves its knots so that its middle
+// segments run faster than the cruise speed (s_i up to 0.9 at speed factor 0.6), and early iterates
+// overshoot, so s_i and v_i say where the limit binds now, not the regime. With observation = paper
+// the 5 entries are 0, and the networks read only the first 11 (networks.hpp).
 // with k_slope the least-squares slope of the segment's log10(eps) history per decision interval
 // (slope per iteration x decision_interval) and delta_i = tanh(log10 eps_right - log10 eps_left)
 // (the paper writes tanh(eps_right - eps_left); raw residuals of 1e-6..1e-2 would make that
@@ -28,16 +39,51 @@
 
 #include <array>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "atrs/solver/cadmm.hpp"
 
 namespace atrs::rl {
 
-constexpr int kObsDim = 11;
+constexpr int kObsDim = 16;       ///< entries of an Observation (ObsIndex)
+constexpr int kPaperObsDim = 11;  ///< the paper's features, the first entries
 constexpr int kActDim = 4;
 using Observation = std::array<float, kObsDim>;
 using Action = std::array<float, kActDim>;
+
+/// Entries of an Observation (header comment).
+enum ObsIndex : int {
+  kObsLogEps = 0,           ///< log10 eps_i
+  kObsLogDualNorm,          ///< log10 ||y_i||
+  kObsEnergyDensity,        ///< log10(J_i / T_i)
+  kObsEpsSlope,             ///< tanh(slope of the log10 eps_i history per decision interval)
+  kObsDuration,             ///< T_i (s)
+  kObsBoundaryBalance,      ///< tanh(log10 eps_right - log10 eps_left)
+  kObsLogMaxEps,            ///< log10 max_i eps_i
+  kObsLogMaxDualNorm,       ///< log10 max_i ||y_i||
+  kObsMaxEnergyDensity,     ///< max_i log10(J_i / T_i)
+  kObsLogMeanEps,           ///< log10 mean_i eps_i
+  kObsFill,                 ///< N / N_max
+  kObsMeanSpeedRatio,       ///< extended: mean speed / v_max of the segment (knot distance / T_i)
+  kObsPeakSpeedRatio,       ///< extended: peak sampled speed / v_max of the segment
+  kObsMaxMeanSpeedRatio,    ///< extended: max over the chain of kObsMeanSpeedRatio
+  kObsMaxPeakSpeedRatio,    ///< extended: max over the chain of kObsPeakSpeedRatio
+  kObsChainSpeedRatio,      ///< extended: the chain's mean speed / v_max (time-weighted kObsMeanSpeedRatio)
+};
+static_assert(kObsChainSpeedRatio + 1 == kObsDim, "ObsIndex covers the observation");
+
+/// Which features an observation carries (header comment).
+enum class ObservationSet {
+  paper,     ///< the paper's 11; entries kPaperObsDim.. are 0
+  extended,  ///< the 11 and the 5 duration-tightness entries
+};
+const char* to_string(ObservationSet s);
+/// "paper" or "extended"; throws std::invalid_argument naming `field` otherwise.
+ObservationSet observation_set_from_string(const std::string& s, const std::string& field);
+
+/// The action that never splits (gate -1, neutral ratio and bias, no inflation).
+constexpr Action kNoSplitAction = {-1.0f, 0.0f, 0.0f, -1.0f};
 
 /// Defaults re-derived for the certified stop (docs/BENCHMARKS.md, "Training"): with counterfactual
 /// credit a split earns the fraction of K_base it saves, so the split agent's immediate terms are
@@ -66,6 +112,7 @@ struct EnvSettings {
                                     ///< the paper's formula (exact only at constant speed)
   double min_split_duration = 0.1;  ///< (s) a segment is not split if a child would be shorter: the
                                     ///< x-update scales like T^-5, so tiny segments are ill-conditioned
+  ObservationSet observation = ObservationSet::extended;  ///< features observed (header comment)
   RewardWeights reward;
 
   /// Throws std::invalid_argument naming the bad field.
@@ -83,7 +130,8 @@ std::optional<int> elect(const std::vector<Action>& actions, double gate_thresho
 
 /// Observations of every segment from the solver's metrics (pure function, see the header).
 std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& metrics, int n_max,
-                                            int decision_interval);
+                                            int decision_interval,
+                                            ObservationSet set = ObservationSet::extended);
 
 /// Least-squares slope of y over x = 0, 1, ..., n-1 (0 for fewer than two points).
 double history_slope(const std::vector<double>& y);

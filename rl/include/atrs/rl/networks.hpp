@@ -1,9 +1,11 @@
 #pragma once
-// Networks of the shared re-splitting policy (paper Sec. III-C; METHOD.md Sec. 4). LibTorch types:
+// Networks of the shared re-splitting policy (paper Sec. III-C; docs/METHOD.md, section 4). LibTorch types:
 // include only inside atrs_rl (training, export); deployment code sees the torch-free Policy.
-//   Actor:  shared encoder 2 x [Linear(256), LayerNorm, ReLU] on the 11 features, then four
-//           independent heads Linear(256 -> 1) + tanh for gate, ratio, bias, inflation.
-//   Critic: on concat(s, a) (15 inputs), 2 x [Linear(256), LayerNorm, ReLU], then Linear(1).
+//   Actor:  shared encoder 2 x [Linear(256), LayerNorm, ReLU] on the first obs_dim features
+//           (kObsDim, or kPaperObsDim for the paper's observation), then four independent heads
+//           Linear(256 -> 1) + tanh for gate, ratio, bias, inflation.
+//   Critic: on concat(s, a) (obs_dim + 4 inputs), 2 x [Linear(256), LayerNorm, ReLU], then Linear(1).
+// Both take (B, kObsDim) observation tensors and read their first obs_dim columns.
 // TD3 uses two critics and target copies of all three networks, moved by soft_update.
 
 #include <torch/torch.h>
@@ -13,20 +15,22 @@
 namespace atrs::rl {
 
 struct ActorImpl : torch::nn::Module {
-  explicit ActorImpl(int hidden = 256);
-  /// obs: (B, 11) -> actions (B, 4) in [-1, 1], columns [gate, ratio, bias, inflation].
+  explicit ActorImpl(int hidden = 256, int obs_dim = kObsDim);
+  /// obs: (B, >= obs_dim) -> actions (B, 4) in [-1, 1], columns [gate, ratio, bias, inflation].
   torch::Tensor forward(const torch::Tensor& obs);
 
+  int obs_dim = kObsDim;
   torch::nn::Sequential encoder{nullptr};
   torch::nn::Linear gate{nullptr}, ratio{nullptr}, bias{nullptr}, inflation{nullptr};
 };
 TORCH_MODULE(Actor);
 
 struct CriticImpl : torch::nn::Module {
-  explicit CriticImpl(int hidden = 256);
-  /// obs (B, 11), act (B, 4) -> Q (B, 1).
+  explicit CriticImpl(int hidden = 256, int obs_dim = kObsDim);
+  /// obs (B, >= obs_dim), act (B, 4) -> Q (B, 1).
   torch::Tensor forward(const torch::Tensor& obs, const torch::Tensor& act);
 
+  int obs_dim = kObsDim;
   torch::nn::Sequential net{nullptr};
 };
 TORCH_MODULE(Critic);
@@ -35,6 +39,9 @@ TORCH_MODULE(Critic);
 void soft_update(torch::nn::Module& target, const torch::nn::Module& source, double tau);
 /// target <- source.
 void hard_update(torch::nn::Module& target, const torch::nn::Module& source);
+
+/// Observation entries a network reads for this observation set.
+inline int network_obs_dim(ObservationSet s) { return s == ObservationSet::paper ? kPaperObsDim : kObsDim; }
 
 /// Writes `actor` as a TorchScript policy file (layout in torchscript_policy.hpp), atomically
 /// (temp file + rename). `source` is recorded in the metadata (for example the checkpoint path);

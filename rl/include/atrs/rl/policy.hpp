@@ -32,16 +32,20 @@ class HeuristicPolicy final : public Policy {
 
 /// A fixed re-splitting rule, used as the trainer's demonstration teacher and as a baseline.
 /// At every decision step: elect the segment with the largest observation entry `key`
-/// (0 = log10 eps_i, 1 = log10 ||y_i||, 2 = energy density J_i/T_i, 4 = duration T_i), and split it at its
+/// (0 = log10 eps_i, 1 = log10 ||y_i||, 2 = energy density J_i/T_i, 4 = duration T_i, 11 / 12 = mean /
+/// peak speed over v_max, ObsIndex), and split it at its
 /// arc-length midpoint (r_s = 0.5, time ratio at that point) with inflation `eta` if its residual
 /// history slope (entry 3) is above `slope` and N < max_fill N_max (entry 10 below max_fill). A pure function of
 /// the observations, so a network can represent it. The gates are graded (1 at the elected
 /// segment, 2 less per unit of `key` below it) so that the rule is smooth to clone.
 struct RuleSettings {
-  int key = 2;          ///< observation entry that elects the segment, in {0, 1, 2, 4}
+  int key = 2;          ///< observation entry that elects the segment, in {0, 1, 2, 4, 11, 12}
   double slope = -1.0;  ///< split only if tanh(slope of log eps history) > this; -1 = always
   double eta = 0.3;     ///< inflation, in [0, 0.3]
   double max_fill = 1.0;  ///< split only while N / N_max (entry 10) is below this, in (0, 1]
+  /// split only while the chain's mean speed over v_max (entry kObsChainSpeedRatio, an extended
+  /// observation) is at least this, in [0, 4]; 0 = regardless of it
+  double min_speed_ratio = 0.0;
   /// Throws std::invalid_argument naming the bad field.
   void validate() const;
 };

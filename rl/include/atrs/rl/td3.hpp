@@ -52,13 +52,14 @@ struct UpdateInfo {
 class Td3Agent {
  public:
   /// Networks initialized from torch's generator seeded with `seed`; the targets start as copies.
-  Td3Agent(const Td3Settings& settings, std::uint64_t seed);
+  /// They read the first obs_dim observation entries (network_obs_dim).
+  Td3Agent(const Td3Settings& settings, std::uint64_t seed, int obs_dim = kObsDim);
 
   UpdateInfo update(const Batch& batch);
   /// Behaviour cloning: `steps` Adam steps (learning rate lr) of mean (actor(s) - a)^2 on batches
   /// drawn from the buffer, then the target actor is set to the actor. Returns the last loss.
   double behaviour_clone(const ReplayBuffer& buffer, int steps, double lr, SplitMix64& rng);
-  /// Deterministic actions for a (B, 11) observation tensor (no grad).
+  /// Deterministic actions for a (B, kObsDim) observation tensor (no grad).
   torch::Tensor act(const torch::Tensor& obs);
 
   Actor& actor() { return actor_; }

@@ -2,14 +2,16 @@
 // The learned policy as a TorchScript file, behind the torch-free Policy interface.
 //
 // File layout (written by `atrs export` / export_checkpoint): a TorchScript module whose
-// forward(obs: Tensor[B, 11] float32) -> Tensor[B, 4] in [-1, 1] is the actor (columns gate, ratio,
-// bias, inflation), with the extra file "atrs_policy.json":
-//   {"format": "atrs-policy/1", "obs_dim": 11, "act_dim": 4,
+// forward(obs: Tensor[B, obs_dim] float32) -> Tensor[B, 4] in [-1, 1] is the actor (columns gate,
+// ratio, bias, inflation), with the extra file "atrs_policy.json":
+//   {"format": "atrs-policy/1", "obs_dim": 16, "act_dim": 4,
 //    "observation": ["log10_eps", ...], "action": ["gate", "ratio", "bias", "inflation"],
 //    "hidden": 256, "source": "<checkpoint>",
 //    "training_env": {...}}   (atrs export: the EnvSettings of the training run, solver included;
-//                              absent in files written before 2026-12-18's second policy)
-// Loading refuses a file without that record or with a different format, dimension or layout.
+//                              optional)
+// obs_dim is kObsDim (16, the extended observation) or kPaperObsDim (11: a policy over the paper's
+// features only, which reads the first 11 entries of every Observation). Loading refuses a file
+// without that record or with another format, dimension or layout.
 // Python: torch.jit.load(path, _extra_files={"atrs_policy.json": ""}) loads the same file.
 
 #include <memory>
@@ -21,7 +23,7 @@
 
 namespace atrs::rl {
 
-/// Names of the 11 observation features and 4 action components, in order (the layout record).
+/// Names of the kObsDim observation features and 4 action components, in order (the layout record).
 const std::vector<std::string>& observation_layout();
 const std::vector<std::string>& action_layout();
 

@@ -233,10 +233,17 @@ struct SegmentMetrics {
   /// its samples: corridor rows (>= 0), and the norms of the velocity and acceleration ones. Zero
   /// where nothing binds; not part of the policy's observation (diagnostics, atrs_bench_split).
   double corridor_multiplier = 0, velocity_multiplier = 0, acceleration_multiplier = 0;
+  /// How tight the segment's duration is, from the current iterate c_i (the x-update's polynomial
+  /// at its K samples, before projection), as fractions of the limits the solver enforces (v_max
+  /// and a_max less their margins): the peak sampled speed and acceleration (>= 1 where the limit
+  /// binds; transient iterates overshoot), and the mean speed: the distance between the segment's
+  /// two consensus knots over T_i (a property of the structure: about the front end's cruise
+  /// speed factor where the segment cruises).
+  double peak_speed_ratio = 0, peak_acceleration_ratio = 0, mean_speed_ratio = 0;
   std::vector<double> log_epsilon_history;  ///< last history_length values of log10(eps_i), oldest first
 };
 
-/// Re-split of one segment (METHOD.md Sec. 3).
+/// Re-split of one segment (docs/METHOD.md, section 2).
 struct SplitAction {
   int segment = 0;            ///< index of the segment to split
   double spatial_ratio = 0.5; ///< r_s in [0.1, 0.9]: new knot at this fraction of the arc length
