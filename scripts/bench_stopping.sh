@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Validation of the stopping test against reference optima (docs/BENCHMARKS.md, "Stopping test").
+# Validation of the stopping test against reference optima (docs/BENCHMARKS.md, "Stopping and success").
 #   scripts/bench_stopping.sh refs  DIR [IPOPT_MAX]   reference optima for every DIR/*.json problem
 #                                                     set into DIR/references/ (Ipopt up to IPOPT_MAX
 #                                                     segments, default 40; certified CADMM beyond)

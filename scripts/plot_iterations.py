@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Iterations to the certified stop against the chain length N and against the chain's shortest
-segment duration (docs/BENCHMARKS.md, "Long chains").
+segment duration (docs/BENCHMARKS.md, "Iterations against N").
 
   scripts/plot_iterations.py --series "LABEL=a.csv,b.csv" [--series ...] --out DIR [--cap 2000]
 

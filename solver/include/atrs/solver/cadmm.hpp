@@ -42,7 +42,7 @@
 // C_i(z~_i) the quintic through the knots. The minimum is a block-tridiagonal SPD system in the
 // knots (3 x 3 blocks per axis, O(N)): weak duality makes L <= p* for any such lambda, and L -> p*
 // as lambda -> lambda*. So (2) cannot hold at more than gap_rel above the optimum, whatever the
-// ADMM's state (docs/BENCHMARKS.md, "Stopping test and success").
+// ADMM's state (docs/BENCHMARKS.md, "Stopping and success").
 // Dual refinement (cadmm_dual.cpp): the ADMM's multipliers converge far more slowly than its
 // primal, so the bound is also maximized over lambda >= 0 on a working set of rows (near-active
 // rows of the rebuilt trajectory, grown by cutting planes: rows the QP's solution violates), by
@@ -60,7 +60,7 @@
 // polishing): the test and the returned trajectory use whichever candidate is densely feasible
 // and lower. The ADMM's part is then to identify the active rows, which it does in tens of
 // iterations, while its own iterate needs hundreds to reach 1 % of the optimum
-// (docs/BENCHMARKS.md, "Long chains"). The refinement is a sequential O(N) solve; with polish off
+// (docs/BENCHMARKS.md, "Polishing"). The refinement is a sequential O(N) solve; with polish off
 // the stop waits for the ADMM's rebuilt trajectory, for studies of the parallel iteration alone.
 // Constraint margins (settings.margin) tighten the sets the ADMM projects onto, so that the
 // optimum's inter-sample overshoot stays within the success tolerances; the certificate is still
@@ -122,7 +122,8 @@ struct StoppingCriteria {
 };
 
 /// Tightening of the constraint sets the ADMM projects onto (the certificate and the success
-/// check use the sets as posed). Chosen by measurement (docs/BENCHMARKS.md, "Stopping test").
+/// check use the sets as posed). Chosen by measurement (docs/BENCHMARKS.md, "Stopping and
+/// success").
 struct ConstraintMargins {
   double corridor = 0.0;      ///< m, every corridor face moved inwards by this, [0, 0.5]
   double velocity = 0.0;      ///< relative: the speed ball radius is v_max (1 - velocity), [0, 0.5)
@@ -173,13 +174,14 @@ struct CadmmSettings {
   /// it needs fewer iterations than the defaults on short tight chains (148 against 162) and more
   /// on medium and long ones (Map A: 345 / 510 against 220 / 270) and on generous durations; with
   /// polishing both stop at the first refinement. configs/solver_tight.json holds the same settings
-  /// (a test keeps them equal); docs/BENCHMARKS.md, "Penalty defaults" and "Tight durations".
+  /// (a test keeps them equal); docs/BENCHMARKS.md, "Penalty defaults" and "The fixed structure
+  /// in each regime".
   static CadmmSettings tight_durations();
 
   /// The defaults without polishing (stop.polish = false): the solve stops when the ADMM's own
   /// rebuilt trajectory is certified, so iteration counts measure the parallel iteration. The
   /// re-splitting MDP, training and `atrs evaluate` use these: with polishing the fixed structure
-  /// stops at the first refinement on almost every instance (docs/BENCHMARKS.md, "Long chains"),
+  /// stops at the first refinement on almost every instance (docs/BENCHMARKS.md, "Polishing"),
   /// and there is nothing left for a split to gain.
   static CadmmSettings admm_only();
 };
