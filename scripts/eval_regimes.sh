@@ -4,8 +4,10 @@
 # (what users run), against the fixed structure TOP with the same solver settings.
 # Usage: scripts/eval_regimes.sh [COUNT] [POLICY]   (after scripts/build.sh; default 50, the shipped policy)
 # Environment: DIR (default runs/regimes), FACTORS (default "0.6 0.8 1.0"), MODES (default
-# "admm polished"), METHODS (default top,atrs), JOBS (evaluations side by side, default 2: Map A
-# and Maps B/C, one per core, each run single-threaded so that times compare like with like).
+# "admm polished"), METHODS (default top,rule,atrs), CONFIG (training settings whose decision
+# cadence, observation and demo.rule, the rule method, are used; default the shipped policy's
+# configs/train_policy.json, so that the rule column is its teacher). Map A and Maps B/C run side
+# by side, one per core, each single-threaded, so that times compare like with like.
 # Sets: Map A densities 0.2 / 0.3 / 0.4 x short / medium / long (seeds 201-209), Map B forest
 # (211-213) and Map C maze (221-223): the held-out seeds of scripts/eval_paper_table.sh, unused
 # by every training command; the same seeds at every speed factor (same corridors, other durations).
@@ -20,7 +22,8 @@ atrs=build/apps/atrs
 dir=${DIR:-runs/regimes}
 factors=${FACTORS:-0.6 0.8 1.0}
 modes=${MODES:-admm polished}
-methods=${METHODS:-top,atrs}
+methods=${METHODS:-top,rule,atrs}
+config=${CONFIG:-configs/train_policy.json}
 mkdir -p "$dir"
 dirs=()
 labels=()
@@ -60,13 +63,17 @@ for sf in $factors; do
       *) echo "eval_regimes.sh: MODES: admm or polished, not '$mode'" >&2; exit 2 ;;
     esac
     echo "eval_regimes.sh: speed factor $sf, $mode ($preset preset)" >&2
-    "$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --solver "$out/solver.json" \
-      --out "$out/eval_a" 2>"$out/eval_a.log" &
-    "$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --solver "$out/solver.json" \
-      --out "$out/eval_bc" 2>"$out/eval_bc.log" &
+    "$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --config "$config" \
+      --solver "$out/solver.json" --out "$out/eval_a" 2>"$out/eval_a.log" &
+    "$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --config "$config" \
+      --solver "$out/solver.json" --out "$out/eval_bc" 2>"$out/eval_bc.log" &
     wait
     dirs+=("$out/eval_a" "$out/eval_bc")
     labels+=(--label "sf $sf $mode" --label "sf $sf $mode")
   done
 done
+[ ${#dirs[@]} -gt 0 ] || exit 0
 /usr/bin/python3 scripts/regime_table.py "${labels[@]}" "${dirs[@]}" | tee "$dir/table.md"
+if [[ ",$methods," == *,rule,* ]]; then
+  /usr/bin/python3 scripts/regime_table.py --method rule "${labels[@]}" "${dirs[@]}" > "$dir/table_rule.md"
+fi

@@ -4,8 +4,8 @@
 # Usage: scripts/train_policy.sh [OUT_DIR] [POLICY]
 # Environment: REGIME (default: mixed), CONFIG (training settings instead of the regime's)
 #   mixed    the shipped policy: initial durations from the generator's default to the speed limit,
-#            speed factors 0.6 / 0.7 / 0.8 / 0.9 / 1.0, each 50 short + 24 medium + 12 long chains,
-#            seeds 131-145; configs/train_policy.json (the extended observation, the tight solver
+#            speed factors 0.6 / 0.7 / 0.8 / 0.9, each 25 short + 12 medium + 6 long chains, and 1.0
+#            with 100 + 48 + 24 (half the chains at the limit, where splits pay), seeds 131-145; configs/train_policy.json (the extended observation, the tight solver
 #            preset, ADMM alone) -> runs/policy, data/models/atrs_policy.pt, docs/training.png
 #   limit    seeds 111-113 at speed factor 1.0 only, 200 + 100 + 50 chains,
 #            configs/train_policy_limit.json (the paper's observation, the tight preset)
@@ -20,7 +20,9 @@ case "$regime" in
     specs=()
     seed=131
     for f in 0.6 0.7 0.8 0.9 1.0; do
-      for lc in short:50 medium:24 long:12; do specs+=("$f:$lc:$seed"); seed=$((seed + 1)); done
+      counts=(short:25 medium:12 long:6)
+      if [ "$f" = 1.0 ]; then counts=(short:100 medium:48 long:24); fi  # half the chains at the limit
+      for lc in "${counts[@]}"; do specs+=("$f:$lc:$seed"); seed=$((seed + 1)); done
     done
     config=configs/train_policy.json suffix= plot=docs/training.png
     title="atrs train (configs/train_policy.json): speed factors 0.6-1.0, 10 000 episodes" ;;

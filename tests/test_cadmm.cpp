@@ -267,6 +267,7 @@ TEST_CASE("peak and mean speed ratios in the metrics are the iterate's at its sa
     CHECK(m.peak_speed_ratio == Approx(v / pb.limits.v_max).epsilon(1e-9));
     CHECK(m.peak_acceleration_ratio == Approx(a / pb.limits.a_max).epsilon(1e-9));
     CHECK(m.mean_speed_ratio == Approx(length / T_knots / pb.limits.v_max).epsilon(1e-9));
+    CHECK(m.speed_up_time == Approx(pb.limits.v_max / pb.limits.a_max).epsilon(1e-12));
   }
 }
 

@@ -53,7 +53,8 @@ TEST_CASE("observation features computed by hand", "[rl]") {
     CHECK(o[10] == Approx(0.5f));                    // N / N_max
   }
   // The extended entries: peak ratios clipped to [0, 4] (a NaN reads as 4), and their chain maxima.
-  m[0].mean_speed_ratio = 0.93;  // durations 2 and 0.5 s: chain mean speed (0.93 * 2 + 0.3 * 0.5) / 2.5
+  m[0].mean_speed_ratio = 0.93;  // durations 2 and 0.5 s: tightness (0.93 * 2 + 0.3 * 0.5 + 0.6) / 2.5
+  m[0].speed_up_time = m[1].speed_up_time = 0.6;
   m[0].peak_speed_ratio = 1.02;
   m[1].mean_speed_ratio = 0.3;
   m[1].peak_speed_ratio = std::nan("");
@@ -65,7 +66,7 @@ TEST_CASE("observation features computed by hand", "[rl]") {
   for (const auto& o : ext) {
     CHECK(o[kObsMaxMeanSpeedRatio] == Approx(0.93f));
     CHECK(o[kObsMaxPeakSpeedRatio] == 4.0f);
-    CHECK(o[kObsChainSpeedRatio] == Approx((0.93 * 2.0 + 0.3 * 0.5) / 2.5));
+    CHECK(o[kObsTimeTightness] == Approx((0.93 * 2.0 + 0.3 * 0.5 + 0.6) / 2.5));
   }
   // The paper's observation: the same first 11 entries, the extended ones 0.
   const auto paper = build_observations(m, 4, 10, ObservationSet::paper);
@@ -291,11 +292,11 @@ TEST_CASE("the rule policy elects the largest key entry, inflates fully, and sto
   a = RulePolicy(longest).act(obs);
   CHECK(elect(a, 0.3) == std::optional<int>(0));
   CHECK(a[2][0] == Approx(0.4f));  // 0.3 s shorter: 1 - 2 * 0.3
-  // Gated by the chain's mean speed: no split below min_speed_ratio, the same split at or above it.
-  longest.min_speed_ratio = 0.8;
-  for (auto& o : obs) o[kObsChainSpeedRatio] = 0.79f;
+  // Gated by the chain's mean speed: no split below min_time_tightness, the same split at or above it.
+  longest.min_time_tightness = 0.8;
+  for (auto& o : obs) o[kObsTimeTightness] = 0.79f;
   CHECK_FALSE(elect(RulePolicy(longest).act(obs), 0.3).has_value());
-  for (auto& o : obs) o[kObsChainSpeedRatio] = 0.8f;
+  for (auto& o : obs) o[kObsTimeTightness] = 0.8f;
   CHECK(elect(RulePolicy(longest).act(obs), 0.3) == std::optional<int>(0));
   RuleSettings bad;
   for (int key : {-1, 3, 5, 13, 16}) {  // 3 is the residual history's slope, 13 a chain maximum
@@ -353,15 +354,15 @@ TEST_CASE("training configuration: defaults file, round trip, bad fields named",
   CHECK(limit.td3.actor_lr == file.td3.actor_lr);
   CHECK(limit.env.solver.adaptive_rho_mu != file.env.solver.adaptive_rho_mu);
   // The shipped policy's config (scripts/train_policy.sh): the same on the extended observation,
-  // with the teacher inflating the longest segment once where the chain runs at >= 0.8 v_max.
+  // with the teacher inflating the longest segment once where the chain's time tightness is >= 0.93.
   const TrainSettings mixed = load_train_settings(ATRS_SOURCE_DIR "/configs/train_policy.json");
   expect.env.observation = ObservationSet::extended;
   expect.demo.rule.key = kObsDuration;
   expect.demo.rule.max_fill = 0.672;
-  expect.demo.rule.min_speed_ratio = 0.8;
+  expect.demo.rule.min_time_tightness = 0.93;
   CHECK(train_settings_to_json(mixed) == train_settings_to_json(expect));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"observation": "full"}})"), Catch::Contains("train.env.observation"));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"observation": 3}})"), Catch::Contains("train.env.observation"));
-  CHECK_THROWS_WITH(train_settings_from_json(R"({"demo": {"rule": {"min_speed_ratio": -1}}})"),
-                    Catch::Contains("train.demo.rule.min_speed_ratio"));
+  CHECK_THROWS_WITH(train_settings_from_json(R"({"demo": {"rule": {"min_time_tightness": -1}}})"),
+                    Catch::Contains("train.demo.rule.min_time_tightness"));
 }

@@ -83,14 +83,14 @@ std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& m
     mean_eps += m.epsilon / n;
   }
   const bool extended = set == ObservationSet::extended;
-  double max_mean = 0, max_peak = 0, distance = 0, time = 0;
+  double max_mean = 0, max_peak = 0, cruise = 0, time = 0;  // cruise: sum_i L_i / v_max (s)
   for (const auto& m : metrics) {
     max_mean = std::max(max_mean, tightness(m.mean_speed_ratio));
     max_peak = std::max(max_peak, tightness(m.peak_speed_ratio));
-    distance += tightness(m.mean_speed_ratio) * m.duration;
+    cruise += tightness(m.mean_speed_ratio) * m.duration;
     time += m.duration;
   }
-  const double chain_speed = time > 0 ? distance / time : 0.0;
+  const double time_tightness = time > 0 ? tightness((cruise + metrics.front().speed_up_time) / time) : 0.0;
   for (int i = 0; i < n; ++i) {
     const SegmentMetrics& m = metrics[i];
     const double eps_l = m.left_residual * m.left_residual, eps_r = m.right_residual * m.right_residual;
@@ -110,7 +110,7 @@ std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& m
     o[kObsPeakSpeedRatio] = extended ? static_cast<float>(tightness(m.peak_speed_ratio)) : 0.0f;
     o[kObsMaxMeanSpeedRatio] = extended ? static_cast<float>(max_mean) : 0.0f;
     o[kObsMaxPeakSpeedRatio] = extended ? static_cast<float>(max_peak) : 0.0f;
-    o[kObsChainSpeedRatio] = extended ? static_cast<float>(chain_speed) : 0.0f;
+    o[kObsTimeTightness] = extended ? static_cast<float>(time_tightness) : 0.0f;
   }
   return obs;
 }

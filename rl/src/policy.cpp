@@ -24,8 +24,8 @@ void RuleSettings::validate() const {
   if (!(slope >= -1.0 && slope <= 1.0)) throw std::invalid_argument("rule.slope: must be in [-1, 1]");
   if (!(eta >= 0.0 && eta <= 0.3)) throw std::invalid_argument("rule.eta: must be in [0, 0.3]");
   if (!(max_fill > 0.0 && max_fill <= 1.0)) throw std::invalid_argument("rule.max_fill: must be in (0, 1]");
-  if (!(min_speed_ratio >= 0.0 && min_speed_ratio <= 4.0))
-    throw std::invalid_argument("rule.min_speed_ratio: must be in [0, 4]");
+  if (!(min_time_tightness >= 0.0 && min_time_tightness <= 4.0))
+    throw std::invalid_argument("rule.min_time_tightness: must be in [0, 4]");
 }
 
 RulePolicy::RulePolicy(RuleSettings settings) : st_(settings) { st_.validate(); }
@@ -44,7 +44,7 @@ std::vector<Action> RulePolicy::act(const std::vector<Observation>& obs) {
       obs.begin());
   const Observation& o = obs[w];
   if (!(o[kObsFill] < static_cast<float>(st_.max_fill) && (st_.slope <= -1.0 || o[kObsEpsSlope] > st_.slope) &&
-        o[kObsChainSpeedRatio] >= static_cast<float>(st_.min_speed_ratio)))
+        o[kObsTimeTightness] >= static_cast<float>(st_.min_time_tightness)))
     return a;
   for (std::size_t j = 0; j < obs.size(); ++j) {
     const float gate = std::clamp(1.0f - 2.0f * (obs[w][k] - obs[j][k]), -1.0f, 1.0f);

@@ -48,7 +48,7 @@ const std::vector<std::string>& observation_layout() {
                                              "log10_mean_eps",  "segments_over_n_max",
                                              "mean_speed_over_limit", "peak_speed_over_limit",
                                              "max_mean_speed_over_limit", "max_peak_speed_over_limit",
-                                             "chain_mean_speed_over_limit"};
+                                             "time_tightness"};
   return v;
 }
 

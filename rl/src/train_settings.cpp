@@ -87,7 +87,7 @@ const std::map<std::string, Field>& fields() {
       ATRS_FIELD(double, "demo.rule.slope", s.demo.rule.slope),
       ATRS_FIELD(double, "demo.rule.eta", s.demo.rule.eta),
       ATRS_FIELD(double, "demo.rule.max_fill", s.demo.rule.max_fill),
-      ATRS_FIELD(double, "demo.rule.min_speed_ratio", s.demo.rule.min_speed_ratio),
+      ATRS_FIELD(double, "demo.rule.min_time_tightness", s.demo.rule.min_time_tightness),
       ATRS_FIELD(int, "demo.bc_steps", s.demo.bc_steps),
       ATRS_FIELD(double, "demo.bc_lr", s.demo.bc_lr),
       ATRS_FIELD(int, "env.decision_interval", s.env.decision_interval),

@@ -28,6 +28,7 @@ const std::vector<SegmentMetrics>& CadmmSolver::segment_metrics() const {
     m.peak_acceleration_ratio = d.ga.rowwise().norm().maxCoeff() / I.a_radius;
     // zt rows 0 and 3: the positions of the segment's copies of its knots z_{i-1}, z_i (m).
     m.mean_speed_ratio = (I.zt[i].row(3) - I.zt[i].row(0)).norm() / m.duration / (I.v_radius / I.Tc);
+    m.speed_up_time = (I.v_radius / I.Tc) / (I.a_radius / (I.Tc * I.Tc));
     m.log_epsilon_history.resize(H);
     for (int h = 0; h < H; ++h) m.log_epsilon_history[h] = I.history[i][(I.history_head + h) % H];
   }

@@ -9,14 +9,16 @@
 // and, with EnvSettings::observation = extended (the default; a departure from the paper,
 // docs/METHOD.md, section 3), 5 more that say how tight the durations are:
 //   local  [s_i = mean speed / v_max (knot-to-knot distance / T_i), v_i = peak sampled speed / v_max]
-//   global [max_i s_i, max_i v_i, S = sum_i s_i T_i / sum_i T_i]
-// (SegmentMetrics::mean_speed_ratio / peak_speed_ratio, each clipped to [0, 4]). S, the chain's
-// mean speed over v_max, is a property of the structure: about the front end's cruise speed factor
-// times the share of time spent cruising (0.54-0.60 on Map A chains generated at speed factor 0.6,
-// 0.67-0.79 at 0.8, 0.81-0.98 at 1.0). The converged solution moves its knots so that its middle
-// segments run faster than the cruise speed (s_i up to 0.9 at speed factor 0.6), and early iterates
-// overshoot, so s_i and v_i say where the limit binds now, not the regime. With observation = paper
-// the 5 entries are 0, and the networks read only the first 11 (networks.hpp).
+//   global [max_i s_i, max_i v_i, tau = (sum_i s_i T_i + v_max / a_max) / sum_i T_i]
+// (SegmentMetrics::mean_speed_ratio / peak_speed_ratio / speed_up_time, each clipped to [0, 4]).
+// tau is the time tightness of the chain: the minimum rest-to-rest time over its knot-to-knot
+// length L at the limits, L / v_max + v_max / a_max, over its total duration. It is a property of
+// the structure, about the front end's cruise speed factor whatever the chain's length (Map A:
+// 0.59-0.63 at speed factor 0.6, 0.87-0.91 at 0.9, 0.95-0.99 at 1.0). The converged solution moves
+// its knots so that its middle segments run faster than the cruise speed (s_i up to 0.9 at speed
+// factor 0.6) and early iterates overshoot, so s_i and v_i say where the limit binds now, not the
+// regime. With observation = paper the 5 entries are 0, and the networks read only the first 11
+// (networks.hpp).
 // with k_slope the least-squares slope of the segment's log10(eps) history per decision interval
 // (slope per iteration x decision_interval) and delta_i = tanh(log10 eps_right - log10 eps_left)
 // (the paper writes tanh(eps_right - eps_left); raw residuals of 1e-6..1e-2 would make that
@@ -69,9 +71,9 @@ enum ObsIndex : int {
   kObsPeakSpeedRatio,       ///< extended: peak sampled speed / v_max of the segment
   kObsMaxMeanSpeedRatio,    ///< extended: max over the chain of kObsMeanSpeedRatio
   kObsMaxPeakSpeedRatio,    ///< extended: max over the chain of kObsPeakSpeedRatio
-  kObsChainSpeedRatio,      ///< extended: the chain's mean speed / v_max (time-weighted kObsMeanSpeedRatio)
+  kObsTimeTightness,        ///< extended: the chain's minimum rest-to-rest time at the limits / its duration
 };
-static_assert(kObsChainSpeedRatio + 1 == kObsDim, "ObsIndex covers the observation");
+static_assert(kObsTimeTightness + 1 == kObsDim, "ObsIndex covers the observation");
 
 /// Which features an observation carries (header comment).
 enum class ObservationSet {

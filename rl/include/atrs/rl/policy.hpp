@@ -43,9 +43,9 @@ struct RuleSettings {
   double slope = -1.0;  ///< split only if tanh(slope of log eps history) > this; -1 = always
   double eta = 0.3;     ///< inflation, in [0, 0.3]
   double max_fill = 1.0;  ///< split only while N / N_max (entry 10) is below this, in (0, 1]
-  /// split only while the chain's mean speed over v_max (entry kObsChainSpeedRatio, an extended
+  /// split only while the chain's time tightness (entry kObsTimeTightness, an extended
   /// observation) is at least this, in [0, 4]; 0 = regardless of it
-  double min_speed_ratio = 0.0;
+  double min_time_tightness = 0.0;
   /// Throws std::invalid_argument naming the bad field.
   void validate() const;
 };

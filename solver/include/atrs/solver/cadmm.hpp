@@ -242,6 +242,7 @@ struct SegmentMetrics {
   /// two consensus knots over T_i (a property of the structure: about the front end's cruise
   /// speed factor where the segment cruises).
   double peak_speed_ratio = 0, peak_acceleration_ratio = 0, mean_speed_ratio = 0;
+  double speed_up_time = 0;      ///< v_max / a_max (s) of those limits, the same for every segment
   std::vector<double> log_epsilon_history;  ///< last history_length values of log10(eps_i), oldest first
 };
 
