@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -51,15 +52,29 @@ int plan_on_map(const PlanOptions& o) {
   popt.threads = o.threads;
   Planner planner(popt);  // validates the options and loads the policy before the map work
   if (!o.out.empty()) check_writable_file(o.out, "--out");
+  // Sizes from the command line against the grid caps, before the cloud is read or anything allocated.
+  if (o.resolution != 0) envgen::check_resolution(o.resolution, "--resolution");  // 0: the file's, else 0.25
+  std::optional<envgen::Bounds> bounds;
+  if (!o.bounds.empty()) {
+    const auto b = parse_numbers(o.bounds, 6, "--bounds");
+    bounds = envgen::Bounds{Eigen::Vector3d(b[0], b[1], b[2]), Eigen::Vector3d(b[3], b[4], b[5])};
+    if (o.resolution != 0) envgen::check_grid(*bounds, o.resolution, "--bounds");
+  }
   const envgen::PointCloud cloud = envgen::read_ply(o.map);
   envgen::VoxelizeSettings vs;
   vs.resolution = o.resolution > 0 ? o.resolution : cloud.resolution.value_or(0.25);
-  if (!o.bounds.empty()) {
-    const auto b = parse_numbers(o.bounds, 6, "--bounds");
-    vs.bounds = envgen::Bounds{Eigen::Vector3d(b[0], b[1], b[2]), Eigen::Vector3d(b[3], b[4], b[5])};
-  }
+  vs.bounds = bounds;
   vs.keep_inside = {start.p, goal.p};
-  const envgen::VoxelMap raw = envgen::voxelize(cloud, vs);
+  envgen::check_resolution(vs.resolution, o.resolution > 0 ? "--resolution" : o.map + ": resolution");
+  if (bounds) envgen::check_grid(*bounds, vs.resolution, "--bounds");
+  envgen::check_inflation_radius(o.robot_radius, vs.resolution, "--robot-radius");
+  envgen::check_inflation_radius(o.clearance, vs.resolution, "--clearance");
+  envgen::VoxelMap raw;
+  try {  // what is left to refuse is the file's: its bounds comment or its extent
+    raw = envgen::voxelize(cloud, vs);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(o.map + ": " + e.what());
+  }
   std::printf("map %s: %zu points -> %d x %d x %d voxels of %.3g m, %.1f %% occupied\n", o.map.c_str(),
               cloud.points.size(), raw.nx(), raw.ny(), raw.nz(), raw.resolution(), 100.0 * raw.density());
   for (const auto& [name, p] : {std::pair<const char*, Eigen::Vector3d>{"--start", start.p}, {"--goal", goal.p}}) {

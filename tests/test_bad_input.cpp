@@ -1,6 +1,6 @@
 // Bad input through the real `atrs` binary: every file of the corpus tests/data/bad/ (listed with
-// its command and the expected field in MANIFEST.tsv), absurd sizes generated on the fly, and
-// command-line errors. Each must end with exit status 2 and, for files, exactly one line on
+// its command and the expected field in MANIFEST.tsv), absurd sizes generated on the fly (and the
+// grid caps behind them, in the library as well), and command-line errors. Each must end with exit status 2 and, for files, exactly one line on
 // stderr that names the file and the field: never a crash (signal), a hang or a second line. And an
 // interrupted generate, which must not leave a partial set under the requested name.
 #include <catch2/catch.hpp>
@@ -17,6 +17,12 @@
 #include <thread>
 #include <vector>
 
+#include <cmath>
+#include <functional>
+#include <stdexcept>
+
+#include "atrs/envgen/maps.hpp"
+#include "atrs/envgen/point_cloud.hpp"
 #include "support/files.hpp"
 
 namespace fs = std::filesystem;
@@ -145,6 +151,100 @@ TEST_CASE("absurd sizes are refused by their cap before anything is allocated", 
   CHECK(o.status == 2);
   CHECK(o.err.find("more than the cap of") != std::string::npos);
   fs::remove_all(dir);
+}
+
+TEST_CASE("grid sizes from the command line are held to the caps before anything is allocated",
+          "[cli][errors][bad]") {
+  // A two-point cloud that plans fine; each flag below alone makes the grid or the inflation
+  // absurd. Before the caps, --bounds of 2e6 m gave std::bad_alloc and exit 1.
+  const fs::path dir = scratch("grid_caps");
+  const fs::path cloud = dir / "two_points.ply";
+  std::ofstream(cloud) << "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                          "property float z\nend_header\n0 0 0\n4 4 2\n";
+  const std::string plan = "plan --map " + cloud.string() + " --start 1,1,1 --goal 3,3,1 ";
+  const std::string replan = "replan --cloud " + cloud.string() + " --start 1,1,1 --goal 3,3,1 --out " +
+                             (dir / "replan").string() + " ";
+  struct Case {
+    std::string args, expect;
+  };
+  const std::vector<Case> cases = {
+      {plan + "--bounds -1e6,-1e6,-1e6,1e6,1e6,1e6",
+       "--bounds: the grid would have 5.12e+20 voxels (8000000 x 8000000 x 8000000), more than the cap of 400000000"},
+      {plan + "--bounds -1e300,-1e300,-1e300,1e300,1e300,1e300", "--bounds: the grid would have inf voxels"},
+      {plan + "--bounds 0,0,0,100,100,100 --resolution 0.01", "--bounds: the grid would have 1000000000000 voxels"},
+      {plan + "--bounds 0,0,0,-1,5,5", "--bounds: need x0 < x1"},
+      {plan + "--resolution 0.001", "--resolution: must be in [0.01, 10] m (got 0.001)"},
+      {plan + "--resolution -1", "--resolution: must be in [0.01, 10] m (got -1)"},
+      {plan + "--robot-radius 1e6", "--robot-radius: 1e+06 m is 4000000 voxels of edge 0.25 m, more than the cap of 128"},
+      {plan + "--clearance 40", "--clearance: 40 m is 160 voxels"},
+      {replan + "--resolution 0.001", "--resolution: must be in [0.01, 10] m"},
+      {replan + "--robot-radius 1e6", "--robot-radius: 1e+06 m is 4000000 voxels"},
+      {replan + "--clearance 1e6", "--clearance: 1e+06 m is 4000000 voxels"},
+  };
+  for (const Case& c : cases) {
+    const Outcome o = run_atrs(c.args, dir);
+    CAPTURE(c.args, o.err);
+    CHECK(o.status == 2);
+    CHECK(lines(o.err) == 1);
+    CHECK(o.err.rfind("atrs: error: ", 0) == 0);
+    CHECK(o.err.find(c.expect) != std::string::npos);
+  }
+  // Within the caps the same cloud plans (the checks refuse sizes, not the command).
+  const Outcome ok = run_atrs(plan + "--bounds -1,-1,-1,5,5,3 --resolution 0.25", dir);
+  CAPTURE(ok.out, ok.err);
+  CHECK(ok.status == 0);
+  CHECK(ok.out.find("24 x 24 x 16 voxels") != std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("the map and voxel caps hold in the library: no overflow, no allocation beyond them", "[envgen][errors][bad]") {
+  using namespace atrs::envgen;
+  auto message = [](const std::function<void()>& f) -> std::string {
+    try {
+      f();
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "(no std::invalid_argument)";
+  };
+  // The product of three axis counts that overflows 64 bits is still over the cap.
+  CHECK_THAT(message([] { check_voxel_count(3e6, 3e6, 3e6, "grid"); }),
+             Catch::StartsWith("grid: the grid would have 2.7e+19 voxels"));
+  CHECK_NOTHROW(check_voxel_count(1000, 1000, 400, "grid"));
+  CHECK_THAT(message([] { check_voxel_count(1000, 1000, 401, "grid"); }), Catch::Contains("more than the cap of 400000000"));
+  CHECK_THAT(message([] { VoxelMap(Eigen::Vector3d::Zero(), 0.1, 1 << 20, 1 << 20, 1 << 20); }),
+             Catch::StartsWith("VoxelMap: the grid would have"));
+  // Explicit bounds go through the same cap as a cloud's own extent.
+  PointCloud cloud;
+  cloud.points = {Eigen::Vector3d(1, 1, 1)};
+  VoxelizeSettings vs;
+  vs.bounds = Bounds{Eigen::Vector3d::Constant(-1e6), Eigen::Vector3d::Constant(1e6)};
+  CHECK_THAT(message([&] { voxelize(cloud, vs); }), Catch::StartsWith("bounds: the grid would have 5.12e+20 voxels"));
+  vs.bounds.reset();
+  cloud.points.push_back(Eigen::Vector3d::Constant(2e6));
+  CHECK_THAT(message([&] { voxelize(cloud, vs); }), Catch::StartsWith("resolution: the grid would have"));
+  // Map settings: the grid, the cube and the cell counts.
+  MapSettings ms;
+  ms.size = Eigen::Vector3d(20000, 20000, 50);
+  CHECK_THAT(message([&] { ms.validate(); }), Catch::StartsWith("map.size: the grid would have 1280000000000 voxels (80000 x 80000 x 200)"));
+  ms = MapSettings{};
+  ms.forest_cubes = kMaxForestCubes + 1;
+  CHECK_THAT(message([&] { ms.validate(); }), Catch::StartsWith("map.forest_cubes: must be in [0, 1000000]"));
+  ms = MapSettings{};
+  ms.maze_cells = 2000000000;
+  CHECK_THAT(message([&] { ms.validate(); }), Catch::StartsWith("map.maze_cells: must be in [2, 10000]"));
+  // Inflation radius: the ball's offsets are capped; NaN is refused, not taken for zero.
+  const VoxelMap small(Eigen::Vector3d::Zero(), 0.25, 8, 8, 4);
+  CHECK_THAT(message([&] { (void)small.inflated(1e6); }), Catch::StartsWith("radius: 1e+06 m is 4000000 voxels"));
+  CHECK_THAT(message([&] { (void)small.inflated(std::nan("")); }), Catch::StartsWith("radius: must be finite"));
+  CHECK(small.inflated(0.5).size() == small.size());
+  // A point far outside the grid (or NaN) maps to an out-of-bounds voxel, without an int overflow.
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(1e30, 1, 1), Eigen::Vector3d(-1e30, 1, 1),
+                                   Eigen::Vector3d(std::nan(""), 1, 1)}) {
+    const Eigen::Vector3i v = small.voxel_of(p);
+    CHECK_FALSE(small.in_bounds(v.x(), v.y(), v.z()));
+    CHECK(small.occupied_at(p));
+  }
 }
 
 TEST_CASE("command-line errors print usage and exit 2", "[cli][errors]") {

@@ -462,9 +462,8 @@ void MapSettings::validate() const {
       bad("size", "component " + num(size[d]) + " is smaller than one voxel of edge " + num(resolution));
     if (!(cnt <= 100000.0)) bad("size", "component " + num(size[d]) + " gives more than 100000 voxels");
   }
-  if (!(std::round(size.x() / resolution) * std::round(size.y() / resolution) * std::round(size.z() / resolution) <=
-        4.0e9))
-    bad("size", "more than 4e9 voxels");
+  check_voxel_count(std::max(1.0, std::round(size.x() / resolution)), std::max(1.0, std::round(size.y() / resolution)),
+                    std::max(1.0, std::round(size.z() / resolution)), "map.size");
   if (!(finite(density) && density >= 0.0 && density <= 0.9))
     bad("density", "must be in [0, 0.9] (got " + num(density) + ")");
   if (!(finite(perlin_frequency) && perlin_frequency > 0))
@@ -472,12 +471,14 @@ void MapSettings::validate() const {
   if (perlin_octaves < 1 || perlin_octaves > noise::module::PERLIN_MAX_OCTAVE)
     bad("perlin_octaves",
         "must be in [1, " + num(noise::module::PERLIN_MAX_OCTAVE) + "] (got " + num(perlin_octaves) + ")");
-  if (forest_cubes < 0) bad("forest_cubes", "must be >= 0 (got " + num(forest_cubes) + ")");
+  if (forest_cubes < 0 || forest_cubes > kMaxForestCubes)
+    bad("forest_cubes", "must be in [0, " + num(kMaxForestCubes) + "] (got " + num(forest_cubes) + ")");
   if (!(finite(forest_cube_min) && forest_cube_min > 0))
     bad("forest_cube_min", "must be finite and > 0 (got " + num(forest_cube_min) + ")");
   if (!(finite(forest_cube_max) && forest_cube_max >= forest_cube_min))
     bad("forest_cube_max", "must be finite and >= forest_cube_min (got " + num(forest_cube_max) + ")");
-  if (maze_cells < 2) bad("maze_cells", "must be >= 2 (got " + num(maze_cells) + ")");
+  if (maze_cells < 2 || maze_cells > kMaxMazeCells)
+    bad("maze_cells", "must be in [2, " + num(kMaxMazeCells) + "] (got " + num(maze_cells) + ")");
   if (!(finite(maze_wall_thickness) && maze_wall_thickness > 0))
     bad("maze_wall_thickness", "must be finite and > 0 (got " + num(maze_wall_thickness) + ")");
   if (!(finite(maze_opening_width) && maze_opening_width > 0))

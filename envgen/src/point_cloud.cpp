@@ -150,7 +150,9 @@ PointCloud read_ply(const std::string& path) {
       fail("vertex property " + p.name + " must be float or double (it is " + p.type + ")");
   }
   if (vit->count == 0) fail("the cloud has no points (element vertex 0)");
-  cloud.points.reserve(static_cast<std::size_t>(vit->count));
+  // Every vertex takes at least 6 bytes of the body ("0 0 0\n"; 12 in binary): a count the file
+  // cannot hold reserves no more than the file can (the truncation is reported below).
+  cloud.points.reserve(static_cast<std::size_t>(std::min<long long>(vit->count, static_cast<long long>((data.size() - pos) / 6 + 1))));
   auto check = [&](const Eigen::Vector3d& v, long long k) {
     if (!v.allFinite()) fail("vertex " + std::to_string(k) + ": non-finite coordinate (NaN or infinity)");
   };
@@ -171,7 +173,8 @@ PointCloud read_ply(const std::string& path) {
         if (p.list) {
           long n = 0;
           if (!(ls >> n) || n < 0) fail("vertex " + std::to_string(k) + ": bad list count");
-          for (long q = 0; q < n; ++q) ls >> tok;
+          for (long q = 0; q < n; ++q)
+            if (!(ls >> tok)) fail("vertex " + std::to_string(k) + ": fewer list entries than its count");
           continue;
         }
         if (!(ls >> tok)) fail("vertex " + std::to_string(k) + ": fewer values than properties");
@@ -197,14 +200,20 @@ PointCloud read_ply(const std::string& path) {
     for (const Property& p : e.props) s += p.size;
     return s;
   };
-  long long skip = 0;
-  for (auto e = elements.begin(); e != vit; ++e) skip += stride(*e) * e->count;
-  const long long vs = stride(*vit);
-  const long long need = skip + vs * vit->count;
+  // The byte count in floating point: element counts of any size cannot overflow it.
   const long long have = static_cast<long long>(data.size() - pos);
-  if (have < need)
-    fail("truncated: " + std::to_string(vit->count) + " vertices of " + std::to_string(vs) + " bytes need " +
-         std::to_string(need) + " bytes after the header, the file has " + std::to_string(have));
+  const long long vs = stride(*vit);
+  double need = 0;
+  for (auto e = elements.begin(); e <= vit; ++e) need += static_cast<double>(stride(*e)) * static_cast<double>(e->count);
+  if (static_cast<double>(have) < need) {
+    std::ostringstream why;
+    why.precision(20);
+    why << "truncated: " << vit->count << " vertices of " << vs << " bytes need " << need
+        << " bytes after the header, the file has " << have;
+    fail(why.str());
+  }
+  long long skip = 0;  // exact now: at most `have`
+  for (auto e = elements.begin(); e != vit; ++e) skip += stride(*e) * e->count;
   std::vector<long long> offset(vit->props.size());
   long long o = 0;
   for (std::size_t j = 0; j < vit->props.size(); ++j) offset[j] = o, o += vit->props[j].size;
@@ -234,14 +243,30 @@ PointCloud read_ply(const std::string& path) {
   return cloud;
 }
 
+void check_resolution(double resolution, const std::string& field) {
+  if (!(resolution >= kMinResolution && resolution <= kMaxResolution)) {
+    std::ostringstream s;
+    s << field << ": must be in [" << kMinResolution << ", " << kMaxResolution << "] m (got " << resolution << ")";
+    throw std::invalid_argument(s.str());
+  }
+}
+
+Eigen::Vector3i check_grid(const Bounds& b, double resolution, const std::string& field, long long max_voxels) {
+  if (!b.lo.allFinite() || !b.hi.allFinite() || !(b.hi.array() > b.lo.array()).all())
+    throw std::invalid_argument(field + ": need x0 < x1, y0 < y1, z0 < z1, all finite");
+  // Counts in floating point: huge bounds cannot overflow the product (voxel_map.hpp).
+  double cells[3];
+  for (int d = 0; d < 3; ++d) cells[d] = std::max(1.0, std::ceil((b.hi[d] - b.lo[d]) / resolution - 1e-6));
+  check_voxel_count(cells[0], cells[1], cells[2], field, std::min(max_voxels, kMaxVoxels));
+  return Eigen::Vector3i(static_cast<int>(cells[0]), static_cast<int>(cells[1]), static_cast<int>(cells[2]));
+}
+
 VoxelMap voxelize(const PointCloud& cloud, const VoxelizeSettings& st) {
   const double res = st.resolution;
-  if (!(res >= 0.01 && res <= 10)) throw std::invalid_argument("resolution: must be in [0.01, 10] m");
+  check_resolution(res, "resolution");
   Bounds b;
   if (st.bounds || cloud.bounds) {
     b = st.bounds ? *st.bounds : *cloud.bounds;
-    if (!b.lo.allFinite() || !b.hi.allFinite() || !(b.hi.array() > b.lo.array()).all())
-      throw std::invalid_argument("bounds: need x0 < x1, y0 < y1, z0 < z1, all finite");
   } else {
     if (cloud.points.empty()) throw std::invalid_argument("bounds: an empty cloud needs explicit bounds");
     b.lo = b.hi = cloud.points.front();
@@ -258,16 +283,8 @@ VoxelMap voxelize(const PointCloud& cloud, const VoxelizeSettings& st) {
       b.hi[d] = std::ceil(b.hi[d] / res - 1e-6) * res;
     }
   }
-  Eigen::Vector3i n;
-  for (int d = 0; d < 3; ++d) {
-    const double cells = (b.hi[d] - b.lo[d]) / res;
-    if (!(cells < 1e7)) throw std::invalid_argument("bounds: too many voxels along one axis at this resolution");
-    n[d] = std::max(1, static_cast<int>(std::ceil(cells - 1e-6)));
-  }
-  const long long total = static_cast<long long>(n.x()) * n.y() * n.z();
-  if (total > st.max_voxels)
-    throw std::invalid_argument("resolution: the grid would have " + std::to_string(total) + " voxels, more than " +
-                                std::to_string(st.max_voxels) + " (coarser resolution or smaller bounds)");
+  // The bounds are the field at fault when given, else the resolution (the cloud's own extent).
+  const Eigen::Vector3i n = check_grid(b, res, st.bounds || cloud.bounds ? "bounds" : "resolution", st.max_voxels);
   VoxelMap map(b.lo, res, n.x(), n.y(), n.z());
   for (const auto& p : cloud.points) {
     const Eigen::Vector3i v = map.voxel_of(p);

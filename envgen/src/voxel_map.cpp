@@ -5,14 +5,50 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <sstream>
 #include <stdexcept>
+#include <string>
 
 namespace atrs::envgen {
+
+namespace {
+
+std::string num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+/// A voxel count as an integer (in scientific notation when it is astronomically large).
+std::string count(double v) { return v < 1e15 ? std::to_string(static_cast<long long>(v)) : num(v); }
+
+}  // namespace
+
+void check_voxel_count(double nx, double ny, double nz, const std::string& field, long long cap) {
+  for (double c : {nx, ny, nz})
+    if (!(c >= 1))  // NaN included; an infinite count is over the cap below
+      throw std::invalid_argument(field + ": every axis needs a voxel count >= 1 (got " + num(nx) + " x " + num(ny) +
+                                  " x " + num(nz) + ")");
+  const double total = nx * ny * nz;
+  if (total > static_cast<double>(cap))
+    throw std::invalid_argument(field + ": the grid would have " + count(total) + " voxels (" + count(nx) + " x " +
+                                count(ny) + " x " + count(nz) + "), more than the cap of " + std::to_string(cap) +
+                                " (coarser resolution or smaller bounds)");
+}
+
+void check_inflation_radius(double radius, double resolution, const std::string& field) {
+  if (!(std::isfinite(radius) && radius >= 0)) throw std::invalid_argument(field + ": must be finite and >= 0");
+  if (!(resolution > 0) || radius / resolution > kMaxInflationVoxels)
+    throw std::invalid_argument(field + ": " + num(radius) + " m is " + count(std::floor(radius / resolution)) +
+                                " voxels of edge " + num(resolution) + " m, more than the cap of " +
+                                std::to_string(kMaxInflationVoxels) + " voxels");
+}
 
 VoxelMap::VoxelMap(const Eigen::Vector3d& origin, double resolution, int nx, int ny, int nz)
     : origin_(origin), res_(resolution), nx_(nx), ny_(ny), nz_(nz) {
   if (!(resolution > 0) || nx <= 0 || ny <= 0 || nz <= 0)
     throw std::invalid_argument("VoxelMap: resolution and sizes must be positive");
+  check_voxel_count(nx, ny, nz, "VoxelMap");
   cells_.assign(static_cast<size_t>(size()), 0);
 }
 
@@ -21,10 +57,21 @@ bool VoxelMap::contains(const Eigen::Vector3d& p) const {
   return (p.array() >= origin_.array()).all() && (p.array() < u.array()).all();
 }
 
+namespace {
+
+/// floor(g) as a voxel index; far outside the grid (beyond any axis length the voxel cap allows)
+/// or NaN gives an index that is out of bounds too, without an out-of-range conversion.
+int cell_index(double g) {
+  const double f = std::floor(g);
+  if (!(f >= -1.0)) return -1;
+  return f > 1e9 ? 1'000'000'000 : static_cast<int>(f);
+}
+
+}  // namespace
+
 Eigen::Vector3i VoxelMap::voxel_of(const Eigen::Vector3d& p) const {
   const Eigen::Vector3d g = (p - origin_) / res_;
-  return Eigen::Vector3i(static_cast<int>(std::floor(g.x())), static_cast<int>(std::floor(g.y())),
-                         static_cast<int>(std::floor(g.z())));
+  return Eigen::Vector3i(cell_index(g.x()), cell_index(g.y()), cell_index(g.z()));
 }
 
 Eigen::Vector3d VoxelMap::center(int i, int j, int k) const {
@@ -66,6 +113,7 @@ std::vector<Eigen::Vector3i> ball_offsets(double radius, double res) {
 }  // namespace
 
 VoxelMap VoxelMap::inflated(double radius) const {
+  if (!(radius <= 0)) check_inflation_radius(radius, res_, "radius");  // NaN included
   VoxelMap out = *this;
   if (radius <= 0) return out;
   const std::vector<Eigen::Vector3i> ball = ball_offsets(radius, res_);
@@ -90,6 +138,7 @@ VoxelMap VoxelMap::inflated(double radius) const {
 void VoxelMap::inflate_region(double radius, const Eigen::Vector3i& lo, const Eigen::Vector3i& hi, VoxelMap& out) const {
   if (out.nx_ != nx_ || out.ny_ != ny_ || out.nz_ != nz_)
     throw std::invalid_argument("inflate_region: the output map has another grid");
+  if (!(radius <= 0)) check_inflation_radius(radius, res_, "radius");
   const std::vector<Eigen::Vector3i> ball = radius > 0 ? ball_offsets(radius, res_) : std::vector<Eigen::Vector3i>{};
   const Eigen::Vector3i a = lo.cwiseMax(Eigen::Vector3i::Zero());
   const Eigen::Vector3i b = hi.cwiseMin(Eigen::Vector3i(nx_ - 1, ny_ - 1, nz_ - 1));

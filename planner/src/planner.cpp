@@ -145,9 +145,9 @@ void PlannerOptions::validate() const {
 }
 
 PlanningMap PlanningMap::from_raw(const envgen::VoxelMap& raw, double robot_radius, double path_clearance) {
-  if (!(robot_radius >= 0 && std::isfinite(robot_radius))) throw std::invalid_argument("robot_radius: must be finite and >= 0");
-  if (!(path_clearance >= 0 && std::isfinite(path_clearance)))
-    throw std::invalid_argument("path_clearance: must be finite and >= 0");
+  // Finite, >= 0 and within the inflation cap at this resolution (envgen::kMaxInflationVoxels).
+  envgen::check_inflation_radius(robot_radius, raw.resolution(), "robot_radius");
+  envgen::check_inflation_radius(path_clearance, raw.resolution(), "path_clearance");
   PlanningMap m;
   m.inflated = raw.inflated(robot_radius);
   m.clearance = path_clearance > 0 ? m.inflated.inflated(path_clearance) : m.inflated;

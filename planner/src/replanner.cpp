@@ -205,12 +205,16 @@ void Replanner::update_map(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
   envgen::VoxelMap& raw = *I.raw;
   const double res = raw.resolution();
   // Voxels whose centres lie in [lo, hi].
+  // Indices clamped to just outside the grid in floating point first: a box corner far away
+  // cannot overflow the conversion to int.
+  const Eigen::Vector3i n(raw.nx() - 1, raw.ny() - 1, raw.nz() - 1);
   Eigen::Vector3i a, b;
   for (int d = 0; d < 3; ++d) {
-    a[d] = static_cast<int>(std::ceil((lo[d] - raw.origin()[d]) / res - 0.5 - 1e-9));
-    b[d] = static_cast<int>(std::floor((hi[d] - raw.origin()[d]) / res - 0.5 + 1e-9));
+    const double lo_i = std::ceil((lo[d] - raw.origin()[d]) / res - 0.5 - 1e-9);
+    const double hi_i = std::floor((hi[d] - raw.origin()[d]) / res - 0.5 + 1e-9);
+    a[d] = static_cast<int>(std::clamp(lo_i, -1.0, n[d] + 1.0));
+    b[d] = static_cast<int>(std::clamp(hi_i, -1.0, n[d] + 1.0));
   }
-  const Eigen::Vector3i n(raw.nx() - 1, raw.ny() - 1, raw.nz() - 1);
   a = a.cwiseMax(Eigen::Vector3i::Zero());
   b = b.cwiseMin(n);
   if ((b.array() < a.array()).any()) return;  // the box holds no voxel centre

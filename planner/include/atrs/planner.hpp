@@ -117,7 +117,8 @@ struct PlanResult {
 struct PlanningMap {
   envgen::VoxelMap inflated;   ///< obstacles grown by the robot radius: corridors are built on it
   envgen::VoxelMap clearance;  ///< grown by robot radius + path clearance: A* prefers it
-  /// Inflates a raw occupancy map.
+  /// Inflates a raw occupancy map. Throws std::invalid_argument naming robot_radius or
+  /// path_clearance if it is negative, not finite, or above envgen::kMaxInflationVoxels voxels.
   static PlanningMap from_raw(const envgen::VoxelMap& raw, double robot_radius = 0.3, double path_clearance = 0.5);
   /// Builds one of the paper's maps (envgen::make_map: perlin, forest, maze) and inflates it.
   static PlanningMap from_settings(const envgen::MapSettings& settings, double robot_radius = 0.3,

@@ -39,15 +39,28 @@ struct PointCloud {
 /// a truncated body, a non-finite coordinate (naming the vertex), or no points at all.
 PointCloud read_ply(const std::string& path);
 
+/// Voxel edges voxelize() accepts (m).
+constexpr double kMinResolution = 0.01, kMaxResolution = 10.0;
+
+/// Throws std::invalid_argument "<field>: must be in [0.01, 10] m (got ...)" outside that range.
+void check_resolution(double resolution, const std::string& field);
+/// The voxel counts of the grid voxelize() builds over `b` at `resolution` (a valid one). Throws
+/// std::invalid_argument naming `field` before anything is allocated if the bounds are not finite
+/// with lo < hi, or the grid has more than min(max_voxels, kMaxVoxels) voxels.
+Eigen::Vector3i check_grid(const Bounds& b, double resolution, const std::string& field,
+                           long long max_voxels = kMaxVoxels);
+
 struct VoxelizeSettings {
-  double resolution = 0.25;              ///< voxel edge (m), in [0.01, 10]
+  double resolution = 0.25;              ///< voxel edge (m), in [kMinResolution, kMaxResolution]
   std::optional<Bounds> bounds;          ///< grid bounds; default: see the header
   std::vector<Eigen::Vector3d> keep_inside;  ///< points the default bounds must contain (start, goal)
-  long max_voxels = 400'000'000;         ///< refused above this (memory: one byte per voxel)
+  long long max_voxels = kMaxVoxels;     ///< refused above this or kMaxVoxels (memory: one byte per voxel)
 };
 
 /// Occupancy grid of the cloud. Points outside explicit bounds are ignored. Throws
-/// std::invalid_argument naming the setting (resolution, bounds, the voxel cap).
+/// std::invalid_argument naming the setting (resolution, bounds) before allocating: the grid of
+/// the bounds (given, or from the file) or of the cloud's extent is held to the voxel cap
+/// (check_voxel_count).
 VoxelMap voxelize(const PointCloud& cloud, const VoxelizeSettings& settings = {});
 
 }  // namespace atrs::envgen

@@ -11,10 +11,30 @@
 
 namespace atrs::envgen {
 
+/// Caps on every grid size a user can set (map size and resolution, point-cloud bounds and
+/// resolution, inflation radii), checked before anything is allocated. A grid stores one byte per
+/// voxel; a PlanningMap holds two grids of the raw map's size (inflated, clearance), a Replanner
+/// the raw one as well.
+constexpr long long kMaxVoxels = 400'000'000;
+/// Largest inflation radius in voxels: the dilation keeps the ball's offsets in memory
+/// (4/3 pi r^3 of them, about 8.8 million, 105 MB, at 128; `atrs generate` allows 5 m at 0.05 m,
+/// 100 voxels).
+constexpr int kMaxInflationVoxels = 128;
+
+/// Throws std::invalid_argument "<field>: the grid would have N voxels (nx x ny x nz), more than
+/// the cap of <cap>" if nx * ny * nz exceeds cap (the product is taken in floating point, so no
+/// count overflows; an infinite count is over the cap), or "<field>: ..." if a count is NaN or
+/// below 1.
+void check_voxel_count(double nx, double ny, double nz, const std::string& field, long long cap = kMaxVoxels);
+/// Throws std::invalid_argument naming `field` if radius (m) is not finite and >= 0, or is more
+/// than kMaxInflationVoxels voxels of edge `resolution`.
+void check_inflation_radius(double radius, double resolution, const std::string& field);
+
 class VoxelMap {
  public:
   VoxelMap() = default;
   /// Empty map of nx * ny * nz voxels of edge `resolution` (m) with its min corner at `origin`.
+  /// Throws std::invalid_argument above kMaxVoxels voxels.
   VoxelMap(const Eigen::Vector3d& origin, double resolution, int nx, int ny, int nz);
 
   int nx() const { return nx_; }
@@ -29,7 +49,8 @@ class VoxelMap {
   long index(int i, int j, int k) const { return i + static_cast<long>(nx_) * (j + static_cast<long>(ny_) * k); }
   bool in_bounds(int i, int j, int k) const { return i >= 0 && j >= 0 && k >= 0 && i < nx_ && j < ny_ && k < nz_; }
   bool contains(const Eigen::Vector3d& p) const;
-  /// Voxel containing p (may be out of bounds; check with in_bounds).
+  /// Voxel containing p (may be out of bounds; check with in_bounds). A point far outside the
+  /// grid, or a NaN coordinate, gives an out-of-bounds voxel.
   Eigen::Vector3i voxel_of(const Eigen::Vector3d& p) const;
   Eigen::Vector3d center(int i, int j, int k) const;
   Eigen::Vector3d center(long idx) const;
@@ -47,7 +68,8 @@ class VoxelMap {
   double density() const { return size() ? static_cast<double>(count_occupied()) / size() : 0.0; }
 
   /// Dilation by a ball of `radius` (m): a voxel becomes occupied if any occupied voxel centre
-  /// lies within radius of its centre. Parallel over z-slices (OpenMP).
+  /// lies within radius of its centre. Parallel over z-slices (OpenMP). Throws
+  /// std::invalid_argument ("radius: ...") above kMaxInflationVoxels voxels.
   VoxelMap inflated(double radius) const;
   /// The same dilation, written into `out` (a map of the same grid) for the voxels of the index
   /// box [lo, hi] only (clamped to the grid): out there becomes exactly what inflated(radius)
