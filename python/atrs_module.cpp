@@ -8,8 +8,10 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cmath>
 #include <memory>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -27,11 +29,17 @@ using namespace atrs;
 
 namespace {
 
+constexpr long kMaxSampleRows = 10'000'000;  ///< rows of Trajectory.sample (104 bytes each)
+
 /// (M, 13) array: t, p (3), v (3), a (3), jerk (3) at t = k / rate_hz while t <= duration.
 py::array_t<double> sample(const Trajectory& traj, double rate_hz) {
   if (!(rate_hz > 0) || !std::isfinite(rate_hz)) throw std::invalid_argument("rate_hz: must be finite and positive");
   const double T = traj.total_duration();
-  const long m = static_cast<long>(std::floor(T * rate_hz + 1e-9)) + 1;
+  const double rows = std::floor(T * rate_hz + 1e-9) + 1;
+  if (!(rows <= kMaxSampleRows))
+    throw std::invalid_argument("rate_hz: " + std::to_string(rate_hz) + " Hz over " + std::to_string(T) +
+                                " s gives more than the cap of " + std::to_string(kMaxSampleRows) + " samples");
+  const long m = static_cast<long>(rows);
   py::array_t<double> out({m, 13L});
   auto a = out.mutable_unchecked<2>();
   for (long k = 0; k < m; ++k) {
@@ -96,14 +104,38 @@ CadmmSettings settings_or_default(const std::optional<std::string>& json) {
   return json ? settings_from_json(*json) : CadmmSettings{};
 }
 
-std::vector<rl::Action> actions_from(const py::array_t<float, py::array::c_style | py::array::forcecast>& a) {
-  if (a.ndim() != 2 || a.shape(1) != rl::kActDim)
-    throw std::invalid_argument("actions: expected an (N, 4) array, got ndim " + std::to_string(a.ndim()));
-  std::vector<rl::Action> out(static_cast<std::size_t>(a.shape(0)));
+/// One action per segment: an (n, 4) array of finite values in [-1, 1] (the action space, rl/env.hpp);
+/// anything else is refused, naming the argument (no clipping).
+std::vector<rl::Action> actions_from(const py::array_t<float, py::array::c_style | py::array::forcecast>& a, int n) {
+  if (a.ndim() != 2 || a.shape(0) != n || a.shape(1) != rl::kActDim) {
+    std::string got = "(";
+    for (py::ssize_t d = 0; d < a.ndim(); ++d) got += (d ? ", " : "") + std::to_string(a.shape(d));
+    got += a.ndim() == 1 ? ",)" : ")";
+    throw std::invalid_argument("actions: expected shape (N, " + std::to_string(rl::kActDim) + ") = (" +
+                                std::to_string(n) + ", " + std::to_string(rl::kActDim) + "), got " + got);
+  }
+  std::vector<rl::Action> out(static_cast<std::size_t>(n));
   auto v = a.unchecked<2>();
-  for (py::ssize_t i = 0; i < a.shape(0); ++i)
-    for (int d = 0; d < rl::kActDim; ++d) out[static_cast<std::size_t>(i)][static_cast<std::size_t>(d)] = v(i, d);
+  for (py::ssize_t i = 0; i < n; ++i)
+    for (int d = 0; d < rl::kActDim; ++d) {
+      const float x = v(i, d);
+      if (!std::isfinite(x) || x < -1.0f || x > 1.0f) {
+        std::ostringstream s;
+        s << "actions: entry [" << i << ", " << d << "] is " << x << ", expected a finite value in [-1, 1]";
+        throw std::invalid_argument(s.str());
+      }
+      out[static_cast<std::size_t>(i)][static_cast<std::size_t>(d)] = x;
+    }
   return out;
+}
+
+/// The built-in policies of run_episode; any other name must be a TorchScript policy file.
+constexpr const char* kEpisodeMethods = "'none' (or 'top'), 'heuristic', 'rule'";
+
+/// A policy argument that is neither a built-in name nor a file path (it has no '/' and does not
+/// end in .pt) is an unknown method name: refused before anything is read as a file.
+bool looks_like_policy_file(const std::string& s) {
+  return s.find('/') != std::string::npos || (s.size() > 3 && s.compare(s.size() - 3, 3, ".pt") == 0);
 }
 
 py::array_t<float> observations_array(const std::vector<rl::Observation>& obs) {
@@ -196,8 +228,12 @@ PYBIND11_MODULE(atrs, m) {
       .def(py::init([](const std::optional<std::string>& settings) { return CadmmSolver(settings_or_default(settings)); }),
            py::arg("settings") = py::none())
       .def("setup", &CadmmSolver::setup, py::arg("problem"))
-      .def("step", [](CadmmSolver& s, int k) { return std::string(to_string(s.step(k))); }, py::arg("k") = 1,
-           "Runs up to k iterations; returns the status ('unsolved', 'solved', ...)")
+      .def("step",
+           [](CadmmSolver& s, int k) {
+             if (k < 1) throw std::invalid_argument("k: the iteration count must be >= 1 (got " + std::to_string(k) + ")");
+             return std::string(to_string(s.step(k)));
+           },
+           py::arg("k") = 1, "Runs up to k >= 1 iterations; returns the status ('unsolved', 'solved', ...)")
       .def("split",
            [](CadmmSolver& s, int segment, double spatial_ratio, std::optional<double> time_ratio, double inflation) {
              const double tr = time_ratio ? *time_ratio : std::clamp(s.split_time_fraction(segment, spatial_ratio), 0.1, 0.9);
@@ -215,6 +251,7 @@ PYBIND11_MODULE(atrs, m) {
   // The re-splitting MDP: observations (N, 16), actions (N, 4) = [gate, ratio, bias, inflation].
   py::class_<rl::ResplitEnv>(m, "ResplitEnv", "The re-splitting MDP around the solver (one episode)")
       .def(py::init([](const Problem& pb, int k_base, const std::optional<std::string>& settings) {
+             if (k_base < 0) throw std::invalid_argument("k_base: must be >= 0 (got " + std::to_string(k_base) + ")");
              rl::EnvSettings st;
              if (settings) st.solver = settings_from_json(*settings);
              return rl::ResplitEnv(pb, k_base, st);
@@ -225,7 +262,8 @@ PYBIND11_MODULE(atrs, m) {
       .def("observations", [](const rl::ResplitEnv& e) { return observations_array(e.observations()); })
       .def("step",
            [](rl::ResplitEnv& e, const py::array_t<float, py::array::c_style | py::array::forcecast>& a) {
-             const rl::StepResult r = e.step(actions_from(a));
+             if (e.done()) throw std::invalid_argument("actions: the episode is over (done is True)");
+             const rl::StepResult r = e.step(actions_from(a, e.num_segments()));
              py::dict d;
              d["rewards"] = r.rewards;
              d["split"] = r.split ? py::object(py::int_(*r.split)) : py::object(py::none());
@@ -233,7 +271,9 @@ PYBIND11_MODULE(atrs, m) {
              d["success"] = r.success;
              return d;
            },
-           py::arg("actions"))
+           py::arg("actions"),
+           "actions: (N, 4) array, one row [gate, ratio, bias, inflation] per segment, finite values in [-1, 1] "
+           "(ValueError otherwise, nothing is clipped)")
       .def_property_readonly("done", &rl::ResplitEnv::done)
       .def_property_readonly("iterations", &rl::ResplitEnv::iterations)
       .def_property_readonly("num_segments", &rl::ResplitEnv::num_segments)
@@ -242,6 +282,10 @@ PYBIND11_MODULE(atrs, m) {
 
   m.def("run_episode",
         [](const Problem& pb, const std::string& policy, const std::optional<std::string>& settings) {
+          const bool builtin = policy == "none" || policy == "top" || policy == "heuristic" || policy == "rule";
+          if (!builtin && !looks_like_policy_file(policy))
+            throw std::invalid_argument("policy: unknown method '" + policy + "', expected " + kEpisodeMethods +
+                                        " or a TorchScript policy file (a path ending in .pt or containing '/')");
           rl::EnvSettings st;
           if (settings) st.solver = settings_from_json(*settings);
           rl::ResplitEnv env(pb, 0, st);
@@ -261,17 +305,21 @@ PYBIND11_MODULE(atrs, m) {
           return d;
         },
         py::arg("problem"), py::arg("policy") = "none", py::arg("settings") = py::none(),
-        "One episode in C++ with a built-in policy ('none', 'heuristic', 'rule') or a TorchScript file");
+        "One episode in C++ with a built-in policy ('none' or 'top', 'heuristic', 'rule') or a TorchScript file "
+        "(a path ending in .pt or containing '/'); another name is a ValueError naming policy");
 
   // Deployment: the Planner, and planning on a point cloud.
   py::class_<PlanningMap>(m, "PlanningMap", "Inflated occupancy maps the front end plans on")
       .def_static("from_ply",
                   [](const std::string& path, double resolution, double robot_radius, double clearance,
                      const std::vector<Eigen::Vector3d>& keep_inside) {
+                    if (resolution != 0) envgen::check_resolution(resolution, "resolution");  // 0: the file's
                     const envgen::PointCloud cloud = envgen::read_ply(path);
                     envgen::VoxelizeSettings vs;
                     vs.resolution = resolution > 0 ? resolution : cloud.resolution.value_or(0.25);
                     vs.keep_inside = keep_inside;
+                    envgen::check_inflation_radius(robot_radius, vs.resolution, "robot_radius");
+                    envgen::check_inflation_radius(clearance, vs.resolution, "clearance");
                     return PlanningMap::from_raw(envgen::voxelize(cloud, vs), robot_radius, clearance);
                   },
                   py::arg("path"), py::arg("resolution") = 0.0, py::arg("robot_radius") = 0.3,
@@ -321,13 +369,18 @@ PYBIND11_MODULE(atrs, m) {
       .def(py::init([](const std::string& map_ply, const Eigen::MatrixXd& route, const std::string& method,
                        const std::string& policy_path, double horizon, double resolution, double robot_radius,
                        double clearance) {
-             if (route.cols() != 3) throw std::invalid_argument("route: expected an (M, 3) array");
+             if (route.cols() != 3)
+               throw std::invalid_argument("route: expected shape (M, 3), got (" + std::to_string(route.rows()) + ", " +
+                                           std::to_string(route.cols()) + ")");
+             if (resolution != 0) envgen::check_resolution(resolution, "resolution");  // 0: the file's
              std::vector<Eigen::Vector3d> pts;
              for (Eigen::Index i = 0; i < route.rows(); ++i) pts.emplace_back(route.row(i).transpose());
              const envgen::PointCloud cloud = envgen::read_ply(map_ply);
              envgen::VoxelizeSettings vs;
              vs.resolution = resolution > 0 ? resolution : cloud.resolution.value_or(0.25);
              vs.keep_inside = pts;
+             envgen::check_inflation_radius(robot_radius, vs.resolution, "robot_radius");
+             envgen::check_inflation_radius(clearance, vs.resolution, "clearance");
              ReplannerOptions o;
              o.planner.method = planner_method_from_string(method);
              o.planner.policy_path = policy_path;

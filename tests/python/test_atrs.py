@@ -9,7 +9,9 @@
 - the solver's step/split API: a neutral split keeps the trajectory's energy (re-evaluated from
   NumPy samples), and the split is visible in the per-segment metrics;
 - trajectories sample as (M, 13) arrays consistent with their duration;
-- bad input raises ValueError naming the field, an empty problem set included.
+- bad input raises ValueError naming the field, an empty problem set included: actions that are
+  not finite, outside [-1, 1] or of the wrong shape, iteration counts below 1, unknown method
+  names, point-cloud sizes beyond the caps.
 """
 import json
 import os
@@ -137,4 +139,51 @@ with tempfile.TemporaryDirectory() as d:
 raises(lambda: atrs.solve(problems[0], '{"max_iterations": -3}'), "max_iterations")
 raises(lambda: atrs.Planner("magic"), "magic")
 raises(lambda: before.sample(0.0), "rate_hz")
+raises(lambda: before.sample(1e12), "rate_hz: ")  # the sample cap, before allocating
+
+# Actions: finite, in [-1, 1], one (4,) row per segment; nothing is clipped, nothing is stepped.
+env = atrs.ResplitEnv(problems[0], 0, admm)
+n = env.num_segments
+ok = np.tile(np.array([-1.0, 0.0, 0.0, -1.0], dtype=np.float32), (n, 1))
+for value in (np.nan, np.inf, -np.inf, 1.5, -1.01):
+    act = ok.copy()
+    act[n // 2, 1] = value
+    raises(lambda: env.step(act), "actions: entry [%d, 1]" % (n // 2))
+    raises(lambda: env.step(np.full((n, 4), value, dtype=np.float32)), "expected a finite value in [-1, 1]")
+raises(lambda: env.step(ok[:, :3]), "actions: expected shape (N, 4) = (%d, 4), got (%d, 3)" % (n, n))
+raises(lambda: env.step(ok[:-1]), "actions: expected shape (N, 4) = (%d, 4), got (%d, 4)" % (n, n - 1))
+raises(lambda: env.step(ok.ravel()), "actions: expected shape (N, 4) = (%d, 4), got (%d,)" % (n, 4 * n))
+assert env.iterations == atrs.ResplitEnv(problems[0], 0, admm).iterations  # the refused steps ran nothing
+assert env.step(ok)["split"] is None  # the range's ends are accepted
+raises(lambda: atrs.ResplitEnv(problems[0], -1, admm), "k_base")
+
+# Counts: k >= 1.
+solver = atrs.Solver(admm)
+solver.setup(problems[0])
+for k in (0, -5):
+    raises(lambda: solver.step(k), "k: the iteration count must be >= 1 (got %d)" % k)
+assert solver.info["iterations"] == 0
+
+# Method names are checked before anything is read as a file; a path still reaches the loader.
+raises(lambda: atrs.run_episode(problems[0], "bogus"), "policy: unknown method 'bogus'")
+raises(lambda: atrs.run_episode(problems[0], "Heuristic"), "expected 'none' (or 'top'), 'heuristic', 'rule'")
+with tempfile.TemporaryDirectory() as d:
+    missing = os.path.join(d, "missing.pt")
+    raises(lambda: atrs.run_episode(problems[0], missing), missing)
+    assert atrs.run_episode(problems[0], "top", admm)["splits"] == 0
+
+# Point-cloud sizes: the resolution range and the inflation cap.
+with tempfile.TemporaryDirectory() as d:
+    ply = os.path.join(d, "two.ply")
+    with open(ply, "w") as f:
+        f.write("ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+                "end_header\n0 0 0\n4 4 2\n")
+    raises(lambda: atrs.PlanningMap.from_ply(ply, resolution=-1.0), "resolution: must be in [0.01, 10] m")
+    raises(lambda: atrs.PlanningMap.from_ply(ply, robot_radius=1e6), "robot_radius: 1e+06 m is 4000000 voxels")
+    raises(lambda: atrs.PlanningMap.from_ply(ply, clearance=np.nan), "clearance: must be finite")
+    route = np.array([[1.0, 1, 1], [3, 3, 1]])
+    raises(lambda: atrs.Replanner(ply, route, resolution=0.001), "resolution: must be in [0.01, 10] m")
+    raises(lambda: atrs.Replanner(ply, route, robot_radius=1e6), "robot_radius")
+    raises(lambda: atrs.Replanner(ply, route[:, :2]), "route: expected shape (M, 3), got (2, 2)")
+    atrs.PlanningMap.from_ply(ply)  # within the caps it loads
 print("python bindings: all checks passed")
