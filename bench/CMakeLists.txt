@@ -19,6 +19,12 @@ if(TARGET atrs_rl)
   target_link_libraries(atrs_bench_td3 PRIVATE atrs_rl)
 endif()
 
+if(TARGET atrs_planner_objects)
+  # Replanner soak: thousands of cycles on a changing map, latency and resident memory per window.
+  add_executable(atrs_bench_soak bench_soak.cpp)
+  target_link_libraries(atrs_bench_soak PRIVATE atrs_planner_objects atrs_envgen)
+endif()
+
 add_executable(atrs_bench_stopping bench_stopping.cpp)
 target_link_libraries(atrs_bench_stopping PRIVATE atrs_solver atrs_solver_io atrs_testsupport nlohmann_json::nlohmann_json)
 
