@@ -59,11 +59,12 @@ bool VoxelMap::contains(const Eigen::Vector3d& p) const {
 
 namespace {
 
-/// floor(g) as a voxel index; far outside the grid (beyond any axis length the voxel cap allows)
-/// or NaN gives an index that is out of bounds too, without an out-of-range conversion.
+/// floor(g) as a voxel index, exact within 10^9 voxels of the grid (beyond any axis length the
+/// voxel cap allows); farther away, or NaN, it is clamped to -10^9 or 10^9: out of bounds too,
+/// with room for neighbour offsets, and without an out-of-range conversion.
 int cell_index(double g) {
   const double f = std::floor(g);
-  if (!(f >= -1.0)) return -1;
+  if (!(f >= -1e9)) return -1'000'000'000;
   return f > 1e9 ? 1'000'000'000 : static_cast<int>(f);
 }
 
