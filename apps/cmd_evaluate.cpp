@@ -176,7 +176,7 @@ Command register_evaluate(CLI::App& app) {
                "Every method runs with the solver settings the policy was trained with (recorded by atrs export)");
   app.add_option("--policy-evaluation", o->policy_evaluation,
                  "direct (default: the exported weights through BLAS, when the file is atrs export's) or torchscript "
-                 "(the file's forward(), as before 2026-12-20); they round differently, which moves a few split runs")
+                 "(the file's forward() through LibTorch); they round differently, which moves a few split runs")
       ->check(CLI::IsMember({"direct", "torchscript"}));
   app.add_option("-o,--out", o->out, "Output directory (results.json, instances.csv, table.md)")->required();
   app.add_option("-t,--threads", o->threads, "Solver threads per instance")->check(CLI::Range(0, 256));

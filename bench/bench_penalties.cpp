@@ -42,7 +42,7 @@ CadmmSettings settings_of(const Candidate& c) {
 int main(int argc, char** argv) {
   const CadmmSettings defaults;
   const Candidate candidates[] = {
-      {10, 3, 1.6, 10},  // the defaults before 2026-12-18 (chosen under the old stopping test)
+      {10, 3, 1.6, 10},  // the earlier defaults, chosen under a residual stopping test
       {defaults.rho.consensus, defaults.rho.corridor, defaults.relaxation, defaults.adaptive_rho_mu},  // today's
       {10, 1, 1.6, 10}, {3, 0.7, 1.8, 10}, {3, 0.7, 1.8, 3}, {3, 0.7, 1.8, 7}, {3, 0.7, 1.6, 5},
       {5, 1, 1.8, 5},   {3, 0.5, 1.8, 5},  {3, 1, 1.8, 5},   {10, 3, 1.6, 5}};

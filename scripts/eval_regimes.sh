@@ -13,7 +13,9 @@
 # by every training command; the same seeds at every speed factor (same corridors, other durations).
 # Solver per regime, each the fixed structure's best: the tight preset at speed factor >= 0.95,
 # the defaults below; `admm` is that preset with --admm-only, `polished` the preset as shipped.
-# Output: DIR/sf<F>/<mode>/eval_{a,bc}/ (atrs evaluate's files) and DIR/table.md (scripts/regime_table.py).
+# Output: DIR/sf<F>/<mode>/eval_{a,bc}/ (atrs evaluate's files), DIR/table.md (scripts/regime_table.py:
+# per setting and run, the mean with failures at the cap, the mean over both-solved, the median) and
+# DIR/table_compact.md (--compact, the one in docs/BENCHMARKS.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 count=${1:-50}
@@ -21,7 +23,7 @@ policy=${2:-data/models/atrs_policy.pt}
 atrs=build/apps/atrs
 dir=${DIR:-runs/regimes}
 factors=${FACTORS:-0.6 0.8 1.0}
-modes=${MODES:-admm polished}
+modes=${MODES-admm polished}  # MODES="" only generates the sets
 methods=${METHODS:-top,rule,atrs}
 config=${CONFIG:-configs/train_policy.json}
 mkdir -p "$dir"
@@ -73,7 +75,8 @@ for sf in $factors; do
   done
 done
 [ ${#dirs[@]} -gt 0 ] || exit 0
-/usr/bin/python3 scripts/regime_table.py "${labels[@]}" "${dirs[@]}" | tee "$dir/table.md"
+/usr/bin/python3 scripts/regime_table.py "${labels[@]}" "${dirs[@]}" > "$dir/table.md"
+/usr/bin/python3 scripts/regime_table.py --compact "${labels[@]}" "${dirs[@]}" | tee "$dir/table_compact.md"
 if [[ ",$methods," == *,rule,* ]]; then
   /usr/bin/python3 scripts/regime_table.py --method rule "${labels[@]}" "${dirs[@]}" > "$dir/table_rule.md"
 fi

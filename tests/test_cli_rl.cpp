@@ -138,9 +138,9 @@ CATCH_TEST_CASE("atrs evaluate writes results.json, instances.csv and table.md",
   CATCH_CHECK(run("export --checkpoint " + (dir / "none.pt").string() + " --out " + (dir / "p.pt").string()) == 2);
   CATCH_CHECK(run("train --problems " + set + " --out " + (dir / "t").string() + " --episodes 0") == 2);
 
-  // --policy-solver: every method on the solver settings recorded in the policy file (the at-limit
+  // --policy-solver: every method on the solver settings recorded in the policy file (the shipped
   // policy's: the tight preset without polishing); refused without a record or with --solver.
-  const std::string limit = std::string(ATRS_SOURCE_DIR) + "/data/models/atrs_policy_limit.pt";
+  const std::string limit = std::string(ATRS_SOURCE_DIR) + "/data/models/atrs_policy.pt";
   CATCH_REQUIRE(run("evaluate --problems " + set + " --limit 1 --methods top,atrs --policy " + limit +
                     " --policy-solver --out " + (dir / "ev_ps").string()) == 0);
   atrs::CadmmSettings tight = atrs::CadmmSettings::tight_durations();

@@ -147,26 +147,22 @@ TEST_CASE("planner with the shipped policy reports inference apart from solve", 
   CHECK(successes >= 2);
 }
 
-TEST_CASE("the at-limit policy splits where durations are at the speed limit and needs fewer iterations than TOP",
+TEST_CASE("the shipped policy splits where durations are at the speed limit, solves what TOP solves in fewer iterations",
           "[planner][policy]") {
-  // Map A short chains generated with cruise at v_max (speed factor 1.0; seed 121 is neither a
-  // training nor an evaluation seed), every method on the tight preset without polishing (the
-  // settings the policy was trained on, and the fixed structure's best there: docs/BENCHMARKS.md,
-  // "At the speed limit"). Oracles: TOP on the same problems, and the dense re-check of every
-  // policy trajectory against the input corridors.
-  const fs::path dir = fs::temp_directory_path() / ("atrs_limit_policy_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  const std::string set = (dir / "limit.json").string();
-  REQUIRE(std::system((std::string(ATRS_BINARY) + " generate --map perlin --density 0.2 --length short --count 8 " +
-                       "--seed 121 --speed-factor 1.0 --out " + set + " 2>/dev/null").c_str()) == 0);
-  const auto problems = load_problem_set(set);
-  fs::remove_all(dir);
+  // The bundled Map A short chains generated with cruise at v_max (perlin_0.2_short_limit.json:
+  // speed factor 1.0, seed 121, neither a training nor an evaluation seed), every method on the
+  // tight preset without polishing (the settings the policy was trained on, and the fixed
+  // structure's best there: docs/BENCHMARKS.md, "Re-splitting in each regime and mode"). Oracles:
+  // TOP on the same problems, and the dense re-check of every policy trajectory against the input
+  // corridors.
+  const auto problems = load_problem_set(kData + "/problems/perlin_0.2_short_limit.json");
+  REQUIRE(problems.size() == 8);
   PlannerOptions top;
   top.solver = CadmmSettings::tight_durations();
   top.solver.stop.polish = false;
   PlannerOptions pol;  // the solver from the policy file: the settings recorded by atrs export
   pol.method = PlannerMethod::policy;
-  pol.policy_path = kData + "/models/atrs_policy_limit.pt";
+  pol.policy_path = kData + "/models/atrs_policy.pt";
   pol.solver_from_policy = true;
   Planner p_top(top), p_pol(pol);
   CadmmSettings expect = top.solver;
@@ -193,15 +189,43 @@ TEST_CASE("the at-limit policy splits where durations are at the speed limit and
   CHECK(it_pol < it_top);
 }
 
+TEST_CASE("at the generator's default durations the shipped policy needs at most TOP's iterations plus 2 %",
+          "[planner][policy]") {
+  // The bundled Map A short chains at the default speed factor 0.6, both methods on the default
+  // solver without polishing (what `atrs evaluate` and the MDP use there). Oracle: TOP on the
+  // same problems; a split that costs iterations there is the failure this guards against.
+  const auto problems = load_problem_set(kData + "/problems/perlin_0.2_short.json");
+  PlannerOptions top;
+  top.solver = CadmmSettings::admm_only();
+  PlannerOptions pol = top;
+  pol.method = PlannerMethod::policy;
+  pol.policy_path = kData + "/models/atrs_policy.pt";
+  Planner p_top(top), p_pol(pol);
+  const int cap = top.solver.max_iterations;
+  long it_top = 0, it_pol = 0;
+  int ok_top = 0, ok_pol = 0;
+  for (const Problem& pb : problems) {
+    const PlanResult a = p_top.plan(pb), b = p_pol.plan(pb);
+    it_top += a.success ? a.iterations : cap;
+    it_pol += b.success ? b.iterations : cap;
+    ok_top += a.success ? 1 : 0;
+    ok_pol += b.success ? 1 : 0;
+  }
+  CAPTURE(it_top, it_pol, problems.size());
+  CHECK(ok_pol >= ok_top);
+  CHECK(static_cast<double>(it_pol) <= 1.02 * static_cast<double>(it_top));
+}
+
 TEST_CASE("solver_from_policy takes the training run's solver settings, or says why not", "[planner][policy]") {
-  // The general policy was trained on the defaults without polishing (configs/train_policy.json).
+  // The shipped policy was trained on the tight preset without polishing (configs/train_policy.json).
   PlannerOptions opt;
   opt.method = PlannerMethod::policy;
   opt.policy_path = kData + "/models/atrs_policy.pt";
   opt.solver_from_policy = true;
   opt.solver.max_iterations = 7;  // replaced
   const Planner p(opt);
-  CadmmSettings expect = CadmmSettings::admm_only();
+  CadmmSettings expect = CadmmSettings::tight_durations();
+  expect.stop.polish = false;
   expect.num_threads = 1;
   CHECK(settings_to_json(p.solver_settings()) == settings_to_json(expect));
   opt = PlannerOptions{};

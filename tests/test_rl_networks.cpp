@@ -51,9 +51,12 @@ CATCH_TEST_CASE("soft update moves the target by tau", "[rl][torch]") {
 }
 
 CATCH_TEST_CASE("one critic step lowers the loss on a fixed toy batch", "[rl][torch]") {
+  // A small plain gradient step must descend (first order), whatever the initialization: this
+  // checks that the loss's gradient reaches every parameter with the right sign. (One Adam step at
+  // the training's 4e-3 moves every parameter by ~lr whatever its gradient, which can overshoot.)
   torch::manual_seed(3);
   Critic critic;
-  torch::optim::Adam opt(critic->parameters(), torch::optim::AdamOptions(4e-3));
+  torch::optim::SGD opt(critic->parameters(), torch::optim::SGDOptions(1e-3));
   const torch::Tensor obs = torch::randn({512, kObsDim});
   const torch::Tensor act = torch::rand({512, kActDim}) * 2 - 1;
   const torch::Tensor target = obs.select(1, 0).unsqueeze(1) - act.select(1, 0).unsqueeze(1);

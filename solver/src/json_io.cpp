@@ -240,7 +240,7 @@ void read_settings(CadmmSettings& s, const json& j, const std::string& prefix) {
     }
     auto f = settings_fields().find(name);
     if (f == settings_fields().end()) {
-      // Fields removed when the stopping test became certified (issue 13): say what replaced them.
+      // Fields of the residual stopping test, which the certified one replaced: say what replaced them.
       static const std::map<std::string, std::string> moved = {
           {"eps_abs", "the stopping test is certified now (stop.gap_rel, feasibility.*); the old primal "
                       "tolerance only scales the adaptive rho: adaptive_rho_primal_scale"},

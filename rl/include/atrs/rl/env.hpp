@@ -13,8 +13,10 @@
 // (SegmentMetrics::mean_speed_ratio / peak_speed_ratio / speed_up_time, each clipped to [0, 4]).
 // tau is the time tightness of the chain: the minimum rest-to-rest time over its knot-to-knot
 // length L at the limits, L / v_max + v_max / a_max, over its total duration. It is a property of
-// the structure, about the front end's cruise speed factor whatever the chain's length (Map A:
-// 0.59-0.63 at speed factor 0.6, 0.87-0.91 at 0.9, 0.95-0.99 at 1.0). The converged solution moves
+// the structure, about the front end's cruise speed factor whatever the chain's length (Map A
+// chains as generated, 20 short, 20 medium and 10 long per factor: 0.60-0.62 at speed factor 0.6,
+// 0.77-0.80 at 0.8, 0.83-0.89 at 0.9, 0.90-0.99 at 1.0; short chains lowest, since their profile
+// spends longest accelerating at half a_max). The converged solution moves
 // its knots so that its middle segments run faster than the cruise speed (s_i up to 0.9 at speed
 // factor 0.6) and early iterates overshoot, so s_i and v_i say where the limit binds now, not the
 // regime. With observation = paper the 5 entries are 0, and the networks read only the first 11

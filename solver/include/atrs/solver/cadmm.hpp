@@ -148,8 +148,8 @@ struct CadmmSettings {
   double adaptive_rho_mu = 5.0;     ///< act only when that factor leaves [1/mu, mu], > 1
   double adaptive_rho_tau = 2.0;    ///< and change rho by at most this factor per update, > 1
   /// Balance scales of the adaptive-rho rule: s_p for ||r||_inf (m), and per segment
-  /// s_d = dual_abs + dual_rel ||A_i'y_i||_inf for ||d_i||_inf. They were the stopping
-  /// thresholds before the certified test; kept so the iteration is unchanged. > 0 (rel >= 0).
+  /// s_d = dual_abs + dual_rel ||A_i'y_i||_inf for ||d_i||_inf: they set when the penalties
+  /// move, not when the solve stops (the certified test does). > 0 (rel >= 0).
   double adaptive_rho_primal_scale = 5e-4;
   double adaptive_rho_dual_abs = 1e-4;
   double adaptive_rho_dual_rel = 2e-2;

@@ -11,7 +11,7 @@
 
 namespace atrs {
 
-/// The success tolerances (issue 13): strict, in physical units. The solver's returned trajectory
+/// The success tolerances: strict, in physical units. The solver's returned trajectory
 /// is continuous by construction, so `continuity` only guards against round-off.
 struct FeasibilityTolerances {
   double continuity = 1e-6;       ///< max jump of p (m), v (m/s), a (m/s^2) at a knot or at the ends, > 0
