@@ -12,6 +12,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <stdexcept>
 #include <string>
 
@@ -20,7 +21,8 @@
 namespace {
 
 const std::string& scratch_path() {
-  static const std::string path = "/tmp/atrs_fuzz_ply_" + std::to_string(::getpid()) + ".ply";
+  static const std::string path =
+      (std::filesystem::temp_directory_path() / ("atrs_fuzz_ply_" + std::to_string(::getpid()) + ".ply")).string();
   return path;
 }
 
