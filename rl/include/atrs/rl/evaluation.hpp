@@ -1,0 +1,82 @@
+#pragma once
+// Evaluation of re-splitting methods: every method on every instance, the same env settings (solver,
+// decision cadence, budget) for all, one ResplitEnv episode per (instance, method) run.
+//
+// Methods: top (fixed structure), heuristic (largest residual, 0.5 / 0.5, no inflation), rule
+// (rl::RulePolicy of EvaluationSettings::rule: the trainer's demonstration teacher), atrs (the
+// TorchScript policy) and atrs-noinflation (the same policy with its inflation head forced to 0:
+// the ablation). Run j = item * methods + method. Runs are made one after another on the calling
+// thread by default, so that wall times compare like with like; jobs > 1 makes that many at once,
+// each on its own thread with its own copy of the policy, with the same results. Under mpirun the
+// runs are dealt round robin to the ranks and rank 0 gathers them (dist::Comm::world()); a rank
+// that fails makes rank 0 throw, naming it. Torch-free: the policy stays behind TorchScriptPolicy.
+
+#include <atomic>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "atrs/rl/env.hpp"
+#include "atrs/rl/policy.hpp"
+#include "atrs/rl/torchscript_policy.hpp"
+#include "atrs/solver/problem.hpp"
+
+namespace atrs::rl {
+
+/// The method names evaluate() accepts, in a fixed order.
+const std::vector<std::string>& evaluation_methods();
+
+struct EvaluationItem {
+  Problem problem;
+  std::string file;  ///< the problem set it came from
+  int index = 0;     ///< its index in that set
+};
+
+struct EvaluationSettings {
+  std::vector<std::string> methods;  ///< names of evaluation_methods(), at least one
+  std::string policy;                ///< TorchScript policy file, required by atrs and atrs-noinflation
+  PolicyEvaluation policy_evaluation = PolicyEvaluation::direct;
+  EnvSettings env;                   ///< every method's env (env.solver: the solver settings)
+  RuleSettings rule;                 ///< the rule method's settings
+  int jobs = 1;                      ///< runs made at once, >= 1
+  int trace_instance = -1;           ///< item whose convergence every method records (-1: none)
+
+  /// Throws std::invalid_argument naming the bad field.
+  void validate() const;
+};
+
+/// One (instance, method) run.
+struct EvaluationRun {
+  std::string group;  ///< map kind / density / length class, from the problem's meta
+  std::string file;
+  int index = 0;
+  bool success = false;
+  int iterations = 0, segments = 0, splits = 0, refinements = 0;
+  double time_ms = 0, inference_ms = 0, refine_ms = 0, energy = 0, duration = 0;
+};
+
+struct Evaluation {
+  std::vector<std::string> methods;
+  std::vector<std::optional<EvaluationRun>> runs;  ///< indexed by j; empty where not made (interrupted)
+  std::vector<std::string> traces;                 ///< convergence.csv rows of run j
+  int done = 0;
+  int total = 0;
+  std::string policy_evaluation;  ///< "direct" or "torchscript" as the policy ran; "" without one
+  int ranks = 1;
+};
+
+/// Runs every (item, method). `stop` ends the work at the next run (what was made is returned);
+/// `progress(done, total)` is called after each run of this rank (rank 0 only). In a distributed
+/// run every rank returns; only rank 0's result holds the gathered runs (`is_root`).
+Evaluation evaluate(const std::vector<EvaluationItem>& items, const EvaluationSettings& settings,
+                    const std::atomic<bool>& stop, const std::function<void(int, int)>& progress, bool* is_root);
+
+/// Writes DIR/results.json (per method overall and per group: count, success rate, iteration mean
+/// and median, time and inference means, energy and duration over the successful runs),
+/// instances.csv, convergence.csv and table.md; returns table.md's text. `problems` and `solver_threads`
+/// are recorded in results.json.
+std::string write_evaluation(const std::string& dir, const Evaluation& e, const EvaluationSettings& settings,
+                             const std::vector<std::string>& problems, int solver_threads);
+
+}  // namespace atrs::rl
