@@ -49,7 +49,12 @@ def compact(args):
     order = list(dict.fromkeys(labels))
     table = defaultdict(dict)  # setting -> label -> pairs
     for d, label in zip(args.dirs, labels):
-        for g, p in pairs_by_setting(os.path.join(d, "instances.csv"), m, b, args.by).items():
+        path = os.path.join(d, "instances.csv")
+        try:
+            groups = pairs_by_setting(path, m, b, args.by)
+        except OSError as e:
+            sys.exit(f"regime_table.py: {path}: {e}")
+        for g, p in groups.items():
             table[g].setdefault(label, []).extend(p)
     ok = lambda r: r["success"] == "1"
     def cell(pairs):
@@ -102,14 +107,9 @@ def main():
         label = args.label[k] if args.label else os.path.basename(os.path.normpath(d))
         path = os.path.join(d, "instances.csv")
         try:
-            rows = load(path)
+            groups = pairs_by_setting(path, m, b, args.by)
         except OSError as e:
             sys.exit(f"regime_table.py: {path}: {e}")
-        groups = defaultdict(list)
-        for key, per in rows.items():
-            if m in per and b in per:
-                name = os.path.splitext(os.path.basename(key[0]))[0] if args.by == "file" else per[b]["group"]
-                groups[name].append((per[b], per[m]))
         if not groups:
             sys.exit(f"regime_table.py: {path}: no instance has both '{m}' and '{b}' runs")
         for g in sorted(groups) + ["overall"]:
