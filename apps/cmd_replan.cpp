@@ -1,6 +1,7 @@
 // atrs replan: online receding-horizon replanning along a global route through a generated map,
 // plus the offline plan of the whole route (TOP vs heuristic vs ATRS). The cycle (steps 1-4 below)
-// is atrs::Replanner (planner/include/atrs/replanner.hpp); the simulated executor stays here.
+// is atrs::Replanner (planner/include/atrs/replanner.hpp), the simulated executor
+// atrs::simulate_replanning (atrs/replan_simulation.hpp).
 //
 // Global route: the front-end path of one ProblemGenerator instance on the map (A* + line-of-sight
 // shortening, pieces <= max_piece), the first instance whose route length is within 15 % of
@@ -29,13 +30,13 @@
 #include <string>
 #include <vector>
 
-#include <time.h>
 
 #include <nlohmann/json.hpp>
 
 #include "atrs/envgen/generator.hpp"
 #include "atrs/envgen/point_cloud.hpp"
 #include "atrs/planner.hpp"
+#include "atrs/replan_simulation.hpp"
 #include "atrs/replanner.hpp"
 #include "atrs/solver/json_io.hpp"
 #include "commands.hpp"
@@ -43,14 +44,6 @@
 namespace atrs::apps {
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-/// CPU time of the calling thread (ms): a cycle's cost without the time other processes took the core.
-double thread_cpu_ms() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
-}
 
 struct ReplanOptions {
   std::string map = "perlin";
@@ -86,20 +79,6 @@ struct Route {
   }
   double length() const { return len; }
 };
-
-/// Nearest-rank percentile (q in [0, 100]) of a non-empty sample.
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const auto rank = static_cast<size_t>(std::ceil(q / 100.0 * static_cast<double>(v.size())));
-  return v[std::clamp<size_t>(rank, 1, v.size()) - 1];
-}
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
 nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
@@ -309,76 +288,42 @@ Command register_replan(CLI::App& app) {
     Replanner replanner(std::move(pmap), route.p, ropt);
     const double end_speed = o->end_speed >= 0 ? o->end_speed
                                                 : popt.front_end.speed_factor * popt.front_end.limits.v_max;
-    State x;
-    x.p = route.p.front();
-    double t = 0, s_cur = 0;
-    std::vector<TrajectoryPiece> executed;
-    std::vector<double> latency, latency_cpu, lat_astar, lat_corr, lat_solve, lat_inf;
-    int failed = 0, splits = 0, clamped = 0, run = 0, braking = 0;
+    State x0;
+    x0.p = route.p.front();
     nlohmann::json local = nlohmann::json::array();
     std::ostringstream csv;
     csv << "cycle,t,success,front_end,status,segments_initial,segments,splits,iterations,astar_ms,corridor_ms,"
            "solve_ms,inference_ms,total_ms,cpu_ms,route_s,px,py,pz,speed,braking_piece\n";
-    bool reached = false;
-    for (int c = 0; c < o->cycles; ++c) {
-      if (replanner.goal_reached(x)) {
-        reached = true;
-        break;
-      }
-      const double cpu0 = thread_cpu_ms();
-      const ReplanResult rr = replanner.replan(x, t);
-      const double cpu = thread_cpu_ms() - cpu0;
+    auto record = [&](const SimulatedCycle& sc) {
+      const ReplanResult& rr = *sc.result;
       const PlanResult& r = rr.plan;
-      const double total = rr.total_ms;
-      s_cur = rr.route_s;
-      clamped += rr.start_clamped ? 1 : 0;
-      braking += rr.start_braking ? 1 : 0;
-      latency_cpu.push_back(cpu);
-      ++run;
-      const bool ok = rr.success;
-      latency.push_back(total);
-      lat_astar.push_back(rr.astar_ms);
-      lat_corr.push_back(rr.corridor_ms);
-      lat_solve.push_back(rr.solve_ms);
-      lat_inf.push_back(rr.inference_ms);
-      splits += r.num_splits;
-      if (!ok) ++failed;
+      const State& x = sc.start;
       char row[512];
       std::snprintf(row, sizeof row, "%d,%.4f,%d,%s,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d\n",
-                    c, t, ok ? 1 : 0, to_string(rr.front_end), to_string(r.status), rr.segments_initial,
+                    sc.cycle, sc.t, rr.success ? 1 : 0, to_string(rr.front_end), to_string(r.status), rr.segments_initial,
                     r.trajectory.num_segments(), r.num_splits, r.iterations, rr.astar_ms, rr.corridor_ms, rr.solve_ms,
-                    rr.inference_ms, total, cpu, s_cur, x.p.x(), x.p.y(), x.p.z(), x.v.norm(), rr.start_braking ? 1 : 0);
+                    rr.inference_ms, rr.total_ms, sc.cpu_ms, rr.route_s, x.p.x(), x.p.y(), x.p.z(), x.v.norm(),
+                    rr.start_braking ? 1 : 0);
       csv << row;
-      nlohmann::json lc = {{"cycle", c}, {"t", t}, {"success", ok}, {"front_end", to_string(rr.front_end)},
+      nlohmann::json lc = {{"cycle", sc.cycle}, {"t", sc.t}, {"success", rr.success}, {"front_end", to_string(rr.front_end)},
                            {"start", vec(x.p)}, {"local_goal", vec(rr.local_goal.p)}, {"splits", r.num_splits}};
       if (!rr.message.empty()) lc["message"] = rr.message;
       if (rr.start_snapped) lc["start_snapped"] = true;
       if (rr.start_braking) lc["braking_piece"] = true;
-      if (rr.front_end == FrontEndStatus::ok && !ok) lc["problem"] = nlohmann::json::parse(problem_to_json(rr.problem));
+      if (rr.front_end == FrontEndStatus::ok && !rr.success) lc["problem"] = nlohmann::json::parse(problem_to_json(rr.problem));
       if (r.trajectory.num_segments() > 0) {
         lc["trajectory"] = nlohmann::json::parse(trajectory_to_json(r.trajectory));
         lc["piece_split"] = r.piece_split;
       }
       local.push_back(std::move(lc));
-      // Execute one period: the active trajectory, then rest at its end (or at the start).
-      const bool has_active = replanner.has_trajectory();
-      const Trajectory& active = replanner.trajectory();
-      const double active_t0 = replanner.trajectory_start();
-      double done = 0;
-      if (has_active) {
-        const Trajectory part = slice_trajectory(active, t - active_t0, t - active_t0 + o->period);
-        for (const auto& p : part.pieces()) executed.push_back(p), done += p.duration;
-      }
-      if (o->period - done > 1e-9) {
-        TrajectoryPiece hold;
-        hold.duration = o->period - done;
-        hold.coeffs.row(0) = (has_active ? active.position(active.total_duration()) : x.p).transpose();
-        executed.push_back(hold);
-      }
-      t += o->period;
-      if (has_active) x = state_at(active, t - active_t0);
-    }
-    const Trajectory exec(executed);
+    };
+    const SimulationResult sim = simulate_replanning(replanner, x0, {o->cycles, o->period}, record);
+    const int run = sim.cycles, failed = sim.failed, splits = sim.splits;
+    const double s_cur = sim.route_s;
+    const std::vector<double>& latency = sim.latency_ms;
+    const std::vector<double>&latency_cpu = sim.cpu_ms, &lat_astar = sim.astar_ms, &lat_corr = sim.corridor_ms,
+                             &lat_solve = sim.solve_ms, &lat_inf = sim.inference_ms;
+    const Trajectory& exec = sim.executed;
     write_trajectory_json(out_path("executed.json"), exec);
     write_trajectory_csv(out_path("executed.csv"), exec, o->rate);
     write_text_file(out_path("cycles.csv"), csv.str());
@@ -415,9 +360,9 @@ Command register_replan(CLI::App& app) {
     s["cycles"] = run;
     s["failed_cycles"] = failed;
     s["splits"] = splits;
-    s["start_state_clamped"] = clamped;
-    s["braking_piece_cycles"] = braking;
-    s["reached_goal"] = reached;
+    s["start_state_clamped"] = sim.start_clamped;
+    s["braking_piece_cycles"] = sim.braking_pieces;
+    s["reached_goal"] = sim.reached_goal;
     s["latency_ms_median"] = median(latency);
     s["latency_ms_p99"] = percentile(latency, 99);
     s["latency_ms_mean"] = latency.empty() ? 0.0 : std::accumulate(latency.begin(), latency.end(), 0.0) / latency.size();

@@ -513,6 +513,7 @@ TEST_CASE("atrs replan rejects bad input with exit status 2", "[planner][cli]") 
 // ---------------------------------------------------------------------------------------------
 // atrs::Replanner: the receding-horizon cycle as a library.
 
+#include "atrs/replan_simulation.hpp"
 #include "atrs/replanner.hpp"
 
 namespace {
@@ -554,6 +555,35 @@ TEST_CASE("replanner: map updates equal a fresh inflation of the updated raw map
   CHECK_THROWS_WITH(rp.update_map(hi, lo, true), Catch::Contains("update_map"));
   Replanner inflated_only(PlanningMap::from_raw(raw), {Eigen::Vector3d(1, 1, 2), Eigen::Vector3d(29, 19, 2)});
   CHECK_THROWS_AS(inflated_only.update_map(lo, hi, true), std::logic_error);
+}
+
+TEST_CASE("simulated replanning executes each cycle's trajectory for one period, continuously", "[planner][replan]") {
+  Replanner rp(open_map(), straight_route());
+  State start;
+  start.p = straight_route().front();
+  std::vector<State> starts;
+  std::vector<double> times;
+  const SimulationResult sim = simulate_replanning(rp, start, {12, 0.25}, [&](const SimulatedCycle& c) {
+    starts.push_back(c.start);
+    times.push_back(c.t);
+    CHECK(c.result->success);
+  });
+  REQUIRE(sim.cycles == 12);
+  CHECK(sim.failed == 0);
+  CHECK(sim.latency_ms.size() == 12);
+  // Oracle: the executed trajectory lasts exactly the executed periods, and cycle c starts where
+  // the flown trajectory is at t = 0.25 c (the executor tracks perfectly).
+  CHECK(sim.executed.total_duration() == Approx(12 * 0.25).epsilon(1e-12));
+  for (int c = 0; c < 12; ++c) {
+    CAPTURE(c);
+    CHECK(times[static_cast<std::size_t>(c)] == Approx(0.25 * c));
+    CHECK((sim.executed.position(0.25 * c) - starts[static_cast<std::size_t>(c)].p).norm() < 1e-6);
+  }
+  CHECK(starts.back().v.norm() > 0.5);  // under way
+  CHECK(median({3.0, 1.0, 2.0}) == 2.0);
+  CHECK(percentile({5.0, 1.0, 4.0, 2.0, 3.0}, 99) == 5.0);
+  CHECK_THROWS_WITH(simulate_replanning(rp, start, {0, 0.25}), Catch::Contains("simulation.cycles"));
+  CHECK_THROWS_WITH(simulate_replanning(rp, start, {3, 0.0}), Catch::Contains("simulation.period"));
 }
 
 TEST_CASE("replanner: continuity across switches, a blocked route keeps the previous trajectory", "[planner][replan]") {
