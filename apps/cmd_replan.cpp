@@ -237,19 +237,10 @@ Command register_replan(CLI::App& app) {
       const envgen::ProblemGenerator gen(gs, o->seed);
       pmap = PlanningMap{gen.inflated_map(), gen.clearance_map()};
       raw_map = gen.map();
-      // The first route within 5 % of the requested length, else the closest one within 15 %.
-      std::optional<envgen::GeneratedInstance> inst;
+      // The first route within 5 % of the requested length, else the closest one within 15 %
+      // (maze instances cost ~2 s each).
       std::uint64_t best_index = 0;
-      for (std::uint64_t i = 0; i < 40; ++i) {  // maze instances cost ~2 s each (docs/BENCHMARKS.md)
-        auto cand = gen.generate(i);
-        if (!cand) continue;
-        const double err = std::abs(cand->length - o->route_length);
-        if (err <= 0.15 * o->route_length && (!inst || err < std::abs(inst->length - o->route_length))) {
-          inst = std::move(cand);
-          best_index = i;
-        }
-        if (inst && std::abs(inst->length - o->route_length) <= 0.05 * o->route_length) break;
-      }
+      const std::optional<envgen::GeneratedInstance> inst = gen.instance_near_length(o->route_length, 40, &best_index);
       if (!inst) throw std::runtime_error("no route within 15 % of --route-length in 40 draws");
       global_problem = inst->problem;
       std::fprintf(stderr, "replan: route %.1f m, %d segments (instance %llu); map %.2f s\n", inst->length,

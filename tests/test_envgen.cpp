@@ -25,6 +25,31 @@ GeneratorSettings small_settings(MapKind kind, std::uint64_t seed) {
 
 }  // namespace
 
+TEST_CASE("instance_near_length picks the first draw within 5 %, else the closest within 15 %", "[envgen]") {
+  const ProblemGenerator gen(small_settings(MapKind::perlin, 5), 2);
+  std::vector<std::optional<GeneratedInstance>> draws;
+  for (std::uint64_t i = 0; i < 6; ++i) draws.push_back(gen.generate(i));
+  REQUIRE(draws[0]);
+  // Oracle: the same rule applied by hand to the draws, for targets near and away from them.
+  for (const double target : {draws[0]->length, 1.1 * draws[0]->length, 0.5 * draws[0]->length}) {
+    CAPTURE(target);
+    std::optional<std::size_t> want;
+    for (std::size_t i = 0; i < draws.size(); ++i) {
+      if (!draws[i]) continue;
+      const double err = std::abs(draws[i]->length - target);
+      if (err <= 0.15 * target && (!want || err < std::abs(draws[*want]->length - target))) want = i;
+      if (want && std::abs(draws[*want]->length - target) <= 0.05 * target) break;
+    }
+    std::uint64_t index = 99;
+    const auto got = gen.instance_near_length(target, 6, &index);
+    REQUIRE(got.has_value() == want.has_value());
+    if (want) {
+      CHECK(index == *want);
+      CHECK(got->length == draws[*want]->length);
+    }
+  }
+}
+
 TEST_CASE("corridors contain their piece, share knots and hold no inflated obstacle centre", "[envgen]") {
   const MapKind kind = GENERATE(MapKind::perlin, MapKind::forest, MapKind::maze);
   CAPTURE(to_string(kind));

@@ -1,6 +1,7 @@
 #include "atrs/envgen/generator.hpp"
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 #include <mutex>
 #include <stdexcept>
@@ -105,6 +106,24 @@ ProblemGenerator::ProblemGenerator(GeneratorSettings settings, std::uint64_t ins
   inflated_ = map_.inflated(settings_.robot_radius);
   clearance_ = inflated_.inflated(settings_.path_clearance);
   map_time_ = since(t0);
+}
+
+std::optional<GeneratedInstance> ProblemGenerator::instance_near_length(double length, int draws,
+                                                                       std::uint64_t* index) const {
+  std::optional<GeneratedInstance> best;
+  std::uint64_t best_index = 0;
+  for (std::uint64_t i = 0; i < static_cast<std::uint64_t>(std::max(draws, 0)); ++i) {
+    auto cand = generate(i);
+    if (!cand) continue;
+    const double err = std::abs(cand->length - length);
+    if (err <= 0.15 * length && (!best || err < std::abs(best->length - length))) {
+      best = std::move(cand);
+      best_index = i;
+    }
+    if (best && std::abs(best->length - length) <= 0.05 * length) break;
+  }
+  if (index) *index = best_index;
+  return best;
 }
 
 std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index) const {

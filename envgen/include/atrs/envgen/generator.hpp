@@ -85,6 +85,11 @@ class ProblemGenerator {
   /// found within max_attempts.
   std::optional<GeneratedInstance> generate(std::uint64_t index) const;
 
+  /// A route of about `length` metres: the first of instances 0..draws-1 whose path is within 5 %
+  /// of it, else the closest within 15 % (`*index`: its index); empty if none is.
+  std::optional<GeneratedInstance> instance_near_length(double length, int draws = 40,
+                                                        std::uint64_t* index = nullptr) const;
+
   /// Instances 0..count-1 in parallel (OpenMP). `progress(done, count)` is called from one
   /// thread at a time; if `cancel` becomes true, remaining instances are skipped. Instances that
   /// could not be generated are left out (their count is in *failures).
