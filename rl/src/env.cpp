@@ -76,21 +76,19 @@ std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& m
   std::vector<Observation> obs(n);
   if (n == 0) return obs;
   double max_eps = 0, max_y = 0, max_jbar = -1e300, mean_eps = 0;
+  double max_mean = 0, max_peak = 0, cruise = 0, time = 0;  // cruise: sum_i L_i / v_max (s)
   for (const auto& m : metrics) {
     max_eps = std::max(max_eps, m.epsilon);
     max_y = std::max(max_y, m.dual_norm);
     max_jbar = std::max(max_jbar, energy_density(m));
     mean_eps += m.epsilon / n;
-  }
-  const bool extended = set == ObservationSet::extended;
-  double max_mean = 0, max_peak = 0, cruise = 0, time = 0;  // cruise: sum_i L_i / v_max (s)
-  for (const auto& m : metrics) {
     max_mean = std::max(max_mean, tightness(m.mean_speed_ratio));
     max_peak = std::max(max_peak, tightness(m.peak_speed_ratio));
     cruise += tightness(m.mean_speed_ratio) * m.duration;
     time += m.duration;
   }
   const double time_tightness = time > 0 ? tightness((cruise + metrics.front().speed_up_time) / time) : 0.0;
+  const bool extended = set == ObservationSet::extended;
   for (int i = 0; i < n; ++i) {
     const SegmentMetrics& m = metrics[i];
     const double eps_l = m.left_residual * m.left_residual, eps_r = m.right_residual * m.right_residual;
