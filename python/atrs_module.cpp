@@ -1,8 +1,11 @@
-// Python bindings (pybind11), module `atrs`: problem sets, the CADMM solver with its step/split
-// API and per-segment metrics, the re-splitting environment (so that a Python policy can drive
-// the re-splitting), the built-in and TorchScript policies, the Planner, point clouds, and
-// trajectories sampled as NumPy arrays. C++ errors that name a field (std::invalid_argument,
-// atrs::JsonError, atrs::ProblemError) arrive as ValueError with the same message.
+// Python bindings (pybind11), the extension `atrs._atrs` of the package `atrs` (python/atrs/):
+// problem sets, the CADMM solver with its step/split API and per-segment metrics, the
+// re-splitting environment (so that a Python policy can drive the re-splitting), the built-in and
+// TorchScript policies, the Planner, point clouds, and trajectories sampled as NumPy arrays.
+// Results are records of atrs._types (dicts with attribute access). C++ errors that name a field
+// (std::invalid_argument, atrs::JsonError, atrs::ProblemError) arrive as atrs.InputError, a
+// ValueError with the same message. The solver, the episode loop and the planner run with the GIL
+// released, so that environments stepped from several Python threads use several cores.
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -20,6 +23,7 @@
 #include "atrs/replanner.hpp"
 #include "atrs/rl/env.hpp"
 #include "atrs/rl/policy.hpp"
+#include "atrs/rl/policy_factory.hpp"
 #include "atrs/rl/torchscript_policy.hpp"
 #include "atrs/solver/cadmm.hpp"
 #include "atrs/solver/json_io.hpp"
@@ -53,6 +57,9 @@ py::array_t<double> sample(const Trajectory& traj, double rate_hz) {
   return out;
 }
 
+/// A record of atrs._types (a dict with attribute access) holding d.
+py::object record(const char* type, py::dict d) { return py::module_::import("atrs._types").attr(type)(std::move(d)); }
+
 py::dict info_dict(const CadmmInfo& in) {
   py::dict d;
   d["status"] = std::string(to_string(in.status));
@@ -72,8 +79,8 @@ py::dict info_dict(const CadmmInfo& in) {
   return d;
 }
 
-/// Per-segment metrics as a dict of (N,) arrays.
-py::dict metrics_dict(const std::vector<SegmentMetrics>& ms) {
+/// Per-segment metrics as a record of (N,) arrays.
+py::object metrics_record(const std::vector<SegmentMetrics>& ms) {
   const auto n = static_cast<py::ssize_t>(ms.size());
   auto col = [&](double SegmentMetrics::*f) {
     py::array_t<double> a(n);
@@ -97,7 +104,7 @@ py::dict metrics_dict(const std::vector<SegmentMetrics>& ms) {
   d["peak_speed_ratio"] = col(&SegmentMetrics::peak_speed_ratio);
   d["peak_acceleration_ratio"] = col(&SegmentMetrics::peak_acceleration_ratio);
   d["mean_speed_ratio"] = col(&SegmentMetrics::mean_speed_ratio);
-  return d;
+  return record("SegmentMetrics", d);
 }
 
 CadmmSettings settings_or_default(const std::optional<std::string>& json) {
@@ -129,15 +136,6 @@ std::vector<rl::Action> actions_from(const py::array_t<float, py::array::c_style
   return out;
 }
 
-/// The built-in policies of run_episode; any other name must be a TorchScript policy file.
-constexpr const char* kEpisodeMethods = "'none' (or 'top'), 'heuristic', 'rule'";
-
-/// A policy argument that is neither a built-in name nor a file path (it has no '/' and does not
-/// end in .pt) is an unknown method name: refused before anything is read as a file.
-bool looks_like_policy_file(const std::string& s) {
-  return s.find('/') != std::string::npos || (s.size() > 3 && s.compare(s.size() - 3, 3, ".pt") == 0);
-}
-
 py::array_t<float> observations_array(const std::vector<rl::Observation>& obs) {
   py::array_t<float> a({static_cast<py::ssize_t>(obs.size()), static_cast<py::ssize_t>(rl::kObsDim)});
   auto v = a.mutable_unchecked<2>();
@@ -146,167 +144,292 @@ py::array_t<float> observations_array(const std::vector<rl::Observation>& obs) {
   return a;
 }
 
-py::dict result_dict(const CadmmResult& r) {
+py::object result_record(const CadmmResult& r) {
   py::dict d = info_dict(r.info);
   d["success"] = r.success;
   d["feasibility"] = r.feasibility.to_string();
   d["trajectory"] = r.trajectory;
-  return d;
+  return record("SolveResult", d);
 }
+
+/// (N, kObsDim) float32 observations -> the C++ vector, refusing another shape or non-finite entries.
+std::vector<rl::Observation> observations_from(const py::array_t<float, py::array::c_style | py::array::forcecast>& a) {
+  if (a.ndim() != 2 || a.shape(1) != rl::kObsDim)
+    throw std::invalid_argument("observations: expected shape (N, " + std::to_string(rl::kObsDim) + ")");
+  std::vector<rl::Observation> out(static_cast<std::size_t>(a.shape(0)));
+  auto v = a.unchecked<2>();
+  for (py::ssize_t i = 0; i < a.shape(0); ++i)
+    for (int d = 0; d < rl::kObsDim; ++d) {
+      if (!std::isfinite(v(i, d)))
+        throw std::invalid_argument("observations: entry [" + std::to_string(i) + ", " + std::to_string(d) +
+                                    "] is not finite");
+      out[static_cast<std::size_t>(i)][static_cast<std::size_t>(d)] = v(i, d);
+    }
+  return out;
+}
+
+py::array_t<float> actions_array(const std::vector<rl::Action>& acts) {
+  py::array_t<float> a({static_cast<py::ssize_t>(acts.size()), static_cast<py::ssize_t>(rl::kActDim)});
+  auto v = a.mutable_unchecked<2>();
+  for (std::size_t i = 0; i < acts.size(); ++i)
+    for (int d = 0; d < rl::kActDim; ++d) v(static_cast<py::ssize_t>(i), d) = acts[i][static_cast<std::size_t>(d)];
+  return a;
+}
+
+/// planner_method_from_string with the argument's name in front of its message.
+PlannerMethod method_from(const std::string& s) {
+  try {
+    return planner_method_from_string(s);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("method: ") + e.what());
+  }
+}
+
+/// The policy a Python object wraps: built-in by name or a TorchScript file.
+struct PyPolicy {
+  std::string name;
+  std::unique_ptr<rl::Policy> policy;
+};
 
 }  // namespace
 
-PYBIND11_MODULE(atrs, m) {
-  m.doc() = "ATRS: consensus-ADMM trajectory optimization over corridor chains, with learned re-splitting";
+PYBIND11_MODULE(_atrs, m) {
+  m.doc() = "ATRS core (C++): consensus-ADMM trajectory optimization over corridor chains, with learned re-splitting. "
+            "Import the package `atrs`, not this extension.";
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const std::invalid_argument& e) {  // JsonError and ProblemError included
-      PyErr_SetString(PyExc_ValueError, e.what());
+      try {
+        const py::object cls = py::module_::import("atrs._types").attr("InputError");
+        PyErr_SetObject(cls.ptr(), cls(e.what()).ptr());
+      } catch (const py::error_already_set&) {
+        PyErr_SetString(PyExc_ValueError, e.what());
+      }
     }
   });
+  using Floats = py::array_t<float, py::array::c_style | py::array::forcecast>;
+  using py::gil_scoped_release;
+  m.attr("OBS_DIM") = rl::kObsDim;
+  m.attr("PAPER_OBS_DIM") = rl::kPaperObsDim;
+  m.attr("ACT_DIM") = rl::kActDim;
+  m.attr("OBSERVATION_NAMES") = rl::observation_layout();
+  m.attr("ACTION_NAMES") = rl::action_layout();
 
-  py::class_<State>(m, "State")
+  py::class_<State>(m, "State", "A flat-output state: position p (m), velocity v (m/s), acceleration a (m/s^2)")
       .def(py::init([](const Eigen::Vector3d& p, const Eigen::Vector3d& v, const Eigen::Vector3d& a) {
              State s;
              s.p = p, s.v = v, s.a = a;
              return s;
            }),
-           py::arg("p"), py::arg("v") = Eigen::Vector3d::Zero(), py::arg("a") = Eigen::Vector3d::Zero())
-      .def_readwrite("p", &State::p)
-      .def_readwrite("v", &State::v)
-      .def_readwrite("a", &State::a);
+           py::arg("p"), py::arg("v") = Eigen::Vector3d::Zero(), py::arg("a") = Eigen::Vector3d::Zero(),
+           "State(p, v=0, a=0): 3-vectors in m, m/s, m/s^2")
+      .def_readwrite("p", &State::p, "position (m), shape (3,)")
+      .def_readwrite("v", &State::v, "velocity (m/s), shape (3,)")
+      .def_readwrite("a", &State::a, "acceleration (m/s^2), shape (3,)");
 
-  py::class_<Problem>(m, "Problem", "A chain of N corridor segments from start to goal")
-      .def_property_readonly("num_segments", &Problem::num_segments)
-      .def_readonly("start", &Problem::start)
-      .def_readonly("goal", &Problem::goal)
-      .def_readonly("meta", &Problem::meta)
+  py::class_<Problem>(m, "Problem",
+                      "A chain of N convex corridor segments from start to goal, with initial durations and the "
+                      "vehicle's limits (read with load_problem_set)")
+      .def_property_readonly("num_segments", &Problem::num_segments, "N, the number of segments")
+      .def_readonly("start", &Problem::start, "start State (p, v, a)")
+      .def_readonly("goal", &Problem::goal, "goal State (p, v, a)")
+      .def_readonly("meta", &Problem::meta, "generator metadata (map, density, seed, ...) as strings")
       .def_property_readonly("knots",
                              [](const Problem& p) {
                                Eigen::MatrixXd k(static_cast<Eigen::Index>(p.knots.size()), 3);
                                for (std::size_t i = 0; i < p.knots.size(); ++i) k.row(static_cast<Eigen::Index>(i)) = p.knots[i];
                                return k;
-                             })
-      .def_property_readonly("durations", [](const Problem& p) {
-        Eigen::VectorXd d(p.num_segments());
-        for (int i = 0; i < p.num_segments(); ++i) d[i] = p.segments[static_cast<std::size_t>(i)].duration;
-        return d;
-      });
+                             },
+                             "(N + 1, 3) float64: the front end's knots (m), start and goal included")
+      .def_property_readonly("durations",
+                             [](const Problem& p) {
+                               Eigen::VectorXd d(p.num_segments());
+                               for (int i = 0; i < p.num_segments(); ++i) d[i] = p.segments[static_cast<std::size_t>(i)].duration;
+                               return d;
+                             },
+                             "(N,) float64: the initial segment durations T_i (s)");
   m.def("load_problem_set", &load_problem_set, py::arg("path"),
-        "Problems of an atrs-problems/1 JSON file (ValueError naming the bad field; an empty set is refused)");
-  m.def("save_problem_set", &save_problem_set, py::arg("path"), py::arg("problems"));
+        "load_problem_set(path) -> list[Problem]: the problems of an atrs-problems/1 JSON file (`atrs generate`). "
+        "InputError naming the bad field; an empty set is refused.");
+  m.def("save_problem_set", &save_problem_set, py::arg("path"), py::arg("problems"),
+        "save_problem_set(path, problems): writes problems as an atrs-problems/1 JSON file");
 
-  py::class_<Trajectory>(m, "Trajectory", "Piecewise quintic, physical coefficients")
-      .def_property_readonly("num_segments", &Trajectory::num_segments)
-      .def_property_readonly("duration", &Trajectory::total_duration)
-      .def_property_readonly("energy", &Trajectory::energy)
+  py::class_<Trajectory>(m, "Trajectory", "Piecewise quintic polynomial trajectory (physical coefficients)")
+      .def_property_readonly("num_segments", &Trajectory::num_segments, "number of polynomial pieces")
+      .def_property_readonly("duration", &Trajectory::total_duration, "total duration (s)")
+      .def_property_readonly("energy", &Trajectory::energy, "closed-form jerk energy, integral of |jerk|^2 (m^2/s^5)")
       .def_property_readonly("piece_energies",
                              [](const Trajectory& t) {
                                Eigen::VectorXd e(t.num_segments());
                                for (int i = 0; i < t.num_segments(); ++i) e[i] = t.piece_energy(i);
                                return e;
                              },
-                             "Closed-form jerk energy of each piece (sums to energy)")
-      .def_property_readonly("knot_times", &Trajectory::knot_times)
+                             "(pieces,) float64: the closed-form jerk energy of each piece (m^2/s^5; sums to energy)")
+      .def_property_readonly("knot_times", &Trajectory::knot_times, "piece boundaries (s), from 0 to duration")
       .def("sample", &sample, py::arg("rate_hz"),
-           "(M, 13) array: t, position, velocity, acceleration, jerk at t = k / rate_hz");
+           "sample(rate_hz) -> (M, 13) float64: columns t (s), position (3, m), velocity (3, m/s), acceleration "
+           "(3, m/s^2), jerk (3, m/s^3) at t = k / rate_hz for t <= duration (at most 10^7 rows)");
   m.def("default_settings_json", [] { return settings_to_json(CadmmSettings{}); },
-        "The default solver settings as JSON (edit and pass as settings=)");
+        "default_settings_json() -> str: the default solver settings (certified stop and polishing) as JSON; "
+        "edit and pass as settings=");
   m.def("admm_only_settings_json", [] { return settings_to_json(CadmmSettings::admm_only()); },
-        "The MDP's solver settings (certified stop, no polishing) as JSON");
-  m.def("solve", [](const Problem& pb, const std::optional<std::string>& settings) {
+        "admm_only_settings_json() -> str: the MDP's solver settings (certified stop, no polishing) as JSON");
+  m.def("tight_settings_json", [] { return settings_to_json(CadmmSettings::tight_durations()); },
+        "tight_settings_json() -> str: the preset for durations at the speed limit (replanning) as JSON");
+  m.def("solve",
+        [](const Problem& pb, const std::optional<std::string>& settings) {
           const CadmmSettings st = settings_or_default(settings);
-          const CadmmResult r = solve_problem(pb, st);
+          CadmmResult r;
+          {
+            gil_scoped_release release;
+            r = solve_problem(pb, st);
+          }
           if (r.info.status == SolverStatus::invalid_input) throw std::invalid_argument(r.info.message);
-          return result_dict(r);
+          return result_record(r);
         },
         py::arg("problem"), py::arg("settings") = py::none(),
-        "Fixed-structure solve; settings: solver settings JSON text (default: the built-in defaults)");
+        "solve(problem, settings=None) -> SolveResult: the fixed-structure solve (TOP). settings: solver settings "
+        "JSON text (default: default_settings_json()). Runs without the GIL.");
 
   py::class_<CadmmSolver>(m, "Solver", "The step-wise CADMM solver with re-splitting")
       .def(py::init([](const std::optional<std::string>& settings) { return CadmmSolver(settings_or_default(settings)); }),
-           py::arg("settings") = py::none())
-      .def("setup", &CadmmSolver::setup, py::arg("problem"))
+           py::arg("settings") = py::none(), "Solver(settings=None): settings as JSON text (default: the defaults)")
+      .def("setup", &CadmmSolver::setup, py::arg("problem"), py::call_guard<gil_scoped_release>(),
+           "setup(problem): factorizes the problem's segments; iterations restart from 0")
       .def("step",
            [](CadmmSolver& s, int k) {
              if (k < 1) throw std::invalid_argument("k: the iteration count must be >= 1 (got " + std::to_string(k) + ")");
+             gil_scoped_release release;
              return std::string(to_string(s.step(k)));
            },
-           py::arg("k") = 1, "Runs up to k >= 1 iterations; returns the status ('unsolved', 'solved', ...)")
+           py::arg("k") = 1,
+           "step(k=1) -> str: runs up to k >= 1 ADMM iterations; returns the status ('unsolved', 'solved', "
+           "'max_iterations', 'diverged', 'time_limit')")
       .def("split",
            [](CadmmSolver& s, int segment, double spatial_ratio, std::optional<double> time_ratio, double inflation) {
              const double tr = time_ratio ? *time_ratio : std::clamp(s.split_time_fraction(segment, spatial_ratio), 0.1, 0.9);
              s.split({segment, spatial_ratio, tr, inflation});
            },
            py::arg("segment"), py::arg("spatial_ratio") = 0.5, py::arg("time_ratio") = py::none(),
-           py::arg("inflation") = 0.0, "Splits a segment (time_ratio default: the neutral one, keeping the trajectory)")
-      .def("split_time_fraction", &CadmmSolver::split_time_fraction, py::arg("segment"), py::arg("spatial_ratio"))
-      .def_property_readonly("num_segments", &CadmmSolver::num_segments)
-      .def_property_readonly("info", [](const CadmmSolver& s) { return info_dict(s.info()); })
-      .def_property_readonly("segment_metrics", [](const CadmmSolver& s) { return metrics_dict(s.segment_metrics()); })
-      .def("trajectory", &CadmmSolver::trajectory)
-      .def("result", [](const CadmmSolver& s) { return result_dict(s.result()); });
+           py::arg("inflation") = 0.0,
+           "split(segment, spatial_ratio=0.5, time_ratio=None, inflation=0.0): splits segment at the fraction "
+           "spatial_ratio of its arc length, giving the first child time_ratio of its duration (default: the neutral "
+           "ratio that keeps the trajectory) and both children (1 + inflation) of their share")
+      .def("split_time_fraction", &CadmmSolver::split_time_fraction, py::arg("segment"), py::arg("spatial_ratio"),
+           "split_time_fraction(segment, spatial_ratio) -> float: the time fraction at which the segment's "
+           "polynomial reaches that arc-length fraction")
+      .def_property_readonly("num_segments", &CadmmSolver::num_segments, "current N (grows with splits)")
+      .def_property_readonly("info", [](const CadmmSolver& s) { return record("SolverInfo", info_dict(s.info())); },
+                             "SolverInfo of the current iterate")
+      .def_property_readonly("segment_metrics", [](const CadmmSolver& s) { return metrics_record(s.segment_metrics()); },
+                             "SegmentMetrics: one (N,) array per metric")
+      .def("trajectory", &CadmmSolver::trajectory, "trajectory() -> Trajectory: the current iterate")
+      .def("result", [](const CadmmSolver& s) { return result_record(s.result()); },
+           "result() -> SolveResult: the current iterate with its dense feasibility re-check");
+
+  py::class_<PyPolicy>(m, "Policy",
+                       "A re-splitting policy: 'none' (or 'top'), 'heuristic', 'rule', or a TorchScript file from "
+                       "`atrs export` (a path ending in .pt or containing '/')")
+      .def(py::init([](const std::string& name) { return PyPolicy{name, rl::make_policy(name)}; }), py::arg("name"),
+           "Policy(name): InputError naming `policy` for an unknown name or a file that does not load")
+      .def_readonly("name", &PyPolicy::name, "the name or path it was made from")
+      .def("act",
+           [](PyPolicy& p, const Floats& obs) {
+             const std::vector<rl::Observation> o = observations_from(obs);
+             return actions_array(p.policy->act(o));
+           },
+           py::arg("observations"),
+           "act(observations) -> (N, 4) float32 actions [gate, ratio, bias, inflation] in [-1, 1] for (N, OBS_DIM) "
+           "float32 observations (one row per segment)");
 
   // The re-splitting MDP: observations (N, 16), actions (N, 4) = [gate, ratio, bias, inflation].
-  py::class_<rl::ResplitEnv>(m, "ResplitEnv", "The re-splitting MDP around the solver (one episode)")
-      .def(py::init([](const Problem& pb, int k_base, const std::optional<std::string>& settings) {
+  py::class_<rl::ResplitEnv>(m, "ResplitEnv",
+                             "The re-splitting MDP around the solver, one episode (the C++ loop protocol; "
+                             "atrs.ResplitGymEnv wraps it in Gymnasium's)")
+      .def(py::init([](const Problem& pb, int k_base, const std::optional<std::string>& settings, int decision_interval,
+                       const std::string& observation) {
              if (k_base < 0) throw std::invalid_argument("k_base: must be >= 0 (got " + std::to_string(k_base) + ")");
              rl::EnvSettings st;
              if (settings) st.solver = settings_from_json(*settings);
+             st.decision_interval = decision_interval;
+             st.observation = rl::observation_set_from_string(observation, "observation");
+             st.validate();
+             gil_scoped_release release;
              return rl::ResplitEnv(pb, k_base, st);
            }),
            py::arg("problem"), py::arg("k_base") = 0, py::arg("settings") = py::none(),
-           "settings: solver settings JSON (default: the MDP's, ADMM alone); the first decision_interval "
-           "iterations run here")
-      .def("observations", [](const rl::ResplitEnv& e) { return observations_array(e.observations()); })
+           py::arg("decision_interval") = 20, py::arg("observation") = "extended",
+           "ResplitEnv(problem, k_base=0, settings=None, decision_interval=20, observation='extended'). k_base: the "
+           "iterations TOP needs on this problem (the reward's baseline); settings: solver settings JSON (default: the "
+           "MDP's, admm_only_settings_json()); observation: 'extended' (16 features) or 'paper' (the paper's 11, the "
+           "rest 0). The first decision_interval iterations run here, without the GIL.")
+      .def("observations", [](const rl::ResplitEnv& e) { return observations_array(e.observations()); },
+           "observations() -> (N, OBS_DIM) float32, one row per segment (OBSERVATION_NAMES)")
       .def("step",
-           [](rl::ResplitEnv& e, const py::array_t<float, py::array::c_style | py::array::forcecast>& a) {
+           [](rl::ResplitEnv& e, const Floats& a) {
              if (e.done()) throw std::invalid_argument("actions: the episode is over (done is True)");
-             const rl::StepResult r = e.step(actions_from(a, e.num_segments()));
+             const std::vector<rl::Action> acts = actions_from(a, e.num_segments());
+             rl::StepResult r;
+             {
+               gil_scoped_release release;
+               r = e.step(acts);
+             }
              py::dict d;
              d["rewards"] = r.rewards;
              d["split"] = r.split ? py::object(py::int_(*r.split)) : py::object(py::none());
+             d["next_index"] = r.next_index;
              d["done"] = r.done;
              d["success"] = r.success;
-             return d;
+             return record("StepResult", d);
            },
            py::arg("actions"),
-           "actions: (N, 4) array, one row [gate, ratio, bias, inflation] per segment, finite values in [-1, 1] "
-           "(ValueError otherwise, nothing is clipped)")
-      .def_property_readonly("done", &rl::ResplitEnv::done)
-      .def_property_readonly("iterations", &rl::ResplitEnv::iterations)
-      .def_property_readonly("num_segments", &rl::ResplitEnv::num_segments)
-      .def_property_readonly("success", [](const rl::ResplitEnv& e) { return e.outcome().success; })
-      .def_property_readonly("solver", &rl::ResplitEnv::solver, py::return_value_policy::reference_internal);
+           "step(actions) -> StepResult. actions: (N, 4) array, one row [gate, ratio, bias, inflation] per segment, "
+           "finite values in [-1, 1] (InputError otherwise, nothing is clipped). Runs one decision interval without "
+           "the GIL.")
+      .def_property_readonly("done", &rl::ResplitEnv::done, "whether the episode has ended")
+      .def_property_readonly("iterations", &rl::ResplitEnv::iterations, "ADMM iterations so far")
+      .def_property_readonly("num_segments", &rl::ResplitEnv::num_segments, "current N (the number of agents)")
+      .def_property_readonly("n_max", &rl::ResplitEnv::n_max, "the soft segment budget N_max")
+      .def_property_readonly("success", [](const rl::ResplitEnv& e) { return e.outcome().success; },
+                             "solved and certified (final once done)")
+      .def_property_readonly("status", [](const rl::ResplitEnv& e) { return std::string(to_string(e.solver().info().status)); },
+                             "the solver's status: 'unsolved' while running; 'solved' or 'diverged' end the episode "
+                             "(terminated), 'unsolved' at the budget, 'max_iterations' or 'time_limit' cut it "
+                             "(truncated)")
+      .def_property_readonly("solver", &rl::ResplitEnv::solver, py::return_value_policy::reference_internal,
+                             "the Solver the episode runs (read-only use)");
 
   m.def("run_episode",
-        [](const Problem& pb, const std::string& policy, const std::optional<std::string>& settings) {
-          const bool builtin = policy == "none" || policy == "top" || policy == "heuristic" || policy == "rule";
-          if (!builtin && !looks_like_policy_file(policy))
-            throw std::invalid_argument("policy: unknown method '" + policy + "', expected " + kEpisodeMethods +
-                                        " or a TorchScript policy file (a path ending in .pt or containing '/')");
+        [](const Problem& pb, const std::string& policy, const std::optional<std::string>& settings,
+           int decision_interval) {
           rl::EnvSettings st;
           if (settings) st.solver = settings_from_json(*settings);
-          rl::ResplitEnv env(pb, 0, st);
-          std::unique_ptr<rl::Policy> p;
-          if (policy == "none" || policy == "top") p = std::make_unique<rl::NonePolicy>();
-          else if (policy == "heuristic") p = std::make_unique<rl::HeuristicPolicy>();
-          else if (policy == "rule") p = std::make_unique<rl::RulePolicy>();
-          else p = std::make_unique<rl::TorchScriptPolicy>(policy);  // a policy file
-          const rl::EpisodeResult r = rl::run_episode(env, *p);
+          st.decision_interval = decision_interval;
+          st.validate();
+          const std::unique_ptr<rl::Policy> p = rl::make_policy(policy);
+          std::optional<rl::ResplitEnv> env;
+          rl::EpisodeResult r;
+          {
+            gil_scoped_release release;
+            env.emplace(pb, 0, st);
+            r = rl::run_episode(*env, *p);
+          }
           py::dict d;
           d["success"] = r.success;
           d["iterations"] = r.iterations;
           d["splits"] = r.splits;
           d["segments"] = r.segments;
           d["energy"] = r.energy;
-          d["trajectory"] = env.solver().trajectory();
-          return d;
+          d["trajectory"] = env->solver().trajectory();
+          return record("EpisodeResult", d);
         },
         py::arg("problem"), py::arg("policy") = "none", py::arg("settings") = py::none(),
-        "One episode in C++ with a built-in policy ('none' or 'top', 'heuristic', 'rule') or a TorchScript file "
-        "(a path ending in .pt or containing '/'); another name is a ValueError naming policy");
+        py::arg("decision_interval") = 20,
+        "run_episode(problem, policy='none', settings=None, decision_interval=20) -> EpisodeResult: one episode in C++ "
+        "with a Policy name: 'none' (or 'top'), 'heuristic', 'rule' or a TorchScript file (a path ending in .pt or "
+        "containing '/'); another name is an InputError naming policy. settings: solver settings JSON (default: the "
+        "MDP's). Runs without the GIL.");
 
   // Deployment: the Planner, and planning on a point cloud.
   py::class_<PlanningMap>(m, "PlanningMap", "Inflated occupancy maps the front end plans on")
@@ -323,22 +446,36 @@ PYBIND11_MODULE(atrs, m) {
                     return PlanningMap::from_raw(envgen::voxelize(cloud, vs), robot_radius, clearance);
                   },
                   py::arg("path"), py::arg("resolution") = 0.0, py::arg("robot_radius") = 0.3,
-                  py::arg("clearance") = 0.5, py::arg("keep_inside") = std::vector<Eigen::Vector3d>{});
-  py::class_<Planner>(m, "Planner", "Front end + solver + (optionally) a re-splitting policy")
+                  py::arg("clearance") = 0.5, py::arg("keep_inside") = std::vector<Eigen::Vector3d>{},
+                  "from_ply(path, resolution=0.0, robot_radius=0.3, clearance=0.5, keep_inside=[]) -> PlanningMap: "
+                  "voxelizes a PLY point cloud at resolution (m; 0: the file's, else 0.25) and inflates it by "
+                  "robot_radius (m) and robot_radius + clearance (m, the margin A* prefers); keep_inside: points "
+                  "(m) the map's box must contain");
+  py::class_<Planner>(m, "Planner",
+                      "Front end + solver + (optionally) a re-splitting policy: plans one problem or one start-goal "
+                      "query on a map. Times in results are ms; positions m; durations s.")
       .def(py::init([](const std::string& method, const std::string& policy_path, int threads,
                        const std::optional<std::string>& settings) {
              PlannerOptions o;
-             o.method = planner_method_from_string(method);
+             o.method = method_from(method);
              o.policy_path = policy_path;
              o.threads = threads;
              o.solver = settings_or_default(settings);
              return std::make_unique<Planner>(o);
            }),
            py::arg("method") = "none", py::arg("policy_path") = "", py::arg("threads") = 1,
-           py::arg("settings") = py::none())
+           py::arg("settings") = py::none(),
+           "Planner(method='none', policy_path='', threads=1, settings=None). method: 'none' (or 'top': the fixed "
+           "structure), 'heuristic', or 'policy' (or 'atrs': the TorchScript policy at policy_path, e.g. "
+           "data/models/atrs_policy.pt); threads: solver worker threads (0 = all); settings: solver settings JSON "
+           "(default: default_settings_json(), polishing on). InputError naming the bad argument.")
       .def("plan",
            [](Planner& pl, const Problem& pb) {
-             const PlanResult r = pl.plan(pb);
+             PlanResult r;
+             {
+               gil_scoped_release release;
+               r = pl.plan(pb);
+             }
              py::dict d = info_dict(r.info);
              d["success"] = r.success;
              d["iterations"] = r.iterations;
@@ -346,24 +483,29 @@ PYBIND11_MODULE(atrs, m) {
              d["inference_ms"] = r.inference_ms;
              d["total_ms"] = r.total_ms;
              d["trajectory"] = r.trajectory;
-             return d;
+             return record("PlanResult", d);
            },
-           py::arg("problem"))
+           py::arg("problem"), "plan(problem) -> PlanResult (runs without the GIL)")
       .def("plan_map",
            [](Planner& pl, const PlanningMap& map, const Eigen::Vector3d& start, const Eigen::Vector3d& goal) {
              State s, g;
              s.p = start;
              g.p = goal;
-             const MapPlanResult r = pl.plan(map, s, g);
+             MapPlanResult r;
+             {
+               gil_scoped_release release;
+               r = pl.plan(map, s, g);
+             }
              py::dict d;
              d["success"] = r.success;
              d["front_end"] = std::string(to_string(r.front_end.status));
              d["message"] = r.front_end.message;
              d["iterations"] = r.plan.iterations;
              d["trajectory"] = r.plan.trajectory;
-             return d;
+             return record("MapPlanResult", d);
            },
-           py::arg("map"), py::arg("start"), py::arg("goal"));
+           py::arg("map"), py::arg("start"), py::arg("goal"),
+           "plan_map(map, start, goal) -> MapPlanResult: A*, corridors and the solve from start to goal (m, at rest)");
 
   py::class_<Replanner>(m, "Replanner", "Receding-horizon replanning along a route on a PLY map")
       .def(py::init([](const std::string& map_ply, const Eigen::MatrixXd& route, const std::string& method,
@@ -382,7 +524,7 @@ PYBIND11_MODULE(atrs, m) {
              envgen::check_inflation_radius(robot_radius, vs.resolution, "robot_radius");
              envgen::check_inflation_radius(clearance, vs.resolution, "clearance");
              ReplannerOptions o;
-             o.planner.method = planner_method_from_string(method);
+             o.planner.method = method_from(method);
              o.planner.policy_path = policy_path;
              o.horizon = horizon;
              o.robot_radius = robot_radius;
@@ -391,12 +533,19 @@ PYBIND11_MODULE(atrs, m) {
            }),
            py::arg("map_ply"), py::arg("route"), py::arg("method") = "none", py::arg("policy_path") = "",
            py::arg("horizon") = 10.0, py::arg("resolution") = 0.0, py::arg("robot_radius") = 0.3,
-           py::arg("clearance") = 0.5)
+           py::arg("clearance") = 0.5,
+           "Replanner(map_ply, route, method='none', policy_path='', horizon=10.0, resolution=0.0, robot_radius=0.3, "
+           "clearance=0.5). route: (M, 3) waypoints (m), start to goal; horizon: m of route ahead for the local goal; "
+           "method and policy_path as Planner's; the map as PlanningMap.from_ply")
       .def("replan",
            [](Replanner& r, const Eigen::Vector3d& p, const Eigen::Vector3d& v, const Eigen::Vector3d& a, double t) {
              State s;
              s.p = p, s.v = v, s.a = a;
-             const ReplanResult rr = r.replan(s, t);
+             ReplanResult rr;
+             {
+               gil_scoped_release release;
+               rr = r.replan(s, t);
+             }
              py::dict d;
              d["success"] = rr.success;
              d["front_end"] = std::string(to_string(rr.front_end));
@@ -410,25 +559,31 @@ PYBIND11_MODULE(atrs, m) {
              d["solve_ms"] = rr.solve_ms;
              d["inference_ms"] = rr.inference_ms;
              d["total_ms"] = rr.total_ms;
-             return d;
+             return record("ReplanResult", d);
            },
-           py::arg("p"), py::arg("v"), py::arg("a"), py::arg("time"))
+           py::arg("p"), py::arg("v"), py::arg("a"), py::arg("time"),
+           "replan(p, v, a, time) -> ReplanResult: one cycle from the state (m, m/s, m/s^2) at time (s, "
+           "non-decreasing); on failure the previous trajectory stays active")
       .def("reference",
            [](const Replanner& r, double t) {
              const State s = r.reference(t);
              return py::make_tuple(s.p, s.v, s.a);
            },
-           py::arg("time"), "(p, v, a) of the active trajectory at time")
-      .def("update_map", &Replanner::update_map, py::arg("lo"), py::arg("hi"), py::arg("occupied"))
-      .def("trajectory_blocked", &Replanner::trajectory_blocked, py::arg("from_time") = py::none())
-      .def_property_readonly("has_trajectory", &Replanner::has_trajectory)
-      .def_property_readonly("trajectory_start", &Replanner::trajectory_start)
-      .def("trajectory", &Replanner::trajectory)
+           py::arg("time"), "reference(time) -> (p, v, a): the active trajectory's state at time (s)")
+      .def("update_map", &Replanner::update_map, py::arg("lo"), py::arg("hi"), py::arg("occupied"),
+           "update_map(lo, hi, occupied): sets or clears the raw voxels whose centres lie in the box [lo, hi] (m)")
+      .def("trajectory_blocked", &Replanner::trajectory_blocked, py::arg("from_time") = py::none(),
+           "trajectory_blocked(from_time=None) -> bool: the active trajectory crosses an occupied inflated voxel "
+           "(from from_time, s, or from its start)")
+      .def_property_readonly("has_trajectory", &Replanner::has_trajectory, "whether a trajectory is active")
+      .def_property_readonly("trajectory_start", &Replanner::trajectory_start, "the active trajectory's start time (s)")
+      .def("trajectory", &Replanner::trajectory, "trajectory() -> Trajectory: the active trajectory")
       .def("goal_reached",
            [](const Replanner& r, const Eigen::Vector3d& p, const Eigen::Vector3d& v) {
              State s;
              s.p = p, s.v = v;
              return r.goal_reached(s);
            },
-           py::arg("p"), py::arg("v"));
+           py::arg("p"), py::arg("v"),
+           "goal_reached(p, v) -> bool: at the route's end (within 0.1 m) and at rest (within 0.05 m/s)");
 }

@@ -10,7 +10,7 @@ target_link_libraries(atrs_rl_env PUBLIC atrs_solver PRIVATE atrs_solver_io nloh
 # atrs_rl: networks and TD3 (LibTorch, found in the root CMakeLists so that its imported targets
 # are visible everywhere). The only library that includes torch headers.
 if(ATRS_WITH_TORCH)
-  add_library(atrs_rl src/networks.cpp src/td3.cpp src/trainer.cpp src/torchscript_policy.cpp src/direct_actor.cpp
+  add_library(atrs_rl src/networks.cpp src/td3.cpp src/trainer.cpp src/torchscript_policy.cpp src/direct_actor.cpp src/policy_factory.cpp
   src/evaluation.cpp)
   add_library(atrs::rl ALIAS atrs_rl)
   find_package(OpenMP REQUIRED)

@@ -47,7 +47,7 @@ if(TARGET atrs_python)
   # The Python module against the CLI and the C++ episode loop (tests/python/test_atrs.py).
   add_test(NAME python_bindings
     COMMAND ${ATRS_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_atrs.py
-            $<TARGET_FILE_DIR:atrs_python> $<TARGET_FILE:atrs> ${PROJECT_SOURCE_DIR})
+            ${PROJECT_BINARY_DIR}/python $<TARGET_FILE:atrs> ${PROJECT_SOURCE_DIR})
   set_tests_properties(python_bindings PROPERTIES TIMEOUT 300)
 endif()
 

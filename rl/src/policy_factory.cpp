@@ -1,0 +1,21 @@
+#include "atrs/rl/policy_factory.hpp"
+
+#include <stdexcept>
+
+namespace atrs::rl {
+
+bool is_policy_file(const std::string& name) {
+  return name.find('/') != std::string::npos || (name.size() > 3 && name.compare(name.size() - 3, 3, ".pt") == 0);
+}
+
+std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions& options, const std::string& field) {
+  if (name == "none" || name == "top") return std::make_unique<NonePolicy>();
+  if (name == "heuristic") return std::make_unique<HeuristicPolicy>();
+  if (name == "rule") return std::make_unique<RulePolicy>(options.rule);
+  if (!is_policy_file(name))
+    throw std::invalid_argument(field + ": unknown method '" + name + "', expected " + kBuiltinPolicyNames +
+                                " or a TorchScript policy file (a path ending in .pt or containing '/')");
+  return std::make_unique<TorchScriptPolicy>(name, options.evaluation);
+}
+
+}  // namespace atrs::rl
