@@ -18,9 +18,13 @@ file(GLOB ATRS_PYTHON_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/atrs/*
 add_custom_command(TARGET atrs_python POST_BUILD
   COMMAND ${CMAKE_COMMAND} -E copy_if_different ${ATRS_PYTHON_FILES} ${PROJECT_BINARY_DIR}/python/atrs/
   COMMENT "Assembling the atrs package in ${PROJECT_BINARY_DIR}/python/atrs")
+# The shipped policies go with the package (atrs.shipped_policy()).
+set(ATRS_PYTHON_MODELS ${PROJECT_SOURCE_DIR}/data/models/atrs_policy.pt ${PROJECT_SOURCE_DIR}/data/models/atrs_policy_limit.pt)
 add_custom_target(atrs_python_files ALL
   COMMAND ${CMAKE_COMMAND} -E copy_if_different ${ATRS_PYTHON_FILES} ${PROJECT_BINARY_DIR}/python/atrs/
-  DEPENDS ${ATRS_PYTHON_FILES} atrs_python)
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${PROJECT_BINARY_DIR}/python/atrs/models
+  COMMAND ${CMAKE_COMMAND} -E copy_if_different ${ATRS_PYTHON_MODELS} ${PROJECT_BINARY_DIR}/python/atrs/models/
+  DEPENDS ${ATRS_PYTHON_FILES} ${ATRS_PYTHON_MODELS} atrs_python)
 # The planner's objects and the static libraries, as the `atrs` tool links them (one copy of each).
 target_link_libraries(atrs_python PRIVATE atrs_planner_objects atrs_solver atrs_solver_io atrs_envgen atrs_rl_env atrs_rl)
 execute_process(COMMAND ${Python3_EXECUTABLE} -c
@@ -29,3 +33,4 @@ execute_process(COMMAND ${Python3_EXECUTABLE} -c
 set(ATRS_PYTHON_INSTALL_DIR "${_atrs_py_dir}" CACHE STRING "Install directory of the atrs module, relative to the prefix")
 install(TARGETS atrs_python LIBRARY DESTINATION ${ATRS_PYTHON_INSTALL_DIR}/atrs)
 install(FILES ${ATRS_PYTHON_FILES} DESTINATION ${ATRS_PYTHON_INSTALL_DIR}/atrs)
+install(FILES ${ATRS_PYTHON_MODELS} DESTINATION ${ATRS_PYTHON_INSTALL_DIR}/atrs/models)

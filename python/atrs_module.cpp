@@ -410,10 +410,11 @@ PYBIND11_MODULE(_atrs, m) {
           const std::unique_ptr<rl::Policy> p = rl::make_policy(policy);
           std::optional<rl::ResplitEnv> env;
           rl::EpisodeResult r;
+          std::vector<int> segments;  // N after the first interval and after every decision step
           {
             gil_scoped_release release;
             env.emplace(pb, 0, st);
-            r = rl::run_episode(*env, *p);
+            r = rl::run_episode(*env, *p, [&](const rl::ResplitEnv& e) { segments.push_back(e.num_segments()); });
           }
           py::dict d;
           d["success"] = r.success;
@@ -421,6 +422,7 @@ PYBIND11_MODULE(_atrs, m) {
           d["splits"] = r.splits;
           d["segments"] = r.segments;
           d["energy"] = r.energy;
+          d["segments_per_step"] = segments;
           d["trajectory"] = env->solver().trajectory();
           return record("EpisodeResult", d);
         },

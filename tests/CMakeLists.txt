@@ -49,6 +49,16 @@ if(TARGET atrs_python)
     COMMAND ${ATRS_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_atrs.py
             ${PROJECT_BINARY_DIR}/python $<TARGET_FILE:atrs> ${PROJECT_SOURCE_DIR})
   set_tests_properties(python_bindings PROPERTIES TIMEOUT 300)
+  # The Gymnasium-style environments against their spaces and run_episode (tests/python/test_env.py).
+  add_test(NAME python_env
+    COMMAND ${ATRS_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_env.py
+            ${PROJECT_BINARY_DIR}/python ${PROJECT_SOURCE_DIR})
+  set_tests_properties(python_env PROPERTIES TIMEOUT 300)
+  # pip install . into a fresh venv, docstrings, stubs against the README (tests/python/test_install.py).
+  add_test(NAME python_install
+    COMMAND ${ATRS_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_install.py
+            ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+  set_tests_properties(python_install PROPERTIES TIMEOUT 600)
 endif()
 
 if(ATRS_WITH_MPI AND TARGET atrs_rl)

@@ -27,11 +27,26 @@ from .env import AgentBox, ResplitGymEnv, VectorResplitGymEnv
 
 __version__ = "0.1.0"
 
+
+def shipped_policy(name: str = "atrs_policy") -> str:
+    """Path of a policy shipped with the package: "atrs_policy" (the one policy for every regime,
+    data/models/atrs_policy.pt) or "atrs_policy_limit" (the at-limit specialist). For Planner,
+    Replanner, Policy and run_episode."""
+    import os
+
+    path = os.path.join(os.path.dirname(__file__), "models", name + ".pt")
+    if name not in ("atrs_policy", "atrs_policy_limit"):
+        raise InputError(f"name: expected 'atrs_policy' or 'atrs_policy_limit', got {name!r}")
+    if not os.path.exists(path):
+        raise InputError(f"name: {path} is missing (the package was assembled without its models)")
+    return path
+
+
 __all__ = [
     "ACT_DIM", "ACTION_NAMES", "OBS_DIM", "OBSERVATION_NAMES", "PAPER_OBS_DIM",
     "AgentBox", "EpisodeResult", "InputError", "MapPlanResult", "PlanResult", "Planner", "PlanningMap", "Policy",
     "Problem", "Record", "ReplanResult", "Replanner", "ResplitEnv", "ResplitGymEnv", "SegmentMetrics",
     "SolveResult", "Solver", "SolverInfo", "State", "StepResult", "Trajectory", "VectorResplitGymEnv",
     "admm_only_settings_json", "default_settings_json", "load_problem_set", "run_episode", "save_problem_set",
-    "solve", "tight_settings_json",
+    "shipped_policy", "solve", "tight_settings_json",
 ]

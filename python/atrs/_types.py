@@ -8,10 +8,16 @@ listed in its class docstring, with units.
 from __future__ import annotations
 
 import re
-from typing import Any, Optional
+from typing import TYPE_CHECKING, Any, List, Optional
+
+if TYPE_CHECKING:
+    import numpy as np
+    import numpy.typing as npt
+
+    from ._atrs import Trajectory
 
 
-class Record(dict):
+class Record(dict):  # type: ignore[type-arg]
     """A dict whose keys are also read-only attributes."""
 
     __slots__ = ()
@@ -22,7 +28,7 @@ class Record(dict):
         except KeyError:
             raise AttributeError(f"{type(self).__name__} has no field '{name}' (fields: {', '.join(self)})") from None
 
-    def __dir__(self):
+    def __dir__(self) -> List[str]:
         return list(super().__dir__()) + list(self.keys())
 
     def __repr__(self) -> str:
@@ -44,6 +50,21 @@ class SolverInfo(Record):
     setup_time, solve_time (float, s); message (str): why the solver stopped.
     """
 
+    status: str
+    iterations: int
+    num_segments: int
+    num_splits: int
+    primal_residual: float
+    dual_residual: float
+    energy: float
+    lower_bound: float
+    relative_gap: float
+    sample_violation: float
+    refined: bool
+    setup_time: float
+    solve_time: float
+    message: str
+
 
 class SolveResult(SolverInfo):
     """A finished solve: the SolverInfo fields and
@@ -52,21 +73,45 @@ class SolveResult(SolverInfo):
     feasibility (str): the dense re-check's report; trajectory (Trajectory).
     """
 
+    success: bool
+    feasibility: str
+    trajectory: "Trajectory"
+
 
 class PlanResult(SolverInfo):
     """Planner.plan: the SolverInfo fields and success (bool), iterations (int), num_splits (int),
     inference_ms (float, ms of policy inference), total_ms (float, ms of the whole plan) and
     trajectory (Trajectory)."""
 
+    success: bool
+    inference_ms: float
+    total_ms: float
+    trajectory: "Trajectory"
+
 
 class MapPlanResult(Record):
     """Planner.plan_map: success (bool), front_end (str: the front end's status), message (str),
     iterations (int) and trajectory (Trajectory)."""
 
+    success: bool
+    front_end: str
+    message: str
+    iterations: int
+    trajectory: "Trajectory"
+
 
 class EpisodeResult(Record):
     """run_episode: success (bool), iterations (int: ADMM iterations of the episode), splits (int),
-    segments (int: N at the end), energy (float, m^2/s^5) and trajectory (Trajectory)."""
+    segments (int: N at the end), energy (float, m^2/s^5), segments_per_step (list of int: N after the
+    first decision interval and after every decision step) and trajectory (Trajectory)."""
+
+    success: bool
+    iterations: int
+    splits: int
+    segments: int
+    energy: float
+    segments_per_step: List[int]
+    trajectory: "Trajectory"
 
 
 class StepResult(Record):
@@ -74,11 +119,30 @@ class StepResult(Record):
     actions), split (int or None: the segment that was split), next_index (list of int: agent i's
     row in the next observation), done (bool) and success (bool)."""
 
+    rewards: List[float]
+    split: Optional[int]
+    next_index: List[int]
+    done: bool
+    success: bool
+
 
 class ReplanResult(Record):
     """Replanner.replan: success (bool), front_end (str), message (str), iterations (int),
     splits (int), route_s (float, m along the route), braking_piece (bool), and the cycle's
     astar_ms, corridor_ms, solve_ms, inference_ms and total_ms (float, ms)."""
+
+    success: bool
+    front_end: str
+    message: str
+    iterations: int
+    splits: int
+    route_s: float
+    braking_piece: bool
+    astar_ms: float
+    corridor_ms: float
+    solve_ms: float
+    inference_ms: float
+    total_ms: float
 
 
 class SegmentMetrics(Record):
@@ -87,6 +151,23 @@ class SegmentMetrics(Record):
     duration (s), left_residual, right_residual, constraint_residual, corridor_multiplier,
     velocity_multiplier, acceleration_multiplier, peak_speed_ratio, peak_acceleration_ratio and
     mean_speed_ratio (over the limits v_max and a_max)."""
+
+    primal_residual: "npt.NDArray[np.float64]"
+    dual_residual: "npt.NDArray[np.float64]"
+    epsilon: "npt.NDArray[np.float64]"
+    dual_norm: "npt.NDArray[np.float64]"
+    energy: "npt.NDArray[np.float64]"
+    duration: "npt.NDArray[np.float64]"
+    left_residual: "npt.NDArray[np.float64]"
+    right_residual: "npt.NDArray[np.float64]"
+    constraint_residual: "npt.NDArray[np.float64]"
+    corridor_multiplier: "npt.NDArray[np.float64]"
+    velocity_multiplier: "npt.NDArray[np.float64]"
+    acceleration_multiplier: "npt.NDArray[np.float64]"
+    peak_speed_ratio: "npt.NDArray[np.float64]"
+    peak_acceleration_ratio: "npt.NDArray[np.float64]"
+    mean_speed_ratio: "npt.NDArray[np.float64]"
+
 
 
 _FIELD = re.compile(r"^([A-Za-z_][\w.\[\]]*):")

@@ -31,7 +31,7 @@ import numpy as np
 from . import _atrs
 
 try:  # optional: the protocol is followed without it
-    import gymnasium as _gym
+    import gymnasium as _gym  # type: ignore[import]
 except ImportError:  # pragma: no cover - gymnasium is not a Debian package
     _gym = None
 
@@ -111,7 +111,7 @@ def _InputError(message: str) -> Exception:
 _Base: Any = _gym.Env if _gym is not None else object
 
 
-class ResplitGymEnv(_Base):  # type: ignore[misc,valid-type]
+class ResplitGymEnv(_Base):  # type: ignore[misc]
     """The re-splitting MDP over a set of problems, one episode per ``reset``.
 
     ResplitGymEnv(problems, settings=None, k_base="auto", decision_interval=20,
@@ -216,6 +216,7 @@ class ResplitGymEnv(_Base):  # type: ignore[misc,valid-type]
         return self._require()
 
     def close(self) -> None:
+        """Drops the current episode (reset starts a new one)."""
         self._env = None
 
     def _require(self) -> "_atrs.ResplitEnv":
@@ -283,6 +284,7 @@ class VectorResplitGymEnv:
                 np.array([o[3] for o in out], dtype=bool), [o[4] for o in out])
 
     def close(self) -> None:
+        """Stops the thread pool and drops the episodes."""
         self._pool.shutdown(wait=True)
         for e in self.envs:
             e.close()
