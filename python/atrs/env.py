@@ -23,6 +23,7 @@ When ``gymnasium`` is installed, ``ResplitGymEnv`` is a ``gymnasium.Env``, its s
 from __future__ import annotations
 
 import json
+import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
@@ -239,7 +240,8 @@ class VectorResplitGymEnv:
     VectorResplitGymEnv(problems, num_envs, workers=None, autoreset=True, **kwargs)
 
     kwargs go to every ResplitGymEnv (settings, k_base, decision_interval, observation, threads);
-    the k_base cache is shared. workers: pool threads (default num_envs). Since N differs between
+    the k_base cache is shared. workers: pool threads (default: one per core, at most num_envs; more
+threads than cores only contend for the GIL). Since N differs between
     environments, observations and rewards are lists of arrays; terminated and truncated are (num_envs,)
     bool arrays. With autoreset, an environment that ends is reset in the same step: its entry
     of obs is the new episode's first observation, and its info holds "final_observation" and
@@ -255,7 +257,7 @@ class VectorResplitGymEnv:
         self.envs = [ResplitGymEnv(loaded, _k_base_cache=cache, **kwargs) for _ in range(num_envs)]
         self.num_envs = num_envs
         self.autoreset = autoreset
-        self._pool = ThreadPoolExecutor(max_workers=workers or num_envs)
+        self._pool = ThreadPoolExecutor(max_workers=workers or min(num_envs, os.cpu_count() or 1))
         self.single_observation_space = self.envs[0].single_agent_observation_space
         self.single_action_space = self.envs[0].single_agent_action_space
 
@@ -279,7 +281,10 @@ class VectorResplitGymEnv:
                 obs, _ = env.reset()
             return obs, rew, term, trunc, info
 
-        out = list(self._pool.map(one, self.envs, actions))
+        # Longest first (by the agents of the step), so that the pool's threads finish together.
+        order = sorted(range(self.num_envs), key=lambda i: -len(actions[i]))
+        futures = {i: self._pool.submit(one, self.envs[i], actions[i]) for i in order}
+        out = [futures[i].result() for i in range(self.num_envs)]
         return ([o[0] for o in out], [o[1] for o in out], np.array([o[2] for o in out], dtype=bool),
                 np.array([o[3] for o in out], dtype=bool), [o[4] for o in out])
 
