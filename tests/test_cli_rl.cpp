@@ -199,6 +199,7 @@ std::string write_train_config(const fs::path& dir) {
   st.td3.exploration_noise_start = st.td3.exploration_noise_end = 0.2;
   st.log_every = 2;
   st.checkpoint_every = 2;
+  st.schedule_episodes = 1000;  // the killed run's target differs from the resumed one's
   st.seed = 11;
   const std::string path = (dir / "train.json").string();
   atrs::write_text_file(path, atrs::rl::train_settings_to_json(st));
@@ -315,13 +316,16 @@ CATCH_TEST_CASE("kill -9 during atrs train, then --resume: no corrupt file, the 
 CATCH_TEST_CASE("atrs evaluate is deterministic: identical results files apart from wall-time fields",
                 "[cli][evaluate][determinism]") {
   // Twice one run at a time, and once three at a time (--jobs 3, each with its own policy copy).
+  // --min-time-tightness 0: the policy is asked at these default durations (its file's gate, 0.85,
+  // would skip it).
   const fs::path dir = fs::temp_directory_path() / ("atrs_cli_det_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   const std::string set = std::string(ATRS_SOURCE_DIR) + "/data/problems/forest_short.json";
   const std::string policy = std::string(ATRS_SOURCE_DIR) + "/data/models/atrs_policy.pt";
   for (const char* name : {"a", "b", "c"})
     CATCH_REQUIRE(run("evaluate --problems " + set + " --limit 3 --threads 1 --methods top,heuristic,atrs --policy " +
-                      policy + " --out " + (dir / name).string() + (std::string(name) == "c" ? " --jobs 3" : "")) == 0);
+                      policy + " --min-time-tightness 0 --out " + (dir / name).string() +
+                      (std::string(name) == "c" ? " --jobs 3" : "")) == 0);
   const auto ra = nlohmann::json::parse(slurp(dir / "a" / "results.json"));
   const auto rb = nlohmann::json::parse(slurp(dir / "b" / "results.json"));
   auto rc = nlohmann::json::parse(slurp(dir / "c" / "results.json"));

@@ -95,6 +95,7 @@ const std::map<std::string, Field>& fields() {
       ATRS_FIELD(double, "env.n_max_factor", s.env.n_max_factor),
       ATRS_FIELD(double, "env.hard_cap_factor", s.env.hard_cap_factor),
       ATRS_FIELD(double, "env.min_split_duration", s.env.min_split_duration),
+      ATRS_FIELD(double, "env.min_time_tightness", s.env.min_time_tightness),
       ATRS_FIELD(bool, "env.time_ratio_from_arc", s.env.time_ratio_from_arc),
       {"env.observation", observation_field()},
       ATRS_FIELD(double, "env.reward.progress", s.env.reward.progress),
@@ -107,6 +108,7 @@ const std::map<std::string, Field>& fields() {
       ATRS_FIELD(double, "env.reward.success", s.env.reward.success),
       ATRS_FIELD(double, "env.reward.failure", s.env.reward.failure),
       ATRS_FIELD(int, "episodes", s.episodes),
+      ATRS_FIELD(int, "schedule_episodes", s.schedule_episodes),
       ATRS_FIELD(int, "parallel_envs", s.parallel_envs),
       ATRS_FIELD(int, "round_episodes", s.round_episodes),
       ATRS_FIELD(double, "guidance_decay_episodes", s.guidance_decay_episodes),
@@ -175,6 +177,7 @@ void TrainSettings::validate() const {
   if (credit.explore_forks < 0 || credit.explore_forks > 1000) bad("credit.explore_forks", "must be in [0, 1000]");
   env.validate();
   if (episodes < 1) bad("episodes", "must be >= 1");
+  if (schedule_episodes < 0) bad("schedule_episodes", "must be >= 0 (0: episodes)");
   if (parallel_envs < 1 || parallel_envs > 4096) bad("parallel_envs", "must be in [1, 4096]");
   if (round_episodes < 1 || round_episodes > 1000000) bad("round_episodes", "must be in [1, 1000000]");
   if (!(guidance_decay_episodes > 0)) bad("guidance_decay_episodes", "must be positive");

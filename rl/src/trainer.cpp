@@ -493,12 +493,13 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   double next_ckpt = (episodes / st.checkpoint_every + 1) * st.checkpoint_every;
   const double wall_before = c.wall_time;
   std::int64_t owed_steps = c.owed_steps;
+  const int horizon = st.schedule_episodes > 0 ? st.schedule_episodes : st.episodes;  // of the schedules
   auto noise_std = [&](int ep) {
-    const double f = st.episodes > 1 ? std::min(1.0, static_cast<double>(ep) / (st.episodes - 1)) : 1.0;
+    const double f = horizon > 1 ? std::min(1.0, static_cast<double>(ep) / (horizon - 1)) : 1.0;
     return st.td3.exploration_noise_start + f * (st.td3.exploration_noise_end - st.td3.exploration_noise_start);
   };
   auto explore_prob = [&](int ep) {
-    const double f = st.episodes > 1 ? std::min(1.0, static_cast<double>(ep) / (st.episodes - 1)) : 1.0;
+    const double f = horizon > 1 ? std::min(1.0, static_cast<double>(ep) / (horizon - 1)) : 1.0;
     return credit.explore_start + f * (credit.explore_end - credit.explore_start);
   };
 
@@ -978,7 +979,8 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
 
 namespace atrs::rl {
 
-void export_checkpoint(const std::string& checkpoint_path, const std::string& policy_path) {
+void export_checkpoint(const std::string& checkpoint_path, const std::string& policy_path,
+                       std::optional<double> min_time_tightness) {
   TrainSettings st;
   auto ar = open_checkpoint(checkpoint_path, &st);
   Actor actor(st.td3.hidden, network_obs_dim(st.env.observation));
@@ -993,7 +995,7 @@ void export_checkpoint(const std::string& checkpoint_path, const std::string& po
   }
   try {
     save_actor_torchscript(actor, policy_path, fs::path(checkpoint_path).filename().string(),
-                           nlohmann::json::parse(train_settings_to_json(st, -1)).at("env").dump());
+                           nlohmann::json::parse(train_settings_to_json(st, -1)).at("env").dump(), min_time_tightness);
   } catch (const std::exception& e) {
     throw std::runtime_error("--out " + policy_path + ": cannot write the policy (" + std::string(e.what()) + ")");
   }

@@ -75,6 +75,10 @@ struct TrainSettings {
   DemoSettings demo;
   CreditSettings credit;
   int episodes = 10000;            ///< training episodes
+  /// Episodes over which the exploration noise and the exploration probability anneal from start
+  /// to end; 0 = `episodes`. Set it when a run may be resumed to another episode count: the
+  /// schedules then do not depend on the count, so a resumed run equals an uninterrupted one.
+  int schedule_episodes = 0;
   int parallel_envs = 8;           ///< environments stepped together (OpenMP, batched inference), [1, 4096]
   int round_episodes = 64;         ///< episodes per round: slots are refilled within a round; interrupts
                                    ///< and checkpoints take effect at round ends, [1, 10^6]
