@@ -37,6 +37,7 @@ struct EvaluateOptions {
   std::string config;
   std::string solver;
   bool policy_solver = false;
+  double min_time_tightness = -1;
   std::string policy_evaluation = "direct";
   std::string out;
   int threads = 1;
@@ -59,6 +60,10 @@ Command register_evaluate(CLI::App& app) {
       ->check(CLI::ExistingFile);
   app.add_flag("--policy-solver", o->policy_solver,
                "Every method runs with the solver settings the policy was trained with (recorded by atrs export)");
+  app.add_option("--min-time-tightness", o->min_time_tightness,
+                 "The atrs methods' gate: no split while the chain's time tightness is below this, in [0, 4] "
+                 "(default: the one the policy file records, none if it records none)")
+      ->check(CLI::Range(0.0, 4.0));
   app.add_option("--policy-evaluation", o->policy_evaluation,
                  "direct (default: the exported weights through BLAS, when the file is atrs export's) or torchscript "
                  "(the file's forward() through LibTorch); they round differently, which moves a few split runs")
@@ -104,6 +109,8 @@ Command register_evaluate(CLI::App& app) {
       const rl::TorchScriptPolicy learned(o->policy, es.policy_evaluation);  // refused here if unreadable
       // The solver settings the policy was trained with: its observations depend on them.
       const std::optional<CadmmSettings> trained_solver = learned.training_solver();
+      es.policy_min_time_tightness =
+          o->min_time_tightness >= 0 ? o->min_time_tightness : learned.min_time_tightness().value_or(0.0);
       if (o->policy_solver) {
         if (!trained_solver)
           throw std::invalid_argument("--policy-solver: " + o->policy +

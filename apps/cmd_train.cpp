@@ -103,9 +103,14 @@ Command register_export(CLI::App& app) {
   auto out = std::make_shared<std::string>();
   app.add_option("--checkpoint", *ckpt, "Training checkpoint (DIR/checkpoint.pt of atrs train)")->required();
   app.add_option("-o,--out", *out, "TorchScript policy file to write")->required();
-  return [ckpt, out]() {
+  auto gate = std::make_shared<double>(-1.0);
+  app.add_option("--min-time-tightness", *gate,
+                 "Record a deployment gate: no split while the chain's time tightness is below this, in [0, 4] "
+                 "(the planner and atrs evaluate apply it; default: none)")
+      ->check(CLI::Range(0.0, 4.0));
+  return [ckpt, out, gate]() {
     check_writable_file(*out, "--out");
-    rl::export_checkpoint(*ckpt, *out);
+    rl::export_checkpoint(*ckpt, *out, *gate >= 0 ? std::optional<double>(*gate) : std::nullopt);
     std::fprintf(stderr, "export: wrote %s\n", out->c_str());
     return 0;
   };

@@ -10,6 +10,8 @@
 #   configs/solver_tight.json, atrs replan's built-in default; docs/BENCHMARKS.md "Deployment" has its figures;
 #   configs/solver.json = the solver's general defaults).
 #   BRAKING: on (default) or off, atrs replan's --braking-piece (the braking-aware start).
+#   METHOD: atrs (default, with POLICY) or top / heuristic, atrs replan's --method for the cycles
+#   (the global-route table runs all three either way).
 # Usage: scripts/bench_replan.sh     SEEDS="1 2 3 4 5" POLICY=other.pt DIR=runs/other SOLVER=configs/solver.json scripts/bench_replan.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,13 +21,14 @@ dir=${DIR:-runs/bench_replan}
 seeds=${SEEDS:-1 2 3}
 solver=${SOLVER:-configs/solver_tight.json}
 braking=${BRAKING:-on}
+method=${METHOD:-atrs}
 mkdir -p "$dir"
 for setting in "perlin 0.2" "forest -" "maze -"; do
   set -- $setting
   run_seeds=$seeds
   [ "$1" = maze ] && run_seeds=$(echo $seeds | cut -d' ' -f1)
   for seed in $run_seeds; do
-    args=(replan --map "$1" --seed "$seed" --horizon 10 --cycles 80 --policy "$policy" -c "$solver" --braking-piece "$braking" --out "$dir/$1_$seed")
+    args=(replan --map "$1" --seed "$seed" --horizon 10 --cycles 80 --method "$method" --policy "$policy" -c "$solver" --braking-piece "$braking" --out "$dir/$1_$seed")
     [ "$2" != - ] && args+=(--density "$2")
     "$atrs" "${args[@]}" > /dev/null 2>&1
   done

@@ -25,10 +25,14 @@ case "$regime" in
       for lc in "${counts[@]}"; do specs+=("$f:$lc:$seed"); seed=$((seed + 1)); done
     done
     config=configs/train_policy.json suffix= plot=docs/training.png
+    # The deployment gate recorded in the file: no split below time tightness 0.85 (chains looser
+    # than speed factor ~0.85; docs/BENCHMARKS.md, "One policy in every regime").
+    export_args=(--min-time-tightness 0.85)
     title="atrs train (configs/train_policy.json): speed factors 0.6-1.0, 10 000 episodes" ;;
   limit)
     specs=(1.0:short:200:111 1.0:medium:100:112 1.0:long:50:113)
     config=configs/train_policy_limit.json suffix=_limit plot=docs/training_limit.png
+    export_args=()
     title="atrs train (configs/train_policy_limit.json): durations at the speed limit, 10 000 episodes" ;;
   *) echo "train_policy.sh: REGIME must be mixed or limit, not '$regime'" >&2; exit 2 ;;
 esac
@@ -48,5 +52,5 @@ done
 resume=()
 if [ -f "$out/checkpoint.pt" ]; then resume=(--resume); fi
 "$atrs" train --config "$config" --problems "${sets[@]}" --out "$out" --threads 2 "${resume[@]}"
-"$atrs" export --checkpoint "$out/checkpoint.pt" --out "$policy"
+"$atrs" export --checkpoint "$out/checkpoint.pt" --out "$policy" "${export_args[@]}"
 /usr/bin/python3 scripts/plot_training.py "$out/log.csv" --out "$plot" --smooth 10 --title "$title"

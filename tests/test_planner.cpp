@@ -129,7 +129,8 @@ TEST_CASE("planner decision-loop defaults are the environment's (the policy's tr
 }
 
 TEST_CASE("planner with the shipped policy reports inference apart from solve", "[planner][policy]") {
-  const auto set = load_problem_set(kData + "/problems/perlin_0.2_short.json");
+  // At the speed limit (time tightness above the file's gate) the policy is asked at every step.
+  const auto set = load_problem_set(kData + "/problems/perlin_0.2_short_limit.json");
   PlannerOptions opt;
   opt.method = PlannerMethod::policy;
   opt.policy_path = kData + "/models/atrs_policy.pt";
@@ -145,6 +146,32 @@ TEST_CASE("planner with the shipped policy reports inference apart from solve", 
     CHECK(r.solve_ms + r.inference_ms == Approx(r.total_ms));
   }
   CHECK(successes >= 2);
+}
+
+TEST_CASE("the shipped policy's gate: below its time tightness the policy is not asked and the plan is TOP's",
+          "[planner][policy]") {
+  // The generator's default durations (speed factor 0.6, time tightness ~0.6) lie below the gate
+  // the file records (0.85, atrs export --min-time-tightness): no inference, TOP's iterations and
+  // trajectory. An explicit gate of 0 asks the policy again.
+  const auto set = load_problem_set(kData + "/problems/perlin_0.2_short.json");
+  PlannerOptions opt;
+  opt.method = PlannerMethod::policy;
+  opt.policy_path = kData + "/models/atrs_policy.pt";
+  Planner gated(opt);
+  opt.min_time_tightness = 0.0;
+  Planner ungated(opt);
+  Planner top(PlannerOptions{});
+  for (int i = 0; i < 4; ++i) {
+    const Problem& pb = set.at(static_cast<size_t>(i));
+    const PlanResult g = gated.plan(pb), u = ungated.plan(pb), t = top.plan(pb);
+    CHECK(g.inference_ms == 0.0);
+    CHECK(u.inference_ms > 0.0);
+    CHECK(g.num_splits == 0);
+    CHECK(g.iterations == t.iterations);
+    CHECK(g.trajectory.energy() == t.trajectory.energy());
+  }
+  opt.min_time_tightness = 5.0;
+  CHECK_THROWS_WITH(Planner(opt), Catch::Contains("min_time_tightness"));
 }
 
 TEST_CASE("the shipped policy splits where durations are at the speed limit, solves what TOP solves in fewer iterations",

@@ -226,6 +226,62 @@ TEST_CASE("energy balance term and the hard cap on splits", "[rl]") {
   CHECK_THROWS_WITH(env.step(std::vector<Action>(2)), Catch::Contains("2 actions for 6 segments"));
 }
 
+namespace {
+/// Counts its calls; splits the largest residual as HeuristicPolicy does.
+struct CountingPolicy final : Policy {
+  int calls = 0;
+  HeuristicPolicy inner;
+  std::vector<Action> act(const std::vector<Observation>& obs) override {
+    ++calls;
+    return inner.act(obs);
+  }
+};
+}  // namespace
+
+TEST_CASE("the time-tightness gate: no split and no policy call below it, unchanged at or above", "[rl]") {
+  const Problem pb = chain(6);
+  ResplitEnv probe(pb, 0, env_settings());
+  const double tau = time_tightness(probe.solver().segment_metrics());
+  REQUIRE(tau > 0.05);
+  CHECK(tau == Approx(probe.observations().front()[kObsTimeTightness]).epsilon(1e-6));  // the observed entry
+
+  // tau moves with the iterate's knots: the gates sit well outside its range over the episode,
+  // checked below on every step.
+  EnvSettings below = env_settings(), above = env_settings(), off = env_settings();
+  below.min_time_tightness = std::min(4.0, 1.5 * tau);  // the chain is looser than the gate: no split
+  above.min_time_tightness = 0.5 * tau;
+  CountingPolicy p_below, p_above, p_off;
+  ResplitEnv e_below(pb, 0, below), e_above(pb, 0, above), e_off(pb, 0, off);
+  CHECK_FALSE(e_below.splits_allowed());
+  CHECK(e_above.splits_allowed());
+  double tau_min = tau, tau_max = tau;
+  auto track = [&](const ResplitEnv& e) {
+    const double t = time_tightness(e.solver().segment_metrics());
+    tau_min = std::min(tau_min, t);
+    tau_max = std::max(tau_max, t);
+  };
+  const EpisodeResult r_below = run_episode(e_below, p_below, track);
+  const EpisodeResult r_above = run_episode(e_above, p_above, track);
+  REQUIRE(tau_max < below.min_time_tightness);
+  REQUIRE(tau_min >= above.min_time_tightness);
+  const EpisodeResult r_off = run_episode(e_off, p_off);
+  NonePolicy none;
+  ResplitEnv e_none(pb, 0, env_settings());
+  const EpisodeResult r_none = run_episode(e_none, none);
+  CHECK(p_below.calls == 0);
+  CHECK(r_below.splits == 0);
+  CHECK(r_below.iterations == r_none.iterations);  // below the gate: the fixed structure exactly
+  CHECK(r_below.energy == r_none.energy);
+  REQUIRE(r_off.splits > 0);  // the heuristic splits on this chain
+  CHECK(r_above.splits == r_off.splits);  // at or above the gate: as without it
+  CHECK(r_above.iterations == r_off.iterations);
+  CHECK(p_above.calls == p_off.calls);
+
+  EnvSettings bad = env_settings();
+  bad.min_time_tightness = 4.5;
+  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("env.min_time_tightness"));
+}
+
 #include "atrs/rl/replay_buffer.hpp"
 
 TEST_CASE("replay buffer wraps around, keeps the newest and samples reproducibly", "[rl]") {

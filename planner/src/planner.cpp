@@ -131,6 +131,8 @@ void PlannerOptions::validate() const {
   if (!(n_max_factor >= 1)) bad("n_max_factor", "must be >= 1");
   if (!(hard_cap_factor >= 1)) bad("hard_cap_factor", "must be >= 1");
   if (!(min_split_duration >= 0)) bad("min_split_duration", "must be >= 0");
+  if (!(min_time_tightness == -1 || (min_time_tightness >= 0 && min_time_tightness <= 4)))
+    bad("min_time_tightness", "must be -1 (the policy's) or in [0, 4]");
   const FrontEndSettings& f = front_end;
   if (!(f.max_piece_length > 0)) bad("front_end.max_piece_length", "must be positive");
   if (!(f.min_piece_length >= 0 && f.min_piece_length < f.max_piece_length))
@@ -322,6 +324,7 @@ Planner::Planner(PlannerOptions options) : impl_(std::make_unique<Impl>()) {
   I.env.n_max_factor = I.opt.n_max_factor;
   I.env.hard_cap_factor = I.opt.hard_cap_factor;
   I.env.min_split_duration = I.opt.min_split_duration;
+  I.env.min_time_tightness = std::max(0.0, I.opt.min_time_tightness);
   I.env.validate();
   switch (I.opt.method) {
     case PlannerMethod::none: I.policy = &I.none; break;
@@ -331,6 +334,7 @@ Planner::Planner(PlannerOptions options) : impl_(std::make_unique<Impl>()) {
       rl::set_network_threads(1);
       I.learned = std::make_unique<rl::TorchScriptPolicy>(I.opt.policy_path);
       I.policy = I.learned.get();
+      if (I.opt.min_time_tightness < 0) I.env.min_time_tightness = I.learned->min_time_tightness().value_or(0.0);
       if (I.opt.solver_from_policy) {
         const std::optional<CadmmSettings> trained = I.learned->training_solver();
         if (!trained)
@@ -375,9 +379,12 @@ PlanResult Planner::plan(const Problem& problem) {
   r.piece_split.assign(r.piece_origin.size(), false);
   double inference = 0;
   while (!env.done()) {
-    const auto ti = Clock::now();
-    const std::vector<rl::Action> actions = I.policy->act(env.observations());
-    inference += ms_since(ti);
+    std::vector<rl::Action> actions(static_cast<size_t>(env.num_segments()), rl::kNoSplitAction);
+    if (env.splits_allowed()) {  // otherwise the actions are ignored: the policy is not asked
+      const auto ti = Clock::now();
+      actions = I.policy->act(env.observations());
+      inference += ms_since(ti);
+    }
     const rl::StepResult s = env.step(actions);
     if (s.split) {
       const auto i = static_cast<size_t>(*s.split);

@@ -24,6 +24,7 @@ void EnvSettings::validate() const {
   if (!(n_max_factor >= 1)) bad("n_max_factor", "must be >= 1");
   if (!(hard_cap_factor >= 1)) bad("hard_cap_factor", "must be >= 1");
   if (!(min_split_duration >= 0)) bad("min_split_duration", "must be >= 0");
+  if (!(min_time_tightness >= 0 && min_time_tightness <= 4)) bad("min_time_tightness", "must be in [0, 4]");
   const RewardWeights& w = reward;
   for (double v : {w.progress, w.step, w.iteration_bonus, w.split, w.balance, w.inflation, w.guidance, w.success,
                    w.failure})
@@ -76,7 +77,7 @@ std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& m
   std::vector<Observation> obs(n);
   if (n == 0) return obs;
   double max_eps = 0, max_y = 0, max_jbar = -1e300, mean_eps = 0;
-  double max_mean = 0, max_peak = 0, cruise = 0, time = 0;  // cruise: sum_i L_i / v_max (s)
+  double max_mean = 0, max_peak = 0;
   for (const auto& m : metrics) {
     max_eps = std::max(max_eps, m.epsilon);
     max_y = std::max(max_y, m.dual_norm);
@@ -84,10 +85,8 @@ std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& m
     mean_eps += m.epsilon / n;
     max_mean = std::max(max_mean, tightness(m.mean_speed_ratio));
     max_peak = std::max(max_peak, tightness(m.peak_speed_ratio));
-    cruise += tightness(m.mean_speed_ratio) * m.duration;
-    time += m.duration;
   }
-  const double time_tightness = time > 0 ? tightness((cruise + metrics.front().speed_up_time) / time) : 0.0;
+  const double tau = time_tightness(metrics);
   const bool extended = set == ObservationSet::extended;
   for (int i = 0; i < n; ++i) {
     const SegmentMetrics& m = metrics[i];
@@ -108,7 +107,7 @@ std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& m
     o[kObsPeakSpeedRatio] = extended ? static_cast<float>(tightness(m.peak_speed_ratio)) : 0.0f;
     o[kObsMaxMeanSpeedRatio] = extended ? static_cast<float>(max_mean) : 0.0f;
     o[kObsMaxPeakSpeedRatio] = extended ? static_cast<float>(max_peak) : 0.0f;
-    o[kObsTimeTightness] = extended ? static_cast<float>(time_tightness) : 0.0f;
+    o[kObsTimeTightness] = extended ? static_cast<float>(tau) : 0.0f;
   }
   return obs;
 }
@@ -131,11 +130,28 @@ SplitParams ResplitEnv::resolve(int segment, const Action& a) const {
   return p;
 }
 
+double time_tightness(const std::vector<SegmentMetrics>& metrics) {
+  double cruise = 0, time = 0;  // cruise: sum_i L_i / v_max (s)
+  for (const auto& m : metrics) {
+    cruise += tightness(m.mean_speed_ratio) * m.duration;
+    time += m.duration;
+  }
+  return time > 0 ? tightness((cruise + metrics.front().speed_up_time) / time) : 0.0;
+}
+
+bool ResplitEnv::splits_allowed() const {
+  if (done_) return false;
+  if (num_segments() >= static_cast<int>(std::ceil(st_.hard_cap_factor * n_max_))) return false;
+  return st_.min_time_tightness <= 0 || time_tightness(solver_.segment_metrics()) >= st_.min_time_tightness;
+}
+
 std::optional<int> ResplitEnv::elect_eligible(const std::vector<Action>& actions,
                                               std::vector<SplitParams>& params) const {
   const int n = num_segments();
   const int hard_cap = static_cast<int>(std::ceil(st_.hard_cap_factor * n_max_));
   if (n >= hard_cap) return std::nullopt;
+  if (st_.min_time_tightness > 0 && time_tightness(solver_.segment_metrics()) < st_.min_time_tightness)
+    return std::nullopt;
   // Agents whose split would create a too-short child do not take part in the election.
   std::vector<Action> eligible = actions;
   params.assign(n, SplitParams{});

@@ -126,7 +126,9 @@ EvaluationRun run_one(const std::vector<EvaluationItem>& items, const Evaluation
   if (m == "atrs-noinflation") policy = (noinf = std::make_unique<NoInflation>(*pol)).get();
   const double inf0 = pol ? pol->inference_time() : 0.0;
   const auto t0 = std::chrono::steady_clock::now();
-  ResplitEnv e(it.problem, 0, s.env);
+  EnvSettings env = s.env;
+  if (m == "atrs" || m == "atrs-noinflation") env.min_time_tightness = s.policy_min_time_tightness;
+  ResplitEnv e(it.problem, 0, env);
   std::function<void(const ResplitEnv&)> record;
   if (static_cast<int>(item) == s.trace_instance)
     record = [&](const ResplitEnv& env_now) {
@@ -202,6 +204,8 @@ void EvaluationSettings::validate() const {
   if (needs_policy && policy.empty()) bad("policy", "required by the atrs methods");
   if (jobs < 1) bad("jobs", "must be >= 1");
   if (trace_instance < -1) bad("trace_instance", "must be >= 0, or -1 for none");
+  if (!(policy_min_time_tightness >= 0 && policy_min_time_tightness <= 4))
+    bad("policy_min_time_tightness", "must be in [0, 4]");
   env.validate();
   rule.validate();
 }
@@ -287,6 +291,7 @@ std::string write_evaluation(const std::string& dir, const Evaluation& e, const 
       "energy_mean and duration_mean are over successful runs only (null when none)";
   res["problems"] = problems;
   res["policy"] = s.policy;
+  res["policy_min_time_tightness"] = s.policy_min_time_tightness;
   // How the policy ran: "direct" only when the file allowed it (TorchScriptPolicy::direct).
   if (!e.policy_evaluation.empty()) res["policy_evaluation"] = e.policy_evaluation;
   res["solver_threads"] = solver_threads;

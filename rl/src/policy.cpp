@@ -57,7 +57,10 @@ EpisodeResult run_episode(ResplitEnv& env, Policy& policy, const std::function<v
   EpisodeResult r;
   if (on_step) on_step(env);
   while (!env.done()) {
-    const StepResult s = env.step(policy.act(env.observations()));
+    // Where no split can happen the actions are ignored: the policy is not asked.
+    const StepResult s = env.step(env.splits_allowed()
+                                      ? policy.act(env.observations())
+                                      : std::vector<Action>(static_cast<std::size_t>(env.num_segments()), kNoSplitAction));
     r.splits += s.split ? 1 : 0;
     r.success = s.success;
     if (on_step) on_step(env);

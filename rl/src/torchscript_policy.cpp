@@ -58,7 +58,7 @@ const std::vector<std::string>& action_layout() {
 }
 
 void save_actor_torchscript(Actor& actor, const std::string& path, const std::string& source,
-                            const std::string& training_env) {
+                            const std::string& training_env, std::optional<double> min_time_tightness) {
   torch::NoGradGuard ng;
   torch::jit::Module m("AtrsPolicy");
   const int in = actor->obs_dim;  // the file reads the first `in` observation entries
@@ -83,6 +83,7 @@ def forward(self, obs: Tensor) -> Tensor:
                          {"action", action_layout()},        {"hidden", hidden},
                          {"source", source}};
   if (!training_env.empty()) meta["training_env"] = nlohmann::json::parse(training_env);
+  if (min_time_tightness) meta["deployment"] = {{"min_time_tightness", *min_time_tightness}};
   torch::jit::ExtraFilesMap extra{{kMetaFile, meta.dump(2)}};
   write_file_atomically(path, [&](const std::string& tmp) { m.save(tmp, extra); });
 }
@@ -90,6 +91,7 @@ def forward(self, obs: Tensor) -> Tensor:
 struct TorchScriptPolicy::Impl {
   torch::jit::Module module;
   std::string meta;
+  std::string path;
   std::optional<detail::DirectActor> direct;  // set when the file's forward() is atrs export's
   std::vector<float> x, y, scratch;  // the direct path's buffers
   double time = 0;
@@ -139,6 +141,7 @@ std::optional<detail::DirectActor> direct_from(const torch::jit::Module& module)
 TorchScriptPolicy::TorchScriptPolicy(const std::string& path, PolicyEvaluation how) : impl_(std::make_unique<Impl>()) {
   auto fail = [&](const std::string& why) { throw std::invalid_argument("policy " + path + ": " + why); };
   if (!std::filesystem::is_regular_file(path)) fail("no such file");
+  impl_->path = path;
   torch::jit::ExtraFilesMap extra{{kMetaFile, ""}};
   try {
     impl_->module = torch::jit::load(path, c10::nullopt, extra);
@@ -230,6 +233,18 @@ std::optional<CadmmSettings> TorchScriptPolicy::training_solver() const {
   const nlohmann::json meta = nlohmann::json::parse(impl_->meta);
   if (!meta.contains("training_env") || !meta["training_env"].contains("solver")) return std::nullopt;
   return settings_from_json(meta["training_env"]["solver"].dump());
+}
+std::optional<double> TorchScriptPolicy::min_time_tightness() const {
+  const nlohmann::json meta = nlohmann::json::parse(impl_->meta);
+  for (const char* section : {"deployment", "training_env"}) {
+    if (!meta.contains(section) || !meta[section].contains("min_time_tightness")) continue;
+    const nlohmann::json& v = meta[section]["min_time_tightness"];
+    if (!v.is_number() || !(v.get<double>() >= 0 && v.get<double>() <= 4))
+      throw std::invalid_argument("policy " + impl_->path + ": " + section +
+                                  ".min_time_tightness must be a number in [0, 4]");
+    return v.get<double>();
+  }
+  return std::nullopt;
 }
 bool TorchScriptPolicy::direct() const { return impl_->direct.has_value(); }
 double TorchScriptPolicy::inference_time() const { return impl_->time; }

@@ -90,6 +90,10 @@ struct PlannerOptions {
   double n_max_factor = 1.5;      ///< soft segment budget N_max = ceil(n_max_factor * N_0), >= 1
   double hard_cap_factor = 2.0;   ///< no split once N >= ceil(hard_cap_factor * N_max), >= 1
   double min_split_duration = 0.1;  ///< (s) no split that would make a child shorter, >= 0
+  /// no split (and no policy call) while the chain's time tightness is below this, in [0, 4]
+  /// (rl::EnvSettings::min_time_tightness); 0 = regardless of it; -1 = the gate the policy file
+  /// records (rl::TorchScriptPolicy::min_time_tightness; 0 for other methods or a file without one)
+  double min_time_tightness = -1.0;
   FrontEndSettings front_end;     ///< used by plan(map, start, goal)
 
   /// Throws std::invalid_argument naming the bad field.

@@ -116,6 +116,10 @@ struct EnvSettings {
                                     ///< the paper's formula (exact only at constant speed)
   double min_split_duration = 0.1;  ///< (s) a segment is not split if a child would be shorter: the
                                     ///< x-update scales like T^-5, so tiny segments are ill-conditioned
+  /// No split while the chain's time tightness tau (header comment) is below this, in [0, 4]; 0 =
+  /// regardless of it. The policy is then not asked (run_episode, Planner): durations well short of
+  /// the limits are the regime where no split pays (docs/METHOD.md, section 3).
+  double min_time_tightness = 0.0;
   ObservationSet observation = ObservationSet::extended;  ///< features observed (header comment)
   RewardWeights reward;
 
@@ -136,6 +140,10 @@ std::optional<int> elect(const std::vector<Action>& actions, double gate_thresho
 std::vector<Observation> build_observations(const std::vector<SegmentMetrics>& metrics, int n_max,
                                             int decision_interval,
                                             ObservationSet set = ObservationSet::extended);
+
+/// The chain's time tightness tau = (sum_i s_i T_i + v_max / a_max) / sum_i T_i (header comment),
+/// in [0, 4]; 0 for an empty chain. The same value as the observation's kObsTimeTightness.
+double time_tightness(const std::vector<SegmentMetrics>& metrics);
 
 /// Least-squares slope of y over x = 0, 1, ..., n-1 (0 for fewer than two points).
 double history_slope(const std::vector<double>& y);
@@ -164,6 +172,10 @@ class ResplitEnv {
   ResplitEnv(const Problem& problem, int k_base, EnvSettings settings = {});
 
   const std::vector<Observation>& observations() const { return obs_; }
+  /// Whether a split can happen at this step: the episode runs, N is below the hard cap, and the
+  /// chain's time tightness is at least EnvSettings::min_time_tightness. When false, step()
+  /// ignores the actions, so a caller need not compute them.
+  bool splits_allowed() const;
   int num_segments() const { return solver_.num_segments(); }
   int n_max() const { return n_max_; }
   int iterations() const { return solver_.info().iterations; }

@@ -38,6 +38,9 @@ struct EvaluationSettings {
   std::string policy;                ///< TorchScript policy file, required by atrs and atrs-noinflation
   PolicyEvaluation policy_evaluation = PolicyEvaluation::direct;
   EnvSettings env;                   ///< every method's env (env.solver: the solver settings)
+  /// the atrs methods' EnvSettings::min_time_tightness (the policy's deployment gate, atrs
+  /// evaluate: the file's record unless --min-time-tightness); the others run with env's
+  double policy_min_time_tightness = 0.0;
   RuleSettings rule;                 ///< the rule method's settings
   int jobs = 1;                      ///< runs made at once, >= 1
   int trace_instance = -1;           ///< item whose convergence every method records (-1: none)

@@ -46,8 +46,9 @@ inline int network_obs_dim(ObservationSet s) { return s == ObservationSet::paper
 /// Writes `actor` as a TorchScript policy file (layout in torchscript_policy.hpp), atomically
 /// (temp file + rename). `source` is recorded in the metadata (for example the checkpoint path);
 /// so is `training_env`, if not empty: the JSON of the EnvSettings the policy was trained in (its
-/// solver settings above all, which the policy's observations depend on).
+/// solver settings above all, which the policy's observations depend on); and, if given,
+/// min_time_tightness as the file's "deployment" record (TorchScriptPolicy::min_time_tightness).
 void save_actor_torchscript(Actor& actor, const std::string& path, const std::string& source,
-                            const std::string& training_env = "");
+                            const std::string& training_env = "", std::optional<double> min_time_tightness = std::nullopt);
 
 }  // namespace atrs::rl

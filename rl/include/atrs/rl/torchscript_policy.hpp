@@ -7,8 +7,10 @@
 //   {"format": "atrs-policy/1", "obs_dim": 16, "act_dim": 4,
 //    "observation": ["log10_eps", ...], "action": ["gate", "ratio", "bias", "inflation"],
 //    "hidden": 256, "source": "<checkpoint>",
-//    "training_env": {...}}   (atrs export: the EnvSettings of the training run, solver included;
+//    "training_env": {...},   (atrs export: the EnvSettings of the training run, solver included;
 //                              optional)
+//    "deployment": {"min_time_tightness": 0.85}}   (atrs export --min-time-tightness: the gate
+//                              the policy is to run behind, EnvSettings::min_time_tightness; optional)
 // obs_dim is kObsDim (16, the extended observation) or kPaperObsDim (11: a policy over the paper's
 // features only, which reads the first 11 entries of every Observation). Loading refuses a file
 // without that record or with another format, dimension or layout.
@@ -58,6 +60,11 @@ class TorchScriptPolicy final : public Policy {
   /// The solver settings of the training run, from the record's "training_env" (atrs export);
   /// nullopt for files exported before they were recorded.
   std::optional<CadmmSettings> training_solver() const;
+  /// The time-tightness gate the file asks for (EnvSettings::min_time_tightness): the record's
+  /// "deployment.min_time_tightness" (atrs export --min-time-tightness), else its training run's
+  /// "training_env.min_time_tightness"; nullopt when neither is recorded. Throws
+  /// std::invalid_argument naming the file when the value is not a number in [0, 4].
+  std::optional<double> min_time_tightness() const;
   /// Whether act() takes the direct path (PolicyEvaluation).
   bool direct() const;
   /// Total time spent in act() so far (s) and the number of calls.

@@ -54,6 +54,7 @@
 
 #include <atomic>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -99,7 +100,9 @@ struct TrainSummary {
 TrainSummary train(const TrainSettings& settings, const std::vector<Problem>& problems, const TrainOptions& options);
 
 /// Writes the actor of a training checkpoint as a TorchScript policy file (see
-/// torchscript_policy.hpp). Throws std::invalid_argument naming the file when it cannot be read.
-void export_checkpoint(const std::string& checkpoint_path, const std::string& policy_path);
+/// torchscript_policy.hpp), with min_time_tightness, if given, as its deployment gate. Throws
+/// std::invalid_argument naming the file when it cannot be read.
+void export_checkpoint(const std::string& checkpoint_path, const std::string& policy_path,
+                       std::optional<double> min_time_tightness = std::nullopt);
 
 }  // namespace atrs::rl
