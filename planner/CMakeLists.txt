@@ -49,6 +49,11 @@ install(FILES
   ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/voxel_map.hpp
   ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/point_cloud.hpp
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/atrs/envgen)
+# The torch-free MDP and built-in policy headers (PlannerOptions::rule is rl::RuleSettings).
+install(FILES
+  ${PROJECT_SOURCE_DIR}/rl/include/atrs/rl/env.hpp
+  ${PROJECT_SOURCE_DIR}/rl/include/atrs/rl/policy.hpp
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/atrs/rl)
 
 set(ATRS_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/atrs)
 install(EXPORT atrsTargets NAMESPACE atrs:: DESTINATION ${ATRS_CMAKE_DIR})

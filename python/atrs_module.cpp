@@ -468,8 +468,8 @@ PYBIND11_MODULE(_atrs, m) {
            py::arg("method") = "none", py::arg("policy_path") = "", py::arg("threads") = 1,
            py::arg("settings") = py::none(),
            "Planner(method='none', policy_path='', threads=1, settings=None). method: 'none' (or 'top': the fixed "
-           "structure), 'heuristic', or 'policy' (or 'atrs': the TorchScript policy at policy_path, e.g. "
-           "data/models/atrs_policy.pt); threads: solver worker threads (0 = all); settings: solver settings JSON "
+           "structure), 'heuristic', 'rule' (rl::RulePolicy's defaults), or 'policy' (or 'atrs': the TorchScript "
+           "policy at policy_path, e.g. atrs.shipped_policy(), behind the time-tightness gate the file records); threads: solver worker threads (0 = all); settings: solver settings JSON "
            "(default: default_settings_json(), polishing on). InputError naming the bad argument.")
       .def("plan",
            [](Planner& pl, const Problem& pb) {

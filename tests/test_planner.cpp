@@ -148,6 +148,40 @@ TEST_CASE("planner with the shipped policy reports inference apart from solve", 
   CHECK(successes >= 2);
 }
 
+TEST_CASE("planner method rule runs rl::RulePolicy: the same episode as run_episode with that rule", "[planner]") {
+  // The shipped policy's teacher (configs/train_policy.json demo.rule) on the at-limit chains,
+  // where it splits; oracle: the C++ episode loop with the same rule and decision settings.
+  const auto problems = load_problem_set(kData + "/problems/perlin_0.2_short_limit.json");
+  PlannerOptions opt;
+  opt.method = planner_method_from_string("rule");
+  opt.solver = CadmmSettings::tight_durations();
+  opt.solver.stop.polish = false;
+  opt.rule.key = 4;
+  opt.rule.eta = 0.3;
+  opt.rule.max_fill = 0.672;
+  opt.rule.min_time_tightness = 0.93;
+  Planner planner(opt);
+  int splits = 0;
+  for (int i = 0; i < 4; ++i) {
+    const Problem& pb = problems.at(static_cast<size_t>(i));
+    const PlanResult r = planner.plan(pb);
+    rl::EnvSettings env;
+    env.solver = opt.solver;
+    env.solver.num_threads = opt.threads;
+    rl::ResplitEnv e(pb, 0, env);
+    rl::RulePolicy rule(opt.rule);
+    const rl::EpisodeResult want = rl::run_episode(e, rule);
+    CHECK(r.iterations == want.iterations);
+    CHECK(r.num_splits == want.splits);
+    CHECK(r.success == want.success);
+    splits += r.num_splits;
+  }
+  CHECK(splits > 0);  // the rule acts on these chains
+  CHECK(std::string(to_string(PlannerMethod::rule)) == "rule");
+  opt.rule.eta = 0.5;
+  CHECK_THROWS_WITH(Planner(opt), Catch::Contains("planner.rule.eta"));
+}
+
 TEST_CASE("the shipped policy's gate: below its time tightness the policy is not asked and the plan is TOP's",
           "[planner][policy]") {
   // The generator's default durations (speed factor 0.6, time tightness ~0.6) lie below the gate

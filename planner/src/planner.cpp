@@ -96,6 +96,7 @@ const char* to_string(PlannerMethod m) {
   switch (m) {
     case PlannerMethod::none: return "none";
     case PlannerMethod::heuristic: return "heuristic";
+    case PlannerMethod::rule: return "rule";
     case PlannerMethod::policy: return "policy";
   }
   return "?";
@@ -104,8 +105,9 @@ const char* to_string(PlannerMethod m) {
 PlannerMethod planner_method_from_string(const std::string& s) {
   if (s == "none" || s == "top") return PlannerMethod::none;
   if (s == "heuristic") return PlannerMethod::heuristic;
+  if (s == "rule") return PlannerMethod::rule;
   if (s == "policy" || s == "atrs") return PlannerMethod::policy;
-  throw std::invalid_argument("planner method '" + s + "': expected none (top), heuristic or policy (atrs)");
+  throw std::invalid_argument("planner method '" + s + "': expected none (top), heuristic, rule or policy (atrs)");
 }
 
 const char* to_string(FrontEndStatus s) {
@@ -133,6 +135,11 @@ void PlannerOptions::validate() const {
   if (!(min_split_duration >= 0)) bad("min_split_duration", "must be >= 0");
   if (!(min_time_tightness == -1 || (min_time_tightness >= 0 && min_time_tightness <= 4)))
     bad("min_time_tightness", "must be -1 (the policy's) or in [0, 4]");
+  try {
+    rule.validate();
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("planner.") + e.what());  // "planner.rule.<field>: ..."
+  }
   const FrontEndSettings& f = front_end;
   if (!(f.max_piece_length > 0)) bad("front_end.max_piece_length", "must be positive");
   if (!(f.min_piece_length >= 0 && f.min_piece_length < f.max_piece_length))
@@ -305,8 +312,7 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
 struct Planner::Impl {
   PlannerOptions opt;
   rl::EnvSettings env;
-  rl::NonePolicy none;
-  rl::HeuristicPolicy heuristic;
+  std::unique_ptr<rl::Policy> builtin;  // none, heuristic, rule (rl::make_builtin_policy)
 #ifdef ATRS_PLANNER_WITH_TORCH
   std::unique_ptr<rl::TorchScriptPolicy> learned;
 #endif
@@ -327,8 +333,12 @@ Planner::Planner(PlannerOptions options) : impl_(std::make_unique<Impl>()) {
   I.env.min_time_tightness = std::max(0.0, I.opt.min_time_tightness);
   I.env.validate();
   switch (I.opt.method) {
-    case PlannerMethod::none: I.policy = &I.none; break;
-    case PlannerMethod::heuristic: I.policy = &I.heuristic; break;
+    case PlannerMethod::none:
+    case PlannerMethod::heuristic:
+    case PlannerMethod::rule:
+      I.builtin = rl::make_builtin_policy(to_string(I.opt.method), I.opt.rule);
+      I.policy = I.builtin.get();
+      break;
     case PlannerMethod::policy:
 #ifdef ATRS_PLANNER_WITH_TORCH
       rl::set_network_threads(1);

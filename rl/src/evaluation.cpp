@@ -115,13 +115,9 @@ EvaluationRun run_one(const std::vector<EvaluationItem>& items, const Evaluation
   const std::size_t item = static_cast<std::size_t>(j) / s.methods.size();
   const std::string& m = s.methods[static_cast<std::size_t>(j) % s.methods.size()];
   const EvaluationItem& it = items[item];
-  NonePolicy none;
-  HeuristicPolicy heuristic;
-  RulePolicy rule(s.rule);
+  const std::unique_ptr<Policy> builtin = make_builtin_policy(m, s.rule);  // top, heuristic, rule
   std::unique_ptr<NoInflation> noinf;
-  Policy* policy = &none;
-  if (m == "heuristic") policy = &heuristic;
-  if (m == "rule") policy = &rule;
+  Policy* policy = builtin.get();
   if (m == "atrs") policy = pol;
   if (m == "atrs-noinflation") policy = (noinf = std::make_unique<NoInflation>(*pol)).get();
   const double inf0 = pol ? pol->inference_time() : 0.0;

@@ -53,6 +53,13 @@ std::vector<Action> RulePolicy::act(const std::vector<Observation>& obs) {
   return a;
 }
 
+std::unique_ptr<Policy> make_builtin_policy(const std::string& name, const RuleSettings& rule) {
+  if (name == "none" || name == "top") return std::make_unique<NonePolicy>();
+  if (name == "heuristic") return std::make_unique<HeuristicPolicy>();
+  if (name == "rule") return std::make_unique<RulePolicy>(rule);
+  return nullptr;
+}
+
 EpisodeResult run_episode(ResplitEnv& env, Policy& policy, const std::function<void(const ResplitEnv&)>& on_step) {
   EpisodeResult r;
   if (on_step) on_step(env);

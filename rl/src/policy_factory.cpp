@@ -9,9 +9,7 @@ bool is_policy_file(const std::string& name) {
 }
 
 std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions& options, const std::string& field) {
-  if (name == "none" || name == "top") return std::make_unique<NonePolicy>();
-  if (name == "heuristic") return std::make_unique<HeuristicPolicy>();
-  if (name == "rule") return std::make_unique<RulePolicy>(options.rule);
+  if (std::unique_ptr<Policy> builtin = make_builtin_policy(name, options.rule)) return builtin;
   if (!is_policy_file(name))
     throw std::invalid_argument(field + ": unknown method '" + name + "', expected " + kBuiltinPolicyNames +
                                 " or a TorchScript policy file (a path ending in .pt or containing '/')");

@@ -26,6 +26,7 @@
 #include "atrs/envgen/corridor.hpp"
 #include "atrs/envgen/maps.hpp"
 #include "atrs/envgen/voxel_map.hpp"
+#include "atrs/rl/policy.hpp"
 #include "atrs/solver/cadmm.hpp"
 #include "atrs/solver/json_io.hpp"
 
@@ -34,10 +35,11 @@ namespace atrs {
 enum class PlannerMethod {
   none,       ///< fixed structure (TOP): never split
   heuristic,  ///< split the largest-residual segment at every decision step (0.5 / 0.5, no inflation)
+  rule,       ///< the fixed re-splitting rule of PlannerOptions::rule (rl::RulePolicy)
   policy,     ///< the learned re-splitting policy (PlannerOptions::policy_path)
 };
 const char* to_string(PlannerMethod m);
-/// Accepts "none" (or "top"), "heuristic", "policy" (or "atrs"); throws std::invalid_argument.
+/// Accepts "none" (or "top"), "heuristic", "rule", "policy" (or "atrs"); throws std::invalid_argument.
 PlannerMethod planner_method_from_string(const std::string& s);
 
 /// Front end of plan(map, start, goal): A* on the map inflated by robot_radius + path_clearance
@@ -95,6 +97,7 @@ struct PlannerOptions {
   /// records (rl::TorchScriptPolicy::min_time_tightness; 0 for other methods or a file without one)
   double min_time_tightness = -1.0;
   FrontEndSettings front_end;     ///< used by plan(map, start, goal)
+  rl::RuleSettings rule;          ///< method rule: the rule (the shipped policy's teacher: configs/train_policy.json demo.rule)
 
   /// Throws std::invalid_argument naming the bad field.
   void validate() const;

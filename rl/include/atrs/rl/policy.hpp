@@ -5,6 +5,7 @@
 
 #include <functional>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "atrs/rl/env.hpp"
@@ -57,6 +58,13 @@ class RulePolicy final : public Policy {
  private:
   RuleSettings st_;
 };
+
+/// The built-in names, as error messages list them.
+constexpr const char* kBuiltinPolicyNames = "'none' (or 'top'), 'heuristic', 'rule'";
+
+/// "none" or "top" (NonePolicy), "heuristic" (HeuristicPolicy) or "rule" (RulePolicy of `rule`);
+/// nullptr for any other name (rl::make_policy, policy_factory.hpp, also reads policy files).
+std::unique_ptr<Policy> make_builtin_policy(const std::string& name, const RuleSettings& rule = {});
 
 struct EpisodeResult {
   bool success = false;

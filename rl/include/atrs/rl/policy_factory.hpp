@@ -15,14 +15,10 @@ struct PolicyOptions {
   PolicyEvaluation evaluation = PolicyEvaluation::direct;  ///< for a policy file
 };
 
-/// The built-in names, as error messages list them.
-constexpr const char* kBuiltinPolicyNames = "'none' (or 'top'), 'heuristic', 'rule'";
-
 /// Whether `name` is read as a policy file: it contains '/' or ends in ".pt".
 bool is_policy_file(const std::string& name);
 
-/// "none" or "top" (NonePolicy), "heuristic" (HeuristicPolicy), "rule" (RulePolicy of
-/// options.rule) or a policy file (TorchScriptPolicy). Another name throws std::invalid_argument
+/// A built-in policy (make_builtin_policy, with options.rule) or a policy file (TorchScriptPolicy). Another name throws std::invalid_argument
 /// "<field>: unknown method '<name>', expected ..." before anything is read as a file; a file that
 /// does not load throws TorchScriptPolicy's error.
 std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions& options = {},
