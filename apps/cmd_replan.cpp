@@ -132,9 +132,11 @@ Command register_replan(CLI::App& app) {
   app.add_option("--horizon", o->horizon, "Local planning horizon along the route (m)")->check(CLI::Range(2.0, 100.0));
   app.add_option("--cycles", o->cycles, "Replanning cycles")->check(CLI::Range(1, 100000));
   app.add_option("--period", o->period, "Time executed between two cycles (s)")->check(CLI::Range(0.01, 10.0));
-  app.add_option("--method", o->method, "none (TOP), heuristic or atrs (default: atrs with --policy, else heuristic)")
+  app.add_option("--method", o->method, "none (TOP), heuristic or atrs (default: atrs)")
       ->check(CLI::IsMember({"none", "top", "heuristic", "atrs"}));
-  app.add_option("--policy", o->policy, "TorchScript policy (atrs export)")->check(CLI::ExistingFile);
+  app.add_option("--policy", o->policy,
+                 "TorchScript policy (atrs export; default: the shipped data/models/atrs_policy.pt next to this binary)")
+      ->check(CLI::ExistingFile);
   app.add_option("-c,--config", o->config,
                  "Solver settings JSON (default: the tight-duration preset, atrs config --preset tight)")
       ->check(CLI::ExistingFile);
@@ -168,8 +170,10 @@ Command register_replan(CLI::App& app) {
   app.add_option("--clearance", o->clearance, "With --cloud: extra clearance A* prefers (m)")->check(CLI::NonNegativeNumber);
   app.add_option("-o,--out", o->out, "Output directory")->required();
   return [o]() {
-    if (o->method.empty()) o->method = o->policy.empty() ? "heuristic" : "atrs";
-    if (o->method == "atrs" && o->policy.empty()) throw std::invalid_argument("--policy: required by --method atrs");
+    if (o->policy.empty()) o->policy = shipped_policy_path();
+    if (o->method.empty()) o->method = "atrs";
+    if (o->method == "atrs" && o->policy.empty())
+      throw std::invalid_argument("--policy: required by --method atrs (no shipped policy next to this binary)");
     // The library's replanning defaults (ReplannerOptions::default_planner_options), then the flags.
     PlannerOptions popt = ReplannerOptions::default_planner_options();
     popt.method = planner_method_from_string(o->method);

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <functional>
 #include <sstream>
 #include <stdexcept>
@@ -30,6 +31,20 @@ inline std::vector<double> parse_numbers(const std::string& text, std::size_t co
     throw std::invalid_argument(option + ": expected " + std::to_string(count) + " comma-separated numbers, got " +
                                 std::to_string(v.size()));
   return v;
+}
+
+/// The shipped policy next to this executable: <exe>/../../data/models/atrs_policy.pt (the build
+/// tree, build/apps/atrs) or <exe>/../share/atrs/models/atrs_policy.pt (an installed tree); ""
+/// when neither exists.
+inline std::string shipped_policy_path() {
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) return "";
+  for (const char* rel : {"../../data/models/atrs_policy.pt", "../share/atrs/models/atrs_policy.pt"}) {
+    const std::filesystem::path p = (exe.parent_path() / rel).lexically_normal();
+    if (std::filesystem::is_regular_file(p, ec)) return p.string();
+  }
+  return "";
 }
 
 using Command = std::function<int()>;

@@ -538,6 +538,15 @@ TEST_CASE("atrs replan writes summary.json with the cycle figures", "[planner][c
   CHECK(s.at("latency_ms_median").get<double>() > 0.0);
   CHECK(s.at("latency_ms_p99").get<double>() >= s.at("latency_ms_median").get<double>());
   CHECK(s.at("global").at("top").at("iterations").get<int>() > 0);
+  {  // Without --method and --policy: the learned method with the shipped policy next to the binary.
+    const fs::path d2 = dir / "default";
+    const std::string c2 = std::string(ATRS_BINARY) + " replan --map forest --seed 2 --route-length 40 --horizon 8 "
+                           "--cycles 2 --out " + d2.string() + " >/dev/null 2>&1";
+    REQUIRE(std::system(c2.c_str()) == 0);
+    const auto s2 = nlohmann::json::parse(slurp(d2 / "summary.json"));
+    CHECK(s2.at("method") == "atrs");
+    CHECK(fs::equivalent(s2.at("policy").get<std::string>(), kData + "/models/atrs_policy.pt"));
+  }
   // One CSV row per cycle; the executed trajectory covers cycles x period and is continuous.
   std::ifstream csv(dir / "cycles.csv");
   std::string line;
