@@ -9,7 +9,7 @@ by scripts/setup.sh). A missing package stops the build with its name.
 
 The build directory is ``build/`` in the source tree (the one scripts/build.sh and scripts/test.sh
 use, so that a built tree installs in seconds), or ``$ATRS_BUILD_DIR``, or the config setting
-``build-dir`` (``pip install . --config-settings build-dir=/tmp/b``). A fresh directory is
+``build-dir`` (``pip install . --config-settings build-dir=../atrs-build``). A fresh directory is
 configured with benchmarks and tests off.
 """
 from __future__ import annotations
