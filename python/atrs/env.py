@@ -30,6 +30,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from . import _atrs
+from ._types import InputError
 
 try:  # optional: the protocol is followed without it
     import gymnasium as _gym  # type: ignore[import]
@@ -99,14 +100,8 @@ def _load(problems: Union[str, Sequence[Any]]) -> List[Any]:
         return list(_atrs.load_problem_set(problems))
     out = list(problems)
     if not out:
-        raise _InputError("problems: the list is empty")
+        raise InputError("problems: the list is empty")
     return out
-
-
-def _InputError(message: str) -> Exception:
-    from ._types import InputError
-
-    return InputError(message)
 
 
 _Base: Any = _gym.Env if _gym is not None else object
@@ -137,9 +132,9 @@ class ResplitGymEnv(_Base):  # type: ignore[misc]
                  threads: int = 1, _k_base_cache: Optional[Dict[int, int]] = None) -> None:
         self.problems = _load(problems)
         if not (k_base == "auto" or (isinstance(k_base, int) and k_base >= 0)):
-            raise _InputError(f"k_base: expected 'auto' or an int >= 0, got {k_base!r}")
+            raise InputError(f"k_base: expected 'auto' or an int >= 0, got {k_base!r}")
         if not isinstance(threads, int) or threads < 0:
-            raise _InputError(f"threads: expected an int >= 0, got {threads!r}")
+            raise InputError(f"threads: expected an int >= 0, got {threads!r}")
         self.settings = _settings_with_threads(settings, threads)
         self.k_base = k_base
         self.decision_interval = decision_interval
@@ -181,7 +176,7 @@ class ResplitGymEnv(_Base):  # type: ignore[misc]
         if "index" in options:
             index = options["index"]
             if not isinstance(index, (int, np.integer)) or not 0 <= index < len(self.problems):
-                raise _InputError(f"options.index: expected an int in [0, {len(self.problems)}), got {index!r}")
+                raise InputError(f"options.index: expected an int in [0, {len(self.problems)}), got {index!r}")
         else:
             index = int(self._rng.integers(len(self.problems)))
         self._index = int(index)
@@ -222,7 +217,7 @@ class ResplitGymEnv(_Base):  # type: ignore[misc]
 
     def _require(self) -> "_atrs.ResplitEnv":
         if self._env is None:
-            raise _InputError("reset: call reset() before step()")
+            raise InputError("reset: call reset() before step()")
         return self._env
 
     def _info(self, **extra: Any) -> Dict[str, Any]:
@@ -251,7 +246,7 @@ threads than cores only contend for the GIL). Since N differs between
     def __init__(self, problems: Union[str, Sequence[Any]], num_envs: int, workers: Optional[int] = None,
                  autoreset: bool = True, **kwargs: Any) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
-            raise _InputError(f"num_envs: expected an int >= 1, got {num_envs!r}")
+            raise InputError(f"num_envs: expected an int >= 1, got {num_envs!r}")
         loaded = _load(problems)
         cache: Dict[int, int] = {}
         self.envs = [ResplitGymEnv(loaded, _k_base_cache=cache, **kwargs) for _ in range(num_envs)]
@@ -272,7 +267,7 @@ threads than cores only contend for the GIL). Since N differs between
                                                            np.ndarray, List[Dict[str, Any]]]:
         """Steps every environment with its (N_i, 4) actions; see the class docstring for the results."""
         if len(actions) != self.num_envs:
-            raise _InputError(f"actions: expected {self.num_envs} arrays, one per environment, got {len(actions)}")
+            raise InputError(f"actions: expected {self.num_envs} arrays, one per environment, got {len(actions)}")
 
         def one(env: ResplitGymEnv, act: np.ndarray) -> Tuple[Any, ...]:
             obs, rew, term, trunc, info = env.step(act)
