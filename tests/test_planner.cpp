@@ -254,27 +254,33 @@ TEST_CASE("at the generator's default durations the shipped policy needs at most
           "[planner][policy]") {
   // The bundled Map A short chains at the default speed factor 0.6, both methods on the default
   // solver without polishing (what `atrs evaluate` and the MDP use there). Oracle: TOP on the
-  // same problems; a split that costs iterations there is the failure this guards against.
+  // same problems; a split that costs iterations there is the failure this guards against. Both
+  // with the file's gate (which these chains are below) and without it (the network's own bids).
   const auto problems = load_problem_set(kData + "/problems/perlin_0.2_short.json");
   PlannerOptions top;
   top.solver = CadmmSettings::admm_only();
-  PlannerOptions pol = top;
-  pol.method = PlannerMethod::policy;
-  pol.policy_path = kData + "/models/atrs_policy.pt";
-  Planner p_top(top), p_pol(pol);
   const int cap = top.solver.max_iterations;
-  long it_top = 0, it_pol = 0;
-  int ok_top = 0, ok_pol = 0;
-  for (const Problem& pb : problems) {
-    const PlanResult a = p_top.plan(pb), b = p_pol.plan(pb);
-    it_top += a.success ? a.iterations : cap;
-    it_pol += b.success ? b.iterations : cap;
-    ok_top += a.success ? 1 : 0;
-    ok_pol += b.success ? 1 : 0;
+  Planner p_top(top);
+  for (const double gate : {-1.0, 0.0}) {
+    CAPTURE(gate);
+    PlannerOptions pol = top;
+    pol.method = PlannerMethod::policy;
+    pol.policy_path = kData + "/models/atrs_policy.pt";
+    pol.min_time_tightness = gate;
+    Planner p_pol(pol);
+    long it_top = 0, it_pol = 0;
+    int ok_top = 0, ok_pol = 0;
+    for (const Problem& pb : problems) {
+      const PlanResult a = p_top.plan(pb), b = p_pol.plan(pb);
+      it_top += a.success ? a.iterations : cap;
+      it_pol += b.success ? b.iterations : cap;
+      ok_top += a.success ? 1 : 0;
+      ok_pol += b.success ? 1 : 0;
+    }
+    CAPTURE(it_top, it_pol, problems.size());
+    CHECK(ok_pol >= ok_top);
+    CHECK(static_cast<double>(it_pol) <= 1.02 * static_cast<double>(it_top));
   }
-  CAPTURE(it_top, it_pol, problems.size());
-  CHECK(ok_pol >= ok_top);
-  CHECK(static_cast<double>(it_pol) <= 1.02 * static_cast<double>(it_top));
 }
 
 TEST_CASE("solver_from_policy takes the training run's solver settings, or says why not", "[planner][policy]") {
