@@ -147,11 +147,8 @@ bool ResplitEnv::splits_allowed() const {
 
 std::optional<int> ResplitEnv::elect_eligible(const std::vector<Action>& actions,
                                               std::vector<SplitParams>& params) const {
+  if (!splits_allowed()) return std::nullopt;  // the hard cap and the time-tightness gate
   const int n = num_segments();
-  const int hard_cap = static_cast<int>(std::ceil(st_.hard_cap_factor * n_max_));
-  if (n >= hard_cap) return std::nullopt;
-  if (st_.min_time_tightness > 0 && time_tightness(solver_.segment_metrics()) < st_.min_time_tightness)
-    return std::nullopt;
   // Agents whose split would create a too-short child do not take part in the election.
   std::vector<Action> eligible = actions;
   params.assign(n, SplitParams{});
