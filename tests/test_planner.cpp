@@ -579,7 +579,7 @@ TEST_CASE("atrs replan rejects bad input with exit status 2", "[planner][cli]") 
     return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
   };
   const std::string out = (fs::temp_directory_path() / ("atrs_replan_bad_" + std::to_string(::getpid()))).string();
-  CHECK(status("--method atrs --out " + out) == 2);                       // atrs needs --policy
+  CHECK(status("--method magic --out " + out) == 2);                      // unknown method
   CHECK(status("--policy /nonexistent/policy.pt --out " + out) == 2);     // missing file
   CHECK(status("--map moon --out " + out) == 2);                           // unknown map kind
   CHECK(status("--horizon -3 --out " + out) == 2);                         // out of range
