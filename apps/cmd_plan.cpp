@@ -53,30 +53,20 @@ int plan_on_map(const PlanOptions& o) {
   Planner planner(popt);  // validates the options and loads the policy before the map work
   if (!o.out.empty()) check_writable_file(o.out, "--out");
   // Sizes from the command line against the grid caps, before the cloud is read or anything allocated.
-  if (o.resolution != 0) envgen::check_resolution(o.resolution, "--resolution");  // 0: the file's, else 0.25
-  std::optional<envgen::Bounds> bounds;
+  envgen::CloudMapRequest req;
+  req.path = o.map;
+  req.resolution = o.resolution;
   if (!o.bounds.empty()) {
     const auto b = parse_numbers(o.bounds, 6, "--bounds");
-    bounds = envgen::Bounds{Eigen::Vector3d(b[0], b[1], b[2]), Eigen::Vector3d(b[3], b[4], b[5])};
-    if (o.resolution != 0) envgen::check_grid(*bounds, o.resolution, "--bounds");
+    req.bounds = envgen::Bounds{Eigen::Vector3d(b[0], b[1], b[2]), Eigen::Vector3d(b[3], b[4], b[5])};
   }
-  const envgen::PointCloud cloud = envgen::read_ply(o.map);
-  envgen::VoxelizeSettings vs;
-  vs.resolution = o.resolution > 0 ? o.resolution : cloud.resolution.value_or(0.25);
-  vs.bounds = bounds;
-  vs.keep_inside = {start.p, goal.p};
-  envgen::check_resolution(vs.resolution, o.resolution > 0 ? "--resolution" : o.map + ": resolution");
-  if (bounds) envgen::check_grid(*bounds, vs.resolution, "--bounds");
-  envgen::check_inflation_radius(o.robot_radius, vs.resolution, "--robot-radius");
-  envgen::check_inflation_radius(o.clearance, vs.resolution, "--clearance");
-  envgen::VoxelMap raw;
-  try {  // what is left to refuse is the file's: its bounds comment or its extent
-    raw = envgen::voxelize(cloud, vs);
-  } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(o.map + ": " + e.what());
-  }
+  req.keep_inside = {start.p, goal.p};
+  req.robot_radius = o.robot_radius;
+  req.clearance = o.clearance;
+  const envgen::CloudMap cm = envgen::load_cloud_map(req, kCloudOptionNames);
+  const envgen::VoxelMap& raw = cm.raw;
   std::printf("map %s: %zu points -> %d x %d x %d voxels of %.3g m, %.1f %% occupied\n", o.map.c_str(),
-              cloud.points.size(), raw.nx(), raw.ny(), raw.nz(), raw.resolution(), 100.0 * raw.density());
+              cm.points, raw.nx(), raw.ny(), raw.nz(), raw.resolution(), 100.0 * raw.density());
   for (const auto& [name, p] : {std::pair<const char*, Eigen::Vector3d>{"--start", start.p}, {"--goal", goal.p}}) {
     if (!raw.contains(p))
       throw std::invalid_argument(std::string(name) + ": lies outside the map's bounds");

@@ -201,19 +201,14 @@ Command register_replan(CLI::App& app) {
       s0.p = Eigen::Vector3d(sv[0], sv[1], sv[2]);
       g0.p = Eigen::Vector3d(gv[0], gv[1], gv[2]);
       // Sizes from the command line against the grid caps, before anything is allocated.
-      if (o->resolution != 0) envgen::check_resolution(o->resolution, "--resolution");  // 0: the file's, else 0.25
-      const envgen::PointCloud cloud = envgen::read_ply(o->cloud);
-      envgen::VoxelizeSettings vs;
-      vs.resolution = o->resolution > 0 ? o->resolution : cloud.resolution.value_or(0.25);
-      vs.keep_inside = {s0.p, g0.p};
-      envgen::check_resolution(vs.resolution, o->resolution > 0 ? "--resolution" : o->cloud + ": resolution");
-      envgen::check_inflation_radius(o->robot_radius, vs.resolution, "--robot-radius");
-      envgen::check_inflation_radius(o->clearance, vs.resolution, "--clearance");
-      try {  // what is left to refuse is the file's: its bounds comment or its extent
-        raw_map = envgen::voxelize(cloud, vs);
-      } catch (const std::invalid_argument& e) {
-        throw std::invalid_argument(o->cloud + ": " + e.what());
-      }
+      envgen::CloudMapRequest req;
+      req.path = o->cloud;
+      req.resolution = o->resolution;
+      req.keep_inside = {s0.p, g0.p};
+      req.robot_radius = o->robot_radius;
+      req.clearance = o->clearance;
+      envgen::CloudMap cm = envgen::load_cloud_map(req, kCloudOptionNames);
+      raw_map = std::move(cm.raw);
       for (const auto& [name, q] : {std::pair<const char*, Eigen::Vector3d>{"--start", s0.p}, {"--goal", g0.p}})
         if (raw_map.occupied_at(q)) throw std::invalid_argument(std::string(name) + ": lies inside an obstacle of the map");
       pmap = PlanningMap::from_raw(raw_map, o->robot_radius, o->clearance);
@@ -226,7 +221,7 @@ Command register_replan(CLI::App& app) {
       global_problem = fe.problem;
       nlohmann::json meta = {{"cloud", o->cloud}};
       global_problem.meta = meta.dump();
-      std::fprintf(stderr, "replan: cloud %s, %zu points, route %d segments\n", o->cloud.c_str(), cloud.points.size(),
+      std::fprintf(stderr, "replan: cloud %s, %zu points, route %d segments\n", o->cloud.c_str(), cm.points,
                    global_problem.num_segments());
     } else {
       envgen::GeneratorSettings gs;

@@ -13,6 +13,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "atrs/envgen/point_cloud.hpp"
+
 namespace atrs::apps {
 
 /// "x,y,z" (COUNT comma-separated finite numbers) -> values; throws std::invalid_argument naming
@@ -46,6 +48,9 @@ inline std::string shipped_policy_path() {
   }
   return "";
 }
+
+/// The command-line options that name load_cloud_map's fields in its errors.
+inline const envgen::CloudMapFields kCloudOptionNames{"--resolution", "--bounds", "--robot-radius", "--clearance"};
 
 using Command = std::function<int()>;
 

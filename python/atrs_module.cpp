@@ -438,14 +438,13 @@ PYBIND11_MODULE(_atrs, m) {
       .def_static("from_ply",
                   [](const std::string& path, double resolution, double robot_radius, double clearance,
                      const std::vector<Eigen::Vector3d>& keep_inside) {
-                    if (resolution != 0) envgen::check_resolution(resolution, "resolution");  // 0: the file's
-                    const envgen::PointCloud cloud = envgen::read_ply(path);
-                    envgen::VoxelizeSettings vs;
-                    vs.resolution = resolution > 0 ? resolution : cloud.resolution.value_or(0.25);
-                    vs.keep_inside = keep_inside;
-                    envgen::check_inflation_radius(robot_radius, vs.resolution, "robot_radius");
-                    envgen::check_inflation_radius(clearance, vs.resolution, "clearance");
-                    return PlanningMap::from_raw(envgen::voxelize(cloud, vs), robot_radius, clearance);
+                    envgen::CloudMapRequest req;
+                    req.path = path;
+                    req.resolution = resolution;
+                    req.keep_inside = keep_inside;
+                    req.robot_radius = robot_radius;
+                    req.clearance = clearance;
+                    return PlanningMap::from_raw(envgen::load_cloud_map(req).raw, robot_radius, clearance);
                   },
                   py::arg("path"), py::arg("resolution") = 0.0, py::arg("robot_radius") = 0.3,
                   py::arg("clearance") = 0.5, py::arg("keep_inside") = std::vector<Eigen::Vector3d>{},
@@ -516,22 +515,22 @@ PYBIND11_MODULE(_atrs, m) {
              if (route.cols() != 3)
                throw std::invalid_argument("route: expected shape (M, 3), got (" + std::to_string(route.rows()) + ", " +
                                            std::to_string(route.cols()) + ")");
-             if (resolution != 0) envgen::check_resolution(resolution, "resolution");  // 0: the file's
              std::vector<Eigen::Vector3d> pts;
              for (Eigen::Index i = 0; i < route.rows(); ++i) pts.emplace_back(route.row(i).transpose());
-             const envgen::PointCloud cloud = envgen::read_ply(map_ply);
-             envgen::VoxelizeSettings vs;
-             vs.resolution = resolution > 0 ? resolution : cloud.resolution.value_or(0.25);
-             vs.keep_inside = pts;
-             envgen::check_inflation_radius(robot_radius, vs.resolution, "robot_radius");
-             envgen::check_inflation_radius(clearance, vs.resolution, "clearance");
+             envgen::CloudMapRequest req;
+             req.path = map_ply;
+             req.resolution = resolution;
+             req.keep_inside = pts;
+             req.robot_radius = robot_radius;
+             req.clearance = clearance;
+             envgen::VoxelMap raw = envgen::load_cloud_map(req).raw;
              ReplannerOptions o;
              o.planner.method = method_from(method);
              o.planner.policy_path = policy_path;
              o.horizon = horizon;
              o.robot_radius = robot_radius;
              o.path_clearance = clearance;
-             return std::make_unique<Replanner>(envgen::voxelize(cloud, vs), pts, o);
+             return std::make_unique<Replanner>(std::move(raw), pts, o);
            }),
            py::arg("map_ply"), py::arg("route"), py::arg("method") = "none", py::arg("policy_path") = "",
            py::arg("horizon") = 10.0, py::arg("resolution") = 0.0, py::arg("robot_radius") = 0.3,

@@ -293,4 +293,26 @@ VoxelMap voxelize(const PointCloud& cloud, const VoxelizeSettings& st) {
   return map;
 }
 
+CloudMap load_cloud_map(const CloudMapRequest& r, const CloudMapFields& f) {
+  if (r.resolution != 0) check_resolution(r.resolution, f.resolution);  // 0: the file's, else 0.25
+  if (r.bounds && r.resolution != 0) check_grid(*r.bounds, r.resolution, f.bounds);
+  const PointCloud cloud = read_ply(r.path);
+  VoxelizeSettings vs;
+  vs.resolution = r.resolution > 0 ? r.resolution : cloud.resolution.value_or(0.25);
+  vs.bounds = r.bounds;
+  vs.keep_inside = r.keep_inside;
+  check_resolution(vs.resolution, r.resolution > 0 ? f.resolution : r.path + ": resolution");
+  if (r.bounds) check_grid(*r.bounds, vs.resolution, f.bounds);
+  check_inflation_radius(r.robot_radius, vs.resolution, f.robot_radius);
+  check_inflation_radius(r.clearance, vs.resolution, f.clearance);
+  CloudMap out;
+  out.points = cloud.points.size();
+  try {  // what is left to refuse is the file's: its bounds comment or its extent
+    out.raw = voxelize(cloud, vs);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(r.path + ": " + e.what());
+  }
+  return out;
+}
+
 }  // namespace atrs::envgen

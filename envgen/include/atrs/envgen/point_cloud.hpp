@@ -63,4 +63,29 @@ struct VoxelizeSettings {
 /// (check_voxel_count).
 VoxelMap voxelize(const PointCloud& cloud, const VoxelizeSettings& settings = {});
 
+/// What load_cloud_map reads: a PLY file, voxelized at `resolution` (0: the file's `atrs`
+/// comment, else 0.25), within `bounds` (default: as voxelize), for a map to be inflated by
+/// robot_radius and by robot_radius + clearance (m).
+struct CloudMapRequest {
+  std::string path;
+  double resolution = 0.0;
+  std::optional<Bounds> bounds;
+  std::vector<Eigen::Vector3d> keep_inside;  ///< points the default bounds must contain
+  double robot_radius = 0.3, clearance = 0.5;
+};
+/// The names errors give the request's fields: a CLI's options or a binding's arguments.
+struct CloudMapFields {
+  std::string resolution = "resolution", bounds = "bounds", robot_radius = "robot_radius", clearance = "clearance";
+};
+struct CloudMap {
+  VoxelMap raw;             ///< the occupancy grid, not inflated
+  std::size_t points = 0;   ///< the cloud's point count
+};
+/// read_ply + voxelize with every size checked before anything large is allocated: the given
+/// resolution and bounds against the ranges and the voxel cap (before the file is read), then the
+/// resolution used (the file's: "<path>: resolution"), the bounds at it, both inflation radii
+/// against the inflation cap; what voxelize still refuses is the file's (the message is prefixed
+/// with the path). Throws std::invalid_argument naming the field (CloudMapFields).
+CloudMap load_cloud_map(const CloudMapRequest& request, const CloudMapFields& fields = {});
+
 }  // namespace atrs::envgen
