@@ -11,7 +11,9 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <array>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <sstream>
@@ -111,39 +113,6 @@ CadmmSettings settings_or_default(const std::optional<std::string>& json) {
   return json ? settings_from_json(*json) : CadmmSettings{};
 }
 
-/// One action per segment: an (n, 4) array of finite values in [-1, 1] (the action space, rl/env.hpp);
-/// anything else is refused, naming the argument (no clipping).
-std::vector<rl::Action> actions_from(const py::array_t<float, py::array::c_style | py::array::forcecast>& a, int n) {
-  if (a.ndim() != 2 || a.shape(0) != n || a.shape(1) != rl::kActDim) {
-    std::string got = "(";
-    for (py::ssize_t d = 0; d < a.ndim(); ++d) got += (d ? ", " : "") + std::to_string(a.shape(d));
-    got += a.ndim() == 1 ? ",)" : ")";
-    throw std::invalid_argument("actions: expected shape (N, " + std::to_string(rl::kActDim) + ") = (" +
-                                std::to_string(n) + ", " + std::to_string(rl::kActDim) + "), got " + got);
-  }
-  std::vector<rl::Action> out(static_cast<std::size_t>(n));
-  auto v = a.unchecked<2>();
-  for (py::ssize_t i = 0; i < n; ++i)
-    for (int d = 0; d < rl::kActDim; ++d) {
-      const float x = v(i, d);
-      if (!std::isfinite(x) || x < -1.0f || x > 1.0f) {
-        std::ostringstream s;
-        s << "actions: entry [" << i << ", " << d << "] is " << x << ", expected a finite value in [-1, 1]";
-        throw std::invalid_argument(s.str());
-      }
-      out[static_cast<std::size_t>(i)][static_cast<std::size_t>(d)] = x;
-    }
-  return out;
-}
-
-py::array_t<float> observations_array(const std::vector<rl::Observation>& obs) {
-  py::array_t<float> a({static_cast<py::ssize_t>(obs.size()), static_cast<py::ssize_t>(rl::kObsDim)});
-  auto v = a.mutable_unchecked<2>();
-  for (std::size_t i = 0; i < obs.size(); ++i)
-    for (int d = 0; d < rl::kObsDim; ++d) v(static_cast<py::ssize_t>(i), d) = obs[i][static_cast<std::size_t>(d)];
-  return a;
-}
-
 py::object result_record(const CadmmResult& r) {
   py::dict d = info_dict(r.info);
   d["success"] = r.success;
@@ -152,28 +121,51 @@ py::object result_record(const CadmmResult& r) {
   return record("SolveResult", d);
 }
 
-/// (N, kObsDim) float32 observations -> the C++ vector, refusing another shape or non-finite entries.
-std::vector<rl::Observation> observations_from(const py::array_t<float, py::array::c_style | py::array::forcecast>& a) {
-  if (a.ndim() != 2 || a.shape(1) != rl::kObsDim)
-    throw std::invalid_argument("observations: expected shape (N, " + std::to_string(rl::kObsDim) + ")");
-  std::vector<rl::Observation> out(static_cast<std::size_t>(a.shape(0)));
+constexpr float kInf = std::numeric_limits<float>::infinity();
+using FloatRows = py::array_t<float, py::array::c_style | py::array::forcecast>;
+
+/// An (n, D) float32 array -> n rows of D values, each finite and in [lo, hi]; rows < 0 accepts any
+/// n. Anything else is refused naming `field`, the shape or the entry (no clipping).
+template <std::size_t D>
+std::vector<std::array<float, D>> rows_from(const FloatRows& a, const std::string& field, py::ssize_t rows, float lo,
+                                            float hi) {
+  const std::string dim = std::to_string(D);
+  if (a.ndim() != 2 || a.shape(1) != static_cast<py::ssize_t>(D) || (rows >= 0 && a.shape(0) != rows)) {
+    std::string got = "(";
+    for (py::ssize_t d = 0; d < a.ndim(); ++d) got += (d ? ", " : "") + std::to_string(a.shape(d));
+    got += a.ndim() == 1 ? ",)" : ")";
+    throw std::invalid_argument(field + ": expected shape (N, " + dim + ")" +
+                                (rows >= 0 ? " = (" + std::to_string(rows) + ", " + dim + ")" : "") + ", got " + got);
+  }
+  std::vector<std::array<float, D>> out(static_cast<std::size_t>(a.shape(0)));
   auto v = a.unchecked<2>();
   for (py::ssize_t i = 0; i < a.shape(0); ++i)
-    for (int d = 0; d < rl::kObsDim; ++d) {
-      if (!std::isfinite(v(i, d)))
-        throw std::invalid_argument("observations: entry [" + std::to_string(i) + ", " + std::to_string(d) +
-                                    "] is not finite");
-      out[static_cast<std::size_t>(i)][static_cast<std::size_t>(d)] = v(i, d);
+    for (std::size_t d = 0; d < D; ++d) {
+      const float x = v(i, static_cast<py::ssize_t>(d));
+      if (!std::isfinite(x) || x < lo || x > hi) {
+        std::ostringstream m;
+        m << field << ": entry [" << i << ", " << d << "] is " << x << ", expected a finite value";
+        if (std::isfinite(lo)) m << " in [" << lo << ", " << hi << "]";
+        throw std::invalid_argument(m.str());
+      }
+      out[static_cast<std::size_t>(i)][d] = x;
     }
   return out;
 }
 
-py::array_t<float> actions_array(const std::vector<rl::Action>& acts) {
-  py::array_t<float> a({static_cast<py::ssize_t>(acts.size()), static_cast<py::ssize_t>(rl::kActDim)});
+/// Rows of D values -> an (n, D) float32 array.
+template <std::size_t D>
+py::array_t<float> rows_array(const std::vector<std::array<float, D>>& rows) {
+  py::array_t<float> a({static_cast<py::ssize_t>(rows.size()), static_cast<py::ssize_t>(D)});
   auto v = a.mutable_unchecked<2>();
-  for (std::size_t i = 0; i < acts.size(); ++i)
-    for (int d = 0; d < rl::kActDim; ++d) v(static_cast<py::ssize_t>(i), d) = acts[i][static_cast<std::size_t>(d)];
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    for (std::size_t d = 0; d < D; ++d) v(static_cast<py::ssize_t>(i), static_cast<py::ssize_t>(d)) = rows[i][d];
   return a;
+}
+
+/// One action per segment: an (n, 4) array of finite values in [-1, 1] (the action space, rl/env.hpp).
+std::vector<rl::Action> actions_from(const FloatRows& a, int n) {
+  return rows_from<rl::kActDim>(a, "actions", n, -1.0f, 1.0f);
 }
 
 /// planner_method_from_string with the argument's name in front of its message.
@@ -208,7 +200,6 @@ PYBIND11_MODULE(_atrs, m) {
       }
     }
   });
-  using Floats = py::array_t<float, py::array::c_style | py::array::forcecast>;
   using py::gil_scoped_release;
   m.attr("OBS_DIM") = rl::kObsDim;
   m.attr("PAPER_OBS_DIM") = rl::kPaperObsDim;
@@ -335,9 +326,10 @@ PYBIND11_MODULE(_atrs, m) {
            "Policy(name): InputError naming `policy` for an unknown name or a file that does not load")
       .def_readonly("name", &PyPolicy::name, "the name or path it was made from")
       .def("act",
-           [](PyPolicy& p, const Floats& obs) {
-             const std::vector<rl::Observation> o = observations_from(obs);
-             return actions_array(p.policy->act(o));
+           [](PyPolicy& p, const FloatRows& obs) {
+             const std::vector<rl::Observation> o =
+                 rows_from<rl::kObsDim>(obs, "observations", -1, -kInf, kInf);
+             return rows_array(p.policy->act(o));
            },
            py::arg("observations"),
            "act(observations) -> (N, 4) float32 actions [gate, ratio, bias, inflation] in [-1, 1] for (N, OBS_DIM) "
@@ -364,10 +356,10 @@ PYBIND11_MODULE(_atrs, m) {
            "iterations TOP needs on this problem (the reward's baseline); settings: solver settings JSON (default: the "
            "MDP's, admm_only_settings_json()); observation: 'extended' (16 features) or 'paper' (the paper's 11, the "
            "rest 0). The first decision_interval iterations run here, without the GIL.")
-      .def("observations", [](const rl::ResplitEnv& e) { return observations_array(e.observations()); },
+      .def("observations", [](const rl::ResplitEnv& e) { return rows_array(e.observations()); },
            "observations() -> (N, OBS_DIM) float32, one row per segment (OBSERVATION_NAMES)")
       .def("step",
-           [](rl::ResplitEnv& e, const Floats& a) {
+           [](rl::ResplitEnv& e, const FloatRows& a) {
              if (e.done()) throw std::invalid_argument("actions: the episode is over (done is True)");
              const std::vector<rl::Action> acts = actions_from(a, e.num_segments());
              rl::StepResult r;
