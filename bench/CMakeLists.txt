@@ -38,3 +38,7 @@ if(TARGET atrs_rl AND ATRS_WITH_MPI)
     target_include_directories(atrs_bench_dist PRIVATE ${GLOO_INCLUDE_DIR})
   endif()
 endif()
+
+# Where a polished solve's time goes, per bundled set (setup, ADMM, refinement rounds and iterations).
+add_executable(atrs_bench_polish bench_polish.cpp)
+target_link_libraries(atrs_bench_polish PRIVATE atrs_solver atrs_solver_io)

@@ -9,6 +9,7 @@ add_library(atrs_solver
   src/cadmm_stopping.cpp
   src/cadmm_metrics.cpp
   src/cadmm_dual.cpp
+  src/knot_qp.cpp
   src/cadmm_anderson.cpp)
 add_library(atrs::solver ALIAS atrs_solver)
 target_include_directories(atrs_solver PUBLIC

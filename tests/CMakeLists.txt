@@ -12,8 +12,11 @@ add_executable(atrs_tests
   test_rl_env.cpp
   test_bad_input.cpp
   test_robustness.cpp
-  test_stopping.cpp)
+  test_stopping.cpp
+  test_knot_qp.cpp)
 target_link_libraries(atrs_tests PRIVATE atrs_solver atrs_solver_io atrs_envgen atrs_rl_env atrs_testsupport Catch2::Catch2 nlohmann_json::nlohmann_json)
+# test_knot_qp.cpp tests the solver-internal knot QP (solver/src/knot_qp.hpp).
+target_include_directories(atrs_tests PRIVATE ${PROJECT_SOURCE_DIR}/solver/src)
 target_compile_definitions(atrs_tests PRIVATE ATRS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ATRS_BINARY="$<TARGET_FILE:atrs>")
 add_dependencies(atrs_tests atrs)  # test_bad_input.cpp runs the tool
 catch_discover_tests(atrs_tests)

@@ -145,6 +145,8 @@ CATCH_TEST_CASE("atrs evaluate writes results.json, instances.csv and table.md",
                     " --policy-solver --out " + (dir / "ev_ps").string()) == 0);
   atrs::CadmmSettings tight = atrs::CadmmSettings::tight_durations();
   tight.stop.polish = false;
+  tight.stop.refine_near_corridor = 0.05;  // the defaults when it was trained (now 1 m and 0.1)
+  tight.stop.refine_near_limit = 0.02;
   tight.num_threads = 1;
   CATCH_CHECK(nlohmann::json::parse(slurp(dir / "ev_ps" / "results.json")).at("solver") ==
               nlohmann::json::parse(atrs::settings_to_json(tight)));

@@ -208,6 +208,20 @@ TEST_CASE("the shipped policy's gate: below its time tightness the policy is not
   CHECK_THROWS_WITH(Planner(opt), Catch::Contains("min_time_tightness"));
 }
 
+namespace {
+// The solver settings the shipped policy was trained with, as its file records them: the tight
+// preset without polishing, with the refinement's first working set of that time (rows within
+// 0.05 m and 2 % of a limit; the defaults are now 1 m and 10 %, docs/BENCHMARKS.md, "Where a
+// polished solve's time goes").
+CadmmSettings shipped_policy_solver() {
+  CadmmSettings s = CadmmSettings::tight_durations();
+  s.stop.polish = false;
+  s.stop.refine_near_corridor = 0.05;
+  s.stop.refine_near_limit = 0.02;
+  return s;
+}
+}  // namespace
+
 TEST_CASE("the shipped policy splits where durations are at the speed limit, solves what TOP solves in fewer iterations",
           "[planner][policy]") {
   // The bundled Map A short chains generated with cruise at v_max (perlin_0.2_short_limit.json:
@@ -219,8 +233,7 @@ TEST_CASE("the shipped policy splits where durations are at the speed limit, sol
   const auto problems = load_problem_set(kData + "/problems/perlin_0.2_short_limit.json");
   REQUIRE(problems.size() == 8);
   PlannerOptions top;
-  top.solver = CadmmSettings::tight_durations();
-  top.solver.stop.polish = false;
+  top.solver = shipped_policy_solver();
   PlannerOptions pol;  // the solver from the policy file: the settings recorded by atrs export
   pol.method = PlannerMethod::policy;
   pol.policy_path = kData + "/models/atrs_policy.pt";
@@ -291,8 +304,7 @@ TEST_CASE("solver_from_policy takes the training run's solver settings, or says 
   opt.solver_from_policy = true;
   opt.solver.max_iterations = 7;  // replaced
   const Planner p(opt);
-  CadmmSettings expect = CadmmSettings::tight_durations();
-  expect.stop.polish = false;
+  CadmmSettings expect = shipped_policy_solver();
   expect.num_threads = 1;
   CHECK(settings_to_json(p.solver_settings()) == settings_to_json(expect));
   opt = PlannerOptions{};

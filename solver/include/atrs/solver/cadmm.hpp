@@ -100,8 +100,8 @@ struct StoppingCriteria {
   /// of a limit (a ball, as a cone), and those with a positive ADMM multiplier.
   int refine_interval = 25;           ///< >= 0
   double refine_violation = 10.0;     ///< > 0
-  double refine_near_corridor = 0.05; ///< m, >= 0
-  double refine_near_limit = 0.02;    ///< -, >= 0
+  double refine_near_corridor = 1.0;  ///< m, >= 0
+  double refine_near_limit = 0.1;     ///< -, >= 0
   double refine_backoff = 2.0;        ///< the interval is multiplied by this after a refinement whose cuts close short of
                                       ///< refine_tolerance (one that meets it ends the refinements until setup or a split), >= 1
   int refine_iterations = 100;        ///< interior-point iterations per cutting-plane round (at most; it stops
@@ -211,6 +211,9 @@ struct CadmmInfo {
                                ///< fraction of its success tolerance (<= 1: within)
   int dense_checks = 0;        ///< dense feasibility checks run by the stopping test
   int refinements = 0;         ///< dual refinements run (StoppingCriteria::refine_interval)
+  int refine_rounds = 0;       ///< their cutting-plane rounds, over all refinements
+  int refine_iterations = 0;   ///< their interior-point iterations, over all rounds
+  int refine_rows = 0;         ///< rows and balls in the working set of the last refinement
   int anderson_rejected = 0;   ///< Anderson steps dropped by the safeguard
   bool refined = false;        ///< the returned trajectory is the refinement's QP solution (stop.polish)
   Penalties rho;               ///< current penalties

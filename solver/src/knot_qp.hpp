@@ -1,0 +1,150 @@
+#pragma once
+// Internal to atrs_solver (not installed): the knot QP of the certificate's dual refinement
+// (cadmm.hpp, "Stopping test"; cadmm_dual.cpp builds it) and the block-tridiagonal SPD solver it
+// shares with the chain minimizer of the Lagrangian bound.
+//
+// The knot QP, over the interior knots x_1..x_{n-1} of a chain (9 numbers per knot: the scaled
+// p, v, a times the three axes, stored as the column-major vec of the knot's 3 x 3 [p; v; a]):
+//   min  1/2 (x - x0)' P (x - x0)
+//   s.t. d_r' u_{g(r)} <= beta_r                     (rows: a corridor face at one sample)
+//        || u_{g(c)} + f_c || <= radius_c            (cones: a speed or acceleration ball)
+// where P is block tridiagonal (9 x 9 blocks) and every constraint acts through the sample
+// value of its group g, u_g = X_i' wl_g + X_{i+1}' wr_g in R^3 (X_j knot j's 3 x 3, i the
+// group's segment; the fixed end knots 0 and n enter only through beta and f). So P + A' W A is
+// block tridiagonal too, and a Newton step costs O(n + rows + cones).
+//
+// Method: primal-dual interior point with Mehrotra's predictor-corrector. A ball is the second-
+// order cone (radius, -u - f) in Q^4, handled exactly with Nesterov-Todd scaling (Vandenberghe,
+// "The CVXOPT linear and quadratic cone program solvers", 2010, section 4.3). Infeasible starts
+// are allowed (the primal residual is driven to zero with the rest). Stops when
+//   complementarity gap <= tolerance * energy_scale,
+//   max |primal residual| <= tolerance  (the rows' units),
+//   max |dual residual| <= tolerance * max(1, energy_scale),
+// else after max_iterations or a failed factorization or scaling (an infeasible or degenerate
+// problem ends so: the iterate is still returned, its multipliers >= 0 and in the dual cone).
+
+#include <vector>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+
+namespace atrs::detail {
+
+using Vec9 = Eigen::Matrix<double, 9, 1>;
+using Mat9 = Eigen::Matrix<double, 9, 9>;
+
+/// SPD block-tridiagonal system over unknowns 1..n-1 with B x B blocks: diagonal D_j, upper E_j
+/// (unknown j with j+1). Block Cholesky, O(n B^3) once, O(n B^2 C) per right side of C columns:
+///   L_j L_j' = D_j - G_{j-1}' G_{j-1},   G_j = L_j^{-1} E_j.
+/// Entries 0 and n of every vector are unused (the chain's fixed ends).
+template <int B>
+class BlockTridiagonal {
+ public:
+  using Block = Eigen::Matrix<double, B, B>;
+  BlockTridiagonal() = default;
+  explicit BlockTridiagonal(int n) { resize(n); }
+  void resize(int n) {
+    n_ = n;
+    D.assign(static_cast<size_t>(n + 1), Block::Zero());
+    E.assign(static_cast<size_t>(n + 1), Block::Zero());
+    L_.assign(static_cast<size_t>(n + 1), Block::Zero());
+    G_.assign(static_cast<size_t>(n + 1), Block::Zero());
+  }
+  int size() const { return n_; }
+  /// Factorizes D, E (only their lower triangles of D are read); false if a pivot block is not
+  /// positive definite.
+  bool factor() {
+    for (int j = 1; j < n_; ++j) {
+      Block S = D[j];
+      if (j > 1) S.noalias() -= G_[j - 1].transpose().lazyProduct(G_[j - 1]);
+      Eigen::LLT<Eigen::Ref<Block>> llt(S);
+      if (llt.info() != Eigen::Success) return false;
+      L_[j] = S.template triangularView<Eigen::Lower>();
+      if (j + 1 < n_) {
+        G_[j] = E[j];
+        L_[j].template triangularView<Eigen::Lower>().solveInPlace(G_[j]);
+      }
+    }
+    return true;
+  }
+  /// Solves in place; x[j] has B rows (any number of columns).
+  template <typename Rhs>
+  void solve(std::vector<Rhs>& x) const {
+    for (int j = 1; j < n_; ++j) {
+      if (j > 1) x[j].noalias() -= G_[j - 1].transpose().lazyProduct(x[j - 1]);
+      L_[j].template triangularView<Eigen::Lower>().solveInPlace(x[j]);
+    }
+    for (int j = n_ - 1; j >= 1; --j) {
+      if (j + 1 < n_) x[j].noalias() -= G_[j].lazyProduct(x[j + 1]);
+      L_[j].template triangularView<Eigen::Lower>().transpose().solveInPlace(x[j]);
+    }
+  }
+
+  std::vector<Block> D, E;  ///< the matrix: set these, then factor()
+
+ private:
+  int n_ = 0;
+  std::vector<Block> L_, G_;
+};
+
+/// The sample value u_g of a group: a row or ball at one sample of segment `segment` acts on
+/// knot `segment` with weights wl and on knot segment + 1 with wr (zero on a fixed knot).
+struct KnotQpGroup {
+  int segment = 0;
+  Eigen::Vector3d wl = Eigen::Vector3d::Zero(), wr = Eigen::Vector3d::Zero();
+};
+
+struct KnotQpRow {
+  int group = 0;
+  Eigen::Vector3d direction = Eigen::Vector3d::Zero();  ///< d_r (unit for a corridor face)
+  double beta = 0;                                      ///< bound, fixed knots moved to this side
+  double warm = 0;                                      ///< multiplier a cold start begins from, >= 0
+};
+
+struct KnotQpCone {
+  int group = 0;
+  double radius = 0;
+  Eigen::Vector3d fixed = Eigen::Vector3d::Zero();  ///< f: the fixed knots' share of the ball's argument
+  Eigen::Vector3d warm = Eigen::Vector3d::Zero();   ///< multiplier y a cold start begins from
+};
+
+struct KnotQp {
+  int n = 0;                           ///< knots 0..n, the interior 1..n-1 free (n >= 2)
+  std::vector<Mat9> P_diag, P_up;      ///< P's blocks per interior knot (size n + 1)
+  std::vector<Vec9> x0;                ///< the unconstrained minimizer (size n + 1)
+  std::vector<KnotQpGroup> groups;
+  std::vector<KnotQpRow> rows;
+  std::vector<KnotQpCone> cones;
+};
+
+/// The interior point's iterate, kept between solves: multipliers (lambda >= 0 per row, z in Q^4
+/// per cone) and slacks, for a prefix of the rows and cones (those of the last solve).
+struct KnotQpIterate {
+  Eigen::VectorXd lambda, slack;
+  std::vector<Eigen::Vector4d> cone_z, cone_s;
+};
+
+struct KnotQpSettings {
+  int max_iterations = 100;  ///< >= 1
+  double tolerance = 1e-9;   ///< see the header comment
+  double energy_scale = 1;   ///< the objective's scale for the gap and dual tests, > 0
+  /// Continue from the iterate's slacks and multipliers where it has them (rows and cones added
+  /// since start cold); false: slacks from the start point, multipliers from the iterate (else
+  /// `warm`), both kept away from zero.
+  bool resume = false;
+};
+
+enum class KnotQpStatus { solved, max_iterations, factorization_failed, scaling_failed };
+
+struct KnotQpInfo {
+  KnotQpStatus status = KnotQpStatus::max_iterations;
+  int iterations = 0;
+  double gap = 0, primal_residual = 0, dual_residual = 0;  ///< at the last iterate checked
+  bool solved() const { return status == KnotQpStatus::solved; }
+};
+
+/// Solves `qp` from x (size n + 1, interior entries used; returns the last iterate) and
+/// `iterate` (returns its multipliers and slacks, lambda clipped at 0).
+KnotQpInfo solve_knot_qp(const KnotQp& qp, const KnotQpSettings& settings, std::vector<Vec9>& x, KnotQpIterate& iterate);
+
+}  // namespace atrs::detail

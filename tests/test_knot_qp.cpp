@@ -1,0 +1,256 @@
+// The knot QP's interior point (solver/src/knot_qp.hpp) against independent oracles: the closed
+// form where one exists, Ipopt on the same QP written densely (tests/support/ipopt_qcqp.hpp)
+// otherwise. Optimum, solution, multipliers, and the infeasible and degenerate cases.
+#include <catch2/catch.hpp>
+
+#include <random>
+
+#include "knot_qp.hpp"
+#include "support/ipopt_qcqp.hpp"
+
+using namespace atrs::detail;
+using atrs::testing::Qcqp;
+using atrs::testing::QcqpBall;
+
+namespace {
+
+// A chain of n knots (interior 1..n-1 free, 9 numbers each): P block tridiagonal SPD, x0 random,
+// one group per (segment, sample) with random weights (zero on the fixed end knots).
+KnotQp random_chain(int n, int samples, std::mt19937& rng) {
+  std::normal_distribution<double> g(0.0, 1.0);
+  KnotQp qp;
+  qp.n = n;
+  qp.P_diag.assign(n + 1, Mat9::Zero());
+  qp.P_up.assign(n + 1, Mat9::Zero());
+  qp.x0.assign(n + 1, Vec9::Zero());
+  for (int j = 1; j < n; ++j) {
+    Mat9 R;
+    for (int a = 0; a < 81; ++a) R.data()[a] = g(rng);
+    qp.P_diag[j] = R * R.transpose() + 9.0 * Mat9::Identity();  // diagonally dominant over the coupling below
+    if (j + 1 < n)
+      for (int a = 0; a < 81; ++a) qp.P_up[j].data()[a] = 0.3 * g(rng);
+    for (int a = 0; a < 9; ++a) qp.x0[j](a) = g(rng);
+  }
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < samples; ++k) {
+      KnotQpGroup grp;
+      grp.segment = i;
+      if (i >= 1) grp.wl = Eigen::Vector3d(g(rng), g(rng), g(rng));
+      if (i + 1 <= n - 1) grp.wr = Eigen::Vector3d(g(rng), g(rng), g(rng));
+      qp.groups.push_back(grp);
+    }
+  return qp;
+}
+
+int dim(const KnotQp& qp) { return 9 * (qp.n - 1); }
+
+// U_g: the 3 x 9(n-1) map from the stacked interior knots to group g's sample value u_g
+// (knot j's 3 x 3 column-major vec: entry 3 q + p is derivative p of axis q).
+Eigen::MatrixXd group_map(const KnotQp& qp, int g) {
+  Eigen::MatrixXd U = Eigen::MatrixXd::Zero(3, dim(qp));
+  const KnotQpGroup& grp = qp.groups[g];
+  for (int q = 0; q < 3; ++q)
+    for (int p = 0; p < 3; ++p) {
+      if (grp.segment >= 1) U(q, 9 * (grp.segment - 1) + 3 * q + p) += grp.wl(p);
+      if (grp.segment + 1 <= qp.n - 1) U(q, 9 * grp.segment + 3 * q + p) += grp.wr(p);
+    }
+  return U;
+}
+
+Qcqp dense(const KnotQp& qp) {
+  const int d = dim(qp);
+  Qcqp out;
+  out.P = Eigen::MatrixXd::Zero(d, d);
+  out.x0.resize(d);
+  for (int j = 1; j < qp.n; ++j) {
+    out.P.block<9, 9>(9 * (j - 1), 9 * (j - 1)) = qp.P_diag[j];
+    if (j + 1 < qp.n) {
+      out.P.block<9, 9>(9 * (j - 1), 9 * j) = qp.P_up[j];
+      out.P.block<9, 9>(9 * j, 9 * (j - 1)) = qp.P_up[j].transpose();
+    }
+    out.x0.segment<9>(9 * (j - 1)) = qp.x0[j];
+  }
+  out.A.resize(static_cast<Eigen::Index>(qp.rows.size()), d);
+  out.b.resize(static_cast<Eigen::Index>(qp.rows.size()));
+  for (size_t r = 0; r < qp.rows.size(); ++r) {
+    out.A.row(static_cast<Eigen::Index>(r)) = qp.rows[r].direction.transpose() * group_map(qp, qp.rows[r].group);
+    out.b(static_cast<Eigen::Index>(r)) = qp.rows[r].beta;
+  }
+  for (const KnotQpCone& c : qp.cones) out.balls.push_back({group_map(qp, c.group), c.fixed, c.radius});
+  return out;
+}
+
+Eigen::VectorXd stacked(const std::vector<Vec9>& x, int n) {
+  Eigen::VectorXd out(9 * (n - 1));
+  for (int j = 1; j < n; ++j) out.segment<9>(9 * (j - 1)) = x[j];
+  return out;
+}
+
+double objective(const Qcqp& d, const Eigen::VectorXd& x) { return 0.5 * (x - d.x0).dot(d.P * (x - d.x0)); }
+
+struct Solved {
+  KnotQpInfo info;
+  Eigen::VectorXd x;
+  KnotQpIterate it;
+};
+
+// From x = 0 with the solver's polish tolerance, relative to the objective there (as the
+// refinement scales it by the rebuilt trajectory's energy).
+Solved solve(const KnotQp& qp, double tol = 1e-9) {
+  std::vector<Vec9> x(qp.n + 1, Vec9::Zero());
+  KnotQpSettings s;
+  s.tolerance = tol;
+  s.energy_scale = std::max(1.0, objective(dense(qp), Eigen::VectorXd::Zero(dim(qp))));
+  Solved out;
+  out.info = solve_knot_qp(qp, s, x, out.it);
+  out.x = stacked(x, qp.n);
+  return out;
+}
+
+// Rows and balls that cut the unconstrained optimum x0 but leave x = 0 strictly feasible.
+void add_cutting_constraints(KnotQp& qp, int rows, int balls, std::mt19937& rng) {
+  std::normal_distribution<double> g(0.0, 1.0);
+  const Qcqp d0 = dense(qp);
+  std::uniform_int_distribution<int> pick(0, static_cast<int>(qp.groups.size()) - 1);
+  for (int r = 0; r < rows; ++r) {
+    KnotQpRow row;
+    row.group = pick(rng);
+    row.direction = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+    const double at_x0 = row.direction.dot(group_map(qp, row.group) * d0.x0);
+    row.beta = std::abs(at_x0) * 0.3 + 0.05;  // x = 0 satisfies it; x0 often does not
+    if (at_x0 < 0) row.direction = -row.direction;
+    qp.rows.push_back(row);
+  }
+  for (int c = 0; c < balls; ++c) {
+    KnotQpCone cone;
+    cone.group = pick(rng);
+    cone.fixed = 0.1 * Eigen::Vector3d(g(rng), g(rng), g(rng));
+    const double at_x0 = (group_map(qp, cone.group) * d0.x0 + cone.fixed).norm();
+    cone.radius = std::max(0.5 * at_x0, cone.fixed.norm() + 0.05);
+    qp.cones.push_back(cone);
+  }
+}
+
+}  // namespace
+
+TEST_CASE("knot QP without constraints returns the unconstrained minimizer x0", "[knot_qp]") {
+  std::mt19937 rng(1);
+  const KnotQp qp = random_chain(5, 3, rng);
+  const Solved s = solve(qp);
+  CHECK(s.info.solved());
+  CHECK((s.x - dense(qp).x0).norm() == Approx(0.0).margin(1e-12));
+}
+
+TEST_CASE("knot QP with one active row equals the closed-form projection in the P metric", "[knot_qp]") {
+  std::mt19937 rng(2);
+  KnotQp qp = random_chain(6, 2, rng);
+  KnotQpRow row;
+  row.group = 4;
+  row.direction = Eigen::Vector3d(1, -2, 0.5).normalized();
+  const Qcqp d = dense(qp);
+  const Eigen::RowVectorXd a = row.direction.transpose() * group_map(qp, row.group);
+  row.beta = a.dot(d.x0) - 0.7;  // cuts x0: the row is active at the optimum
+  qp.rows.push_back(row);
+  // min 1/2 (x - x0)' P (x - x0) s.t. a x <= beta, active: x = x0 - P^-1 a' t, t = (a x0 - beta) / (a P^-1 a').
+  const Eigen::VectorXd Pia = d.P.ldlt().solve(a.transpose());
+  const double t = (a.dot(d.x0) - row.beta) / a.dot(Pia);
+  const Eigen::VectorXd x_star = d.x0 - t * Pia;
+  const Solved s = solve(qp);
+  REQUIRE(s.info.solved());
+  CHECK((s.x - x_star).lpNorm<Eigen::Infinity>() == Approx(0.0).margin(1e-7));
+  CHECK(s.it.lambda(0) == Approx(t).epsilon(1e-6));
+  CHECK(objective(d, s.x) == Approx(0.5 * t * t * a.dot(Pia)).epsilon(1e-8));
+}
+
+TEST_CASE("knot QP with rows and balls matches Ipopt: optimum, solution and multipliers", "[knot_qp]") {
+  for (const unsigned seed : {3u, 4u, 5u}) {
+    std::mt19937 rng(seed);
+    KnotQp qp = random_chain(7, 3, rng);
+    add_cutting_constraints(qp, 10, 4, rng);
+    const Qcqp d = dense(qp);
+    const auto ref = atrs::testing::solve_qcqp_with_ipopt(d);
+    REQUIRE(ref.ok);
+    const Solved s = solve(qp);
+    INFO("seed " << seed << ", " << s.info.iterations << " interior-point iterations, status "
+                  << static_cast<int>(s.info.status) << ", gap " << s.info.gap << ", primal " << s.info.primal_residual
+                  << ", dual " << s.info.dual_residual);
+    REQUIRE(s.info.solved());
+    CHECK(objective(d, s.x) == Approx(ref.objective).epsilon(1e-7));
+    // The solution and multipliers to what a 1e-9 relative gap leaves (an interior point's iterate
+    // converges like the square root of the gap in the weakly active directions).
+    CHECK((s.x - ref.x).lpNorm<Eigen::Infinity>() == Approx(0.0).margin(1e-4));
+    // Feasible to the tolerance.
+    CHECK((d.A * s.x - d.b).maxCoeff() <= 1e-7);
+    for (const QcqpBall& b : d.balls) CHECK((b.U * s.x + b.f).norm() <= b.radius + 1e-7);
+    // Multipliers: rows directly; a ball's cone multiplier y = 2 mu (U x + f), its z0 = ||y||.
+    for (Eigen::Index r = 0; r < d.A.rows(); ++r)
+      CHECK(s.it.lambda(r) == Approx(ref.row_multipliers(r)).epsilon(1e-3).margin(1e-4));
+    for (size_t c = 0; c < d.balls.size(); ++c) {
+      const Eigen::Vector3d y_ref = 2.0 * ref.ball_multipliers(static_cast<Eigen::Index>(c)) *
+                                    (d.balls[c].U * ref.x + d.balls[c].f);
+      CHECK((s.it.cone_z[c].tail<3>() - y_ref).norm() <= 1e-3 * y_ref.norm() + 1e-4);
+      CHECK(s.it.cone_z[c](0) >= s.it.cone_z[c].tail<3>().norm() - 1e-12);  // in the dual cone
+    }
+    // Strong duality: the QP's optimum equals the Lagrangian at the multipliers (the quantity
+    // the certificate uses), g(lambda) = min_x L(x, lambda), at the returned solution.
+    Eigen::VectorXd grad = d.P * (s.x - d.x0) + d.A.transpose() * s.it.lambda.head(d.A.rows());
+    for (size_t c = 0; c < d.balls.size(); ++c) grad += d.balls[c].U.transpose() * s.it.cone_z[c].tail<3>();
+    CHECK(grad.lpNorm<Eigen::Infinity>() <= 1e-7);
+  }
+}
+
+TEST_CASE("knot QP: a duplicated row (degenerate multipliers) gives the single row's optimum", "[knot_qp]") {
+  std::mt19937 rng(6);
+  KnotQp qp = random_chain(5, 2, rng);
+  add_cutting_constraints(qp, 4, 1, rng);
+  const Solved single = solve(qp);
+  REQUIRE(single.info.solved());
+  KnotQp twice = qp;
+  for (const KnotQpRow& r : qp.rows) twice.rows.push_back(r);
+  const Solved dup = solve(twice);
+  REQUIRE(dup.info.solved());
+  const Qcqp d = dense(qp);
+  CHECK(objective(d, dup.x) == Approx(objective(d, single.x)).epsilon(1e-8));
+  CHECK((dup.x - single.x).lpNorm<Eigen::Infinity>() == Approx(0.0).margin(1e-4));
+  // Only the sum of a duplicated pair's multipliers is determined.
+  const auto m = static_cast<Eigen::Index>(qp.rows.size());
+  for (Eigen::Index r = 0; r < m; ++r)
+    CHECK(dup.it.lambda(r) + dup.it.lambda(r + m) == Approx(single.it.lambda(r)).epsilon(1e-3).margin(1e-4));
+}
+
+TEST_CASE("knot QP: contradictory rows end unsolved with finite, dual-feasible multipliers", "[knot_qp]") {
+  std::mt19937 rng(7);
+  KnotQp qp = random_chain(4, 2, rng);
+  KnotQpRow a;
+  a.group = 2;
+  a.direction = Eigen::Vector3d(0, 1, 0);
+  a.beta = -1.0;  // d'u <= -1
+  KnotQpRow b = a;
+  b.direction = -a.direction;
+  b.beta = -1.0;  // d'u >= 1
+  qp.rows = {a, b};
+  std::vector<Vec9> x(qp.n + 1, Vec9::Zero());
+  KnotQpSettings s;
+  s.max_iterations = 60;
+  KnotQpIterate it;
+  const KnotQpInfo info = solve_knot_qp(qp, s, x, it);
+  CHECK_FALSE(info.solved());
+  CHECK(info.primal_residual > 0.1);  // it cannot close the gap between the two rows
+  REQUIRE(it.lambda.size() == 2);
+  CHECK(it.lambda.allFinite());
+  CHECK(it.lambda.minCoeff() >= 0.0);
+  for (int j = 1; j < qp.n; ++j) CHECK(x[j].allFinite());
+}
+
+TEST_CASE("block-tridiagonal solver equals a dense solve", "[knot_qp]") {
+  std::mt19937 rng(8);
+  const KnotQp qp = random_chain(9, 1, rng);
+  BlockTridiagonal<9> bt(qp.n);
+  for (int j = 1; j < qp.n; ++j) bt.D[j] = qp.P_diag[j], bt.E[j] = qp.P_up[j];
+  REQUIRE(bt.factor());
+  std::vector<Vec9> b(qp.n + 1, Vec9::Zero());
+  for (int j = 1; j < qp.n; ++j) b[j] = qp.x0[j];
+  const Eigen::VectorXd ref = dense(qp).P.ldlt().solve(stacked(b, qp.n));
+  bt.solve(b);
+  CHECK((stacked(b, qp.n) - ref).lpNorm<Eigen::Infinity>() == Approx(0.0).margin(1e-10));
+}
