@@ -19,6 +19,7 @@
 #include <tbb/task_arena.h>
 
 #include "atrs/solver/cadmm.hpp"
+#include "knot_qp.hpp"
 
 namespace atrs {
 struct DualCache;
@@ -107,36 +108,22 @@ void project_balls(Block&& x, double radius) {
 
 /// K z = r over the interior knots 1..n-1 (3 x 3 blocks, columns = axes), K the chain's energy
 /// Hessian / 2: for knot j,  H21^{j-1} z_{j-1} + (H22^{j-1} + H11^j) z_j + H12^j z_{j+1} = r_j.
-/// Block Thomas, factorized once, O(N) per right side; entries 0 and n of r are left alone.
+/// The block-tridiagonal solver of knot_qp.hpp, factorized once, O(N) per right side; entries 0
+/// and n of r are left alone.
 class ChainFactor {
  public:
-  explicit ChainFactor(const std::vector<SegmentModel>& models) : n_(static_cast<int>(models.size())) {
-    dinv_.resize(n_ + 1);
-    mlo_.resize(n_ + 1);
-    up_.resize(n_ + 1);
-    for (int j = 1; j < n_; ++j) {
-      const Mat6& Hl = models[j - 1].H;
-      const Mat6& Hr = models[j].H;
-      Mat33 D = Hl.bottomRightCorner<3, 3>() + Hr.topLeftCorner<3, 3>();
-      up_[j] = Hr.topRightCorner<3, 3>();
-      if (j > 1) {
-        mlo_[j] = Hl.bottomLeftCorner<3, 3>() * dinv_[j - 1];
-        D -= mlo_[j] * up_[j - 1];
-      }
-      dinv_[j] = D.inverse();
+  explicit ChainFactor(const std::vector<SegmentModel>& models) : bt_(static_cast<int>(models.size())) {
+    const int n = bt_.size();
+    for (int j = 1; j < n; ++j) {
+      bt_.D[j] = models[j - 1].H.bottomRightCorner<3, 3>() + models[j].H.topLeftCorner<3, 3>();
+      if (j + 1 < n) bt_.E[j] = models[j].H.topRightCorner<3, 3>();
     }
+    if (!bt_.factor()) throw std::runtime_error("CADMM: chain energy Hessian not positive definite");
   }
-  void solve(std::vector<Mat33>& r) const {
-    for (int j = 2; j < n_; ++j) r[j] -= mlo_[j] * r[j - 1];
-    for (int j = n_ - 1; j >= 1; --j) {
-      if (j < n_ - 1) r[j] -= up_[j] * r[j + 1];
-      r[j] = dinv_[j] * r[j];
-    }
-  }
+  void solve(std::vector<Mat33>& r) const { bt_.solve(r); }
 
  private:
-  int n_;
-  std::vector<Mat33> dinv_, mlo_, up_;
+  BlockTridiagonal<3> bt_;
 };
 
 }  // namespace detail
