@@ -42,3 +42,6 @@ endif()
 # Where a polished solve's time goes, per bundled set (setup, ADMM, refinement rounds and iterations).
 add_executable(atrs_bench_polish bench_polish.cpp)
 target_link_libraries(atrs_bench_polish PRIVATE atrs_solver atrs_solver_io)
+# ATRS against Ipopt and cvxopt on the same sampled problem (scripts/bench_peers.sh).
+add_executable(atrs_bench_peers bench_peers.cpp)
+target_link_libraries(atrs_bench_peers PRIVATE atrs_solver atrs_solver_io atrs_testsupport nlohmann_json::nlohmann_json)

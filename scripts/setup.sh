@@ -10,7 +10,7 @@ PACKAGES=(
   coinor-libipopt-dev
   libtorch-dev libopenblas-dev
   libnoise-dev
-  python3 python3-dev python3-numpy python3-matplotlib python3-torch pybind11-dev
+  python3 python3-dev python3-numpy python3-matplotlib python3-torch python3-cvxopt pybind11-dev
   python3-venv python3-pip python3-build mypy
   clang libclang-rt-14-dev
   openmpi-bin libopenmpi-dev libgloo-dev
