@@ -1,7 +1,8 @@
 // atrs replan: online receding-horizon replanning along a global route through a generated map,
 // plus the offline plan of the whole route (TOP vs heuristic vs ATRS). The cycle (steps 1-4 below)
 // is atrs::Replanner (planner/include/atrs/replanner.hpp), the simulated executor
-// atrs::simulate_replanning (atrs/replan_simulation.hpp).
+// atrs::simulate_replanning (atrs/replan_simulation.hpp), the map, the route, the offline plans
+// and the statistics atrs/replan_scenario.hpp; this file parses, calls and writes.
 //
 // Global route: the front-end path of one ProblemGenerator instance on the map (A* + line-of-sight
 // shortening, pieces <= max_piece), the first instance whose route length is within 15 % of
@@ -33,9 +34,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "atrs/envgen/generator.hpp"
-#include "atrs/envgen/point_cloud.hpp"
 #include "atrs/planner.hpp"
+#include "atrs/replan_scenario.hpp"
 #include "atrs/replan_simulation.hpp"
 #include "atrs/replanner.hpp"
 #include "atrs/solver/json_io.hpp"
@@ -70,47 +70,7 @@ struct ReplanOptions {
   double resolution = 0, robot_radius = 0.3, clearance = 0.5;
 };
 
-/// The global route as a polyline (the projection and the local goal are atrs::Replanner's).
-struct Route {
-  std::vector<Eigen::Vector3d> p;
-  double len = 0;
-  explicit Route(std::vector<Eigen::Vector3d> pts) : p(std::move(pts)) {
-    for (size_t i = 1; i < p.size(); ++i) len += (p[i] - p[i - 1]).norm();
-  }
-  double length() const { return len; }
-};
-
 nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-
-/// Column occupancy of the raw map over the route's bounding box (grown by margin) as a binary
-/// PGM: grey value 255 * (fraction of occupied voxels in the column), rows from +y down.
-nlohmann::json write_map_slice(const std::string& path, const envgen::VoxelMap& map, const Route& route, double margin) {
-  Eigen::Vector3d lo = route.p.front(), hi = route.p.front();
-  for (const auto& q : route.p) lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
-  const Eigen::Vector3i a = map.voxel_of(lo - Eigen::Vector3d::Constant(margin)).cwiseMax(Eigen::Vector3i::Zero());
-  const Eigen::Vector3i b = map.voxel_of(hi + Eigen::Vector3d::Constant(margin))
-                                .cwiseMin(Eigen::Vector3i(map.nx() - 1, map.ny() - 1, map.nz() - 1));
-  const int w = b.x() - a.x() + 1, h = b.y() - a.y() + 1;
-  std::vector<unsigned char> img(static_cast<size_t>(w) * static_cast<size_t>(h));
-  for (int j = 0; j < h; ++j)
-    for (int i = 0; i < w; ++i) {
-      int occ = 0;
-      for (int k = 0; k < map.nz(); ++k) occ += map.occupied(a.x() + i, a.y() + j, k) ? 1 : 0;
-      img[static_cast<size_t>(h - 1 - j) * static_cast<size_t>(w) + static_cast<size_t>(i)] =
-          static_cast<unsigned char>(255 * occ / std::max(1, map.nz()));
-    }
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  if (!f) throw std::runtime_error(path + ": cannot open for writing");
-  f << "P5\n" << w << ' ' << h << "\n255\n";
-  f.write(reinterpret_cast<const char*>(img.data()), static_cast<std::streamsize>(img.size()));
-  const Eigen::Vector3d origin = map.origin() + map.resolution() * a.cast<double>();
-  return {{"file", std::filesystem::path(path).filename().string()},
-          {"origin", {origin.x(), origin.y()}},
-          {"resolution", map.resolution()},
-          {"width", w},
-          {"height", h},
-          {"value", "fraction of occupied voxels over the map height, 0-255; first row = largest y"}};
-}
 
 nlohmann::json plan_summary(const PlanResult& r) {
   return {{"success", r.success},       {"status", to_string(r.status)}, {"iterations", r.iterations},
@@ -191,61 +151,30 @@ Command register_replan(CLI::App& app) {
 
     // The map and the global route: a generated map and one of its instances, or (--cloud) the
     // user's point cloud and the front end's path from --start to --goal.
-    envgen::VoxelMap raw_map;
-    PlanningMap pmap;
-    Problem global_problem;
+    ReplanScenario sc;
     if (!o->cloud.empty()) {
       if (o->start.empty() || o->goal.empty()) throw std::invalid_argument("--cloud: --start and --goal are required");
       const auto sv = parse_numbers(o->start, 3, "--start"), gv = parse_numbers(o->goal, 3, "--goal");
-      State s0, g0;
-      s0.p = Eigen::Vector3d(sv[0], sv[1], sv[2]);
-      g0.p = Eigen::Vector3d(gv[0], gv[1], gv[2]);
-      // Sizes from the command line against the grid caps, before anything is allocated.
-      envgen::CloudMapRequest req;
-      req.path = o->cloud;
-      req.resolution = o->resolution;
-      req.keep_inside = {s0.p, g0.p};
-      req.robot_radius = o->robot_radius;
-      req.clearance = o->clearance;
-      envgen::CloudMap cm = envgen::load_cloud_map(req, kCloudOptionNames);
-      raw_map = std::move(cm.raw);
-      for (const auto& [name, q] : {std::pair<const char*, Eigen::Vector3d>{"--start", s0.p}, {"--goal", g0.p}})
-        if (raw_map.occupied_at(q)) throw std::invalid_argument(std::string(name) + ": lies inside an obstacle of the map");
-      pmap = PlanningMap::from_raw(raw_map, o->robot_radius, o->clearance);
-      FrontEndSettings route_fe;  // the global route: the front end's defaults (no local A* box)
-      route_fe.max_piece_length = o->max_piece;
-      const FrontEndResult fe = build_problem(pmap, s0, g0, route_fe);
-      if (fe.status != FrontEndStatus::ok)
-        throw std::invalid_argument("--start/--goal: no global route on " + o->cloud + " (" + to_string(fe.status) +
-                                    (fe.message.empty() ? "" : ": " + fe.message) + ")");
-      global_problem = fe.problem;
-      nlohmann::json meta = {{"cloud", o->cloud}};
-      global_problem.meta = meta.dump();
-      std::fprintf(stderr, "replan: cloud %s, %zu points, route %d segments\n", o->cloud.c_str(), cm.points,
-                   global_problem.num_segments());
+      CloudRouteSettings cs;
+      cs.cloud.path = o->cloud;
+      cs.cloud.resolution = o->resolution;
+      cs.cloud.robot_radius = o->robot_radius;
+      cs.cloud.clearance = o->clearance;
+      cs.start = Eigen::Vector3d(sv[0], sv[1], sv[2]);
+      cs.goal = Eigen::Vector3d(gv[0], gv[1], gv[2]);
+      cs.max_piece = o->max_piece;
+      sc = cloud_scenario(cs, kCloudOptionNames, "--start", "--goal");
+      sc.route.meta = nlohmann::json({{"cloud", o->cloud}}).dump();
     } else {
-      envgen::GeneratorSettings gs;
-      gs.map.kind = envgen::map_kind_from_string(o->map);
-      gs.map.seed = o->seed;
-      gs.map.density = o->density;
-      gs.max_piece_length = o->max_piece;
-      gs.length = envgen::classify_length(o->route_length);
-      if (gs.length == envgen::LengthClass::short_) gs.min_start_goal_distance = std::min(10.0, 0.6 * o->route_length);
       std::fprintf(stderr, "replan: building %s map (seed %llu)...\n", o->map.c_str(),
                    static_cast<unsigned long long>(o->seed));
-      const envgen::ProblemGenerator gen(gs, o->seed);
-      pmap = PlanningMap{gen.inflated_map(), gen.clearance_map()};
-      raw_map = gen.map();
-      // The first route within 5 % of the requested length, else the closest one within 15 %
-      // (maze instances cost ~2 s each).
-      std::uint64_t best_index = 0;
-      const std::optional<envgen::GeneratedInstance> inst = gen.instance_near_length(o->route_length, 40, &best_index);
-      if (!inst) throw std::runtime_error("no route within 15 % of --route-length in 40 draws");
-      global_problem = inst->problem;
-      std::fprintf(stderr, "replan: route %.1f m, %d segments (instance %llu); map %.2f s\n", inst->length,
-                   inst->problem.num_segments(), static_cast<unsigned long long>(best_index), gen.map_time());
+      sc = generated_scenario({envgen::map_kind_from_string(o->map), o->density, o->seed, o->route_length, o->max_piece});
     }
-    const Route route(global_problem.knots);
+    std::fprintf(stderr, "replan: %s\n", sc.description.c_str());
+    const Problem& global_problem = sc.route;
+    const std::vector<Eigen::Vector3d>& route = global_problem.knots;
+    double route_length = 0;
+    for (size_t i = 1; i < route.size(); ++i) route_length += (route[i] - route[i - 1]).norm();
 
     namespace fs = std::filesystem;
     fs::create_directories(o->out);
@@ -253,20 +182,18 @@ Command register_replan(CLI::App& app) {
 
     // Offline: the whole route with every method (same solver settings and budget).
     nlohmann::json global;
-    global["length_m"] = route.length();
+    global["length_m"] = route_length;
     global["segments"] = global_problem.num_segments();
     {
       PlannerOptions g = popt;
       g.hard_cap_factor = PlannerOptions{}.hard_cap_factor;  // offline: the training setting
-      for (const char* m : {"none", "heuristic", "atrs"}) {
-        if (std::string(m) == "atrs" && o->policy.empty()) continue;
-        g.method = planner_method_from_string(m);
-        g.policy_path = g.method == PlannerMethod::policy ? o->policy : "";
-        Planner p(g);
-        const PlanResult r = p.plan(global_problem);
-        global[std::string(m) == "none" ? "top" : m] = plan_summary(r);
-        if (std::string(m) == "atrs" || (o->policy.empty() && std::string(m) == "heuristic"))
-          write_trajectory_json(out_path("global_trajectory.json"), r.trajectory);
+      g.policy_path = o->policy;
+      std::vector<PlannerMethod> methods{PlannerMethod::none, PlannerMethod::heuristic};
+      if (!o->policy.empty()) methods.push_back(PlannerMethod::policy);
+      for (const OfflinePlan& op : plan_route_offline(global_problem, g, methods)) {
+        const char* name = op.method == PlannerMethod::none ? "top" : op.method == PlannerMethod::policy ? "atrs" : "heuristic";
+        global[name] = plan_summary(op.result);
+        if (op.method == methods.back()) write_trajectory_json(out_path("global_trajectory.json"), op.result.trajectory);
       }
     }
 
@@ -275,11 +202,11 @@ Command register_replan(CLI::App& app) {
     ropt.planner = popt;
     ropt.horizon = o->horizon;
     ropt.end_speed = o->end_speed;
-    Replanner replanner(std::move(pmap), route.p, ropt);
+    Replanner replanner(std::move(sc.map), route, ropt);
     const double end_speed = o->end_speed >= 0 ? o->end_speed
                                                 : popt.front_end.speed_factor * popt.front_end.limits.v_max;
     State x0;
-    x0.p = route.p.front();
+    x0.p = route.front();
     nlohmann::json local = nlohmann::json::array();
     std::ostringstream csv;
     csv << "cycle,t,success,front_end,status,segments_initial,segments,splits,iterations,astar_ms,corridor_ms,"
@@ -308,11 +235,7 @@ Command register_replan(CLI::App& app) {
       local.push_back(std::move(lc));
     };
     const SimulationResult sim = simulate_replanning(replanner, x0, {o->cycles, o->period}, record);
-    const int run = sim.cycles, failed = sim.failed, splits = sim.splits;
-    const double s_cur = sim.route_s;
-    const std::vector<double>& latency = sim.latency_ms;
-    const std::vector<double>&latency_cpu = sim.cpu_ms, &lat_astar = sim.astar_ms, &lat_corr = sim.corridor_ms,
-                             &lat_solve = sim.solve_ms, &lat_inf = sim.inference_ms;
+    const ReplanStatistics st = replan_statistics(sim);
     const Trajectory& exec = sim.executed;
     write_trajectory_json(out_path("executed.json"), exec);
     write_trajectory_csv(out_path("executed.csv"), exec, o->rate);
@@ -320,22 +243,23 @@ Command register_replan(CLI::App& app) {
     write_text_file(out_path("local.json"),
                     nlohmann::json({{"format", "atrs-replan-local/1"}, {"cycles", local}}).dump() + "\n");
     nlohmann::json rj = {{"format", "atrs-replan-route/1"}, {"points", nlohmann::json::array()}};
-    for (const auto& q : route.p) rj["points"].push_back(vec(q));
-    rj["map_slice"] = write_map_slice(out_path("map.pgm"), raw_map, route, o->horizon);
+    for (const auto& q : route) rj["points"].push_back(vec(q));
+    const MapSlice slice = write_map_slice(out_path("map.pgm"), sc.raw_map, route, o->horizon);
+    rj["map_slice"] = {{"file", "map.pgm"},
+                       {"origin", {slice.origin.x(), slice.origin.y()}},
+                       {"resolution", slice.resolution},
+                       {"width", slice.width},
+                       {"height", slice.height},
+                       {"value", "fraction of occupied voxels over the map height, 0-255; first row = largest y"}};
     rj["meta"] = nlohmann::json::parse(global_problem.meta);
     write_text_file(out_path("route.json"), rj.dump() + "\n");
 
-    double travelled = 0;
-    for (int k = 1; k <= 200 * static_cast<int>(std::ceil(exec.total_duration())); ++k) {
-      const double dt = exec.total_duration() / (200 * std::ceil(exec.total_duration()));
-      travelled += (exec.position(k * dt) - exec.position((k - 1) * dt)).norm();
-    }
     nlohmann::json s;
     s["format"] = "atrs-replan/1";
     s["map"] = o->cloud.empty()
                    ? nlohmann::json{{"kind", o->map}, {"seed", o->seed},
-                                    {"density", o->map == "perlin" ? nlohmann::json(o->density) : nlohmann::json(raw_map.density())}}
-                   : nlohmann::json{{"kind", "cloud"}, {"file", o->cloud}, {"density", raw_map.density()}};
+                                    {"density", o->map == "perlin" ? nlohmann::json(o->density) : nlohmann::json(sc.raw_map.density())}}
+                   : nlohmann::json{{"kind", "cloud"}, {"file", o->cloud}, {"density", sc.raw_map.density()}};
     s["method"] = o->method;
     s["policy"] = o->policy;
     s["horizon_m"] = o->horizon;
@@ -347,30 +271,27 @@ Command register_replan(CLI::App& app) {
     s["goal_direction"] = o->goal_direction;
     s["braking_piece"] = o->braking_piece == "on";
     s["solver_config"] = o->config.empty() ? std::string("built-in: CadmmSettings::tight_durations()") : o->config;
-    s["cycles"] = run;
-    s["failed_cycles"] = failed;
-    s["splits"] = splits;
+    s["cycles"] = sim.cycles;
+    s["failed_cycles"] = sim.failed;
+    s["splits"] = sim.splits;
     s["start_state_clamped"] = sim.start_clamped;
     s["braking_piece_cycles"] = sim.braking_pieces;
     s["reached_goal"] = sim.reached_goal;
-    s["latency_ms_median"] = median(latency);
-    s["latency_ms_p99"] = percentile(latency, 99);
-    s["latency_ms_mean"] = latency.empty() ? 0.0 : std::accumulate(latency.begin(), latency.end(), 0.0) / latency.size();
-    s["latency_ms_max"] = percentile(latency, 100);
-    s["latency_cpu_ms_median"] = median(latency_cpu);
-    s["latency_cpu_ms_p99"] = percentile(latency_cpu, 99);
-    s["stage_ms_median"] = {{"astar", median(lat_astar)},
-                            {"corridor", median(lat_corr)},
-                            {"solve", median(lat_solve)},
-                            {"inference", median(lat_inf)}};
-    s["stage_ms_p99"] = {{"astar", percentile(lat_astar, 99)},
-                         {"corridor", percentile(lat_corr, 99)},
-                         {"solve", percentile(lat_solve, 99)},
-                         {"inference", percentile(lat_inf, 99)}};
-    s["route_length_m"] = route.length();
-    s["route_progress_m"] = s_cur;
+    s["latency_ms_median"] = st.latency.median;
+    s["latency_ms_p99"] = st.latency.p99;
+    s["latency_ms_mean"] = st.latency.mean;
+    s["latency_ms_max"] = st.latency.max;
+    s["latency_cpu_ms_median"] = st.cpu.median;
+    s["latency_cpu_ms_p99"] = st.cpu.p99;
+    s["stage_ms_median"] = {{"astar", st.astar.median},
+                            {"corridor", st.corridor.median},
+                            {"solve", st.solve.median},
+                            {"inference", st.inference.median}};
+    s["stage_ms_p99"] = {{"astar", st.astar.p99}, {"corridor", st.corridor.p99}, {"solve", st.solve.p99}, {"inference", st.inference.p99}};
+    s["route_length_m"] = route_length;
+    s["route_progress_m"] = sim.route_s;
     s["executed_duration_s"] = exec.total_duration();
-    s["executed_length_m"] = travelled;
+    s["executed_length_m"] = st.executed_length;
     s["global"] = global;
     s["note"] = "latency = wall time of a cycle (projection, local A*, corridors, solve incl. inference); "
                 "p99 is the nearest-rank percentile; latency_cpu_* = CPU time of the planning thread in the cycle "
@@ -378,9 +299,9 @@ Command register_replan(CLI::App& app) {
     write_text_file(out_path("summary.json"), s.dump(2) + "\n");
     std::printf("replan: %d cycles, %d failed, %d splits; latency median %.2f ms, p99 %.2f ms (A* %.2f, corridors "
                 "%.2f, solve %.2f, inference %.2f ms median)\n",
-                run, failed, splits, s["latency_ms_median"].get<double>(), s["latency_ms_p99"].get<double>(),
-                median(lat_astar), median(lat_corr), median(lat_solve), median(lat_inf));
-    std::printf("global route %.1f m, %d segments:", route.length(), global_problem.num_segments());
+                sim.cycles, sim.failed, sim.splits, st.latency.median, st.latency.p99, st.astar.median, st.corridor.median,
+                st.solve.median, st.inference.median);
+    std::printf("global route %.1f m, %d segments:", route_length, global_problem.num_segments());
     for (const auto& [k, v] : global.items())
       if (v.is_object())
         std::printf(" %s %d iterations (%s, %d splits);", k.c_str(), v["iterations"].get<int>(),

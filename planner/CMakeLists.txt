@@ -5,7 +5,8 @@
 #
 # The sources compile once, as an object library, shared by the library and the `atrs` tool
 # (which links the static libraries itself and must not load a second copy of them).
-add_library(atrs_planner_objects OBJECT src/planner.cpp src/replanner.cpp src/replan_simulation.cpp)
+add_library(atrs_planner_objects OBJECT src/planner.cpp src/replanner.cpp src/replan_simulation.cpp
+                                        src/replan_scenario.cpp)
 target_include_directories(atrs_planner_objects PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(atrs_planner_objects PUBLIC atrs_solver atrs_solver_io atrs_envgen atrs_rl_env)
 if(TARGET atrs_rl)
