@@ -18,19 +18,11 @@
 // the previous one (a failed cycle). It then executes [t_k, t_k + period]. Latency = wall time of
 // steps 1-4, split into A* (with shortening and piece splitting), corridors (with durations),
 // solve (setup, iterations, splits) and inference.
-#include <algorithm>
-#include <chrono>
-#include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <memory>
-#include <numeric>
-#include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
-
 
 #include <nlohmann/json.hpp>
 
@@ -40,47 +32,9 @@
 #include "atrs/replanner.hpp"
 #include "atrs/solver/json_io.hpp"
 #include "commands.hpp"
+#include "replan_output.hpp"
 
 namespace atrs::apps {
-
-namespace {
-
-struct ReplanOptions {
-  std::string map = "perlin";
-  double density = 0.2;
-  std::uint64_t seed = 1;
-  double route_length = 85.0;
-  double horizon = 10.0;
-  int cycles = 80;
-  double period = 0.25;
-  std::string method;
-  std::string policy;
-  std::string config;
-  int threads = 1;
-  double max_piece = 4.5;
-  double rate = 50.0;
-  double end_speed = -1;  // < 0: the front end's cruise speed
-  double hard_cap_factor = 1.0;
-  double min_duration = 0.05;
-  std::string goal_direction = "path";
-  std::string braking_piece = "on";
-  std::string out;
-  // --cloud: the user's own map (PLY) and the route's ends
-  std::string cloud, start, goal;
-  double resolution = 0, robot_radius = 0.3, clearance = 0.5;
-};
-
-nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-
-nlohmann::json plan_summary(const PlanResult& r) {
-  return {{"success", r.success},       {"status", to_string(r.status)}, {"iterations", r.iterations},
-          {"splits", r.num_splits},     {"segments", r.trajectory.num_segments()},
-          {"solve_ms", r.solve_ms},     {"inference_ms", r.inference_ms}, {"total_ms", r.total_ms},
-          {"energy", r.trajectory.num_segments() ? r.trajectory.energy() : 0.0},
-          {"duration", r.trajectory.total_duration()}};
-}
-
-}  // namespace
 
 Command register_replan(CLI::App& app) {
   auto o = std::make_shared<ReplanOptions>();
@@ -207,95 +161,18 @@ Command register_replan(CLI::App& app) {
                                                 : popt.front_end.speed_factor * popt.front_end.limits.v_max;
     State x0;
     x0.p = route.front();
-    nlohmann::json local = nlohmann::json::array();
-    std::ostringstream csv;
-    csv << "cycle,t,success,front_end,status,segments_initial,segments,splits,iterations,astar_ms,corridor_ms,"
-           "solve_ms,inference_ms,total_ms,cpu_ms,route_s,px,py,pz,speed,braking_piece\n";
-    auto record = [&](const SimulatedCycle& sc) {
-      const ReplanResult& rr = *sc.result;
-      const PlanResult& r = rr.plan;
-      const State& x = sc.start;
-      char row[512];
-      std::snprintf(row, sizeof row, "%d,%.4f,%d,%s,%s,%d,%d,%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d\n",
-                    sc.cycle, sc.t, rr.success ? 1 : 0, to_string(rr.front_end), to_string(r.status), rr.segments_initial,
-                    r.trajectory.num_segments(), r.num_splits, r.iterations, rr.astar_ms, rr.corridor_ms, rr.solve_ms,
-                    rr.inference_ms, rr.total_ms, sc.cpu_ms, rr.route_s, x.p.x(), x.p.y(), x.p.z(), x.v.norm(),
-                    rr.start_braking ? 1 : 0);
-      csv << row;
-      nlohmann::json lc = {{"cycle", sc.cycle}, {"t", sc.t}, {"success", rr.success}, {"front_end", to_string(rr.front_end)},
-                           {"start", vec(x.p)}, {"local_goal", vec(rr.local_goal.p)}, {"splits", r.num_splits}};
-      if (!rr.message.empty()) lc["message"] = rr.message;
-      if (rr.start_snapped) lc["start_snapped"] = true;
-      if (rr.start_braking) lc["braking_piece"] = true;
-      if (rr.front_end == FrontEndStatus::ok && !rr.success) lc["problem"] = nlohmann::json::parse(problem_to_json(rr.problem));
-      if (r.trajectory.num_segments() > 0) {
-        lc["trajectory"] = nlohmann::json::parse(trajectory_to_json(r.trajectory));
-        lc["piece_split"] = r.piece_split;
-      }
-      local.push_back(std::move(lc));
-    };
-    const SimulationResult sim = simulate_replanning(replanner, x0, {o->cycles, o->period}, record);
+    CycleLog log;
+    const SimulationResult sim = simulate_replanning(replanner, x0, {o->cycles, o->period},
+                                                     [&log](const SimulatedCycle& c) { log.record(c); });
     const ReplanStatistics st = replan_statistics(sim);
     const Trajectory& exec = sim.executed;
     write_trajectory_json(out_path("executed.json"), exec);
     write_trajectory_csv(out_path("executed.csv"), exec, o->rate);
-    write_text_file(out_path("cycles.csv"), csv.str());
-    write_text_file(out_path("local.json"),
-                    nlohmann::json({{"format", "atrs-replan-local/1"}, {"cycles", local}}).dump() + "\n");
-    nlohmann::json rj = {{"format", "atrs-replan-route/1"}, {"points", nlohmann::json::array()}};
-    for (const auto& q : route) rj["points"].push_back(vec(q));
+    write_text_file(out_path("cycles.csv"), log.csv());
+    write_text_file(out_path("local.json"), log.local().dump() + "\n");
     const MapSlice slice = write_map_slice(out_path("map.pgm"), sc.raw_map, route, o->horizon);
-    rj["map_slice"] = {{"file", "map.pgm"},
-                       {"origin", {slice.origin.x(), slice.origin.y()}},
-                       {"resolution", slice.resolution},
-                       {"width", slice.width},
-                       {"height", slice.height},
-                       {"value", "fraction of occupied voxels over the map height, 0-255; first row = largest y"}};
-    rj["meta"] = nlohmann::json::parse(global_problem.meta);
-    write_text_file(out_path("route.json"), rj.dump() + "\n");
-
-    nlohmann::json s;
-    s["format"] = "atrs-replan/1";
-    s["map"] = o->cloud.empty()
-                   ? nlohmann::json{{"kind", o->map}, {"seed", o->seed},
-                                    {"density", o->map == "perlin" ? nlohmann::json(o->density) : nlohmann::json(sc.raw_map.density())}}
-                   : nlohmann::json{{"kind", "cloud"}, {"file", o->cloud}, {"density", sc.raw_map.density()}};
-    s["method"] = o->method;
-    s["policy"] = o->policy;
-    s["horizon_m"] = o->horizon;
-    s["period_s"] = o->period;
-    s["end_speed_mps"] = end_speed;
-    s["solver_threads"] = o->threads;
-    s["hard_cap_factor"] = o->hard_cap_factor;
-    s["min_duration_s"] = o->min_duration;
-    s["goal_direction"] = o->goal_direction;
-    s["braking_piece"] = o->braking_piece == "on";
-    s["solver_config"] = o->config.empty() ? std::string("built-in: CadmmSettings::tight_durations()") : o->config;
-    s["cycles"] = sim.cycles;
-    s["failed_cycles"] = sim.failed;
-    s["splits"] = sim.splits;
-    s["start_state_clamped"] = sim.start_clamped;
-    s["braking_piece_cycles"] = sim.braking_pieces;
-    s["reached_goal"] = sim.reached_goal;
-    s["latency_ms_median"] = st.latency.median;
-    s["latency_ms_p99"] = st.latency.p99;
-    s["latency_ms_mean"] = st.latency.mean;
-    s["latency_ms_max"] = st.latency.max;
-    s["latency_cpu_ms_median"] = st.cpu.median;
-    s["latency_cpu_ms_p99"] = st.cpu.p99;
-    s["stage_ms_median"] = {{"astar", st.astar.median},
-                            {"corridor", st.corridor.median},
-                            {"solve", st.solve.median},
-                            {"inference", st.inference.median}};
-    s["stage_ms_p99"] = {{"astar", st.astar.p99}, {"corridor", st.corridor.p99}, {"solve", st.solve.p99}, {"inference", st.inference.p99}};
-    s["route_length_m"] = route_length;
-    s["route_progress_m"] = sim.route_s;
-    s["executed_duration_s"] = exec.total_duration();
-    s["executed_length_m"] = st.executed_length;
-    s["global"] = global;
-    s["note"] = "latency = wall time of a cycle (projection, local A*, corridors, solve incl. inference); "
-                "p99 is the nearest-rank percentile; latency_cpu_* = CPU time of the planning thread in the cycle "
-                "(what the cycle costs without preemption by other processes)";
+    write_text_file(out_path("route.json"), route_json(sc, slice).dump() + "\n");
+    const nlohmann::json s = replan_summary(*o, sc, end_speed, sim, st, global);
     write_text_file(out_path("summary.json"), s.dump(2) + "\n");
     std::printf("replan: %d cycles, %d failed, %d splits; latency median %.2f ms, p99 %.2f ms (A* %.2f, corridors "
                 "%.2f, solve %.2f, inference %.2f ms median)\n",
