@@ -97,7 +97,7 @@ CadmmSolver::CadmmSolver(CadmmSettings settings) : impl_(std::make_unique<Impl>(
 }
 CadmmSolver::CadmmSolver(const CadmmSolver& other) : impl_(std::make_unique<Impl>(*other.impl_)) {
   Impl& I = *impl_;
-  I.dual_cache = Impl::copy_dual_cache(other.impl_->dual_cache);
+  I.refinement.cache = Impl::copy_dual_cache(other.impl_->refinement.cache);
   for (std::size_t i = 0; i < I.corridors.size(); ++i) I.corridors[i].original = &I.problem.segments[i].corridor;
 }
 CadmmSolver& CadmmSolver::operator=(const CadmmSolver& other) {

@@ -51,20 +51,20 @@ void CadmmSolver::Impl::anderson_unpack(int i, const Eigen::VectorXd& x) {
 
 void CadmmSolver::Impl::anderson_before() {
   const int n = N();
-  if (static_cast<int>(aa.size()) != n) {
+  if (static_cast<int>(aa.segments.size()) != n) {
     anderson_reset();
-    aa.resize(n);
+    aa.segments.resize(n);
   }
-  aa_mixed = aa_pending;
+  aa.mixed = aa.pending;
   for_each_segment([this](int i) {
-    AndersonSegment& a = aa[i];
+    AndersonSegment& a = aa.segments[i];
     anderson_pack(i, a.base);
-    if (!aa_pending) return;
+    if (!aa.pending) return;
     a.plain = a.base;  // F of the last base point, kept for the safeguard
-    for (int j = 0; j < aa_count; ++j) a.base.noalias() -= aa_gamma(j) * (a.dx[j] + a.dg[j]);
+    for (int j = 0; j < aa.count; ++j) a.base.noalias() -= aa.gamma(j) * (a.dx[j] + a.dg[j]);
     anderson_unpack(i, a.base);
   });
-  aa_pending = false;
+  aa.pending = false;
 }
 
 void CadmmSolver::Impl::anderson_after() {
@@ -72,7 +72,7 @@ void CadmmSolver::Impl::anderson_after() {
   const int M = st.anderson_memory;
   std::vector<double> part(n);
   for_each_segment([&](int i) {
-    AndersonSegment& a = aa[i];
+    AndersonSegment& a = aa.segments[i];
     anderson_pack(i, a.g);
     a.g -= a.base;
     part[i] = a.g.squaredNorm();
@@ -83,38 +83,38 @@ void CadmmSolver::Impl::anderson_after() {
     anderson_reset();
     return;
   }
-  if (aa_mixed && norm > st.anderson_safeguard * st.anderson_safeguard * aa_prev_norm) {
+  if (aa.mixed && norm > st.anderson_safeguard * st.anderson_safeguard * aa.prev_norm) {
     // Rejected: back to the plain step from the last base point, memory cleared.
-    for_each_segment([this](int i) { anderson_unpack(i, aa[i].plain); });
+    for_each_segment([this](int i) { anderson_unpack(i, aa.segments[i].plain); });
     ++info.anderson_rejected;
-    aa_count = aa_head = 0;
-    aa_have_prev = aa_pending = false;
+    aa.count = aa.head = 0;
+    aa.have_prev = aa.pending = false;
     return;
   }
-  if (aa_have_prev) {
+  if (aa.have_prev) {
     for_each_segment([&](int i) {
-      AndersonSegment& a = aa[i];
+      AndersonSegment& a = aa.segments[i];
       if (static_cast<int>(a.dx.size()) != M) a.dx.resize(M), a.dg.resize(M);
-      a.dx[aa_head] = a.base - a.x_prev;
-      a.dg[aa_head] = a.g - a.g_prev;
+      a.dx[aa.head] = a.base - a.x_prev;
+      a.dg[aa.head] = a.g - a.g_prev;
     });
-    aa_head = (aa_head + 1) % M;
-    aa_count = std::min(aa_count + 1, M);
+    aa.head = (aa.head + 1) % M;
+    aa.count = std::min(aa.count + 1, M);
   }
   for_each_segment([this](int i) {
-    AndersonSegment& a = aa[i];
+    AndersonSegment& a = aa.segments[i];
     a.x_prev = a.base;
     a.g_prev = a.g;
   });
-  aa_have_prev = true;
-  aa_prev_norm = norm;
-  if (aa_count == 0) return;
+  aa.have_prev = true;
+  aa.prev_norm = norm;
+  if (aa.count == 0) return;
   // gamma from the normal equations (dG' dG + eta I) gamma = dG' g, summed in segment order.
-  const int m = aa_count;
+  const int m = aa.count;
   std::vector<Eigen::MatrixXd> Gp(n);
   std::vector<Eigen::VectorXd> bp(n);
   for_each_segment([&](int i) {
-    const AndersonSegment& a = aa[i];
+    const AndersonSegment& a = aa.segments[i];
     Gp[i].resize(m, m);
     bp[i].resize(m);
     for (int p = 0; p < m; ++p) {
@@ -126,9 +126,9 @@ void CadmmSolver::Impl::anderson_after() {
   Eigen::VectorXd b = Eigen::VectorXd::Zero(m);
   for (int i = 0; i < n; ++i) G += Gp[i], b += bp[i];
   G.diagonal().array() += st.anderson_regularization * std::max(G.trace(), 1e-300);
-  aa_gamma = G.ldlt().solve(b);
-  if (!aa_gamma.allFinite()) return;
-  aa_pending = true;
+  aa.gamma = G.ldlt().solve(b);
+  if (!aa.gamma.allFinite()) return;
+  aa.pending = true;
 }
 
 }  // namespace atrs

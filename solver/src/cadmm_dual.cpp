@@ -79,8 +79,8 @@ std::shared_ptr<DualCache> CadmmSolver::Impl::copy_dual_cache(const std::shared_
 }
 
 void CadmmSolver::Impl::split_dual_cache(int segment) {
-  if (!dual_cache) return;
-  DualCache& dc = *dual_cache;
+  if (!refinement.cache) return;
+  DualCache& dc = *refinement.cache;
   const int K = st.samples_per_segment;
   DualCache out;
   std::vector<int> group_map(dc.qp.groups.size(), -1);
@@ -132,9 +132,9 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
   if (n < 2) return false;
   const int K = st.samples_per_segment;
   const double v_posed = Tc * problem.limits.v_max, a_posed = Tc * Tc * problem.limits.a_max;
-  if (!dual_cache) dual_cache = std::make_shared<DualCache>();
-  if (dual_cache->chain_stale) {
-    DualCache& dc = *dual_cache;
+  if (!refinement.cache) refinement.cache = std::make_shared<DualCache>();
+  if (refinement.cache->chain_stale) {
+    DualCache& dc = *refinement.cache;
     dc.chain_stale = false;
     // z0: the unconstrained chain optimum (its end entries are the fixed knots; the rows see only
     // interior knots, as their fixed-knot parts are on their bound's side).
@@ -149,7 +149,7 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
       dc.qp.x0[j] = vec(dc.z0[j]);
     }
   }
-  DualCache& dc = *dual_cache;
+  DualCache& dc = *refinement.cache;
   const auto key = [K](int i, int k, RowKind kind, int index) { return row_key(K, i, k, kind, index); };
   // The (segment, sample, kind) group of a new row or cone: its basis weights on the two knots
   // (a_r on knot i and knot i+1 is wl d', wr d'; rows p, v, a; columns axes), and wl, wr with the
@@ -273,7 +273,7 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
   for (int round = 0; round < st.stop.refine_rounds; ++round) {
     const std::size_t size = set_size();
     if (static_cast<int>(size) > st.stop.refine_max_rows) {
-      dual_cache.reset();
+      refinement.cache.reset();
       return false;
     }
     const bool last = round + 1 == st.stop.refine_rounds;
@@ -287,8 +287,8 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
       converged = solve_round(tol, optimum, true);
       if (set_size() != size) continue;
     }
-    refine_closed = true;
-    refine_exact = converged;
+    refinement.closed = true;
+    refinement.exact = converged;
     break;
   }
   info.refine_rows = static_cast<int>(set_size());

@@ -386,15 +386,17 @@ struct CadmmSolver::Impl {
     Eigen::VectorXd base, plain, g, x_prev, g_prev;
     std::vector<Eigen::VectorXd> dx, dg;
   };
-  std::vector<AndersonSegment> aa;
-  int aa_count = 0, aa_head = 0;
-  bool aa_pending = false, aa_mixed = false, aa_have_prev = false;
-  double aa_prev_norm = 0;
-  Eigen::VectorXd aa_gamma;
+  struct AndersonState {
+    std::vector<AndersonSegment> segments;
+    int count = 0, head = 0;
+    bool pending = false, mixed = false, have_prev = false;
+    double prev_norm = 0;
+    Eigen::VectorXd gamma;
+  } aa;
   void anderson_reset() {
-    aa.clear();
-    aa_count = aa_head = 0;
-    aa_pending = aa_mixed = aa_have_prev = false;
+    aa.segments.clear();
+    aa.count = aa.head = 0;
+    aa.pending = aa.mixed = aa.have_prev = false;
   }
   template <typename F>
   void anderson_visit(int i, F&& f);
@@ -423,33 +425,48 @@ struct CadmmSolver::Impl {
   /// minimizer's knots as a candidate trajectory. False when skipped.
   bool refine_multipliers(const Candidate& rebuilt, Candidate& primal, Multipliers& lam);
   std::vector<Mat33> returned_knots;  // set when a solve ends "solved" on the refinement's candidate
-  std::shared_ptr<DualCache> dual_cache;  // the refinement's rows and multipliers (cadmm_dual.cpp)
-  /// Deep copy of dual_cache (a solver copy must not share its refinement state).
+  /// Deep copy of refinement.cache (a solver copy must not share its refinement state).
   static std::shared_ptr<DualCache> copy_dual_cache(const std::shared_ptr<DualCache>& c);
-  /// After segment `segment` was split in two: drops its rows from dual_cache and renumbers the
+  /// After segment `segment` was split in two: drops its rows from refinement.cache and renumbers the
   /// later segments' rows (the other segments' rows and multipliers stay valid, so the next
   /// refinement starts from them instead of from nothing).
   void split_dual_cache(int segment);
   /// Trajectory through the given knots, world coordinates.
   Trajectory trajectory_through(const std::vector<Mat33>& knots) const;
 
-  /// The stopping test; sets info.status to solved or diverged when it applies.
+  /// The stopping test; sets info.status to solved or diverged when it applies. Its steps:
   void check_convergence();
+  /// Keeps the best finite Lagrangian bound since the structure last changed.
+  void raise_bound(double bound);
+  /// The candidate's energy is not yet within stop.gap_rel (+ gap_abs) of the best bound.
+  bool gap_open(const Candidate& c) const;
+  /// A refinement is scheduled now and could enable a stop.
+  bool refinement_due(const Candidate& rebuilt) const;
+  /// Refines the bound; with polishing, replaces `best` by the QP's candidate where it is
+  /// feasible and lower (returns true then). Schedules the next refinement.
+  bool refine(Candidate& best);
+  void schedule_refinement();
+  /// Sets the certificate in info; true when `best` is feasible at the samples and within the gap.
+  bool gap_certified(const Candidate& best);
   void adapt_rho();
   /// Rebuilt trajectory in world coordinates (the quintics through the consensus knots).
   Trajectory rebuilt_trajectory() const;
   std::vector<const Polytope*> corridor_pointers() const;
   double dual_balance = 0;  // worst per-segment ||d_i|| / s_d of the last residual scan
-  double best_bound = -INFINITY;  // best Lagrangian bound since setup or the last split (internal units)
-  int refine_at = 0;              // iteration of the next dual refinement (at a check)
-  int refine_wait = 0;            // its current interval: stop.refine_interval, x refine_backoff when the cuts close inexactly
-  bool refine_closed = false;     // set by refine_multipliers: its QP solution violated no row
-  bool refine_exact = false;      // ... and its interior point met the tolerance: the bound is final
+  /// The certificate's refinement state, kept from check to check; reset on setup and split.
+  struct RefinementState {
+    std::shared_ptr<DualCache> cache;  // the working rows and multipliers (cadmm_dual.cpp)
+    double best_bound = -INFINITY;     // best Lagrangian bound since setup or the last split (internal units)
+    int next_at = 0;                   // iteration of the next refinement (at a check)
+    int interval = 0;                  // its current interval: stop.refine_interval, x refine_backoff after inexact closes
+    bool closed = false;               // set by refine_multipliers: its QP solution violated no row
+    bool exact = false;                // ... and its interior point met the tolerance: the bound is final
+  } refinement;
   void reset_refinement(bool keep_cache = false) {
-    best_bound = -INFINITY;
-    if (!keep_cache) dual_cache.reset();
-    refine_wait = st.stop.refine_interval;
-    refine_at = info.iterations + refine_wait;
+    refinement.best_bound = -INFINITY;
+    if (!keep_cache) refinement.cache.reset();
+    refinement.interval = st.stop.refine_interval;
+    refinement.next_at = info.iterations + refinement.interval;
   }
 };
 

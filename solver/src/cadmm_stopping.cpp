@@ -115,6 +115,9 @@ std::vector<Mat33> CadmmSolver::Impl::chain_minimizer(std::vector<Mat33> r, cons
   return r;
 }
 
+// The stopping test, in its steps: divergence, the rebuilt candidate, the ADMM's bound, the
+// refinement where a stop is possible (with its schedule and, polishing, its candidate), the
+// certified gap, and the dense check.
 void CadmmSolver::Impl::check_convergence() {
   if (!scan_residuals()) {
     info.status = SolverStatus::diverged;
@@ -124,58 +127,9 @@ void CadmmSolver::Impl::check_convergence() {
   Candidate best;
   best.knots = consensus_knots();
   evaluate_candidate(best);
-  // Every dual-feasible lambda gives a valid bound on the same problem: keep the best one seen
-  // since the structure last changed (setup or split).
-  const double now = lagrangian_bound(admm_multipliers());
-  if (std::isfinite(now)) best_bound = std::max(best_bound, now);
-  bool refined = false;
-  // Refine only where a stop is possible: the rebuilt trajectory nearly feasible and the bound
-  // not yet close enough.
-  const auto open_gap = [&] {
-    const double L = best_bound / std::pow(Tc, 5), E = best.energy / std::pow(Tc, 5);
-    return !(E - L <= st.stop.gap_rel * std::max(L, 0.0) + st.stop.gap_abs);
-  };
-  // With polishing, also while the rebuilt trajectory is infeasible: the QP's solution may be
-  // feasible long before the ADMM's iterate is, and its cutting planes add the violated rows.
-  const bool worth = st.stop.polish ? (best.violation > 1.0 || open_gap())
-                                    : (best.violation <= st.stop.refine_violation && open_gap());
-  if (st.stop.refine_interval > 0 && info.iterations >= refine_at && best.valid && worth) {
-    const Clock::time_point t_refine = Clock::now();
-    Candidate cand;
-    Multipliers lam;
-    refine_closed = refine_exact = false;
-    if (refine_multipliers(best, cand, lam)) {
-      const double lr = lagrangian_bound(lam);
-      if (std::isfinite(lr)) best_bound = std::max(best_bound, lr);
-      if (st.stop.polish) {
-        evaluate_candidate(cand);
-        if (cand.valid && cand.violation <= 1.0 && (best.violation > 1.0 || cand.energy < best.energy)) {
-          best = std::move(cand);
-          refined = true;
-        }
-      }
-    }
-    // A closed working set whose QP met the tolerance gives the sampled problem's optimum: no
-    // later refinement can raise the bound (nor, with polishing, change the QP's solution) until
-    // the structure changes, so none runs before the next setup or split. Closed but short of
-    // the tolerance (the interior point's iteration cap): refine less often.
-    if (refine_closed && refine_exact) {
-      refine_at = std::numeric_limits<int>::max();
-    } else {
-      if (refine_closed)
-        refine_wait = static_cast<int>(std::min(1e6, std::ceil(refine_wait * st.stop.refine_backoff)));
-      refine_at = info.iterations + refine_wait;
-    }
-    info.refine_time += seconds_since(t_refine);
-  }
-  const double bound = best_bound;
-  const double scale = std::pow(Tc, 5);  // the ADMM's energy is the physical one times T_c^5
-  info.energy = best.energy / scale;
-  info.lower_bound = bound / scale;
-  info.relative_gap = (info.energy - info.lower_bound) / std::max(info.lower_bound, st.stop.gap_abs);
-  info.sample_violation = best.violation;
-  const double slack = st.stop.gap_rel * std::max(info.lower_bound, 0.0) + st.stop.gap_abs;
-  if (!(best.valid && best.violation <= 1.0 && info.energy - info.lower_bound <= slack)) return;
+  raise_bound(lagrangian_bound(admm_multipliers()));
+  const bool refined = refinement_due(best) && refine(best);
+  if (!gap_certified(best)) return;
   // The dense check (the success test itself) runs only when the cheap tests pass.
   ++info.dense_checks;
   const FeasibilityReport rep = check_feasibility(trajectory_through(best.knots), corridor_pointers(), problem.limits,
@@ -184,6 +138,73 @@ void CadmmSolver::Impl::check_convergence() {
   info.status = SolverStatus::solved;
   info.refined = refined;
   if (refined) returned_knots = std::move(best.knots);
+}
+
+void CadmmSolver::Impl::raise_bound(double bound) {
+  // Every dual-feasible lambda gives a valid bound on the same problem: keep the best one seen
+  // since the structure last changed (setup or split).
+  if (std::isfinite(bound)) refinement.best_bound = std::max(refinement.best_bound, bound);
+}
+
+bool CadmmSolver::Impl::gap_open(const Candidate& c) const {
+  const double scale = std::pow(Tc, 5);  // the ADMM's energy is the physical one times T_c^5
+  const double L = refinement.best_bound / scale, E = c.energy / scale;
+  return !(E - L <= st.stop.gap_rel * std::max(L, 0.0) + st.stop.gap_abs);
+}
+
+bool CadmmSolver::Impl::refinement_due(const Candidate& rebuilt) const {
+  // Only where a stop is possible: the rebuilt trajectory nearly feasible and the bound not yet
+  // close enough; with polishing also while the rebuilt trajectory is infeasible (the QP's
+  // solution may be feasible long before the ADMM's iterate is, and its cutting planes add the
+  // violated rows).
+  const bool worth = st.stop.polish ? (rebuilt.violation > 1.0 || gap_open(rebuilt))
+                                    : (rebuilt.violation <= st.stop.refine_violation && gap_open(rebuilt));
+  return st.stop.refine_interval > 0 && info.iterations >= refinement.next_at && rebuilt.valid && worth;
+}
+
+bool CadmmSolver::Impl::refine(Candidate& best) {
+  const Clock::time_point t0 = Clock::now();
+  Candidate cand;
+  Multipliers lam;
+  refinement.closed = refinement.exact = false;
+  bool polished = false;
+  if (refine_multipliers(best, cand, lam)) {
+    raise_bound(lagrangian_bound(lam));
+    if (st.stop.polish) {
+      evaluate_candidate(cand);
+      if (cand.valid && cand.violation <= 1.0 && (best.violation > 1.0 || cand.energy < best.energy)) {
+        best = std::move(cand);
+        polished = true;
+      }
+    }
+  }
+  schedule_refinement();
+  info.refine_time += seconds_since(t0);
+  return polished;
+}
+
+void CadmmSolver::Impl::schedule_refinement() {
+  // A closed working set whose QP met the tolerance gives the sampled problem's optimum: no
+  // later refinement can raise the bound (nor, with polishing, change the QP's solution) until
+  // the structure changes, so none runs before the next setup or split. Closed but short of the
+  // tolerance (the interior point's iteration cap): refine less often.
+  if (refinement.closed && refinement.exact) {
+    refinement.next_at = std::numeric_limits<int>::max();
+    return;
+  }
+  if (refinement.closed)
+    refinement.interval = static_cast<int>(std::min(1e6, std::ceil(refinement.interval * st.stop.refine_backoff)));
+  refinement.next_at = info.iterations + refinement.interval;
+}
+
+bool CadmmSolver::Impl::gap_certified(const Candidate& best) {
+  const double scale = std::pow(Tc, 5);
+  info.energy = best.energy / scale;
+  info.lower_bound = refinement.best_bound / scale;
+  info.relative_gap = (info.energy - info.lower_bound) / std::max(info.lower_bound, st.stop.gap_abs);
+  info.sample_violation = best.violation;
+  const double slack = st.stop.gap_rel * std::max(info.lower_bound, 0.0) + st.stop.gap_abs;
+  return best.valid && best.violation <= 1.0 && info.energy - info.lower_bound <= slack;
 }
 
 void CadmmSolver::Impl::adapt_rho() {
