@@ -1,6 +1,6 @@
 # atrs_rl_env: the re-splitting MDP and the torch-free policies (none, heuristic). The networks,
 # TD3 and TorchScript export (atrs_rl, the only LibTorch user) build on it.
-add_library(atrs_rl_env src/env.cpp src/policy.cpp src/train_settings.cpp)
+add_library(atrs_rl_env src/env.cpp src/policy.cpp src/train_settings.cpp src/credit.cpp)
 add_library(atrs::rl_env ALIAS atrs_rl_env)
 target_include_directories(atrs_rl_env PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

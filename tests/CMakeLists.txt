@@ -13,7 +13,8 @@ add_executable(atrs_tests
   test_bad_input.cpp
   test_robustness.cpp
   test_stopping.cpp
-  test_knot_qp.cpp)
+  test_knot_qp.cpp
+  test_credit.cpp)
 target_link_libraries(atrs_tests PRIVATE atrs_solver atrs_solver_io atrs_envgen atrs_rl_env atrs_testsupport Catch2::Catch2 nlohmann_json::nlohmann_json)
 # test_knot_qp.cpp tests the solver-internal knot QP (solver/src/knot_qp.hpp).
 target_include_directories(atrs_tests PRIVATE ${PROJECT_SOURCE_DIR}/solver/src)

@@ -25,6 +25,7 @@
 #include <nlohmann/json.hpp>
 
 #include "atrs/dist/comm.hpp"
+#include "atrs/rl/credit.hpp"
 #include "atrs/rl/policy.hpp"
 #include "atrs/rl/td3.hpp"
 #include "atrs/rl/torchscript_policy.hpp"
@@ -385,7 +386,7 @@ struct Slot {
   Transition pending_t;
   double pending_r_act = 0;
   std::string pending_row;  ///< splits.csv row of the pending split, without its reward columns
-  double c0 = 1, c_prev = 1;  ///< C_0 and C_{k-1}
+  SplitCredit credit;         ///< C_0 and C_{k-1}
   bool explored = false;      ///< the episode's one in-episode forced split has been made (explore_forks = 0)
   int forks_left = 0;         ///< counterfactual exploration forks still allowed this episode
   std::optional<std::pair<int, Action>> fork;  ///< this step's exploratory split, made on a copy
@@ -394,13 +395,101 @@ struct Slot {
   std::optional<Outcome> continuation;  ///< C_k of the pending split, computed before the next split
 };
 
-}  // namespace
+enum class Role { Solo, Learner, Actor };
 
-TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>& problems, const TrainOptions& opt) {
-  const auto t_start = Clock::now();
-  TrainSettings st = settings_in;
-  st.env.solver.num_threads = 1;  // parallelism is across environments (see the header)
-  st.validate();
+/// One call of train(): its settings, agent, buffer, log and schedules, and its steps. Distributed
+/// (header): rank 0 learns and writes every file, the other ranks only step environments.
+class TrainingRun {
+ public:
+  TrainingRun(const TrainSettings& settings, const std::vector<Problem>& problems, const TrainOptions& opt);
+  Role role() const { return role_; }
+  void solo_loop();
+  void learner_loop();
+  void actor_loop();
+  TrainSummary finish();
+
+ private:
+  // Set-up. The solver runs on one thread: parallelism is across environments (see the header).
+  static TrainSettings validated(TrainSettings s) {
+    s.env.solver.num_threads = 1;
+    s.validate();
+    return s;
+  }
+  void clear_temporaries() const;
+  void resume_from_checkpoint();
+  void compute_baseline();
+  // Schedules.
+  double noise_std(int ep) const;
+  double explore_prob(int ep) const;
+  int round_end_after(int ep) const;
+  // The training log, splits.csv and the checkpoint.
+  void save_all();
+  void write_log() const;
+  void flush_log_row();
+  void record_episode(const EpisodeStat& e);
+  void checkpoint_if_due();
+  // Transitions and episodes; the learner's updates.
+  void push(const Transition& t);
+  void finish_episode(Slot& s);
+  void clone_teacher_once();
+  void td3_updates(std::int64_t n);
+  // The rollout of todo_ and its parts.
+  void rollout();
+  bool refill(int e, std::size_t& next_todo);
+  void choose_actions(const std::vector<int>& active, double sigma);
+  void step_environments(const std::vector<int>& active, double zeta);
+  void fork_split(Slot& s, double zeta);
+  void credit_step(int e);
+
+  TrainSettings st_;
+  const std::vector<Problem>& problems_;
+  const TrainOptions& opt_;
+  const Clock::time_point t_start_ = Clock::now();
+  dist::Comm& comm_ = dist::Comm::world();
+  Role role_ = Role::Solo;
+  std::string ckpt_path_, log_path_, split_log_path_;
+  int env_threads_ = 1;
+  std::unique_ptr<Td3Agent> agent_;
+  ReplayBuffer buffer_;
+  Checkpointed c_;
+  SplitMix64 action_rng_{0}, sample_rng_{0};
+  TrainSummary sum_;
+  std::vector<Outcome> base_;
+  std::vector<int> k_base_;
+  int n_inst_ = 0;
+  std::size_t learn_start_ = 0;
+  LogBatch batch_;
+  RulePolicy teacher_;
+  int episodes_ = 0, episodes_at_start_ = 0;
+  double next_log_ = 0, next_ckpt_ = 0, wall_before_ = 0;
+  std::int64_t owed_steps_ = 0;
+  int horizon_ = 1;              // episodes of the exploration schedules
+  std::string split_log_;        // splits.csv rows of the run so far (a resume continues them)
+  std::vector<Slot> slots_;
+  Worker learner_;
+  // An actor rank's round: what goes to the learner.
+  std::vector<Transition> outbox_transitions_;
+  std::vector<EpisodeStat> outbox_episodes_;
+  std::int64_t round_steps_ = 0;  // environment decision steps (an actor rank's round)
+  // The round being rolled out, and per slot the step's observations, actions and exploration.
+  std::vector<int> todo_;
+  std::optional<bool> fixed_random_phase_;
+  bool random_phase_ = false;
+  std::vector<std::vector<Observation>> obs_before_;
+  std::vector<std::vector<Action>> actions_;
+  std::vector<char> exploring_;
+};
+
+constexpr const char* kSplitHeader =
+    "episode,instance,segment,segments,iteration,spatial_ratio,time_offset,inflation,explored,saving,r_act,cost,"
+    "success\n";
+
+TrainingRun::TrainingRun(const TrainSettings& settings, const std::vector<Problem>& problems, const TrainOptions& opt)
+    : st_(validated(settings)),
+      problems_(problems),
+      opt_(opt),
+          buffer_(static_cast<std::size_t>(st_.td3.buffer_size)),
+      teacher_(st_.demo.rule) {
   if (problems.empty()) throw std::invalid_argument("train: the problem set is empty");
   if (opt.out_dir.empty()) throw std::invalid_argument("--out: an output directory is required");
   for (std::size_t i = 0; i < problems.size(); ++i) {
@@ -410,31 +499,17 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
       throw std::invalid_argument("problem " + std::to_string(i) + ": " + e.what());
     }
   }
-  // Distributed (header): rank 0 learns and writes every file, the other ranks only step
-  // environments, so only rank 0 needs the output directory.
-  dist::Comm& comm = dist::Comm::world();
-  enum class Role { Solo, Learner, Actor };
-  const Role role = !comm.distributed() ? Role::Solo : comm.rank() == 0 ? Role::Learner : Role::Actor;
-  if (role != Role::Actor) check_writable_directory(opt.out_dir, "--out");
-  // Temporaries of a run that was killed mid-write (write_file_atomically names them FILE.tmp.*);
-  // the files themselves are whole, old or new.
-  if (role != Role::Actor) {
-    for (const auto& entry : fs::directory_iterator(opt.out_dir)) {
-      const std::string name = entry.path().filename().string();
-      for (const char* f : {"checkpoint.pt.tmp.", "log.csv.tmp.", "k_base.csv.tmp.", "splits.csv.tmp."})
-        if (name.rfind(f, 0) == 0) {
-          std::error_code ec;
-          fs::remove(entry.path(), ec);
-        }
-    }
+  role_ = !comm_.distributed() ? Role::Solo : comm_.rank() == 0 ? Role::Learner : Role::Actor;
+  if (role_ != Role::Actor) {  // only rank 0 needs the output directory
+    check_writable_directory(opt.out_dir, "--out");
+    clear_temporaries();
   }
-
-  const std::string ckpt_path = (fs::path(opt.out_dir) / "checkpoint.pt").string();
-  const std::string log_path = (fs::path(opt.out_dir) / "log.csv").string();
-
+  ckpt_path_ = (fs::path(opt.out_dir) / "checkpoint.pt").string();
+  log_path_ = (fs::path(opt.out_dir) / "log.csv").string();
+  split_log_path_ = (fs::path(opt.out_dir) / "splits.csv").string();
   const int threads = opt.threads > 0 ? opt.threads
-                      : comm.distributed() ? comm.default_threads()  // the node's cores shared among its ranks
-                                           : std::max(1, omp_get_num_procs());
+                      : comm_.distributed() ? comm_.default_threads()  // the node's cores shared among its ranks
+                                            : std::max(1, omp_get_num_procs());
   omp_set_num_threads(threads);
   // One LibTorch and one OpenBLAS thread for the networks: with two LibTorch threads a batch-512
   // TD3 update is 3-4x slower on the 2-core machine (atrs_bench_td3, docs/BENCHMARKS.md). Every
@@ -443,536 +518,575 @@ TrainSummary train(const TrainSettings& settings_in, const std::vector<Problem>&
   // (measured on 2 cores: 320 episodes took 34.5 s with one environment thread, 21.6 s with two;
   // the results do not depend on the thread count, the logs are identical).
   set_network_threads(1);
-  const int env_threads = threads;
+  env_threads_ = threads;
+  agent_ = std::make_unique<Td3Agent>(st_.td3, st_.seed, network_obs_dim(st_.env.observation));
+  c_.action_rng = splitmix64_mix(st_.seed ^ 0xac710aULL);
+  c_.sample_rng = splitmix64_mix(st_.seed ^ 0x5a3b1eULL);
+  c_.ranks = comm_.size();
+  if (opt.resume && role_ != Role::Actor) resume_from_checkpoint();
+  action_rng_ = SplitMix64(c_.action_rng);
+  sample_rng_ = SplitMix64(c_.sample_rng);
+  compute_baseline();
+  n_inst_ = static_cast<int>(problems.size());
+  learn_start_ = static_cast<std::size_t>(std::max(st_.td3.batch_size, st_.td3.warmup_transitions));
+  episodes_ = episodes_at_start_ = c_.episodes;
+  next_log_ = (episodes_ / st_.log_every + 1) * st_.log_every;
+  next_ckpt_ = (episodes_ / st_.checkpoint_every + 1) * st_.checkpoint_every;
+  wall_before_ = c_.wall_time;
+  owed_steps_ = c_.owed_steps;
+  horizon_ = st_.schedule_episodes > 0 ? st_.schedule_episodes : st_.episodes;
+  split_log_ = c_.split_log;
+  slots_.resize(static_cast<std::size_t>(st_.parallel_envs));
+  obs_before_.resize(slots_.size());
+  actions_.resize(slots_.size());
+  exploring_.assign(slots_.size(), 0);
+  learner_.start([] { set_network_threads(1); });  // LibTorch's thread count is per thread too
+  learner_.wait();
+}
 
-  Td3Agent agent(st.td3, st.seed, network_obs_dim(st.env.observation));
-  ReplayBuffer buffer(static_cast<std::size_t>(st.td3.buffer_size));
-  Checkpointed c;
-  c.action_rng = splitmix64_mix(st.seed ^ 0xac710aULL);
-  c.sample_rng = splitmix64_mix(st.seed ^ 0x5a3b1eULL);
-  c.ranks = comm.size();
-  if (opt.resume && role != Role::Actor) {
-    TrainSettings saved;
-    auto ar = open_checkpoint(ckpt_path, &saved);
-    saved.env.solver.num_threads = 1;
-    if (settings_json_for_compare(saved) != settings_json_for_compare(st))
-      throw std::invalid_argument("--resume: the settings differ from those of " + ckpt_path +
-                                  " (only 'episodes' may change)");
-    load_checkpoint_state(ckpt_path, ar, agent, buffer, c);
-    if (c.ranks != comm.size() && opt.on_message)
-      opt.on_message("resuming a run of " + std::to_string(c.ranks) + " process(es) on " + std::to_string(comm.size()) +
-                     ": valid, but not the weights an uninterrupted run would give");
-    c.ranks = comm.size();
+// Temporaries of a run that was killed mid-write (write_file_atomically names them FILE.tmp.*);
+// the files themselves are whole, old or new.
+void TrainingRun::clear_temporaries() const {
+  for (const auto& entry : fs::directory_iterator(opt_.out_dir)) {
+    const std::string name = entry.path().filename().string();
+    for (const char* f : {"checkpoint.pt.tmp.", "log.csv.tmp.", "k_base.csv.tmp.", "splits.csv.tmp."})
+      if (name.rfind(f, 0) == 0) {
+        std::error_code ec;
+        fs::remove(entry.path(), ec);
+      }
   }
-  SplitMix64 action_rng(c.action_rng), sample_rng(c.sample_rng);
+}
 
-  TrainSummary sum;
+void TrainingRun::resume_from_checkpoint() {
+  TrainSettings saved;
+  auto ar = open_checkpoint(ckpt_path_, &saved);
+  saved.env.solver.num_threads = 1;
+  if (settings_json_for_compare(saved) != settings_json_for_compare(st_))
+    throw std::invalid_argument("--resume: the settings differ from those of " + ckpt_path_ +
+                                " (only 'episodes' may change)");
+  load_checkpoint_state(ckpt_path_, ar, *agent_, buffer_, c_);
+  if (c_.ranks != comm_.size() && opt_.on_message)
+    opt_.on_message("resuming a run of " + std::to_string(c_.ranks) + " process(es) on " + std::to_string(comm_.size()) +
+                    ": valid, but not the weights an uninterrupted run would give");
+  c_.ranks = comm_.size();
+}
+
+// The fixed structure's run of every instance: k_base (observation and reward) and C_0.
+void TrainingRun::compute_baseline() {
   const auto t_base = Clock::now();
-  const std::vector<Outcome> base = compute_k_base(problems, st.env);
-  std::vector<int> k_base(base.size());
-  for (std::size_t i = 0; i < base.size(); ++i) k_base[i] = base[i].iterations;
-  sum.baseline_time = seconds_since(t_base);
-  const CreditSettings& credit = st.credit;
-  auto cost = [&](const Outcome& o) {
-    return o.success ? static_cast<double>(o.iterations) : credit.failure_factor * st.env.solver.max_iterations;
-  };
-  if (role != Role::Actor) {
-    std::ostringstream os;
-    os << "instance,k_base,success\n";
-    for (std::size_t i = 0; i < k_base.size(); ++i) os << i << ',' << k_base[i] << ',' << (base[i].success ? 1 : 0) << '\n';
-    write_text_file((fs::path(opt.out_dir) / "k_base.csv").string(), os.str());
+  base_ = compute_k_base(problems_, st_.env);
+  k_base_.resize(base_.size());
+  for (std::size_t i = 0; i < base_.size(); ++i) k_base_[i] = base_[i].iterations;
+  sum_.baseline_time = seconds_since(t_base);
+  if (role_ == Role::Actor) return;
+  std::ostringstream os;
+  os << "instance,k_base,success\n";
+  for (std::size_t i = 0; i < k_base_.size(); ++i) os << i << ',' << k_base_[i] << ',' << (base_[i].success ? 1 : 0) << '\n';
+  write_text_file((fs::path(opt_.out_dir) / "k_base.csv").string(), os.str());
+}
+
+double TrainingRun::noise_std(int ep) const {
+  const double f = horizon_ > 1 ? std::min(1.0, static_cast<double>(ep) / (horizon_ - 1)) : 1.0;
+  return st_.td3.exploration_noise_start + f * (st_.td3.exploration_noise_end - st_.td3.exploration_noise_start);
+}
+
+double TrainingRun::explore_prob(int ep) const {
+  const double f = horizon_ > 1 ? std::min(1.0, static_cast<double>(ep) / (horizon_ - 1)) : 1.0;
+  return st_.credit.explore_start + f * (st_.credit.explore_end - st_.credit.explore_start);
+}
+
+// One round: the episodes up to the next multiple of round_episodes (or checkpoint, or the end).
+// Rounds end at fixed episode counts, so an interrupted and resumed run makes the same rounds as
+// an uninterrupted one.
+int TrainingRun::round_end_after(int ep) const {
+  return std::min({st_.episodes, (ep / st_.round_episodes + 1) * st_.round_episodes, static_cast<int>(next_ckpt_)});
+}
+
+void TrainingRun::save_all() {
+  c_.episodes = episodes_;
+  c_.owed_steps = owed_steps_;
+  c_.wall_time = wall_before_ + seconds_since(t_start_);
+  c_.split_log = split_log_;
+  if (st_.credit.counterfactual) write_text_file(split_log_path_, kSplitHeader + split_log_);
+  c_.action_rng = action_rng_.state();
+  c_.sample_rng = sample_rng_.state();
+  write_checkpoint(ckpt_path_, st_, *agent_, buffer_, c_);
+  sum_.checkpoint = ckpt_path_;
+}
+
+void TrainingRun::write_log() const { write_text_file(log_path_, std::string(kLogHeader) + "\n" + c_.log); }
+
+void TrainingRun::flush_log_row() {
+  if (batch_.episodes == 0) return;
+  const LogBatch& b = batch_;
+  const double n = b.episodes;
+  char row[512];
+  std::snprintf(row, sizeof row, "%d,%.3f,%d,%.4f,%.2f,%.2f,%.4f,%.4f,%.3f,%.6g,%.6g,%.4f,%zu,%.3f,%.3f\n", episodes_,
+                wall_before_ + seconds_since(t_start_), b.episodes, b.successes / n, b.iterations / n, b.k_base / n,
+                b.k_base > 0 ? b.iterations / b.k_base : 0.0, b.reward / n, b.splits / n,
+                b.critic_updates ? b.critic_loss / b.critic_updates : 0.0,
+                b.actor_updates ? b.actor_loss / b.actor_updates : 0.0, noise_std(episodes_), buffer_.size(),
+                sum_.rollout_time, sum_.network_time);
+  c_.log += row;
+  write_log();
+  if (opt_.progress) {
+    TrainProgress p;
+    p.episodes = episodes_;
+    p.total = st_.episodes;
+    p.success_rate = b.successes / n;
+    p.iterations_mean = b.iterations / n;
+    p.k_base_mean = b.k_base / n;
+    p.reward_mean = b.reward / n;
+    p.elapsed = wall_before_ + seconds_since(t_start_);
+    const double rate = (episodes_ - episodes_at_start_) / std::max(1e-9, seconds_since(t_start_));
+    p.eta = rate > 0 ? (st_.episodes - episodes_) / rate : 0.0;
+    opt_.progress(p);
   }
+  batch_ = LogBatch{};
+}
 
-  const int n_inst = static_cast<int>(problems.size());
-  const std::size_t learn_start = static_cast<std::size_t>(std::max(st.td3.batch_size, st.td3.warmup_transitions));
-  LogBatch batch;
-  RulePolicy teacher(st.demo.rule);
-  int episodes = c.episodes;
-  const int episodes_at_start = episodes;
-  double next_log = (episodes / st.log_every + 1) * st.log_every;
-  double next_ckpt = (episodes / st.checkpoint_every + 1) * st.checkpoint_every;
-  const double wall_before = c.wall_time;
-  std::int64_t owed_steps = c.owed_steps;
-  const int horizon = st.schedule_episodes > 0 ? st.schedule_episodes : st.episodes;  // of the schedules
-  auto noise_std = [&](int ep) {
-    const double f = horizon > 1 ? std::min(1.0, static_cast<double>(ep) / (horizon - 1)) : 1.0;
-    return st.td3.exploration_noise_start + f * (st.td3.exploration_noise_end - st.td3.exploration_noise_start);
-  };
-  auto explore_prob = [&](int ep) {
-    const double f = horizon > 1 ? std::min(1.0, static_cast<double>(ep) / (horizon - 1)) : 1.0;
-    return credit.explore_start + f * (credit.explore_end - credit.explore_start);
-  };
+// An episode that ended: into the log batch.
+void TrainingRun::record_episode(const EpisodeStat& e) {
+  batch_.episodes += 1;
+  batch_.successes += e.success;
+  batch_.iterations += e.iterations;
+  batch_.k_base += k_base_[static_cast<std::size_t>(e.instance)];
+  batch_.reward += e.ret;
+  batch_.splits += e.splits;
+  ++episodes_;
+  if (episodes_ >= next_log_) {
+    flush_log_row();
+    while (next_log_ <= episodes_) next_log_ += st_.log_every;
+  }
+}
 
-  // splits.csv: every credited split of this run (counterfactual credit).
-  const std::string split_header =
-      "episode,instance,segment,segments,iteration,spatial_ratio,time_offset,inflation,explored,saving,r_act,cost,"
-      "success\n";
-  std::string split_log = c.split_log;  // the rows of the run so far (a resume continues them)
-  const std::string split_log_path = (fs::path(opt.out_dir) / "splits.csv").string();
-  auto save_all = [&] {
-    c.episodes = episodes;
-    c.owed_steps = owed_steps;
-    c.wall_time = wall_before + seconds_since(t_start);
-    c.split_log = split_log;
-    if (st.credit.counterfactual) write_text_file(split_log_path, split_header + split_log);
-    c.action_rng = action_rng.state();
-    c.sample_rng = sample_rng.state();
-    write_checkpoint(ckpt_path, st, agent, buffer, c);
-    sum.checkpoint = ckpt_path;
-  };
-  auto write_log = [&] {
-    write_text_file(log_path, std::string(kLogHeader) + "\n" + c.log);
-  };
-  auto flush_log_row = [&] {
-    if (batch.episodes == 0) return;
-    const double n = batch.episodes;
-    char row[512];
-    std::snprintf(row, sizeof row, "%d,%.3f,%d,%.4f,%.2f,%.2f,%.4f,%.4f,%.3f,%.6g,%.6g,%.4f,%zu,%.3f,%.3f\n", episodes,
-                  wall_before + seconds_since(t_start), batch.episodes, batch.successes / n, batch.iterations / n,
-                  batch.k_base / n, batch.k_base > 0 ? batch.iterations / batch.k_base : 0.0, batch.reward / n,
-                  batch.splits / n, batch.critic_updates ? batch.critic_loss / batch.critic_updates : 0.0,
-                  batch.actor_updates ? batch.actor_loss / batch.actor_updates : 0.0, noise_std(episodes),
-                  buffer.size(), sum.rollout_time, sum.network_time);
-    c.log += row;
-    write_log();
-    if (opt.progress) {
-      TrainProgress p;
-      p.episodes = episodes;
-      p.total = st.episodes;
-      p.success_rate = batch.successes / n;
-      p.iterations_mean = batch.iterations / n;
-      p.k_base_mean = batch.k_base / n;
-      p.reward_mean = batch.reward / n;
-      p.elapsed = wall_before + seconds_since(t_start);
-      const double rate = (episodes - episodes_at_start) / std::max(1e-9, seconds_since(t_start));
-      p.eta = rate > 0 ? (st.episodes - episodes) / rate : 0.0;
-      opt.progress(p);
+void TrainingRun::checkpoint_if_due() {
+  if (episodes_ >= next_ckpt_ || episodes_ >= st_.episodes) {
+    flush_log_row();
+    save_all();
+    while (next_ckpt_ <= episodes_) next_ckpt_ += st_.checkpoint_every;
+  }
+}
+
+void TrainingRun::push(const Transition& t) {
+  if (role_ == Role::Actor)
+    outbox_transitions_.push_back(t);
+  else
+    buffer_.push(t);
+}
+
+// An episode that ends: logged (or, on an actor rank, sent), its slot freed.
+void TrainingRun::finish_episode(Slot& s) {
+  const Outcome o = s.env->outcome();
+  const EpisodeStat e{s.episode, s.instance, o.iterations, s.splits, o.success ? 1 : 0, s.ret};
+  s.env.reset();
+  if (role_ == Role::Actor)
+    outbox_episodes_.push_back(e);
+  else
+    record_episode(e);
+}
+
+// Once, when the warm-up buffer (the teacher's transitions) is full: clone the teacher. The TD3
+// updates of the same step (or round) follow, so updates() > 0 from then on (and after a resume):
+// no flag needed.
+void TrainingRun::clone_teacher_once() {
+  if (!st_.demo.enabled || agent_->updates() != 0) return;
+  const auto t_bc = Clock::now();
+  sum_.bc_loss = agent_->behaviour_clone(buffer_, st_.demo.bc_steps, st_.demo.bc_lr, sample_rng_);
+  sum_.network_time += seconds_since(t_bc);
+  if (opt_.on_message)
+    opt_.on_message("behaviour cloning: " + std::to_string(st_.demo.bc_steps) + " steps on " +
+                    std::to_string(buffer_.size()) + " teacher transitions, loss " + std::to_string(sum_.bc_loss));
+}
+
+// n TD3 updates on batches sampled from the buffer; their losses go to the log batch.
+void TrainingRun::td3_updates(std::int64_t n) {
+  const auto t_upd = Clock::now();
+  for (std::int64_t u = 0; u < n; ++u) {
+    const UpdateInfo ui =
+        agent_->update(make_batch(buffer_, buffer_.sample_indices(static_cast<std::size_t>(st_.td3.batch_size), sample_rng_)));
+    batch_.critic_loss += ui.critic_loss;
+    batch_.critic_updates += 1;
+    if (ui.actor_updated) {
+      batch_.actor_loss += ui.actor_loss;
+      batch_.actor_updates += 1;
     }
-    batch = LogBatch{};
-  };
+  }
+  sum_.network_time += seconds_since(t_upd);
+}
 
-  std::vector<Slot> slots(static_cast<std::size_t>(st.parallel_envs));
-  Worker learner;
-  learner.start([] { set_network_threads(1); });  // LibTorch's thread count is per thread too
-  learner.wait();
-  // An episode that ended: into the log batch.
-  auto record_episode = [&](const EpisodeStat& e) {
-    batch.episodes += 1;
-    batch.successes += e.success;
-    batch.iterations += e.iterations;
-    batch.k_base += k_base[static_cast<std::size_t>(e.instance)];
-    batch.reward += e.ret;
-    batch.splits += e.splits;
-    ++episodes;
-    if (episodes >= next_log) {
-      flush_log_row();
-      while (next_log <= episodes) next_log += st.log_every;
+// Starts episodes in slot e until one needs a decision (true) or the round is all started.
+bool TrainingRun::refill(int e, std::size_t& next_todo) {
+  Slot& s = slots_[static_cast<std::size_t>(e)];
+  while (next_todo < todo_.size()) {
+    s.episode = todo_[next_todo++];
+    s.instance = instance_of_episode(s.episode, n_inst_, st_.seed);
+    s.env = std::make_unique<ResplitEnv>(problems_[s.instance], k_base_[s.instance], st_.env);
+    s.ret = 0;
+    s.splits = 0;
+    s.error = nullptr;
+    s.pending = false;
+    s.explored = false;
+    s.forks_left = st_.credit.explore_forks;
+    s.fork.reset();
+    s.continuation.reset();
+    s.credit = SplitCredit(continuation_cost(base_[s.instance], st_.credit, st_.env.solver.max_iterations));
+    if (!s.env->done()) return true;
+    finish_episode(s);  // solved within its first interval, before any decision
+  }
+  return false;
+}
+
+// The rollout of episodes todo_ (global indices, in order), stepped in lockstep on parallel_envs
+// slots; a slot whose episode ends starts the next one at once, so batches stay full. Solo: TD3
+// updates run beside every step. Actor rank: no updates; transitions and finished episodes go to
+// the outbox; the warm-up phase is the learner's word.
+void TrainingRun::rollout() {
+  std::size_t next_todo = 0;
+  std::vector<int> active;
+  for (int e = 0; e < st_.parallel_envs; ++e)
+    if (refill(e, next_todo)) active.push_back(e);
+  while (!active.empty()) {
+    round_steps_ += static_cast<std::int64_t>(active.size());
+    sum_.decision_steps += static_cast<std::int64_t>(active.size());
+    std::fill(exploring_.begin(), exploring_.end(), 0);
+    const double zeta = std::max(0.0, 1.0 - episodes_ / std::max(1.0, st_.guidance_decay_episodes));
+    choose_actions(active, noise_std(episodes_));
+    // TD3 updates (on the buffer as it was before this step) run on their own thread while the
+    // environments advance, so the result does not depend on timing: the buffer is only appended
+    // to after both finish.
+    const bool learning = role_ == Role::Solo && buffer_.size() >= learn_start_;
+    if (learning) {
+      clone_teacher_once();
+      learner_.start([this] { td3_updates(st_.td3.updates_per_step); });
     }
-  };
-  // An actor rank's round: what goes to the learner.
-  std::vector<Transition> outbox_transitions;
-  std::vector<EpisodeStat> outbox_episodes;
-  std::int64_t round_steps = 0;  ///< environment decision steps (an actor rank's round)
-  auto push = [&](const Transition& t) {
-    if (role == Role::Actor)
-      outbox_transitions.push_back(t);
-    else
-      buffer.push(t);
-  };
-  // An episode that ends: logged (or, on an actor rank, sent), its slot freed.
-  auto finish_episode = [&](Slot& s) {
-    const Outcome o = s.env->outcome();
-    const EpisodeStat e{s.episode, s.instance, o.iterations, s.splits, o.success ? 1 : 0, s.ret};
-    s.env.reset();
-    if (role == Role::Actor)
-      outbox_episodes.push_back(e);
-    else
-      record_episode(e);
-  };
-  // Once, when the warm-up buffer (the teacher's transitions) is full: clone the teacher. The TD3
-  // updates of the same step (or round) follow, so updates() > 0 from then on (and after a
-  // resume): no flag needed.
-  auto clone_teacher_once = [&] {
-    if (!st.demo.enabled || agent.updates() != 0) return;
-    const auto t_bc = Clock::now();
-    sum.bc_loss = agent.behaviour_clone(buffer, st.demo.bc_steps, st.demo.bc_lr, sample_rng);
-    sum.network_time += seconds_since(t_bc);
-    if (opt.on_message)
-      opt.on_message("behaviour cloning: " + std::to_string(st.demo.bc_steps) + " steps on " +
-                     std::to_string(buffer.size()) + " teacher transitions, loss " + std::to_string(sum.bc_loss));
-  };
-  // n TD3 updates on batches sampled from the buffer; their losses go to the log batch.
-  auto td3_updates = [&](std::int64_t n) {
-    const auto t_upd = Clock::now();
-    for (std::int64_t u = 0; u < n; ++u) {
-      const UpdateInfo ui =
-          agent.update(make_batch(buffer, buffer.sample_indices(static_cast<std::size_t>(st.td3.batch_size), sample_rng)));
-      batch.critic_loss += ui.critic_loss;
-      batch.critic_updates += 1;
-      if (ui.actor_updated) {
-        batch.actor_loss += ui.actor_loss;
-        batch.actor_updates += 1;
+    step_environments(active, zeta);
+    if (learning) learner_.wait();
+    std::vector<int> still;
+    for (int e : active) {
+      Slot& s = slots_[static_cast<std::size_t>(e)];
+      if (s.error) std::rethrow_exception(s.error);
+      credit_step(e);
+      s.splits += s.last.split ? 1 : 0;
+      if (s.last.done) {
+        finish_episode(s);
+        if (refill(e, next_todo)) still.push_back(e);
+      } else {
+        still.push_back(e);
       }
     }
-    sum.network_time += seconds_since(t_upd);
-  };
+    active.swap(still);
+  }
+}
 
-  // One round: the episodes up to the next multiple of round_episodes (or checkpoint, or the
-  // end). Rounds end at fixed episode counts, so an interrupted and resumed run makes the same
-  // rounds as an uninterrupted one.
-  auto round_end_after = [&](int ep) {
-    return std::min({st.episodes, (ep / st.round_episodes + 1) * st.round_episodes, static_cast<int>(next_ckpt)});
-  };
-  // The rollout of episodes `todo` (global indices, in order), stepped in lockstep on
-  // parallel_envs slots; a slot whose episode ends starts the next one at once, so batches stay
-  // full. Solo: TD3 updates run beside every step. Actor rank: no updates; transitions and
-  // finished episodes go to the outbox; the warm-up phase is the learner's word.
-  std::vector<int> todo;
-  std::optional<bool> fixed_random_phase;
-  auto rollout = [&]() {
-    std::size_t next_todo = 0;
-    // Starts episodes in slot e until one needs a decision (true) or the round is all started.
-    auto refill = [&](int e) {
-      Slot& s = slots[static_cast<std::size_t>(e)];
-      while (next_todo < todo.size()) {
-        s.episode = todo[next_todo++];
-        s.instance = instance_of_episode(s.episode, n_inst, st.seed);
-        s.env = std::make_unique<ResplitEnv>(problems[s.instance], k_base[s.instance], st.env);
-        s.ret = 0;
-        s.splits = 0;
-        s.error = nullptr;
-        s.pending = false;
-        s.explored = false;
-        s.forks_left = credit.explore_forks;
-        s.fork.reset();
-        s.continuation.reset();
-        s.c0 = s.c_prev = std::max(1.0, cost(base[s.instance]));
-        if (!s.env->done()) return true;
-        finish_episode(s);  // solved within its first interval, before any decision
+// The step's actions: batched inference over every agent of every running environment (or, in
+// the warm-up, uniformly random actions or the teacher's, with exploration noise), then with
+// probability p per step one random agent's forced split (counterfactual exploration).
+void TrainingRun::choose_actions(const std::vector<int>& active, double sigma) {
+  const CreditSettings& credit = st_.credit;
+  const auto t_net = Clock::now();
+  std::int64_t total = 0;
+  for (int e : active) total += slots_[e].env->num_segments();
+  random_phase_ = fixed_random_phase_ ? *fixed_random_phase_ : buffer_.size() < learn_start_;
+  torch::Tensor out;
+  if (!random_phase_) {
+    torch::Tensor obs = torch::empty({total, kObsDim});
+    float* p = obs.data_ptr<float>();
+    for (int e : active)
+      for (const Observation& o : slots_[e].env->observations()) p = std::copy(o.begin(), o.end(), p);
+    out = agent_->act(obs).contiguous();
+  }
+  std::int64_t row = 0;
+  for (int e : active) {
+    obs_before_[e] = slots_[e].env->observations();
+    actions_[e].resize(obs_before_[e].size());
+    const std::vector<Action> demo =
+        random_phase_ && st_.demo.enabled ? teacher_.act(obs_before_[e]) : std::vector<Action>();
+    for (std::size_t j = 0; j < actions_[e].size(); ++j) {
+      Action& a = actions_[e][j];
+      for (int d = 0; d < kActDim; ++d) {
+        const double v = !random_phase_     ? out.data_ptr<float>()[row * kActDim + d] + sigma * action_rng_.normal()
+                         : st_.demo.enabled ? demo[j][static_cast<std::size_t>(d)] + sigma * action_rng_.normal()
+                                            : action_rng_.uniform(-1.0, 1.0);
+        a[d] = static_cast<float>(std::clamp(v, -1.0, 1.0));
       }
-      return false;
-    };
-    std::vector<int> active;
-    for (int e = 0; e < st.parallel_envs; ++e)
-      if (refill(e)) active.push_back(e);
-    const std::size_t nslots = slots.size();
-    std::vector<std::vector<Observation>> obs_before(nslots);
-    std::vector<std::vector<Action>> actions(nslots);
-    std::vector<char> exploring(nslots, 0);
-    while (!active.empty()) {
-      round_steps += static_cast<std::int64_t>(active.size());
-      sum.decision_steps += static_cast<std::int64_t>(active.size());
-      std::fill(exploring.begin(), exploring.end(), 0);
-      const double zeta = std::max(0.0, 1.0 - episodes / std::max(1.0, st.guidance_decay_episodes));
-      const double sigma = noise_std(episodes);
-      // Batched inference over every agent of every running environment.
-      const auto t_net = Clock::now();
-      std::int64_t total = 0;
-      for (int e : active) total += slots[e].env->num_segments();
-      const bool random_phase = fixed_random_phase ? *fixed_random_phase : buffer.size() < learn_start;
-      torch::Tensor out;
-      if (!random_phase) {
-        torch::Tensor obs = torch::empty({total, kObsDim});
-        float* p = obs.data_ptr<float>();
-        for (int e : active)
-          for (const Observation& o : slots[e].env->observations()) p = std::copy(o.begin(), o.end(), p);
-        out = agent.act(obs).contiguous();
-      }
-      std::int64_t row = 0;
-      for (int e : active) {
-        obs_before[e] = slots[e].env->observations();
-        actions[e].resize(obs_before[e].size());
-        // Warm-up: uniformly random actions, or the teacher's with exploration noise.
-        const std::vector<Action> demo =
-            random_phase && st.demo.enabled ? teacher.act(obs_before[e]) : std::vector<Action>();
-        for (std::size_t j = 0; j < actions[e].size(); ++j) {
-          Action& a = actions[e][j];
-          for (int d = 0; d < kActDim; ++d) {
-            const double v = !random_phase     ? out.data_ptr<float>()[row * kActDim + d] + sigma * action_rng.normal()
-                             : st.demo.enabled ? demo[j][static_cast<std::size_t>(d)] + sigma * action_rng.normal()
-                                               : action_rng.uniform(-1.0, 1.0);
-            a[d] = static_cast<float>(std::clamp(v, -1.0, 1.0));
-          }
-          if (credit.counterfactual && random_phase && !st.demo.enabled) a[0] = -1.0f;  // no bids: splits come from exploration
-          ++row;
-        }
-        // Exploration of the split decision: with probability p per step one random agent bids
-        // (gate 1) with uniformly random split parameters.
-        Slot& se = slots[static_cast<std::size_t>(e)];
-        se.fork.reset();
-        // With explore_forks, the exploratory split is made on a copy of the environment while
-        // the episode has not split yet (so that C_{k-1} = C_0 is known); otherwise in the episode.
-        const bool can_explore = credit.explore_forks > 0 ? se.forks_left > 0 && se.splits == 0 && !se.pending
-                                                          : !se.explored;
-        if (credit.counterfactual && can_explore && !actions[e].empty() &&
-            action_rng.uniform01() < (random_phase ? credit.explore_warmup : explore_prob(episodes))) {
-          const std::size_t j = static_cast<std::size_t>(action_rng.below(actions[e].size()));
-          Action forked = actions[e][j];
-          Action& a = credit.explore_forks > 0 ? forked : actions[e][j];
-          if (credit.explore_forks > 0) {
-            --se.forks_left;
-          } else {  // in the episode: once per episode
-            se.explored = true;
-            exploring[static_cast<std::size_t>(e)] = 1;
-          }
-          a[0] = 1.0f;
-          if (action_rng.uniform01() < credit.explore_neutral) {
-            // The oracle's family (docs/BENCHMARKS.md): arc-length midpoint, neutral time ratio,
-            // eta in {0, 0.15, 0.3}.
-            a[1] = a[2] = 0.0f;
-            a[3] = std::array<float, 3>{-1.0f, 0.5f, 1.0f}[action_rng.below(3)];
-          } else {
-            for (int d = 1; d < kActDim; ++d) a[d] = static_cast<float>(action_rng.uniform(-1.0, 1.0));
-          }
-          if (credit.explore_forks > 0) se.fork = std::make_pair(static_cast<int>(j), forked);
-        }
-      }
-      sum.network_time += seconds_since(t_net);
-
-      // TD3 updates (on the buffer as it was before this step) run on their own thread while the
-      // environments advance, so the result does not depend on timing: the buffer is only
-      // appended to after both finish.
-      const bool learning = role == Role::Solo && buffer.size() >= learn_start;
-      if (learning) {
-        clone_teacher_once();
-        learner.start([&] { td3_updates(st.td3.updates_per_step); });
-      }
-      const auto t_roll = Clock::now();
-#pragma omp parallel for schedule(dynamic, 1) num_threads(env_threads)
-      for (int k = 0; k < static_cast<int>(active.size()); ++k) {
-        Slot& s = slots[active[k]];
-        try {
-          // A second split makes the pending one's continuation C_k observable only on a copy.
-          if (credit.counterfactual && s.pending && s.env->elected(actions[active[k]]))
-            s.continuation = s.env->continue_without_splits();
-          s.fork_t.reset();
-          if (s.fork) {  // counterfactual exploration: the split on a copy, credited against C_0
-            ResplitEnv copy(*s.env);
-            std::vector<Action> only(static_cast<std::size_t>(copy.num_segments()), kNoSplitAction);
-            only[static_cast<std::size_t>(s.fork->first)] = s.fork->second;
-            if (copy.elected(only)) {
-              const StepResult fr = copy.step(only, zeta);
-              const Outcome o = copy.continue_without_splits();
-              Transition t;
-              t.obs = s.env->observations()[static_cast<std::size_t>(s.fork->first)];
-              t.action = s.fork->second;
-              t.next_obs = t.obs;
-              t.done = true;
-              const double c = cost(o);
-              t.reward = static_cast<float>(credit.saving * (s.c0 - c) / s.c0 + fr.split_reward);
-              s.fork_t = t;
-              const SplitParams sp = decode_action(t.action);
-              char row[256];
-              std::snprintf(row, sizeof row, "%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,2,%.4f,%.4f,%.0f,%d\n", episodes, s.instance,
-                            s.fork->first, s.env->num_segments(), s.env->iterations(), sp.spatial_ratio,
-                            sp.time_offset, sp.inflation, (s.c0 - c) / s.c0, fr.split_reward, c, o.success ? 1 : 0);
-              s.fork_row = row;
-            }
-          }
-          s.last = s.env->step(actions[active[k]], zeta);
-        } catch (...) {
-          s.error = std::current_exception();
-        }
-      }
-      sum.rollout_time += seconds_since(t_roll);
-      if (learning) learner.wait();
-
-      std::vector<int> still;
-      for (int e : active) {
-        Slot& s = slots[e];
-        if (s.error) std::rethrow_exception(s.error);
-        const StepResult& r = s.last;
-        const auto& next = s.env->observations();
-        if (credit.counterfactual) {
-          auto finalize = [&](const Outcome& o) {
-            const double c = cost(o);
-            s.pending_t.reward = static_cast<float>(credit.saving * (s.c_prev - c) / s.c0 + s.pending_r_act);
-            char tail[96];
-            std::snprintf(tail, sizeof tail, ",%.4f,%.4f,%.0f,%d\n", (s.c_prev - c) / s.c0, s.pending_r_act, c,
-                          o.success ? 1 : 0);
-            split_log += s.pending_row + tail;
-            s.ret += s.pending_t.reward;
-            s.c_prev = c;
-            push(s.pending_t);
-            s.pending = false;
-          };
-          if (s.fork_t) {
-            push(*s.fork_t);
-            split_log += s.fork_row;
-          }
-          if (s.pending && s.continuation) finalize(*s.continuation);
-          s.continuation.reset();
-          for (std::size_t j = 0; j < obs_before[e].size(); ++j) {
-            Transition t;
-            t.obs = obs_before[e][j];
-            t.action = actions[e][j];
-            t.next_obs = next[static_cast<std::size_t>(r.next_index[j])];
-            t.done = true;
-            if (r.split && static_cast<int>(j) == *r.split) {
-              s.pending = true;
-              s.pending_t = t;
-              s.pending_r_act = r.split_reward;
-              const SplitParams sp = decode_action(t.action);
-              char row[160];
-              std::snprintf(row, sizeof row, "%d,%d,%zu,%zu,%d,%.3f,%.3f,%.3f,%d", episodes, s.instance, j,
-                            obs_before[e].size(), s.env->iterations() - st.env.decision_interval, sp.spatial_ratio,
-                            sp.time_offset, sp.inflation, exploring[static_cast<std::size_t>(e)] ? 1 : 0);
-              s.pending_row = row;
-            } else if (!(t.action[0] > st.env.gate_threshold) &&
-                       action_rng.uniform01() < credit.keep_no_split / static_cast<double>(obs_before[e].size())) {
-              push(t);  // reward 0: not splitting changes nothing
-            }
-          }
-          if (r.done && s.pending) finalize(s.env->outcome());
-        } else {
-          double mean_r = 0;
-          for (std::size_t j = 0; j < obs_before[e].size(); ++j) {
-            Transition t;
-            t.obs = obs_before[e][j];
-            t.action = actions[e][j];
-            t.reward = r.rewards[j];
-            t.next_obs = next[static_cast<std::size_t>(r.next_index[j])];
-            t.done = r.done;
-            push(t);
-            mean_r += r.rewards[j];
-          }
-          s.ret += mean_r / static_cast<double>(obs_before[e].size());
-        }
-        s.splits += r.split ? 1 : 0;
-        if (r.done) {
-          finish_episode(s);
-          if (refill(e)) still.push_back(e);
-        } else {
-          still.push_back(e);
-        }
-      }
-      active.swap(still);
+      if (credit.counterfactual && random_phase_ && !st_.demo.enabled) a[0] = -1.0f;  // no bids: splits come from exploration
+      ++row;
     }
-  };
-
-  auto checkpoint_if_due = [&] {
-    if (episodes >= next_ckpt || episodes >= st.episodes) {
-      flush_log_row();
-      save_all();
-      while (next_ckpt <= episodes) next_ckpt += st.checkpoint_every;
-    }
-  };
-  if (role == Role::Solo) {
-    while (episodes < st.episodes) {
-      if (opt.interrupt && opt.interrupt->load()) {
-        sum.interrupted = true;
-        break;
+    Slot& se = slots_[static_cast<std::size_t>(e)];
+    se.fork.reset();
+    // With explore_forks, the exploratory split is made on a copy of the environment while the
+    // episode has not split yet (so that C_{k-1} = C_0 is known); otherwise in the episode.
+    const bool can_explore = credit.explore_forks > 0 ? se.forks_left > 0 && se.splits == 0 && !se.pending : !se.explored;
+    if (credit.counterfactual && can_explore && !actions_[e].empty() &&
+        action_rng_.uniform01() < (random_phase_ ? credit.explore_warmup : explore_prob(episodes_))) {
+      const std::size_t j = static_cast<std::size_t>(action_rng_.below(actions_[e].size()));
+      Action forked = actions_[e][j];
+      Action& a = credit.explore_forks > 0 ? forked : actions_[e][j];
+      if (credit.explore_forks > 0) {
+        --se.forks_left;
+      } else {  // in the episode: once per episode
+        se.explored = true;
+        exploring_[static_cast<std::size_t>(e)] = 1;
       }
-      const int round_end = round_end_after(episodes);
-      todo.clear();
-      for (int k = episodes; k < round_end; ++k) todo.push_back(k);
+      a[0] = 1.0f;
+      if (action_rng_.uniform01() < credit.explore_neutral) {
+        // The oracle's family (docs/BENCHMARKS.md): arc-length midpoint, neutral time ratio, eta in
+        // {0, 0.15, 0.3}.
+        a[1] = a[2] = 0.0f;
+        a[3] = std::array<float, 3>{-1.0f, 0.5f, 1.0f}[action_rng_.below(3)];
+      } else {
+        for (int d = 1; d < kActDim; ++d) a[d] = static_cast<float>(action_rng_.uniform(-1.0, 1.0));
+      }
+      if (credit.explore_forks > 0) se.fork = std::make_pair(static_cast<int>(j), forked);
+    }
+  }
+  sum_.network_time += seconds_since(t_net);
+}
+
+// Every active environment's step, in parallel (each writes only its slot).
+void TrainingRun::step_environments(const std::vector<int>& active, double zeta) {
+  const auto t_roll = Clock::now();
+#pragma omp parallel for schedule(dynamic, 1) num_threads(env_threads_)
+  for (int k = 0; k < static_cast<int>(active.size()); ++k) {
+    Slot& s = slots_[active[k]];
+    try {
+      // A second split makes the pending one's continuation C_k observable only on a copy.
+      if (st_.credit.counterfactual && s.pending && s.env->elected(actions_[active[k]]))
+        s.continuation = s.env->continue_without_splits();
+      s.fork_t.reset();
+      if (s.fork) fork_split(s, zeta);
+      s.last = s.env->step(actions_[active[k]], zeta);
+    } catch (...) {
+      s.error = std::current_exception();
+    }
+  }
+  sum_.rollout_time += seconds_since(t_roll);
+}
+
+// Counterfactual exploration: the slot's forced split made on a copy of its environment, run to
+// the end without further splits and credited against C_0.
+void TrainingRun::fork_split(Slot& s, double zeta) {
+  ResplitEnv copy(*s.env);
+  std::vector<Action> only(static_cast<std::size_t>(copy.num_segments()), kNoSplitAction);
+  only[static_cast<std::size_t>(s.fork->first)] = s.fork->second;
+  if (!copy.elected(only)) return;
+  const StepResult fr = copy.step(only, zeta);
+  const Outcome o = copy.continue_without_splits();
+  Transition t;
+  t.obs = s.env->observations()[static_cast<std::size_t>(s.fork->first)];
+  t.action = s.fork->second;
+  t.next_obs = t.obs;
+  t.done = true;
+  const double c = continuation_cost(o, st_.credit, st_.env.solver.max_iterations);
+  t.reward = static_cast<float>(s.credit.credit_fork(c, fr.split_reward, st_.credit));
+  s.fork_t = t;
+  const SplitParams sp = decode_action(t.action);
+  char row[256];
+  std::snprintf(row, sizeof row, "%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,2,%.4f,%.4f,%.0f,%d\n", episodes_, s.instance,
+                s.fork->first, s.env->num_segments(), s.env->iterations(), sp.spatial_ratio, sp.time_offset,
+                sp.inflation, (s.credit.c0() - c) / s.credit.c0(), fr.split_reward, c, o.success ? 1 : 0);
+  s.fork_row = row;
+}
+
+// The step's transitions into the buffer. Counterfactual credit: a split waits until its
+// continuation's cost is known (the next split's copy, or the episode's end) and is credited by
+// SplitCredit; a step without a split is kept with probability keep_no_split / agents at reward 0.
+// Otherwise the environment's own per-agent rewards.
+void TrainingRun::credit_step(int e) {
+  Slot& s = slots_[static_cast<std::size_t>(e)];
+  const CreditSettings& credit = st_.credit;
+  const StepResult& r = s.last;
+  const auto& next = s.env->observations();
+  const std::vector<Observation>& before = obs_before_[e];
+  if (!credit.counterfactual) {
+    double mean_r = 0;
+    for (std::size_t j = 0; j < before.size(); ++j) {
+      Transition t;
+      t.obs = before[j];
+      t.action = actions_[e][j];
+      t.reward = r.rewards[j];
+      t.next_obs = next[static_cast<std::size_t>(r.next_index[j])];
+      t.done = r.done;
+      push(t);
+      mean_r += r.rewards[j];
+    }
+    s.ret += mean_r / static_cast<double>(before.size());
+    return;
+  }
+  auto finalize = [&](const Outcome& o) {
+    const double c = continuation_cost(o, credit, st_.env.solver.max_iterations);
+    const double saving = s.credit.saving(c);
+    s.pending_t.reward = static_cast<float>(s.credit.credit(c, s.pending_r_act, credit));
+    char tail[96];
+    std::snprintf(tail, sizeof tail, ",%.4f,%.4f,%.0f,%d\n", saving, s.pending_r_act, c, o.success ? 1 : 0);
+    split_log_ += s.pending_row + tail;
+    s.ret += s.pending_t.reward;
+    push(s.pending_t);
+    s.pending = false;
+  };
+  if (s.fork_t) {
+    push(*s.fork_t);
+    split_log_ += s.fork_row;
+  }
+  if (s.pending && s.continuation) finalize(*s.continuation);
+  s.continuation.reset();
+  for (std::size_t j = 0; j < before.size(); ++j) {
+    Transition t;
+    t.obs = before[j];
+    t.action = actions_[e][j];
+    t.next_obs = next[static_cast<std::size_t>(r.next_index[j])];
+    t.done = true;
+    if (r.split && static_cast<int>(j) == *r.split) {
+      s.pending = true;
+      s.pending_t = t;
+      s.pending_r_act = r.split_reward;
+      const SplitParams sp = decode_action(t.action);
+      char row[160];
+      std::snprintf(row, sizeof row, "%d,%d,%zu,%zu,%d,%.3f,%.3f,%.3f,%d", episodes_, s.instance, j, before.size(),
+                    s.env->iterations() - st_.env.decision_interval, sp.spatial_ratio, sp.time_offset, sp.inflation,
+                    exploring_[static_cast<std::size_t>(e)] ? 1 : 0);
+      s.pending_row = row;
+    } else if (!(t.action[0] > st_.env.gate_threshold) &&
+               action_rng_.uniform01() < credit.keep_no_split / static_cast<double>(before.size())) {
+      push(t);  // reward 0: not splitting changes nothing
+    }
+  }
+  if (r.done && s.pending) finalize(s.env->outcome());
+}
+
+void TrainingRun::solo_loop() {
+  while (episodes_ < st_.episodes) {
+    if (opt_.interrupt && opt_.interrupt->load()) {
+      sum_.interrupted = true;
+      break;
+    }
+    const int round_end = round_end_after(episodes_);
+    todo_.clear();
+    for (int k = episodes_; k < round_end; ++k) todo_.push_back(k);
+    rollout();
+    checkpoint_if_due();
+  }
+}
+
+// Per round: the actor's weights out; the updates owed by the previous round (updates_per_step
+// per parallel_envs decision steps, on the buffer as it stood at the round's start) while the
+// actor ranks step their episodes; their transitions in, in rank order; the log in episode order.
+void TrainingRun::learner_loop() {
+  for (;;) {
+    const bool stop = episodes_ >= st_.episodes || (opt_.interrupt && opt_.interrupt->load());
+    sum_.interrupted = stop && episodes_ < st_.episodes;
+    RoundControl ctl;
+    ctl.stop = stop ? 1 : 0;
+    ctl.round_start = episodes_;
+    ctl.round_end = stop ? episodes_ : round_end_after(episodes_);
+    ctl.random_phase = buffer_.size() < learn_start_ ? 1 : 0;
+    Packer word;
+    word.put(ctl);
+    word.put_string(ctl.random_phase || stop ? std::string() : actor_weights(agent_->actor()));
+    comm_.broadcast(word.bytes);
+    if (stop) break;
+    if (buffer_.size() >= learn_start_) {
+      clone_teacher_once();
+      td3_updates(owed_steps_ * st_.td3.updates_per_step);
+    }
+    const auto shares = comm_.gather(std::string());
+    std::vector<EpisodeStat> finished;
+    std::int64_t env_steps = 0;
+    for (int r = 1; r < comm_.size(); ++r) {
+      Unpacker u{shares[static_cast<std::size_t>(r)]};
+      if (u.get<int>() != 0)
+        throw std::runtime_error("train: rank " + std::to_string(r) + " of " + std::to_string(comm_.size()) +
+                                 " failed (" + u.get_string() + "); the last checkpoint is " + ckpt_path_);
+      for (const Transition& t : u.get_vector<Transition>()) buffer_.push(t);
+      const auto eps = u.get_vector<EpisodeStat>();
+      finished.insert(finished.end(), eps.begin(), eps.end());
+      split_log_ += u.get_string();
+      const auto steps = u.get<std::int64_t>();
+      env_steps += steps;
+      sum_.decision_steps += steps;
+      sum_.rollout_time += u.get<double>();
+      sum_.network_time += u.get<double>();
+    }
+    std::sort(finished.begin(), finished.end(),
+              [](const EpisodeStat& a, const EpisodeStat& b) { return a.episode < b.episode; });
+    if (static_cast<int>(finished.size()) != ctl.round_end - ctl.round_start)
+      throw std::runtime_error("train: the actor ranks returned " + std::to_string(finished.size()) +
+                               " episodes of a round of " + std::to_string(ctl.round_end - ctl.round_start));
+    for (const EpisodeStat& e : finished) record_episode(e);
+    // The next round's updates: one per parallel_envs decision steps (a full lockstep step of one
+    // process), so the update-to-data ratio is the single process's whatever the ranks.
+    owed_steps_ = (env_steps + st_.parallel_envs - 1) / st_.parallel_envs;
+    checkpoint_if_due();
+  }
+}
+
+// Actor rank: rounds as the learner says, with its weights; episodes (k - round_start) % actors ==
+// this actor's index; its generator a function of (seed, round, rank).
+void TrainingRun::actor_loop() {
+  const int actors = comm_.size() - 1, me = comm_.rank() - 1;
+  for (;;) {
+    const std::string msg = comm_.broadcast(std::string());
+    Unpacker u{msg};
+    const auto ctl = u.get<RoundControl>();
+    const std::string weights = u.get_string();
+    if (ctl.stop) break;
+    Packer out;
+    try {
+      dist::fault_point("train");
+      if (!weights.empty()) load_actor_weights(agent_->actor(), weights);
+      todo_.clear();
+      for (int k = ctl.round_start; k < ctl.round_end; ++k)
+        if ((k - ctl.round_start) % actors == me) todo_.push_back(k);
+      fixed_random_phase_ = ctl.random_phase != 0;
+      episodes_ = ctl.round_start;  // noise, guidance and exploration schedules: the round's start
+      action_rng_ = SplitMix64(actor_rng_state(st_.seed, ctl.round_start, comm_.rank()));
+      outbox_transitions_.clear();
+      outbox_episodes_.clear();
+      split_log_.clear();
+      round_steps_ = 0;
+      const double roll0 = sum_.rollout_time, net0 = sum_.network_time;
       rollout();
-      checkpoint_if_due();
+      out.put<int>(0);
+      out.put_vector(outbox_transitions_);
+      out.put_vector(outbox_episodes_);
+      out.put_string(split_log_);
+      out.put(round_steps_);
+      out.put(sum_.rollout_time - roll0);
+      out.put(sum_.network_time - net0);
+    } catch (const std::exception& e) {
+      out = Packer{};
+      out.put<int>(1);
+      out.put_string(e.what());
     }
-  } else if (role == Role::Learner) {
-    // Per round: the actor's weights out; the updates owed by the previous round (updates_per_step
-    // per parallel_envs decision steps, on the buffer as it stood at the round's start) while the
-    // actor ranks step their episodes; their transitions in, in rank order; the log in episode
-    // order.
-    for (;;) {
-      const bool stop = episodes >= st.episodes || (opt.interrupt && opt.interrupt->load());
-      sum.interrupted = stop && episodes < st.episodes;
-      RoundControl ctl;
-      ctl.stop = stop ? 1 : 0;
-      ctl.round_start = episodes;
-      ctl.round_end = stop ? episodes : round_end_after(episodes);
-      ctl.random_phase = buffer.size() < learn_start ? 1 : 0;
-      Packer word;
-      word.put(ctl);
-      word.put_string(ctl.random_phase || stop ? std::string() : actor_weights(agent.actor()));
-      comm.broadcast(word.bytes);
-      if (stop) break;
-      if (buffer.size() >= learn_start) {
-        clone_teacher_once();
-        td3_updates(owed_steps * st.td3.updates_per_step);
-      }
-      const auto shares = comm.gather(std::string());
-      std::vector<EpisodeStat> finished;
-      std::int64_t env_steps = 0;
-      for (int r = 1; r < comm.size(); ++r) {
-        Unpacker u{shares[static_cast<std::size_t>(r)]};
-        if (u.get<int>() != 0)
-          throw std::runtime_error("train: rank " + std::to_string(r) + " of " + std::to_string(comm.size()) +
-                                   " failed (" + u.get_string() + "); the last checkpoint is " + ckpt_path);
-        for (const Transition& t : u.get_vector<Transition>()) buffer.push(t);
-        const auto eps = u.get_vector<EpisodeStat>();
-        finished.insert(finished.end(), eps.begin(), eps.end());
-        split_log += u.get_string();
-        const auto steps = u.get<std::int64_t>();
-        env_steps += steps;
-        sum.decision_steps += steps;
-        sum.rollout_time += u.get<double>();
-        sum.network_time += u.get<double>();
-      }
-      std::sort(finished.begin(), finished.end(),
-                [](const EpisodeStat& a, const EpisodeStat& b) { return a.episode < b.episode; });
-      if (static_cast<int>(finished.size()) != ctl.round_end - ctl.round_start)
-        throw std::runtime_error("train: the actor ranks returned " + std::to_string(finished.size()) +
-                                 " episodes of a round of " + std::to_string(ctl.round_end - ctl.round_start));
-      for (const EpisodeStat& e : finished) record_episode(e);
-      // The next round's updates: one per parallel_envs decision steps (a full lockstep step of
-      // one process), so the update-to-data ratio is the single process's whatever the ranks.
-      owed_steps = (env_steps + st.parallel_envs - 1) / st.parallel_envs;
-      checkpoint_if_due();
-    }
-  } else {
-    // Actor rank: rounds as the learner says, with its weights; episodes (k - round_start) %
-    // actors == this actor's index; its generator a function of (seed, round, rank).
-    const int actors = comm.size() - 1, me = comm.rank() - 1;
-    for (;;) {
-      const std::string msg = comm.broadcast(std::string());
-      Unpacker u{msg};
-      const auto ctl = u.get<RoundControl>();
-      const std::string weights = u.get_string();
-      if (ctl.stop) break;
-      Packer out;
-      try {
-        dist::fault_point("train");
-        if (!weights.empty()) load_actor_weights(agent.actor(), weights);
-        todo.clear();
-        for (int k = ctl.round_start; k < ctl.round_end; ++k)
-          if ((k - ctl.round_start) % actors == me) todo.push_back(k);
-        fixed_random_phase = ctl.random_phase != 0;
-        episodes = ctl.round_start;  // noise, guidance and exploration schedules: the round's start
-        action_rng = SplitMix64(actor_rng_state(st.seed, ctl.round_start, comm.rank()));
-        outbox_transitions.clear();
-        outbox_episodes.clear();
-        split_log.clear();
-        round_steps = 0;
-        const double roll0 = sum.rollout_time, net0 = sum.network_time;
-        rollout();
-        out.put<int>(0);
-        out.put_vector(outbox_transitions);
-        out.put_vector(outbox_episodes);
-        out.put_string(split_log);
-        out.put(round_steps);
-        out.put(sum.rollout_time - roll0);
-        out.put(sum.network_time - net0);
-      } catch (const std::exception& e) {
-        out = Packer{};
-        out.put<int>(1);
-        out.put_string(e.what());
-      }
-      comm.gather(out.bytes);
-    }
-    sum.episodes = episodes;
-    sum.wall_time = seconds_since(t_start);
-    return sum;  // the learner writes every file
+    comm_.gather(out.bytes);
   }
-  if (sum.interrupted) {
+}
+
+TrainSummary TrainingRun::finish() {
+  sum_.episodes = episodes_;
+  sum_.wall_time = seconds_since(t_start_);
+  if (role_ == Role::Actor) return sum_;  // the learner writes every file
+  if (sum_.interrupted) {
     flush_log_row();
     save_all();
   }
-  if (c.log.empty()) write_log();
-  sum.episodes = episodes;
-  sum.updates = agent.updates();
-  sum.wall_time = seconds_since(t_start);
-  return sum;
+  if (c_.log.empty()) write_log();
+  sum_.updates = agent_->updates();
+  sum_.wall_time = seconds_since(t_start_);
+  return sum_;
+}
+
+}  // namespace
+
+TrainSummary train(const TrainSettings& settings, const std::vector<Problem>& problems, const TrainOptions& opt) {
+  TrainingRun run(settings, problems, opt);
+  switch (run.role()) {
+    case Role::Solo: run.solo_loop(); break;
+    case Role::Learner: run.learner_loop(); break;
+    case Role::Actor: run.actor_loop(); break;
+  }
+  return run.finish();
 }
 
 }  // namespace atrs::rl
