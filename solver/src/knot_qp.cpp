@@ -93,219 +93,253 @@ struct SocScaling {
   }
 };
 
-}  // namespace
+// The interior point's state over one solve and its steps.
+class InteriorPoint {
+ public:
+  InteriorPoint(const KnotQp& qp, const KnotQpSettings& settings)
+      : qp_(qp), st_(settings), n_(qp.n), m_(static_cast<int>(qp.rows.size())), nc_(static_cast<int>(qp.cones.size())),
+        ng_(static_cast<int>(qp.groups.size())), degree_(m_ + nc_), gv_(ng_), s_(m_), lam_(m_), ax_(m_), w_rhs_(m_),
+        adx_(m_), rp_(m_), ds_(m_), dl_(m_), dsa_(m_), dla_(m_), rc_(m_), cx_(nc_), cdx_(nc_), y_rhs_(nc_), ylam_(nc_),
+        cs_(nc_), cz_(nc_), crz_(nc_), cds_(nc_), cdz_(nc_), cdsa_(nc_), cdza_(nc_), ct_(nc_), crc_(nc_), scal_(nc_),
+        rd_(n_ + 1), dx_(n_ + 1), rhs_(n_ + 1), tmp_(n_ + 1), newton_(n_), wll_(ng_), wrr_(ng_), wlr_(ng_), M_(ng_) {
+    // The groups' weight products, fixed over the iterations.
+    for (int g = 0; g < ng_; ++g) {
+      const KnotQpGroup& grp = qp.groups[g];
+      wll_[g] = grp.wl * grp.wl.transpose();
+      wrr_[g] = grp.wr * grp.wr.transpose();
+      wlr_[g] = grp.wl * grp.wr.transpose();
+    }
+  }
 
-KnotQpInfo solve_knot_qp(const KnotQp& qp, const KnotQpSettings& settings, std::vector<Vec9>& x, KnotQpIterate& iterate) {
-  const int n = qp.n;
-  const int max_iterations = settings.max_iterations;
-  const double tolerance = settings.tolerance, energy_scale = settings.energy_scale;
-  KnotQpInfo info;
-  const int m = static_cast<int>(qp.rows.size());
-  const int nc = static_cast<int>(qp.cones.size());
-  const int ng = static_cast<int>(qp.groups.size());
-  const int degree = m + nc;
-  std::vector<Eigen::Vector3d> gv(ng);
+  KnotQpInfo solve(std::vector<Vec9>& x, KnotQpIterate& iterate) {
+    KnotQpInfo info;
+    start(x, iterate);
+    info.status = KnotQpStatus::max_iterations;
+    for (int it = 0; it < st_.max_iterations; ++it) {
+      const double gap = residuals(x, info);
+      if (gap <= st_.tolerance * st_.energy_scale && info.primal_residual <= st_.tolerance &&
+          info.dual_residual <= st_.tolerance * std::max(1.0, st_.energy_scale)) {
+        info.status = KnotQpStatus::solved;
+        break;
+      }
+      const KnotQpStatus failed = newton_matrix();
+      if (failed != KnotQpStatus::solved) {
+        info.status = failed;
+        break;
+      }
+      predictor_corrector_step(x, gap);
+      ++info.iterations;
+    }
+    iterate.lambda = lam_.cwiseMax(0.0);
+    iterate.slack = s_;
+    iterate.cone_s = cs_;
+    iterate.cone_z = cz_;
+    return info;
+  }
+
+ private:
   // out = A v for the rows, cu = U v for the cones. Group g: u_g = V_i' wl + V_{i+1}' wr, V_j
   // knot j's 3 x 3; row r of group g: a_r' v = d_r' u_g.
-  auto rows_times = [&](const std::vector<Vec9>& v, Eigen::VectorXd& out, std::vector<Eigen::Vector3d>& cu) {
-    for (int g = 0; g < ng; ++g) {
-      const KnotQpGroup& grp = qp.groups[g];
-      gv[g].setZero();
-      if (grp.segment >= 1) gv[g].noalias() += knot(v[grp.segment]).transpose() * grp.wl;
-      if (grp.segment + 1 <= n - 1) gv[g].noalias() += knot(v[grp.segment + 1]).transpose() * grp.wr;
+  void rows_times(const std::vector<Vec9>& v, Eigen::VectorXd& out, std::vector<Eigen::Vector3d>& cu) {
+    for (int g = 0; g < ng_; ++g) {
+      const KnotQpGroup& grp = qp_.groups[g];
+      gv_[g].setZero();
+      if (grp.segment >= 1) gv_[g].noalias() += knot(v[grp.segment]).transpose() * grp.wl;
+      if (grp.segment + 1 <= n_ - 1) gv_[g].noalias() += knot(v[grp.segment + 1]).transpose() * grp.wr;
     }
-    for (int r = 0; r < m; ++r) out(r) = gv[qp.rows[r].group].dot(qp.rows[r].direction);
-    for (int c = 0; c < nc; ++c) cu[c] = gv[qp.cones[c].group];
-  };
+    for (int r = 0; r < m_; ++r) out(r) = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
+    for (int c = 0; c < nc_; ++c) cu[c] = gv_[qp_.cones[c].group];
+  }
   // out += A' w + U' y: V_i += wl (sum w_r d_r + y)', V_{i+1} += wr (...)' per group.
-  auto add_At = [&](const Eigen::VectorXd& w, const std::vector<Eigen::Vector3d>& y, std::vector<Vec9>& out) {
-    std::fill(gv.begin(), gv.end(), Eigen::Vector3d::Zero());
-    for (int r = 0; r < m; ++r) gv[qp.rows[r].group] += w(r) * qp.rows[r].direction;
-    for (int c = 0; c < nc; ++c) gv[qp.cones[c].group] += y[c];
-    for (int g = 0; g < ng; ++g) {
-      const KnotQpGroup& grp = qp.groups[g];
-      if (grp.segment >= 1) knot(out[grp.segment]).noalias() += grp.wl * gv[g].transpose();
-      if (grp.segment + 1 <= n - 1) knot(out[grp.segment + 1]).noalias() += grp.wr * gv[g].transpose();
+  void add_At(const Eigen::VectorXd& w, const std::vector<Eigen::Vector3d>& y, std::vector<Vec9>& out) {
+    std::fill(gv_.begin(), gv_.end(), Eigen::Vector3d::Zero());
+    for (int r = 0; r < m_; ++r) gv_[qp_.rows[r].group] += w(r) * qp_.rows[r].direction;
+    for (int c = 0; c < nc_; ++c) gv_[qp_.cones[c].group] += y[c];
+    for (int g = 0; g < ng_; ++g) {
+      const KnotQpGroup& grp = qp_.groups[g];
+      if (grp.segment >= 1) knot(out[grp.segment]).noalias() += grp.wl * gv_[g].transpose();
+      if (grp.segment + 1 <= n_ - 1) knot(out[grp.segment + 1]).noalias() += grp.wr * gv_[g].transpose();
     }
-  };
-  auto P_times = [&](const std::vector<Vec9>& v, std::vector<Vec9>& out) {
-    for (int j = 1; j < n; ++j) {
-      out[j].noalias() = qp.P_diag[j] * v[j];
-      if (j + 1 < n) out[j].noalias() += qp.P_up[j] * v[j + 1];
-      if (j > 1) out[j].noalias() += qp.P_up[j - 1].transpose() * v[j - 1];
+  }
+  void P_times(const std::vector<Vec9>& v, std::vector<Vec9>& out) const {
+    for (int j = 1; j < n_; ++j) {
+      out[j].noalias() = qp_.P_diag[j] * v[j];
+      if (j + 1 < n_) out[j].noalias() += qp_.P_up[j] * v[j + 1];
+      if (j > 1) out[j].noalias() += qp_.P_up[j - 1].transpose() * v[j - 1];
     }
-  };
+  }
+
   // Starting point: slacks at least a small positive value, multipliers warm (ADMM or last
-  // refinement) and at least mu0 / s, so that the first complementarity is balanced.
-  Eigen::VectorXd s(m), lam(m), ax(m), w_rhs(m), adx(m);
-  std::vector<Eigen::Vector3d> cx(nc), cdx(nc), y_rhs(nc), ylam(nc);
-  std::vector<Vec4> cs(nc), cz(nc), crz(nc), cds(nc), cdz(nc), cdsa(nc), cdza(nc), ct(nc), crc(nc);  // ct: lambda \ r_c per cone
-  std::vector<SocScaling> scal(nc);
-  const double mu0 = 1e-3 * std::max(energy_scale, 1e-12) / std::max(degree, 1);
-  rows_times(x, ax, cx);
-  // Resume: the last solve's iterate for the rows and cones it had (a prefix), the cold start
-  // below for those added since.
-  const int m_old = settings.resume ? static_cast<int>(std::min(iterate.slack.size(), iterate.lambda.size())) : 0;
-  const int nc_old = settings.resume ? static_cast<int>(std::min(iterate.cone_s.size(), iterate.cone_z.size())) : 0;
-  for (int r = 0; r < m; ++r) {
-    if (r < m_old) {
-      s(r) = iterate.slack(r);
-      lam(r) = std::max(iterate.lambda(r), 1e-300);
-      continue;
+  // refinement) and at least mu0 / s, so that the first complementarity is balanced. Resume: the
+  // last solve's iterate for the rows and cones it had (a prefix), the cold start for the rest.
+  void start(const std::vector<Vec9>& x, const KnotQpIterate& iterate) {
+    const double mu0 = 1e-3 * std::max(st_.energy_scale, 1e-12) / std::max(degree_, 1);
+    rows_times(x, ax_, cx_);
+    const int m_old = st_.resume ? static_cast<int>(std::min(iterate.slack.size(), iterate.lambda.size())) : 0;
+    const int nc_old = st_.resume ? static_cast<int>(std::min(iterate.cone_s.size(), iterate.cone_z.size())) : 0;
+    for (int r = 0; r < m_; ++r) {
+      if (r < m_old) {
+        s_(r) = iterate.slack(r);
+        lam_(r) = std::max(iterate.lambda(r), 1e-300);
+        continue;
+      }
+      s_(r) = std::max(std::abs(qp_.rows[r].beta - ax_(r)), 1e-3);
+      lam_(r) = std::max(r < iterate.lambda.size() ? iterate.lambda(r) : qp_.rows[r].warm, mu0 / s_(r));
     }
-    s(r) = std::max(std::abs(qp.rows[r].beta - ax(r)), 1e-3);
-    lam(r) = std::max(r < iterate.lambda.size() ? iterate.lambda(r) : qp.rows[r].warm, mu0 / s(r));
+    for (int c = 0; c < nc_; ++c) {
+      if (c < nc_old) {
+        cs_[c] = iterate.cone_s[c];
+        cz_[c] = iterate.cone_z[c];
+        continue;
+      }
+      const KnotQpCone& cone = qp_.cones[c];
+      const Eigen::Vector3d u = cx_[c] + cone.fixed;
+      const double nu = u.norm();
+      cs_[c] << nu + std::max(std::abs(cone.radius - nu), 1e-3), -u;
+      Vec4 zc;
+      if (c < static_cast<int>(iterate.cone_z.size())) zc = iterate.cone_z[c];
+      else zc << cone.warm.norm(), cone.warm;
+      zc(0) = std::max(zc(0), zc.tail<3>().norm() + mu0 / (cs_[c](0) - nu));
+      cz_[c] = zc;
+    }
   }
-  for (int c = 0; c < nc; ++c) {
-    if (c < nc_old) {
-      cs[c] = iterate.cone_s[c];
-      cz[c] = iterate.cone_z[c];
-      continue;
+
+  // Residuals r_d = P (x - x0) + A' lambda + U' y, r_p = A x + s - beta (rows) and G x + s - h
+  // (cones) into info; returns the complementarity gap.
+  double residuals(const std::vector<Vec9>& x, KnotQpInfo& info) {
+    for (int j = 1; j < n_; ++j) tmp_[j] = x[j] - qp_.x0[j];
+    P_times(tmp_, rd_);
+    for (int c = 0; c < nc_; ++c) ylam_[c] = cz_[c].tail<3>();
+    add_At(lam_, ylam_, rd_);
+    double pinf = 0, gap = s_.dot(lam_);
+    for (int r = 0; r < m_; ++r) {
+      rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
+      pinf = std::max(pinf, std::abs(rp_(r)));
     }
-    const KnotQpCone& cone = qp.cones[c];
-    const Eigen::Vector3d u = cx[c] + cone.fixed;
-    const double nu = u.norm();
-    cs[c] << nu + std::max(std::abs(cone.radius - nu), 1e-3), -u;
-    Vec4 zc;
-    if (c < static_cast<int>(iterate.cone_z.size())) zc = iterate.cone_z[c];
-    else zc << cone.warm.norm(), cone.warm;
-    zc(0) = std::max(zc(0), zc.tail<3>().norm() + mu0 / (cs[c](0) - nu));
-    cz[c] = zc;
-  }
-  std::vector<Vec9> rd(n + 1), dx(n + 1), rhs(n + 1), tmp(n + 1);
-  Eigen::VectorXd rp(m), ds(m), dl(m), dsa(m), dla(m), rc(m);
-  BlockTridiagonal<9> Nm(n);
-  // The groups' weight products, fixed over the iterations.
-  std::vector<Mat33> wll(ng), wrr(ng), wlr(ng);
-  for (int g = 0; g < ng; ++g) {
-    const KnotQpGroup& grp = qp.groups[g];
-    wll[g] = grp.wl * grp.wl.transpose();
-    wrr[g] = grp.wr * grp.wr.transpose();
-    wlr[g] = grp.wl * grp.wr.transpose();
-  }
-  std::vector<Mat33> M(ng);
-  info.status = KnotQpStatus::max_iterations;
-  for (int it = 0; it < max_iterations; ++it) {
-    // Residuals: r_d = P (x - x0) + A' lambda + U' y, r_p = A x + s - beta (rows) and
-    // G x + s - h (cones).
-    for (int j = 1; j < n; ++j) tmp[j] = x[j] - qp.x0[j];
-    P_times(tmp, rd);
-    for (int c = 0; c < nc; ++c) ylam[c] = cz[c].tail<3>();
-    add_At(lam, ylam, rd);
-    double pinf = 0, gap = s.dot(lam);
-    for (int r = 0; r < m; ++r) {
-      rp(r) = ax(r) + s(r) - qp.rows[r].beta;
-      pinf = std::max(pinf, std::abs(rp(r)));
+    for (int c = 0; c < nc_; ++c) {
+      crz_[c](0) = cs_[c](0) - qp_.cones[c].radius;
+      crz_[c].tail<3>() = cx_[c] + qp_.cones[c].fixed + cs_[c].tail<3>();
+      pinf = std::max(pinf, crz_[c].lpNorm<Eigen::Infinity>());
+      gap += cs_[c].dot(cz_[c]);
     }
-    for (int c = 0; c < nc; ++c) {
-      crz[c](0) = cs[c](0) - qp.cones[c].radius;
-      crz[c].tail<3>() = cx[c] + qp.cones[c].fixed + cs[c].tail<3>();
-      pinf = std::max(pinf, crz[c].lpNorm<Eigen::Infinity>());
-      gap += cs[c].dot(cz[c]);
-    }
-    const double mu = degree ? gap / degree : 0.0;
     double dinf = 0;
-    for (int j = 1; j < n; ++j) dinf = std::max(dinf, rd[j].lpNorm<Eigen::Infinity>());
+    for (int j = 1; j < n_; ++j) dinf = std::max(dinf, rd_[j].lpNorm<Eigen::Infinity>());
     info.gap = gap;
     info.primal_residual = pinf;
     info.dual_residual = dinf;
-    if (gap <= tolerance * energy_scale && pinf <= tolerance && dinf <= tolerance * std::max(1.0, energy_scale)) {
-      info.status = KnotQpStatus::solved;
-      break;
-    }
-    // Newton matrix P + A' diag(lambda / s) A + U' W^-2_uu U, by groups: the rows of a group share
-    // its weights, so its share is kron(sum_r w_r d_r d_r' (+ W^-2_uu for a ball), w w').
-    bool scaled = true;
-    for (int c = 0; c < nc && scaled; ++c) scaled = scal[c].compute(cs[c], cz[c]);
-    if (!scaled) {
-      info.status = KnotQpStatus::scaling_failed;
-      break;
-    }
-    for (int j = 1; j < n; ++j) Nm.D[j] = qp.P_diag[j], Nm.E[j] = qp.P_up[j];
-    std::fill(M.begin(), M.end(), Mat33::Zero());
-    for (int r = 0; r < m; ++r) {
-      const KnotQpRow& row = qp.rows[r];
-      M[row.group].noalias() += (lam(r) / s(r)) * row.direction * row.direction.transpose();
-    }
-    for (int c = 0; c < nc; ++c) M[qp.cones[c].group] += scal[c].Winv2_uu();
-    for (int g = 0; g < ng; ++g) {
-      const KnotQpGroup& grp = qp.groups[g];
-      const int i = grp.segment;
-      const bool l = i >= 1, rr = i + 1 <= n - 1;
-      if (l) add_kron(M[g], wll[g], Nm.D[i], true);
-      if (rr) add_kron(M[g], wrr[g], Nm.D[i + 1], true);
-      if (l && rr) add_kron(M[g], wlr[g], Nm.E[i], false);
-    }
-    if (!Nm.factor()) {
-      info.status = KnotQpStatus::factorization_failed;
-      break;
-    }
-    // One Newton direction for the complementarity targets. Rows (r_c = S Lambda e - target):
-    //   ds = -r_p - A dx,  dl = S^{-1} (-r_c - Lambda ds).
-    // Cones (lambda o (W dz + W^-1 ds) = r_c, scaled; t = lambda \ r_c):
-    //   ds = -r_p - G dx,  dz = W^-2 (G dx + W t + r_p).
-    // dx from N dx = -r_d + A' S^{-1} (r_c - Lambda r_p) - G' W^-2 (r_p + W t).
-    auto direction = [&](const Eigen::VectorXd& rcv, const std::vector<Vec4>& crcv, Eigen::VectorXd& ds_out,
-                         Eigen::VectorXd& dl_out, std::vector<Vec4>& cds_out, std::vector<Vec4>& cdz_out) {
-      for (int j = 1; j < n; ++j) rhs[j] = -rd[j];
-      w_rhs = (rcv - lam.cwiseProduct(rp)).cwiseQuotient(s);
-      // W^-2 (r_p + W t) = W^-1 (W^-1 r_p + t): applied so, not through W (ill-conditioned near
-      // the cone's boundary).
-      for (int c = 0; c < nc; ++c) {
-        ct[c] = soc_divide(scal[c].lambda, crcv[c]);  // t
-        y_rhs[c] = -scal[c].Winv(scal[c].Winv(crz[c]) + ct[c]).tail<3>();
-      }
-      add_At(w_rhs, y_rhs, rhs);
-      Nm.solve(rhs);
-      dx = rhs;
-      rows_times(dx, adx, cdx);
-      for (int r = 0; r < m; ++r) {
-        ds_out(r) = -rp(r) - adx(r);
-        dl_out(r) = (-rcv(r) - lam(r) * ds_out(r)) / s(r);
-      }
-      for (int c = 0; c < nc; ++c) {
-        Vec4 gdx;
-        gdx << 0.0, cdx[c];
-        cds_out[c] = -crz[c] - gdx;
-        cdz_out[c] = scal[c].Winv(scal[c].Winv(gdx + crz[c]) + ct[c]);
-      }
-    };
-    auto max_step = [&](const Eigen::VectorXd& v, const Eigen::VectorXd& dv, const std::vector<Vec4>& cv,
-                        const std::vector<Vec4>& cdv) {
-      double a = 1.0;
-      for (Eigen::Index r = 0; r < v.size(); ++r)
-        if (dv(r) < 0) a = std::min(a, -v(r) / dv(r));
-      for (int c = 0; c < nc; ++c) a = std::min(a, soc_step(cv[c], cdv[c]));
-      return a;
-    };
-    rc = s.cwiseProduct(lam);
-    for (int c = 0; c < nc; ++c) crc[c] = -soc_product(scal[c].lambda, scal[c].lambda);
-    direction(rc, crc, dsa, dla, cdsa, cdza);
-    const double aa = std::min(max_step(s, dsa, cs, cdsa), max_step(lam, dla, cz, cdza));
-    double gap_aff = (s + aa * dsa).dot(lam + aa * dla);
-    for (int c = 0; c < nc; ++c) gap_aff += (cs[c] + aa * cdsa[c]).dot(cz[c] + aa * cdza[c]);
-    const double sigma = std::pow(std::clamp(gap_aff / std::max(gap, 1e-300), 0.0, 1.0), 3);
-    rc = s.cwiseProduct(lam) + dsa.cwiseProduct(dla) - Eigen::VectorXd::Constant(m, sigma * mu);
-    for (int c = 0; c < nc; ++c) {
-      // Mehrotra's corrector in the scaled space: (W^-1 ds_a) o (W dz_a).
-      crc[c] = -soc_product(scal[c].lambda, scal[c].lambda) - soc_product(scal[c].Winv(cdsa[c]), scal[c].W(cdza[c]));
-      crc[c](0) += sigma * mu;
-    }
-    direction(rc, crc, ds, dl, cds, cdz);
-    // The full Newton step where nothing limits it (no rows: x = x0 in one step).
-    const double a = degree ? std::min(1.0, 0.99 * std::min(max_step(s, ds, cs, cds), max_step(lam, dl, cz, cdz))) : 1.0;
-    for (int j = 1; j < n; ++j) x[j] += a * dx[j];
-    s += a * ds;
-    lam += a * dl;
-    for (int c = 0; c < nc; ++c) cs[c] += a * cds[c], cz[c] += a * cdz[c];
-    rows_times(x, ax, cx);
-    ++info.iterations;
+    return gap;
   }
-  iterate.lambda = lam.cwiseMax(0.0);
-  iterate.slack = s;
-  iterate.cone_s = cs;
-  iterate.cone_z = cz;
-  return info;
+
+  // Newton matrix P + A' diag(lambda / s) A + U' W^-2_uu U, by groups: the rows of a group share
+  // its weights, so its share is kron(sum_r w_r d_r d_r' (+ W^-2_uu for a ball), w w'). Factorized.
+  KnotQpStatus newton_matrix() {
+    for (int c = 0; c < nc_; ++c)
+      if (!scal_[c].compute(cs_[c], cz_[c])) return KnotQpStatus::scaling_failed;
+    for (int j = 1; j < n_; ++j) newton_.D[j] = qp_.P_diag[j], newton_.E[j] = qp_.P_up[j];
+    std::fill(M_.begin(), M_.end(), Mat33::Zero());
+    for (int r = 0; r < m_; ++r) {
+      const KnotQpRow& row = qp_.rows[r];
+      M_[row.group].noalias() += (lam_(r) / s_(r)) * row.direction * row.direction.transpose();
+    }
+    for (int c = 0; c < nc_; ++c) M_[qp_.cones[c].group] += scal_[c].Winv2_uu();
+    for (int g = 0; g < ng_; ++g) {
+      const int i = qp_.groups[g].segment;
+      const bool l = i >= 1, rr = i + 1 <= n_ - 1;
+      if (l) add_kron(M_[g], wll_[g], newton_.D[i], true);
+      if (rr) add_kron(M_[g], wrr_[g], newton_.D[i + 1], true);
+      if (l && rr) add_kron(M_[g], wlr_[g], newton_.E[i], false);
+    }
+    return newton_.factor() ? KnotQpStatus::solved : KnotQpStatus::factorization_failed;
+  }
+
+  // One Newton direction for the complementarity targets. Rows (r_c = S Lambda e - target):
+  //   ds = -r_p - A dx,  dl = S^{-1} (-r_c - Lambda ds).
+  // Cones (lambda o (W dz + W^-1 ds) = r_c, scaled; t = lambda \ r_c):
+  //   ds = -r_p - G dx,  dz = W^-2 (G dx + W t + r_p).
+  // dx from N dx = -r_d + A' S^{-1} (r_c - Lambda r_p) - G' W^-2 (r_p + W t).
+  void direction(const Eigen::VectorXd& rcv, const std::vector<Vec4>& crcv, Eigen::VectorXd& ds_out,
+                 Eigen::VectorXd& dl_out, std::vector<Vec4>& cds_out, std::vector<Vec4>& cdz_out) {
+    for (int j = 1; j < n_; ++j) rhs_[j] = -rd_[j];
+    w_rhs_ = (rcv - lam_.cwiseProduct(rp_)).cwiseQuotient(s_);
+    // W^-2 (r_p + W t) = W^-1 (W^-1 r_p + t): applied so, not through W (ill-conditioned near
+    // the cone's boundary).
+    for (int c = 0; c < nc_; ++c) {
+      ct_[c] = soc_divide(scal_[c].lambda, crcv[c]);  // t
+      y_rhs_[c] = -scal_[c].Winv(scal_[c].Winv(crz_[c]) + ct_[c]).tail<3>();
+    }
+    add_At(w_rhs_, y_rhs_, rhs_);
+    newton_.solve(rhs_);
+    dx_ = rhs_;
+    rows_times(dx_, adx_, cdx_);
+    for (int r = 0; r < m_; ++r) {
+      ds_out(r) = -rp_(r) - adx_(r);
+      dl_out(r) = (-rcv(r) - lam_(r) * ds_out(r)) / s_(r);
+    }
+    for (int c = 0; c < nc_; ++c) {
+      Vec4 gdx;
+      gdx << 0.0, cdx_[c];
+      cds_out[c] = -crz_[c] - gdx;
+      cdz_out[c] = scal_[c].Winv(scal_[c].Winv(gdx + crz_[c]) + ct_[c]);
+    }
+  }
+
+  // Largest step in [0, 1] keeping v + a dv in the cones.
+  double max_step(const Eigen::VectorXd& v, const Eigen::VectorXd& dv, const std::vector<Vec4>& cv,
+                  const std::vector<Vec4>& cdv) const {
+    double a = 1.0;
+    for (Eigen::Index r = 0; r < v.size(); ++r)
+      if (dv(r) < 0) a = std::min(a, -v(r) / dv(r));
+    for (int c = 0; c < nc_; ++c) a = std::min(a, soc_step(cv[c], cdv[c]));
+    return a;
+  }
+
+  // Mehrotra: the affine direction, the centring sigma from its gap, the corrected direction,
+  // and the step to 0.99 of the boundary.
+  void predictor_corrector_step(std::vector<Vec9>& x, double gap) {
+    const double mu = degree_ ? gap / degree_ : 0.0;
+    rc_ = s_.cwiseProduct(lam_);
+    for (int c = 0; c < nc_; ++c) crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda);
+    direction(rc_, crc_, dsa_, dla_, cdsa_, cdza_);
+    const double aa = std::min(max_step(s_, dsa_, cs_, cdsa_), max_step(lam_, dla_, cz_, cdza_));
+    double gap_aff = (s_ + aa * dsa_).dot(lam_ + aa * dla_);
+    for (int c = 0; c < nc_; ++c) gap_aff += (cs_[c] + aa * cdsa_[c]).dot(cz_[c] + aa * cdza_[c]);
+    const double sigma = std::pow(std::clamp(gap_aff / std::max(gap, 1e-300), 0.0, 1.0), 3);
+    rc_ = s_.cwiseProduct(lam_) + dsa_.cwiseProduct(dla_) - Eigen::VectorXd::Constant(m_, sigma * mu);
+    for (int c = 0; c < nc_; ++c) {
+      // Mehrotra's corrector in the scaled space: (W^-1 ds_a) o (W dz_a).
+      crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda) - soc_product(scal_[c].Winv(cdsa_[c]), scal_[c].W(cdza_[c]));
+      crc_[c](0) += sigma * mu;
+    }
+    direction(rc_, crc_, ds_, dl_, cds_, cdz_);
+    // The full Newton step where nothing limits it (no rows: x = x0 in one step).
+    const double a = degree_ ? std::min(1.0, 0.99 * std::min(max_step(s_, ds_, cs_, cds_), max_step(lam_, dl_, cz_, cdz_))) : 1.0;
+    for (int j = 1; j < n_; ++j) x[j] += a * dx_[j];
+    s_ += a * ds_;
+    lam_ += a * dl_;
+    for (int c = 0; c < nc_; ++c) cs_[c] += a * cds_[c], cz_[c] += a * cdz_[c];
+    rows_times(x, ax_, cx_);
+  }
+
+  const KnotQp& qp_;
+  const KnotQpSettings& st_;
+  const int n_, m_, nc_, ng_, degree_;
+  std::vector<Eigen::Vector3d> gv_;
+  // Rows: slacks, multipliers, A x, right sides, residuals and the two directions.
+  Eigen::VectorXd s_, lam_, ax_, w_rhs_, adx_, rp_, ds_, dl_, dsa_, dla_, rc_;
+  // Cones: the same as 3-vectors (U x) and Q^4 elements, and their scalings.
+  std::vector<Eigen::Vector3d> cx_, cdx_, y_rhs_, ylam_;
+  std::vector<Vec4> cs_, cz_, crz_, cds_, cdz_, cdsa_, cdza_, ct_, crc_;  // ct: lambda \ r_c per cone
+  std::vector<SocScaling> scal_;
+  // Knots: dual residual, direction, right side; the Newton matrix and its group shares.
+  std::vector<Vec9> rd_, dx_, rhs_, tmp_;
+  BlockTridiagonal<9> newton_;
+  std::vector<Mat33> wll_, wrr_, wlr_, M_;
+};
+
+}  // namespace
+
+KnotQpInfo solve_knot_qp(const KnotQp& qp, const KnotQpSettings& settings, std::vector<Vec9>& x, KnotQpIterate& iterate) {
+  return InteriorPoint(qp, settings).solve(x, iterate);
 }
 
 }  // namespace atrs::detail
