@@ -127,11 +127,114 @@ void CadmmSolver::Impl::split_dual_cache(int segment) {
   dc = std::move(out);
 }
 
-bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& primal, Multipliers& lam) {
+// The refinement's working set: the rows and balls of the knot QP, added once each (by key) with
+// their groups, warm multipliers and bounds (fixed knots on the bound's side).
+class CadmmSolver::Impl::WorkingSet {
+ public:
+  WorkingSet(const Impl& impl, DualCache& dc)
+    : I(impl), dc(dc), n(impl.N()), K(impl.st.samples_per_segment), v_posed(impl.Tc * impl.problem.limits.v_max),
+      a_posed(impl.Tc * impl.Tc * impl.problem.limits.a_max) {}
+  std::size_t size() const { return dc.qp.rows.size() + dc.qp.cones.size(); }
+
+  // The (segment, sample, kind) group of a new row or cone: its basis weights on the two knots
+  // (a_r on knot i and knot i+1 is wl d', wr d'; rows p, v, a; columns axes), and wl, wr with the
+  // fixed knots' entries kept, for their share of the bound.
+  struct Weights {
+    Eigen::Vector3d wl, wr;
+    int group;
+  };
+  Weights group_of(int i, int k, RowKind kind) {
+    const SegmentModel& m = I.models[i];
+    const auto& P = kind == RowKind::corridor ? m.Pp : kind == RowKind::velocity ? m.Pv : m.Pa;
+    const Basis w = P.row(k) * m.Bminv;
+    Weights out{w.head<3>().transpose(), w.tail<3>().transpose(), 0};
+    const auto [g, fresh] = dc.group_index.emplace(row_key(K, i, k, kind, 0), static_cast<int>(dc.qp.groups.size()));
+    if (fresh) {
+      KnotQpGroup grp;
+      grp.segment = i;
+      if (i > 0) grp.wl = out.wl;
+      if (i < n - 1) grp.wr = out.wr;
+      dc.qp.groups.push_back(grp);
+    }
+    out.group = g->second;
+    return out;
+  }
+  // The fixed knots' (the chain's ends) share of the group's u.
+  Eigen::Vector3d fixed_part(int i, const Weights& w) const {
+    Eigen::Vector3d u = Eigen::Vector3d::Zero();
+    if (i == 0) u += I.z_start.topRows<3>().transpose() * w.wl;
+    if (i == n - 1) u += I.z_goal.topRows<3>().transpose() * w.wr;
+    return u;
+  }
+  void add_row(int i, int k, int index, const Eigen::Vector3d& dir, double beta, double lambda0) {
+    const long long id = row_key(K, i, k, RowKind::corridor, index);
+    if (dc.index.count(id)) return;
+    dc.index[id] = static_cast<int>(dc.qp.rows.size());
+    const Weights w = group_of(i, k, RowKind::corridor);
+    KnotQpRow r;
+    r.direction = dir;
+    r.beta = beta - dir.dot(fixed_part(i, w));  // fixed knots move to the bound's side
+    r.warm = std::max(0.0, lambda0);
+    r.group = w.group;
+    dc.qp.rows.push_back(r);
+    dc.row_tags.push_back({i, k, index, RowKind::corridor});
+  }
+  void add_cone(int i, int k, RowKind kind, double radius, const Eigen::Vector3d& y0) {
+    const long long id = row_key(K, i, k, kind, 0);
+    if (dc.index.count(id)) return;
+    dc.index[id] = static_cast<int>(dc.qp.cones.size());
+    const Weights w = group_of(i, k, kind);
+    KnotQpCone c;
+    c.radius = radius;
+    c.fixed = fixed_part(i, w);
+    c.warm = y0;
+    c.group = w.group;
+    dc.qp.cones.push_back(c);
+    dc.cone_tags.push_back({i, k, 0, kind});
+  }
+  // Rows and balls of the trajectory through `knots`: in the first pass those within (near_c,
+  // near_b) of their bound or with a positive ADMM multiplier; in the cutting-plane passes the
+  // violated ones.
+  void collect(const std::vector<Mat33>& knots, bool first) {
+    const double near_c = first ? I.st.stop.refine_near_corridor : 0.0, near_b = first ? I.st.stop.refine_near_limit : 0.0;
+    for (int i = 0; i < n; ++i) {
+      const SegmentModel& m = I.models[i];
+      const NormalizedCorridor& nc = I.corridors[m.corridor];
+      const SegmentData& d = I.data[i];
+      Mat63 Zi;
+      Zi << knots[i], knots[i + 1];
+      const Mat63 C = m.Bminv * Zi;
+      const MatX g = (m.Pp * C) * nc.A.transpose();
+      const MatK3 v = m.Pv * C, acc = m.Pa * C;
+      for (int k = 0; k < K; ++k) {
+        if ((i == 0 && k == 0) || (i == n - 1 && k == K - 1)) continue;  // fixed start and goal
+        for (Eigen::Index r = 0; r < g.cols(); ++r) {
+          const double lambda0 = first ? I.info.rho.corridor * d.wc(k, r) : 0.0;
+          if (lambda0 > 0 || g(k, r) > nc.b_posed(r) - near_c)
+            add_row(i, k, static_cast<int>(r), nc.A.row(r).transpose(), nc.b_posed(r), lambda0);
+        }
+        if (k == 0 && i > 0) continue;  // v, a there are those at the last sample of segment i - 1
+        auto ball = [&](RowKind kind, const Eigen::RowVector3d& x, const Eigen::RowVector3d& w, double rho, double radius) {
+          const double s = x.norm();
+          if (!(s > 0)) return;
+          const bool active = first && w.dot(x) > 0;  // a positive ADMM multiplier along the trajectory
+          if (active || s > (1.0 - near_b) * radius) add_cone(i, k, kind, radius, first ? Eigen::Vector3d(rho * w.transpose()) : Eigen::Vector3d::Zero());
+        };
+        ball(RowKind::velocity, v.row(k), d.wv.row(k), I.info.rho.velocity, v_posed);
+        ball(RowKind::acceleration, acc.row(k), d.wa.row(k), I.info.rho.acceleration, a_posed);
+      }
+    }
+  }
+
+ private:
+  const Impl& I;
+  DualCache& dc;
+  const int n, K;
+  const double v_posed, a_posed;
+};
+
+void CadmmSolver::Impl::prepare_dual_chain() {
   const int n = N();
-  if (n < 2) return false;
-  const int K = st.samples_per_segment;
-  const double v_posed = Tc * problem.limits.v_max, a_posed = Tc * Tc * problem.limits.a_max;
   if (!refinement.cache) refinement.cache = std::make_shared<DualCache>();
   if (refinement.cache->chain_stale) {
     DualCache& dc = *refinement.cache;
@@ -149,105 +252,21 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
       dc.qp.x0[j] = vec(dc.z0[j]);
     }
   }
+}
+
+bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& primal, Multipliers& lam) {
+  const int n = N();
+  if (n < 2) return false;
+  prepare_dual_chain();
   DualCache& dc = *refinement.cache;
-  const auto key = [K](int i, int k, RowKind kind, int index) { return row_key(K, i, k, kind, index); };
-  // The (segment, sample, kind) group of a new row or cone: its basis weights on the two knots
-  // (a_r on knot i and knot i+1 is wl d', wr d'; rows p, v, a; columns axes), and wl, wr with the
-  // fixed knots' entries kept, for their share of the bound.
-  struct Weights {
-    Eigen::Vector3d wl, wr;
-    int group;
-  };
-  auto group_of = [&](int i, int k, RowKind kind) {
-    const SegmentModel& m = models[i];
-    const auto& P = kind == RowKind::corridor ? m.Pp : kind == RowKind::velocity ? m.Pv : m.Pa;
-    const Basis w = P.row(k) * m.Bminv;
-    Weights out{w.head<3>().transpose(), w.tail<3>().transpose(), 0};
-    const auto [g, fresh] = dc.group_index.emplace(key(i, k, kind, 0), static_cast<int>(dc.qp.groups.size()));
-    if (fresh) {
-      KnotQpGroup grp;
-      grp.segment = i;
-      if (i > 0) grp.wl = out.wl;
-      if (i < n - 1) grp.wr = out.wr;
-      dc.qp.groups.push_back(grp);
-    }
-    out.group = g->second;
-    return out;
-  };
-  // The fixed knots' (the chain's ends) share of the group's u.
-  auto fixed_part = [&](int i, const Weights& w) {
-    Eigen::Vector3d u = Eigen::Vector3d::Zero();
-    if (i == 0) u += z_start.topRows<3>().transpose() * w.wl;
-    if (i == n - 1) u += z_goal.topRows<3>().transpose() * w.wr;
-    return u;
-  };
-  auto add_row = [&](int i, int k, int index, const Eigen::Vector3d& dir, double beta, double lambda0) {
-    const long long id = key(i, k, RowKind::corridor, index);
-    if (dc.index.count(id)) return;
-    dc.index[id] = static_cast<int>(dc.qp.rows.size());
-    const Weights w = group_of(i, k, RowKind::corridor);
-    KnotQpRow r;
-    r.direction = dir;
-    r.beta = beta - dir.dot(fixed_part(i, w));  // fixed knots move to the bound's side
-    r.warm = std::max(0.0, lambda0);
-    r.group = w.group;
-    dc.qp.rows.push_back(r);
-    dc.row_tags.push_back({i, k, index, RowKind::corridor});
-  };
-  auto add_cone = [&](int i, int k, RowKind kind, double radius, const Eigen::Vector3d& y0) {
-    const long long id = key(i, k, kind, 0);
-    if (dc.index.count(id)) return;
-    dc.index[id] = static_cast<int>(dc.qp.cones.size());
-    const Weights w = group_of(i, k, kind);
-    KnotQpCone c;
-    c.radius = radius;
-    c.fixed = fixed_part(i, w);
-    c.warm = y0;
-    c.group = w.group;
-    dc.qp.cones.push_back(c);
-    dc.cone_tags.push_back({i, k, 0, kind});
-  };
-  // Rows and balls of the trajectory through `knots`: in the first pass those within (near_c,
-  // near_b) of their bound or with a positive ADMM multiplier; in the cutting-plane passes the
-  // violated ones.
-  auto collect = [&](const std::vector<Mat33>& knots, bool first) {
-    const double near_c = first ? st.stop.refine_near_corridor : 0.0, near_b = first ? st.stop.refine_near_limit : 0.0;
-    for (int i = 0; i < n; ++i) {
-      const SegmentModel& m = models[i];
-      const NormalizedCorridor& nc = corridors[m.corridor];
-      const SegmentData& d = data[i];
-      Mat63 Zi;
-      Zi << knots[i], knots[i + 1];
-      const Mat63 C = m.Bminv * Zi;
-      const MatX g = (m.Pp * C) * nc.A.transpose();
-      const MatK3 v = m.Pv * C, acc = m.Pa * C;
-      for (int k = 0; k < K; ++k) {
-        if ((i == 0 && k == 0) || (i == n - 1 && k == K - 1)) continue;  // fixed start and goal
-        for (Eigen::Index r = 0; r < g.cols(); ++r) {
-          const double lambda0 = first ? info.rho.corridor * d.wc(k, r) : 0.0;
-          if (lambda0 > 0 || g(k, r) > nc.b_posed(r) - near_c)
-            add_row(i, k, static_cast<int>(r), nc.A.row(r).transpose(), nc.b_posed(r), lambda0);
-        }
-        if (k == 0 && i > 0) continue;  // v, a there are those at the last sample of segment i - 1
-        auto ball = [&](RowKind kind, const Eigen::RowVector3d& x, const Eigen::RowVector3d& w, double rho, double radius) {
-          const double s = x.norm();
-          if (!(s > 0)) return;
-          const bool active = first && w.dot(x) > 0;  // a positive ADMM multiplier along the trajectory
-          if (active || s > (1.0 - near_b) * radius) add_cone(i, k, kind, radius, first ? Eigen::Vector3d(rho * w.transpose()) : Eigen::Vector3d::Zero());
-        };
-        ball(RowKind::velocity, v.row(k), d.wv.row(k), info.rho.velocity, v_posed);
-        ball(RowKind::acceleration, acc.row(k), d.wa.row(k), info.rho.acceleration, a_posed);
-      }
-    }
-  };
-  collect(rebuilt.knots, true);
+  WorkingSet set(*this, dc);
+  set.collect(rebuilt.knots, true);
   // Cutting planes: solve the QP on the set, add the rows its solution violates (the chain's low
   // modes let it move metres for little energy where no row holds it), solve again from there.
   // Each round can only raise the bound.
   std::vector<Vec9> x(n + 1, Vec9::Zero());
   for (int j = 0; j <= n; ++j) x[j] = vec(rebuilt.knots[j]);
   std::vector<Mat33> knots = rebuilt.knots;
-  const auto set_size = [&dc] { return dc.qp.rows.size() + dc.qp.cones.size(); };
   // A round that is not the last only needs the QP's solution, to find the violated rows: it
   // stops at `loose`. Once that violates nothing, it is continued to `tol`, relative to its own
   // energy (the working set's optimum; the rebuilt trajectory's energy, the rounds' scale, can be
@@ -267,32 +286,42 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
     for (int j = 1; j < n; ++j) vec(knots[j]) = x[j];
     ++info.refine_rounds;
     info.refine_iterations += qi.iterations;
-    collect(knots, false);
+    set.collect(knots, false);
     return qi.solved();
   };
   for (int round = 0; round < st.stop.refine_rounds; ++round) {
-    const std::size_t size = set_size();
+    const std::size_t size = set.size();
     if (static_cast<int>(size) > st.stop.refine_max_rows) {
       refinement.cache.reset();
       return false;
     }
     const bool last = round + 1 == st.stop.refine_rounds;
     bool converged = solve_round(last ? tol : loose, scale, false);
-    if (set_size() != size) continue;  // rows violated: the next round adds them
+    if (set.size() != size) continue;  // rows violated: the next round adds them
     Candidate qp;
     qp.knots = knots;
     evaluate_candidate(qp);
     const double optimum = std::isfinite(qp.energy) ? std::min(scale, std::abs(qp.energy)) : scale;
     if (loose > tol || optimum < scale) {
       converged = solve_round(tol, optimum, true);
-      if (set_size() != size) continue;
+      if (set.size() != size) continue;
     }
     refinement.closed = true;
     refinement.exact = converged;
     break;
   }
-  info.refine_rows = static_cast<int>(set_size());
-  // Outputs: multipliers in the solver's layout, and the Lagrangian minimizer's knots.
+  info.refine_rows = static_cast<int>(set.size());
+  primal.knots = knots;
+  lam = multipliers_of(dc);
+  ++info.refinements;
+  return true;
+}
+
+Multipliers CadmmSolver::Impl::multipliers_of(const DualCache& dc) const {
+  const int n = N();
+  const int K = st.samples_per_segment;
+  Multipliers lam;
+  // The refinement's multipliers in the solver's layout.
   lam.corridor.resize(n);
   lam.velocity.resize(n);
   lam.acceleration.resize(n);
@@ -301,7 +330,6 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
     lam.velocity[i].setZero(K, 3);
     lam.acceleration[i].setZero(K, 3);
   }
-  primal.knots = knots;
   for (Eigen::Index r = 0; r < dc.iterate.lambda.size(); ++r) {
     const RowTag& tag = dc.row_tags[static_cast<std::size_t>(r)];
     lam.corridor[tag.segment](tag.sample, tag.index) += dc.iterate.lambda(r);
@@ -311,8 +339,7 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
     auto& out = tag.kind == RowKind::velocity ? lam.velocity : lam.acceleration;
     out[tag.segment].row(tag.sample) += dc.iterate.cone_z[c].tail<3>().transpose();
   }
-  ++info.refinements;
-  return true;
+  return lam;
 }
 
 }  // namespace atrs

@@ -424,6 +424,12 @@ struct CadmmSolver::Impl {
   /// Dual refinement (cadmm_dual.cpp): better multipliers for the bound, and the Lagrangian
   /// minimizer's knots as a candidate trajectory. False when skipped.
   bool refine_multipliers(const Candidate& rebuilt, Candidate& primal, Multipliers& lam);
+  class WorkingSet;  // the refinement's rows and balls (cadmm_dual.cpp)
+  /// The chain's unconstrained optimum and energy Hessian in the refinement's cache (once per
+  /// structure).
+  void prepare_dual_chain();
+  /// The refinement's last multipliers in the solver's layout.
+  Multipliers multipliers_of(const DualCache& dc) const;
   std::vector<Mat33> returned_knots;  // set when a solve ends "solved" on the refinement's candidate
   /// Deep copy of refinement.cache (a solver copy must not share its refinement state).
   static std::shared_ptr<DualCache> copy_dual_cache(const std::shared_ptr<DualCache>& c);
