@@ -141,13 +141,13 @@ TEST_CASE("rewards: progress, step, split terms and the terminal outcome", "[rl]
   const RewardWeights& w = st.reward;
   // A step without split: every agent gets lambda1 (log max eps before - after) - lambda2.
   const double before = env.observations()[0][6];
-  std::vector<Action> none(static_cast<size_t>(env.num_segments()), Action{-1, 0, 0, -1});
+  std::vector<Action> none(static_cast<size_t>(env.num_segments()), kNoSplitAction);
   StepResult s = env.step(none);
   REQUIRE_FALSE(s.done);
   const double after = env.observations()[0][6];
   for (float r : s.rewards) CHECK(r == Approx(w.progress * (before - after) - w.step).margin(1e-5));
   // A split of agent 2 with inflation 0.15: it alone pays lambda4 + lambda6 eta.
-  std::vector<Action> act(static_cast<size_t>(env.num_segments()), Action{-1, 0, 0, -1});
+  std::vector<Action> act(static_cast<size_t>(env.num_segments()), kNoSplitAction);
   act[2] = Action{0.9f, 0.0f, 0.0f, 0.5f};
   const int n_before = env.num_segments();
   s = env.step(act);
@@ -162,7 +162,7 @@ TEST_CASE("rewards: progress, step, split terms and the terminal outcome", "[rl]
   StepResult last;
   while (!env.done()) {
     const double b = env.observations()[0][6];
-    last = env.step(std::vector<Action>(static_cast<size_t>(env.num_segments()), Action{-1, 0, 0, -1}));
+    last = env.step(std::vector<Action>(static_cast<size_t>(env.num_segments()), kNoSplitAction));
     if (last.done) {
       REQUIRE(last.success);
       REQUIRE(env.num_segments() < env.n_max());
@@ -182,18 +182,18 @@ TEST_CASE("a copied environment continues exactly as the original, independently
   st.solver.stop.refine_interval = 10;  // ... early, so that the copy is taken with a cache
   const Problem pb = chain(8);
   ResplitEnv env(pb, 2000, st);
-  std::vector<Action> act(8, Action{-1, 0, 0, -1});
+  std::vector<Action> act(8, kNoSplitAction);
   act[3] = Action{0.9f, 0.2f, 0.0f, 0.4f};
   REQUIRE(env.step(act).split == 3);
-  env.step(std::vector<Action>(9, Action{-1, 0, 0, -1}));
+  env.step(std::vector<Action>(9, kNoSplitAction));
   REQUIRE_FALSE(env.done());
   std::optional<ResplitEnv> original(env);
   const Outcome predicted = original->continue_without_splits();
   CHECK(original->iterations() == env.iterations());  // the original is untouched
   ResplitEnv copy(*original);
   original.reset();  // the copy must not refer to the original's problem or caches
-  while (!copy.done()) copy.step(std::vector<Action>(static_cast<size_t>(copy.num_segments()), Action{-1, 0, 0, -1}));
-  while (!env.done()) env.step(std::vector<Action>(static_cast<size_t>(env.num_segments()), Action{-1, 0, 0, -1}));
+  while (!copy.done()) copy.step(std::vector<Action>(static_cast<size_t>(copy.num_segments()), kNoSplitAction));
+  while (!env.done()) env.step(std::vector<Action>(static_cast<size_t>(env.num_segments()), kNoSplitAction));
   REQUIRE(env.outcome().success);
   CHECK(copy.outcome().iterations == env.outcome().iterations);
   CHECK(predicted.iterations == env.outcome().iterations);
@@ -213,7 +213,7 @@ TEST_CASE("energy balance term and the hard cap on splits", "[rl]") {
   st.n_max_factor = 1.0;
   st.hard_cap_factor = 1.2;  // N_0 = 5 -> N_max = 5 -> at most ceil(6) = 6 segments
   ResplitEnv env(chain(5), 2000, st);
-  std::vector<Action> act(5, Action{-1, 0, 0, -1});
+  std::vector<Action> act(5, kNoSplitAction);
   act[0] = Action{1.0f, 0.0f, 0.0f, -1.0f};
   StepResult s = env.step(act);
   REQUIRE(s.split == 0);

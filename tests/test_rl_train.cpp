@@ -477,7 +477,7 @@ CATCH_TEST_CASE("counterfactual credit: each credited split is re-simulated inde
     const Outcome top = base.continue_without_splits();
     CATCH_REQUIRE(top.success);
     ResplitEnv env(problems[static_cast<std::size_t>(instance)], 0, st.env);
-    std::vector<Action> none(static_cast<std::size_t>(env.num_segments()), Action{-1, 0, 0, -1});
+    std::vector<Action> none(static_cast<std::size_t>(env.num_segments()), kNoSplitAction);
     while (env.iterations() < at) env.step(none);
     CATCH_REQUIRE(env.iterations() == at);
     std::vector<Action> act = none;
