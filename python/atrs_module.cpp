@@ -183,30 +183,8 @@ struct PyPolicy {
   std::unique_ptr<rl::Policy> policy;
 };
 
-}  // namespace
-
-PYBIND11_MODULE(_atrs, m) {
-  m.doc() = "ATRS core (C++): consensus-ADMM trajectory optimization over corridor chains, with learned re-splitting. "
-            "Import the package `atrs`, not this extension.";
-  py::register_exception_translator([](std::exception_ptr p) {
-    try {
-      if (p) std::rethrow_exception(p);
-    } catch (const std::invalid_argument& e) {  // JsonError and ProblemError included
-      try {
-        const py::object cls = py::module_::import("atrs._types").attr("InputError");
-        PyErr_SetObject(cls.ptr(), cls(e.what()).ptr());
-      } catch (const py::error_already_set&) {
-        PyErr_SetString(PyExc_ValueError, e.what());
-      }
-    }
-  });
-  using py::gil_scoped_release;
-  m.attr("OBS_DIM") = rl::kObsDim;
-  m.attr("PAPER_OBS_DIM") = rl::kPaperObsDim;
-  m.attr("ACT_DIM") = rl::kActDim;
-  m.attr("OBSERVATION_NAMES") = rl::observation_layout();
-  m.attr("ACTION_NAMES") = rl::action_layout();
-
+// Problems, states and trajectories, and problem-set files.
+void bind_problem(py::module_& m) {
   py::class_<State>(m, "State", "A flat-output state: position p (m), velocity v (m/s), acceleration a (m/s^2)")
       .def(py::init([](const Eigen::Vector3d& p, const Eigen::Vector3d& v, const Eigen::Vector3d& a) {
              State s;
@@ -261,6 +239,11 @@ PYBIND11_MODULE(_atrs, m) {
       .def("sample", &sample, py::arg("rate_hz"),
            "sample(rate_hz) -> (M, 13) float64: columns t (s), position (3, m), velocity (3, m/s), acceleration "
            "(3, m/s^2), jerk (3, m/s^3) at t = k / rate_hz for t <= duration (at most 10^7 rows)");
+}
+
+// Solver settings, solve() and the step-wise Solver.
+void bind_solver(py::module_& m) {
+  using py::gil_scoped_release;
   m.def("default_settings_json", [] { return settings_to_json(CadmmSettings{}); },
         "default_settings_json() -> str: the default solver settings (certified stop and polishing) as JSON; "
         "edit and pass as settings=");
@@ -319,6 +302,11 @@ PYBIND11_MODULE(_atrs, m) {
       .def("result", [](const CadmmSolver& s) { return result_record(s.result()); },
            "result() -> SolveResult: the current iterate with its dense feasibility re-check");
 
+}
+
+// Policies, the re-splitting MDP and run_episode.
+void bind_policy_and_env(py::module_& m) {
+  using py::gil_scoped_release;
   py::class_<PyPolicy>(m, "Policy",
                        "A re-splitting policy: 'none' (or 'top'), 'heuristic', 'rule', or a TorchScript file from "
                        "`atrs export` (a path ending in .pt or containing '/')")
@@ -425,6 +413,11 @@ PYBIND11_MODULE(_atrs, m) {
         "containing '/'); another name is an InputError naming policy. settings: solver settings JSON (default: the "
         "MDP's). Runs without the GIL.");
 
+}
+
+// Deployment: the Planner and planning on a point cloud.
+void bind_deployment(py::module_& m) {
+  using py::gil_scoped_release;
   // Deployment: the Planner, and planning on a point cloud.
   py::class_<PlanningMap>(m, "PlanningMap", "Inflated occupancy maps the front end plans on")
       .def_static("from_ply",
@@ -500,6 +493,11 @@ PYBIND11_MODULE(_atrs, m) {
            py::arg("map"), py::arg("start"), py::arg("goal"),
            "plan_map(map, start, goal) -> MapPlanResult: A*, corridors and the solve from start to goal (m, at rest)");
 
+}
+
+// The Replanner (receding-horizon replanning on a point cloud).
+void bind_replanner(py::module_& m) {
+  using py::gil_scoped_release;
   py::class_<Replanner>(m, "Replanner", "Receding-horizon replanning along a route on a PLY map")
       .def(py::init([](const std::string& map_ply, const Eigen::MatrixXd& route, const std::string& method,
                        const std::string& policy_path, double horizon, double resolution, double robot_radius,
@@ -579,4 +577,34 @@ PYBIND11_MODULE(_atrs, m) {
            },
            py::arg("p"), py::arg("v"),
            "goal_reached(p, v) -> bool: at the route's end (within 0.1 m) and at rest (within 0.05 m/s)");
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_atrs, m) {
+  m.doc() = "ATRS core (C++): consensus-ADMM trajectory optimization over corridor chains, with learned re-splitting. "
+            "Import the package `atrs`, not this extension.";
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const std::invalid_argument& e) {  // JsonError and ProblemError included
+      try {
+        const py::object cls = py::module_::import("atrs._types").attr("InputError");
+        PyErr_SetObject(cls.ptr(), cls(e.what()).ptr());
+      } catch (const py::error_already_set&) {
+        PyErr_SetString(PyExc_ValueError, e.what());
+      }
+    }
+  });
+  m.attr("OBS_DIM") = rl::kObsDim;
+  m.attr("PAPER_OBS_DIM") = rl::kPaperObsDim;
+  m.attr("ACT_DIM") = rl::kActDim;
+  m.attr("OBSERVATION_NAMES") = rl::observation_layout();
+  m.attr("ACTION_NAMES") = rl::action_layout();
+
+  bind_problem(m);
+  bind_solver(m);
+  bind_policy_and_env(m);
+  bind_deployment(m);
+  bind_replanner(m);
 }
