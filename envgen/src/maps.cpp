@@ -245,18 +245,20 @@ std::vector<Eigen::Vector2d> maze_seeds(const MapSettings& s, SplitMix64& rng) {
   return seeds;
 }
 
-VoxelMap make_maze(const MapSettings& s) {
-  VoxelMap map = empty_grid(s);
-  SplitMix64 rng(splitmix64_mix(s.seed) ^ kMazeStream);
-  const int nx = map.nx(), ny = map.ny(), nz = map.nz();
-  const double res = map.resolution();
-  const int nc = s.maze_cells;
-  const std::vector<Eigen::Vector2d> seeds = maze_seeds(s, rng);
-  auto column_centre = [&](long c) { return Eigen::Vector2d(res * (c % nx + 0.5), res * (c / nx + 0.5)); };
+// The maze's columns: nearest three seeds of each, the cells' walls, and the helpers below.
+struct MazeGrid {
+  int nx = 0, ny = 0;
+  double res = 0;
+  long ncol = 0;
+  std::vector<Column> col;
+  Eigen::Vector2d centre(long c) const { return Eigen::Vector2d(res * (c % nx + 0.5), res * (c / nx + 0.5)); }
+};
 
-  // Nearest three seeds of every column (brute force, parallel over rows).
-  const long ncol = static_cast<long>(nx) * ny;
-  std::vector<Column> col(static_cast<size_t>(ncol));
+// Nearest three seeds of every column (brute force, parallel over rows).
+std::vector<Column> nearest_seeds(const MazeGrid& g, const std::vector<Eigen::Vector2d>& seeds) {
+  const int nx = g.nx, ny = g.ny, nc = static_cast<int>(seeds.size());
+  const double res = g.res;
+  std::vector<Column> col(static_cast<size_t>(g.ncol));
   constexpr double inf = std::numeric_limits<double>::infinity();
 #pragma omp parallel for schedule(static)
   for (int j = 0; j < ny; ++j) {
@@ -294,56 +296,65 @@ VoxelMap make_maze(const MapSettings& s) {
       o.d3 = std::sqrt(e3);  // inf when there are only two seeds
     }
   }
+  return col;
+}
 
-  std::vector<std::uint8_t> wall(static_cast<size_t>(ncol), 0);
-  for (long c = 0; c < ncol; ++c) wall[c] = (col[c].d2 - col[c].d1) < s.maze_wall_thickness;
-
-  // Main free component of every cell: the free component holding most of the cell's free columns.
-  std::vector<int> label;
-  std::vector<long> sizes;
-  label_free(wall, nx, ny, label, sizes);
+// Main free component of every cell: the free component holding most of the cell's free columns.
+std::vector<int> main_components(const MazeGrid& g, const std::vector<int>& label, int nc) {
   std::vector<int> main_comp(static_cast<size_t>(nc), -1);
-  {
-    std::map<std::pair<int, int>, long> count;  // (cell, component) -> free columns
-    for (long c = 0; c < ncol; ++c)
-      if (label[c] >= 0) ++count[{col[c].nearest, label[c]}];
-    std::vector<long> best(static_cast<size_t>(nc), 0);
-    for (const auto& kv : count)  // ordered: ties go to the smaller component id
-      if (kv.second > best[kv.first.first]) {
-        best[kv.first.first] = kv.second;
-        main_comp[kv.first.first] = kv.first.second;
-      }
-  }
-
-  // Adjacent pairs (a wall column has them as nearest two seeds) and their candidate opening
-  // columns, best first: clearly away from a third cell, then nearest to the seeds' midpoint
-  // (thinnest wall), then index.
-  const double margin = s.maze_opening_width + 2.0 * s.maze_wall_thickness;
-  struct Candidate {
-    bool away;
-    double score;
-    long c;
-    bool operator<(const Candidate& o) const {
-      if (away != o.away) return away;
-      if (score != o.score) return score < o.score;
-      return c < o.c;
+  std::map<std::pair<int, int>, long> count;  // (cell, component) -> free columns
+  for (long c = 0; c < g.ncol; ++c)
+    if (label[c] >= 0) ++count[{g.col[c].nearest, label[c]}];
+  std::vector<long> best(static_cast<size_t>(nc), 0);
+  for (const auto& kv : count)  // ordered: ties go to the smaller component id
+    if (kv.second > best[kv.first.first]) {
+      best[kv.first.first] = kv.second;
+      main_comp[kv.first.first] = kv.first.second;
     }
-  };
-  std::map<std::pair<int, int>, std::vector<Candidate>> cand;
-  for (long c = 0; c < ncol; ++c) {
+  return main_comp;
+}
+
+// A candidate opening column of an adjacent pair, best first: clearly away from a third cell,
+// then nearest to the seeds' midpoint (thinnest wall), then index.
+struct OpeningCandidate {
+  bool away;
+  double score;
+  long c;
+  bool operator<(const OpeningCandidate& o) const {
+    if (away != o.away) return away;
+    if (score != o.score) return score < o.score;
+    return c < o.c;
+  }
+};
+using PairCandidates = std::map<std::pair<int, int>, std::vector<OpeningCandidate>>;
+
+// Adjacent pairs (a wall column has them as nearest two seeds) and their candidate columns.
+PairCandidates opening_candidates(const MazeGrid& g, const std::vector<std::uint8_t>& wall,
+                                  const std::vector<Eigen::Vector2d>& seeds, const MapSettings& s) {
+  const double margin = s.maze_opening_width + 2.0 * s.maze_wall_thickness;
+  PairCandidates cand;
+  for (long c = 0; c < g.ncol; ++c) {
     if (!wall[c]) continue;
-    const Column& o = col[c];
-    const double score = (column_centre(c) - 0.5 * (seeds[o.n1] + seeds[o.n2])).squaredNorm();
+    const Column& o = g.col[c];
+    const double score = (g.centre(c) - 0.5 * (seeds[o.n1] + seeds[o.n2])).squaredNorm();
     cand[{o.n1, o.n2}].push_back({o.d3 - o.d2 >= margin, score, c});
   }
+  return cand;
+}
 
-  // An opening is a slot through the pair's wall: the pair's wall columns whose coordinate along
-  // the boundary (the bisector) is within opening_width / 2 of the candidate's. It is accepted if,
-  // once cleared, it joins the main free components of both cells (4-connected).
+// An opening is a slot through the pair's wall: the pair's wall columns whose coordinate along
+// the boundary (the bisector) is within opening_width / 2 of the candidate's. It is accepted if,
+// once cleared, it joins the main free components of both cells (4-connected). Returns the
+// openable pairs and the columns each would clear.
+std::map<std::pair<int, int>, std::vector<long>> find_doors(const MazeGrid& g, PairCandidates& cand,
+                                                            const std::vector<int>& label,
+                                                            const std::vector<int>& main_comp,
+                                                            const std::vector<Eigen::Vector2d>& seeds, const MapSettings& s) {
+  const int nx = g.nx, ny = g.ny;
   const double half = 0.5 * s.maze_opening_width;
-  std::vector<int> stamp(static_cast<size_t>(ncol), 0);
+  std::vector<int> stamp(static_cast<size_t>(g.ncol), 0);
   int generation = 0;
-  std::map<std::pair<int, int>, std::vector<long>> door;  // openable pairs -> columns to clear
+  std::map<std::pair<int, int>, std::vector<long>> door;
   std::vector<long> queue;
   for (auto& kv : cand) {
     const int ca = main_comp[kv.first.first], cb = main_comp[kv.first.second];
@@ -354,12 +365,12 @@ VoxelMap make_maze(const MapSettings& s) {
                                                         : Eigen::Vector2d(1, 0);
     std::vector<std::pair<double, long>> along;  // (coordinate along the boundary, column)
     along.reserve(kv.second.size());
-    for (const Candidate& k : kv.second) along.emplace_back((column_centre(k.c) - mid).dot(tangent), k.c);
+    for (const OpeningCandidate& k : kv.second) along.emplace_back((g.centre(k.c) - mid).dot(tangent), k.c);
     std::sort(along.begin(), along.end());
     std::sort(kv.second.begin(), kv.second.end());
     const size_t tries = std::min<size_t>(kv.second.size(), 256);
     for (size_t t = 0; t < tries; ++t) {
-      const double at = (column_centre(kv.second[t].c) - mid).dot(tangent);
+      const double at = (g.centre(kv.second[t].c) - mid).dot(tangent);
       const auto lo = std::lower_bound(along.begin(), along.end(), std::make_pair(at - half, -1L));
       const auto hi = std::upper_bound(along.begin(), along.end(),
                                        std::make_pair(at + half, std::numeric_limits<long>::max()));
@@ -399,6 +410,30 @@ VoxelMap make_maze(const MapSettings& s) {
       }
     }
   }
+  return door;
+}
+
+VoxelMap make_maze(const MapSettings& s) {
+  VoxelMap map = empty_grid(s);
+  SplitMix64 rng(splitmix64_mix(s.seed) ^ kMazeStream);
+  const int nx = map.nx(), ny = map.ny(), nz = map.nz();
+  const int nc = s.maze_cells;
+  const std::vector<Eigen::Vector2d> seeds = maze_seeds(s, rng);
+  MazeGrid g;
+  g.nx = nx;
+  g.ny = ny;
+  g.res = map.resolution();
+  g.ncol = static_cast<long>(nx) * ny;
+  g.col = nearest_seeds(g, seeds);
+  const long ncol = g.ncol;
+  std::vector<std::uint8_t> wall(static_cast<size_t>(ncol), 0);
+  for (long c = 0; c < ncol; ++c) wall[c] = (g.col[c].d2 - g.col[c].d1) < s.maze_wall_thickness;
+  std::vector<int> label;
+  std::vector<long> sizes;
+  label_free(wall, nx, ny, label, sizes);
+  const std::vector<int> main_comp = main_components(g, label, nc);
+  PairCandidates cand = opening_candidates(g, wall, seeds, s);
+  const std::map<std::pair<int, int>, std::vector<long>> door = find_doors(g, cand, label, main_comp, seeds, s);
 
   // Random spanning tree (randomized Kruskal) plus extra random adjacent pairs.
   std::vector<std::pair<int, int>> edges;
