@@ -165,17 +165,19 @@ Command register_plan(CLI::App& app) {
     for (int i = 0; i < static_cast<int>(problems.size()); ++i) {
       if (opt->index >= 0 && i != opt->index) continue;
       std::string trace;
-      const CadmmResult r = opt->trace.empty() ? solve_problem(problems[i], settings)
-                                               : solve_traced(problems[i], settings, &trace);
+      CadmmResult r;
+      try {
+        r = opt->trace.empty() ? solve_problem(problems[i], settings) : solve_traced(problems[i], settings, &trace);
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument("problems[" + std::to_string(i) + "]: " + e.what());
+      }
       if (!opt->trace.empty()) write_text_file(opt->trace, trace);
-      if (r.info.status == SolverStatus::invalid_input)
-        throw std::invalid_argument("problems[" + std::to_string(i) + "]: " + r.info.message);
       print_result(i, problems[i], r);
       failures += r.success ? 0 : 1;
       ++attempted;
       iterations += r.info.iterations;
       success_iterations += r.success ? r.info.iterations : 0;
-      if (!opt->out.empty() && r.info.status != SolverStatus::invalid_input)
+      if (!opt->out.empty())
         write_text_file(opt->out, trajectory_to_json(r.trajectory, 1));
     }
     const int successes = attempted - failures;

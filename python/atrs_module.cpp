@@ -259,7 +259,6 @@ void bind_solver(py::module_& m) {
             gil_scoped_release release;
             r = solve_problem(pb, st);
           }
-          if (r.info.status == SolverStatus::invalid_input) throw std::invalid_argument(r.info.message);
           return result_record(r);
         },
         py::arg("problem"), py::arg("settings") = py::none(),

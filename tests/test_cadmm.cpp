@@ -282,9 +282,7 @@ TEST_CASE("invalid problems are rejected with the bad field named", "[cadmm][err
     CHECK_THROWS_WITH(validate(pb), Catch::Contains(field));
     CadmmSolver solver;
     CHECK_THROWS_AS(solver.setup(pb), ProblemError);
-    const CadmmResult r = solve_problem(pb);
-    CHECK(r.info.status == SolverStatus::invalid_input);
-    CHECK_THAT(r.info.message, Catch::Contains(field));
+    CHECK_THROWS_WITH(solve_problem(pb), Catch::Contains(field));  // an error, not a status
   };
   expect([](Problem& p) { p.segments[2].duration = 0.0; }, "segments[2].duration");
   expect([](Problem& p) { p.segments[1].duration = -1.0; }, "segments[1].duration");

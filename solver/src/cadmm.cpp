@@ -11,7 +11,6 @@ const char* to_string(SolverStatus s) {
     case SolverStatus::max_iterations: return "max_iterations";
     case SolverStatus::diverged: return "diverged";
     case SolverStatus::time_limit: return "time_limit";
-    case SolverStatus::invalid_input: return "invalid_input";
   }
   return "unknown";
 }
@@ -262,16 +261,9 @@ CadmmResult CadmmSolver::result() const {
 }
 
 CadmmResult solve_problem(const Problem& problem, const CadmmSettings& settings) {
-  try {
-    CadmmSolver solver(settings);
-    solver.setup(problem);
-    return solver.solve();
-  } catch (const std::invalid_argument& e) {
-    CadmmResult r;
-    r.info.status = SolverStatus::invalid_input;
-    r.info.message = e.what();
-    return r;
-  }
+  CadmmSolver solver(settings);
+  solver.setup(problem);
+  return solver.solve();
 }
 
 }  // namespace atrs

@@ -26,8 +26,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   st.dense_samples = 20;
   for (const atrs::Problem& pb : problems) {
     if (pb.num_segments() > 8) continue;
-    const atrs::CadmmResult r = atrs::solve_problem(pb, st);
-    if (r.info.status == atrs::SolverStatus::invalid_input || r.info.status == atrs::SolverStatus::unsolved) __builtin_trap();
+    atrs::CadmmResult r;
+    try {
+      r = atrs::solve_problem(pb, st);
+    } catch (const std::invalid_argument&) {
+      __builtin_trap();  // the set was read, so it is valid
+    }
+    if (r.info.status == atrs::SolverStatus::unsolved) __builtin_trap();
     const bool finite = std::isfinite(r.info.primal_residual) && std::isfinite(r.info.dual_residual);
     if (!finite && r.info.status != atrs::SolverStatus::diverged) __builtin_trap();
   }

@@ -192,7 +192,6 @@ enum class SolverStatus {
   max_iterations,  ///< iteration cap reached without meeting the stopping criteria
   diverged,        ///< residual non-finite or primal residual above divergence_threshold
   time_limit,      ///< settings.time_limit of solve time spent without meeting the stopping criteria
-  invalid_input,   ///< the problem or settings were rejected (see Info::message)
 };
 const char* to_string(SolverStatus s);
 
@@ -220,7 +219,7 @@ struct CadmmInfo {
   double setup_time = 0;       ///< s, setup() including factorization
   double solve_time = 0;       ///< s, spent in step() and split() so far
   double refine_time = 0;      ///< s, of solve_time spent in the dual refinements (`refinements`)
-  std::string message;         ///< reason for invalid_input / diverged
+  std::string message;         ///< why it diverged
 };
 
 /// Per-segment solver state, the observation the re-splitting policy builds on.
@@ -314,8 +313,8 @@ class CadmmSolver {
   std::unique_ptr<Impl> impl_;
 };
 
-/// Convenience: set up and solve, returning status invalid_input (with the message) instead of
-/// throwing on a bad problem or settings.
+/// Convenience: set up and solve. A bad problem or settings throws, as setup() does
+/// (ProblemError / std::invalid_argument naming the field): an error, not a status.
 CadmmResult solve_problem(const Problem& problem, const CadmmSettings& settings = {});
 
 }  // namespace atrs
