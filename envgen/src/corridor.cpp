@@ -94,4 +94,22 @@ Polytope segment_corridor(const VoxelMap& map, const Eigen::Vector3d& a, const E
   return P;
 }
 
+std::vector<Segment> corridor_segments(const VoxelMap& inflated, const std::vector<Eigen::Vector3d>& knots,
+                                       const std::vector<double>& T, const CorridorSettings& settings,
+                                       const Polytope* first) {
+  std::vector<Segment> out;
+  out.reserve(knots.size() > 0 ? knots.size() - 1 : 0);
+  for (size_t i = 0; i + 1 < knots.size(); ++i) {
+    Segment seg;
+    seg.duration = T[i];
+    try {
+      seg.corridor = i == 0 && first ? *first : segment_corridor(inflated, knots[i], knots[i + 1], settings);
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error("piece " + std::to_string(i) + ": " + e.what());
+    }
+    out.push_back(std::move(seg));
+  }
+  return out;
+}
+
 }  // namespace atrs::envgen

@@ -171,15 +171,10 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
                                                 st.accel_factor * st.limits.a_max);
     apply_duration_floor(T, st.duration_floor);
     bool ok = true;
-    for (size_t i = 0; i + 1 < knots.size() && ok; ++i) {
-      Segment seg;
-      seg.duration = T[i];
-      try {
-        seg.corridor = segment_corridor(inflated_, knots[i], knots[i + 1], st.corridor);
-      } catch (const std::runtime_error&) {
-        ok = false;
-      }
-      pb.segments.push_back(std::move(seg));
+    try {
+      pb.segments = corridor_segments(inflated_, knots, T, st.corridor);
+    } catch (const std::runtime_error&) {
+      ok = false;
     }
     out.corridor_time += since(t1);
     if (!ok) continue;

@@ -283,19 +283,13 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
                                             st.speed_factor * st.limits.v_max, st.accel_factor * st.limits.a_max,
                                             std::min(goal.v.norm(), st.limits.v_max), st.duration_floor.min_duration);
   envgen::apply_duration_floor(T, st.duration_floor);
-  for (size_t i = 0; i + 1 < knots.size(); ++i) {
-    Segment seg;
-    seg.duration = T[i];
-    try {
-      seg.corridor = i == 0 && first_corridor ? *first_corridor
-                                              : envgen::segment_corridor(map.inflated, knots[i], knots[i + 1], st.corridor);
-    } catch (const std::runtime_error& e) {
-      out.status = FrontEndStatus::corridor_failed;
-      out.message = "piece " + std::to_string(i) + ": " + e.what();
-      out.corridor_ms = ms_since(t1) + first_corridor_ms;
-      return out;
-    }
-    pb.segments.push_back(std::move(seg));
+  try {
+    pb.segments = envgen::corridor_segments(map.inflated, knots, T, st.corridor, first_corridor ? &*first_corridor : nullptr);
+  } catch (const std::runtime_error& e) {
+    out.status = FrontEndStatus::corridor_failed;
+    out.message = e.what();
+    out.corridor_ms = ms_since(t1) + first_corridor_ms;
+    return out;
   }
   out.corridor_ms = ms_since(t1) + first_corridor_ms;
   try {

@@ -28,4 +28,11 @@ struct CorridorSettings {
 Polytope segment_corridor(const VoxelMap& inflated, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                           const CorridorSettings& settings = {});
 
+/// The one path-to-problem step of the generator and the planner: one segment per piece of
+/// `knots`, its corridor on `inflated` (piece 0's taken from `first` when given) and duration T[i].
+/// Throws std::runtime_error "piece i: ..." when a piece is blocked.
+std::vector<Segment> corridor_segments(const VoxelMap& inflated, const std::vector<Eigen::Vector3d>& knots,
+                                       const std::vector<double>& T, const CorridorSettings& settings,
+                                       const Polytope* first = nullptr);
+
 }  // namespace atrs::envgen
