@@ -36,8 +36,9 @@
 
 namespace atrs::apps {
 
-Command register_replan(CLI::App& app) {
-  auto o = std::make_shared<ReplanOptions>();
+namespace {
+
+void add_replan_options(CLI::App& app, const std::shared_ptr<ReplanOptions>& o) {
   app.add_option("--map", o->map, "Map kind")->check(CLI::IsMember({"perlin", "forest", "maze"}));
   app.add_option("--density", o->density, "Occupied fraction of a perlin map, in [0, 0.9]")->check(CLI::Range(0.0, 0.9));
   app.add_option("--seed", o->seed, "Seed of the map and of the route");
@@ -83,6 +84,13 @@ Command register_replan(CLI::App& app) {
   app.add_option("--robot-radius", o->robot_radius, "With --cloud: obstacle inflation (m)")->check(CLI::NonNegativeNumber);
   app.add_option("--clearance", o->clearance, "With --cloud: extra clearance A* prefers (m)")->check(CLI::NonNegativeNumber);
   app.add_option("-o,--out", o->out, "Output directory")->required();
+}
+
+}  // namespace
+
+Command register_replan(CLI::App& app) {
+  auto o = std::make_shared<ReplanOptions>();
+  add_replan_options(app, o);
   return [o]() {
     if (o->policy.empty()) o->policy = shipped_policy_path();
     if (o->method.empty()) o->method = "atrs";
