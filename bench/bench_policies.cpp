@@ -61,15 +61,14 @@ int main(int argc, char** argv) {
   std::vector<int> k_base;
   for (const Problem& pb : problems) k_base.push_back(solve_problem(pb, st.solver).info.iterations);
   std::printf("| policy | decision interval | successes | mean iterations | mean splits | mean energy | solve time (ms) |\n|---|---|---|---|---|---|---|\n");
-  NonePolicy none;
-  HeuristicPolicy heuristic;
-  // The trainer's teacher (defaults: energy density, eta 0.3, until N_max); ATRS_RULE="key,slope,eta[,max_fill]"
-  // overrides its settings.
+  // The built-in policies through the factory. The rule is the trainer's teacher (defaults: energy
+  // density, eta 0.3, until N_max); ATRS_RULE="key,slope,eta[,max_fill]" overrides its settings.
   RuleSettings rule_st;
   if (const char* r = std::getenv("ATRS_RULE")) std::sscanf(r, "%d,%lf,%lf,%lf", &rule_st.key, &rule_st.slope, &rule_st.eta, &rule_st.max_fill);
-  RulePolicy rule(rule_st);
+  const std::unique_ptr<Policy> none = make_builtin_policy("none", rule_st), heuristic = make_builtin_policy("heuristic", rule_st),
+                                rule = make_builtin_policy("rule", rule_st);
   std::vector<std::pair<std::string, Policy*>> policies = {
-      {"none (TOP)", &none}, {"heuristic", &heuristic}, {"rule (RulePolicy)", &rule}};
+      {"none (TOP)", none.get()}, {"heuristic", heuristic.get()}, {"rule (RulePolicy)", rule.get()}};
   std::vector<std::unique_ptr<StagnationRule>> rules;
   // Rules: ATRS_RULES="slope,min_log_eps,eta,max_splits[,key];..." (for example "-0.1,-6,0.2,3"):
   // key is the observation entry that elects the segment (0 = log10 eps_i, 1 = log10 ||y_i||,
