@@ -73,10 +73,10 @@ Command register_generate(CLI::App& app) {
     st.map.density = o->density;
     st.map.resolution = o->resolution;
     st.robot_radius = o->robot_radius;
-    st.speed_factor = o->speed_factor;
-    st.max_piece_length = o->max_piece;
-    st.min_piece_length = o->min_piece;
-    st.duration_floor.neighbour_ratio = o->duration_ratio;
+    st.front_end.speed_factor = o->speed_factor;
+    st.front_end.max_piece_length = o->max_piece;
+    st.front_end.min_piece_length = o->min_piece;
+    st.front_end.duration_floor.neighbour_ratio = o->duration_ratio;
     st.length = envgen::length_class_from_string(o->length);
     dist::Comm& comm = dist::Comm::world();
     const bool talk = comm.rank() == 0;  // one voice per job

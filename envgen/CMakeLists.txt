@@ -8,6 +8,7 @@ add_library(atrs_envgen
   src/maps.cpp
   src/astar.cpp
   src/corridor.cpp
+  src/front_end.cpp
   src/generator.cpp
   src/point_cloud.cpp)
 add_library(atrs::envgen ALIAS atrs_envgen)

@@ -46,6 +46,7 @@ install(DIRECTORY ${PROJECT_SOURCE_DIR}/solver/include/ DESTINATION ${CMAKE_INST
 install(FILES
   ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/astar.hpp
   ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/corridor.hpp
+  ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/front_end.hpp
   ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/maps.hpp
   ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/voxel_map.hpp
   ${PROJECT_SOURCE_DIR}/envgen/include/atrs/envgen/point_cloud.hpp

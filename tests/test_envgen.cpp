@@ -96,7 +96,7 @@ TEST_CASE("front end: A* path is free and shortening keeps it free", "[envgen]")
   const auto& knots = inst->problem.knots;
   for (size_t i = 1; i < knots.size(); ++i) {
     CHECK(gen.inflated_map().segment_free(knots[i - 1], knots[i]));
-    CHECK((knots[i] - knots[i - 1]).norm() <= gen.settings().max_piece_length + 1e-9);
+    CHECK((knots[i] - knots[i - 1]).norm() <= gen.settings().front_end.max_piece_length + 1e-9);
   }
   CHECK(path_length(knots) <= path_length(raw) + 1e-9);
   CHECK(classify_length(inst->length) == LengthClass::short_);
@@ -134,7 +134,7 @@ TEST_CASE("short pieces: merged or moved wherever the map allows, never through 
   CAPTURE(to_string(kind));
   GeneratorSettings st = small_settings(kind, 7);
   const ProblemGenerator gen(st, 3);
-  const double Lmin = st.min_piece_length;
+  const double Lmin = st.front_end.min_piece_length;
   REQUIRE(Lmin == 1.0);
   int before = 0, after = 0, instances = 0;
   for (std::uint64_t i = 0; i < 6; ++i) {
@@ -205,7 +205,7 @@ TEST_CASE("duration floor: minimum and ratio to the neighbours' durations before
     const auto inst = gen.generate(i);
     if (!inst) continue;
     const auto& seg = inst->problem.segments;
-    for (size_t k = 0; k < seg.size(); ++k) CHECK(seg[k].duration >= st.duration_floor.min_duration - 1e-6);
+    for (size_t k = 0; k < seg.size(); ++k) CHECK(seg[k].duration >= st.front_end.duration_floor.min_duration - 1e-6);
   }
 }
 
@@ -258,6 +258,14 @@ TEST_CASE("generator settings are validated with the field named", "[envgen][err
   st = GeneratorSettings{};
   st.map.density = 2;
   CHECK_THROWS_WITH(ProblemGenerator(st), Catch::Contains("map.density"));
+  // The front end's fields: one validation with the planner's (FrontEndSettings::validate).
+  st = GeneratorSettings{};
+  st.front_end.min_piece_length = st.front_end.max_piece_length;
+  CHECK_THROWS_WITH(st.validate(), Catch::Contains("generator.min_piece_length"));
+  st.front_end = FrontEndSettings{};
+  st.front_end.corridor.box_margin = 0;
+  CHECK_THROWS_WITH(st.validate(), Catch::Contains("generator.corridor.box_margin"));
+  CHECK_THROWS_WITH(st.front_end.validate("planner.front_end"), Catch::Contains("planner.front_end.corridor.box_margin"));
   CHECK_THROWS_WITH(length_class_from_string("tiny"), Catch::Contains("short, medium or long"));
 }
 

@@ -65,17 +65,9 @@ void GeneratorSettings::validate() const {
   auto bad = [](const char* f, const char* why) { throw std::invalid_argument(std::string("generator.") + f + ": " + why); };
   if (!(robot_radius >= 0 && std::isfinite(robot_radius))) bad("robot_radius", "must be finite and >= 0");
   if (!(path_clearance >= 0 && std::isfinite(path_clearance))) bad("path_clearance", "must be finite and >= 0");
-  if (!(limits.v_max > 0 && limits.a_max > 0)) bad("limits", "v_max and a_max must be positive");
-  if (!(max_piece_length > 0)) bad("max_piece_length", "must be positive");
-  if (!(min_piece_length >= 0 && min_piece_length < max_piece_length))
-    bad("min_piece_length", "must be in [0, max_piece_length)");
-  duration_floor.validate("generator.duration_floor");
+  front_end.validate("generator");
   if (!(z_min < z_max) || z_min < 0 || z_max > map.size.z()) bad("z_min", "need 0 <= z_min < z_max <= map height");
-  if (!(speed_factor > 0 && speed_factor <= 1)) bad("speed_factor", "must be in (0, 1]");
-  if (!(accel_factor > 0 && accel_factor <= 1)) bad("accel_factor", "must be in (0, 1]");
   if (max_attempts < 1) bad("max_attempts", "must be >= 1");
-  if (!(astar.heuristic_weight >= 1)) bad("astar.heuristic_weight", "must be >= 1");
-  if (!(corridor.box_margin > 0)) bad("corridor.box_margin", "must be positive");
 }
 
 std::vector<double> trapezoid_durations(const std::vector<Eigen::Vector3d>& knots, double v, double a) {
@@ -149,7 +141,7 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
     if (clearance_.occupied_at(start) || clearance_.occupied_at(goal)) continue;
     const auto t0 = Clock::now();
     // A path much longer than the class allows cannot shorten into it: bound the search.
-    AStarSettings as = st.astar;
+    AStarSettings as = st.front_end.astar;
     if (st.length != LengthClass::long_ && as.max_length <= 0)
       as.max_length = 1.15 * (st.length == LengthClass::short_ ? 50.0 : 150.0);
     AStarResult path = astar(clearance_, start, goal, as);
@@ -157,22 +149,22 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
     if (!path.found) path = astar(inflated_, start, goal, as);
     out.astar_time += since(t0);
     if (!path.found) continue;
-    const std::vector<Eigen::Vector3d> shortened = shortened_pieces(planning, inflated_, path.path, st.min_piece_length);
+    const std::vector<Eigen::Vector3d> shortened = shortened_pieces(planning, inflated_, path.path, st.front_end.min_piece_length);
     const double L = path_length(shortened);
     if (classify_length(L) != st.length) continue;
-    const std::vector<Eigen::Vector3d> knots = split_long_pieces(shortened, st.max_piece_length);
+    const std::vector<Eigen::Vector3d> knots = split_long_pieces(shortened, st.front_end.max_piece_length);
     const auto t1 = Clock::now();
     Problem pb;
     pb.start.p = knots.front();
     pb.goal.p = knots.back();
     pb.knots = knots;
-    pb.limits = st.limits;
-    std::vector<double> T = trapezoid_durations(knots, st.speed_factor * st.limits.v_max,
-                                                st.accel_factor * st.limits.a_max);
-    apply_duration_floor(T, st.duration_floor);
+    pb.limits = st.front_end.limits;
+    std::vector<double> T = trapezoid_durations(knots, st.front_end.speed_factor * st.front_end.limits.v_max,
+                                                st.front_end.accel_factor * st.front_end.limits.a_max);
+    apply_duration_floor(T, st.front_end.duration_floor);
     bool ok = true;
     try {
-      pb.segments = corridor_segments(inflated_, knots, T, st.corridor);
+      pb.segments = corridor_segments(inflated_, knots, T, st.front_end.corridor);
     } catch (const std::runtime_error&) {
       ok = false;
     }
@@ -193,7 +185,7 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
           {"robot_radius", st.robot_radius}}},
         {"instance", {{"seed", instance_seed_}, {"index", index}, {"attempts", out.attempts}}},
         {"length_m", L},
-        {"short_pieces", count_short_pieces(knots, st.min_piece_length)},
+        {"short_pieces", count_short_pieces(knots, st.front_end.min_piece_length)},
         {"length_class", to_string(classify_length(L))}};
     pb.meta = meta.dump();
     validate(pb);

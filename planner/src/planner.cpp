@@ -140,16 +140,7 @@ void PlannerOptions::validate() const {
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(std::string("planner.") + e.what());  // "planner.rule.<field>: ..."
   }
-  const FrontEndSettings& f = front_end;
-  if (!(f.max_piece_length > 0)) bad("front_end.max_piece_length", "must be positive");
-  if (!(f.min_piece_length >= 0 && f.min_piece_length < f.max_piece_length))
-    bad("front_end.min_piece_length", "must be in [0, max_piece_length)");
-  f.duration_floor.validate("front_end.duration_floor");
-  if (!(f.speed_factor > 0 && f.speed_factor <= 1)) bad("front_end.speed_factor", "must be in (0, 1]");
-  if (!(f.accel_factor > 0 && f.accel_factor <= 1)) bad("front_end.accel_factor", "must be in (0, 1]");
-  if (!(f.limits.v_max > 0 && f.limits.a_max > 0)) bad("front_end.limits", "v_max and a_max must be positive");
-  if (!(f.astar.heuristic_weight >= 1)) bad("front_end.astar.heuristic_weight", "must be >= 1");
-  if (!(f.corridor.box_margin > 0)) bad("front_end.corridor.box_margin", "must be positive");
+  front_end.validate("planner.front_end");
   solver.validate();
 }
 

@@ -17,7 +17,7 @@ ReplanScenario generated_scenario(const GeneratedRouteSettings& s) {
   gs.map.kind = s.map;
   gs.map.seed = s.seed;
   gs.map.density = s.density;
-  gs.max_piece_length = s.max_piece;
+  gs.front_end.max_piece_length = s.max_piece;
   gs.length = envgen::classify_length(s.route_length);
   if (gs.length == envgen::LengthClass::short_) gs.min_start_goal_distance = std::min(10.0, 0.6 * s.route_length);
   const envgen::ProblemGenerator gen(gs, s.seed);

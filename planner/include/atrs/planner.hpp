@@ -24,6 +24,7 @@
 
 #include "atrs/envgen/astar.hpp"
 #include "atrs/envgen/corridor.hpp"
+#include "atrs/envgen/front_end.hpp"
 #include "atrs/envgen/maps.hpp"
 #include "atrs/envgen/voxel_map.hpp"
 #include "atrs/rl/policy.hpp"
@@ -42,37 +43,9 @@ const char* to_string(PlannerMethod m);
 /// Accepts "none" (or "top"), "heuristic", "rule", "policy" (or "atrs"); throws std::invalid_argument.
 PlannerMethod planner_method_from_string(const std::string& s);
 
-/// Front end of plan(map, start, goal): A* on the map inflated by robot_radius + path_clearance
-/// (fallback: robot_radius only), line-of-sight shortening and short pieces merged
-/// (envgen::shortened_pieces, the ProblemGenerator's front end), pieces <= max_piece_length, one
-/// convex corridor per piece on the map inflated by robot_radius, durations from a trapezoidal
-/// speed profile from the start speed through the cruise speed to the goal speed, floored as in
-/// the generator. Defaults as in `atrs generate`.
-struct FrontEndSettings {
-  double max_piece_length = 4.5;  ///< front-end pieces are at most this long (m), > 0
-  double min_piece_length = 1.0;  ///< pieces at least this long wherever envgen::merge_short_pieces finds
-                                  ///< a move (m), in [0, max_piece_length); 0 = off
-  double speed_factor = 0.6;      ///< initial durations: cruise speed = speed_factor * v_max, in (0, 1]
-  double accel_factor = 0.5;      ///< ... and acceleration = accel_factor * a_max, in (0, 1]
-  envgen::DurationFloor duration_floor;  ///< ... then floored (minimum, and relative to the neighbours)
-  /// The goal keeps its speed ||goal.v|| but moves along the path's last piece (the direction in
-  /// which the last corridor is entered). For receding-horizon local goals passed in motion: a
-  /// direction taken from elsewhere (the global route's tangent) can point 25-50 degrees across the
-  /// local corridor and makes the solve far slower (docs/BENCHMARKS.md, "Deployment").
-  bool goal_velocity_along_path = false;
-  /// Braking-aware start, for starts in motion (online replanning). The straight stop from the
-  /// start, at the profile's deceleration accel_factor * a_max, ends at
-  ///   p_b = start.p + d v / ||v||,  d = max(||v||^2 / (2 accel_factor a_max), 2 resolution).
-  /// If p_b lies outside the first corridor, the segment start.p-p_b is free, and A* finds a path
-  /// from p_b, the path becomes start.p, p_b, then that path: the first corridor then contains the
-  /// stop. Otherwise the path is unchanged. Without it, a start that moves fast towards a face of
-  /// its first corridor can make the local problem infeasible as posed (docs/BENCHMARKS.md,
-  /// "Deployment").
-  bool start_braking_piece = false;
-  Limits limits{3.0, 5.0};        ///< dynamic limits of the planned problem
-  envgen::AStarSettings astar;    ///< A* settings (search box margin, expansion cap, weight)
-  envgen::CorridorSettings corridor;
-};
+/// The front end's settings: envgen::FrontEndSettings (atrs/envgen/front_end.hpp), the same
+/// struct the ProblemGenerator takes.
+using FrontEndSettings = envgen::FrontEndSettings;
 
 struct PlannerOptions {
   PlannerMethod method = PlannerMethod::none;

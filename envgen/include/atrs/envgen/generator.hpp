@@ -16,6 +16,7 @@
 
 #include "atrs/envgen/astar.hpp"
 #include "atrs/envgen/corridor.hpp"
+#include "atrs/envgen/front_end.hpp"
 #include "atrs/envgen/maps.hpp"
 #include "atrs/solver/problem.hpp"
 
@@ -35,20 +36,15 @@ struct GeneratorSettings {
   double path_clearance = 0.5;      ///< start and goal are drawn, and A* and the shortening first run, on the
                                     ///< map inflated by this much more (m); fallback: the plain inflated map
   LengthClass length = LengthClass::short_;
-  Limits limits{3.0, 5.0};          ///< dynamic limits written into every problem
-  double max_piece_length = 4.5;    ///< front-end pieces are at most this long (m), > 0
-  double min_piece_length = 1.0;    ///< ... and at least this long wherever merge_short_pieces finds a move
-                                    ///< (m), in [0, max_piece_length); meta "short_pieces" counts the rest
+  /// Pieces, initial durations (rest to rest), limits written into every problem, A* and
+  /// corridors: the planner's front end (front_end.hpp). Meta "short_pieces" counts the pieces
+  /// shorter than front_end.min_piece_length that merge_short_pieces could not lengthen.
+  FrontEndSettings front_end;
   double min_start_goal_distance = 10.0;  ///< short class: straight-line start-goal distance lower bound (m);
                                           ///< medium and long draw from 45-135 m and >= 140 m
   double z_min = 0.6;               ///< start/goal height range (m)
   double z_max = 4.4;
-  double speed_factor = 0.6;        ///< initial durations: trapezoid with v = speed_factor v_max ...
-  double accel_factor = 0.5;        ///< ... and a = accel_factor a_max, rest to rest along the path
-  DurationFloor duration_floor;     ///< ... then raised so no duration is far below its neighbours'
   int max_attempts = 400;           ///< start/goal draws per instance before giving up, >= 1
-  AStarSettings astar;
-  CorridorSettings corridor;
 
   /// Throws std::invalid_argument naming the bad field.
   void validate() const;
