@@ -35,6 +35,18 @@ using namespace atrs;
 
 namespace {
 
+/// The point cloud's voxelization request of PlanningMap.from_ply and Replanner.
+envgen::CloudMapRequest cloud_request(const std::string& path, double resolution, std::vector<Eigen::Vector3d> keep_inside,
+                                      double robot_radius, double clearance) {
+  envgen::CloudMapRequest req;
+  req.path = path;
+  req.resolution = resolution;
+  req.keep_inside = std::move(keep_inside);
+  req.robot_radius = robot_radius;
+  req.clearance = clearance;
+  return req;
+}
+
 constexpr long kMaxSampleRows = 10'000'000;  ///< rows of Trajectory.sample (104 bytes each)
 
 /// (M, 13) array: t, p (3), v (3), a (3), jerk (3) at t = k / rate_hz while t <= duration.
@@ -422,12 +434,7 @@ void bind_deployment(py::module_& m) {
       .def_static("from_ply",
                   [](const std::string& path, double resolution, double robot_radius, double clearance,
                      const std::vector<Eigen::Vector3d>& keep_inside) {
-                    envgen::CloudMapRequest req;
-                    req.path = path;
-                    req.resolution = resolution;
-                    req.keep_inside = keep_inside;
-                    req.robot_radius = robot_radius;
-                    req.clearance = clearance;
+                    const envgen::CloudMapRequest req = cloud_request(path, resolution, keep_inside, robot_radius, clearance);
                     return PlanningMap::from_raw(envgen::load_cloud_map(req).raw, robot_radius, clearance);
                   },
                   py::arg("path"), py::arg("resolution") = 0.0, py::arg("robot_radius") = 0.3,
@@ -506,13 +513,8 @@ void bind_replanner(py::module_& m) {
                                            std::to_string(route.cols()) + ")");
              std::vector<Eigen::Vector3d> pts;
              for (Eigen::Index i = 0; i < route.rows(); ++i) pts.emplace_back(route.row(i).transpose());
-             envgen::CloudMapRequest req;
-             req.path = map_ply;
-             req.resolution = resolution;
-             req.keep_inside = pts;
-             req.robot_radius = robot_radius;
-             req.clearance = clearance;
-             envgen::VoxelMap raw = envgen::load_cloud_map(req).raw;
+             envgen::VoxelMap raw =
+                 envgen::load_cloud_map(cloud_request(map_ply, resolution, pts, robot_radius, clearance)).raw;
              ReplannerOptions o;
              o.planner.method = method_from(method);
              o.planner.policy_path = policy_path;

@@ -136,6 +136,41 @@ class CadmmSolver::Impl::WorkingSet {
       a_posed(impl.Tc * impl.Tc * impl.problem.limits.a_max) {}
   std::size_t size() const { return dc.qp.rows.size() + dc.qp.cones.size(); }
 
+  // Rows and balls of the trajectory through `knots`: in the first pass those within (near_c,
+  // near_b) of their bound or with a positive ADMM multiplier; in the cutting-plane passes the
+  // violated ones.
+  void collect(const std::vector<Mat33>& knots, bool first) {
+    const double near_c = first ? I.st.stop.refine_near_corridor : 0.0, near_b = first ? I.st.stop.refine_near_limit : 0.0;
+    for (int i = 0; i < n; ++i) {
+      const SegmentModel& m = I.models[i];
+      const NormalizedCorridor& nc = I.corridors[m.corridor];
+      const SegmentData& d = I.data[i];
+      Mat63 Zi;
+      Zi << knots[i], knots[i + 1];
+      const Mat63 C = m.Bminv * Zi;
+      const MatX g = (m.Pp * C) * nc.A.transpose();
+      const MatK3 v = m.Pv * C, acc = m.Pa * C;
+      for (int k = 0; k < K; ++k) {
+        if ((i == 0 && k == 0) || (i == n - 1 && k == K - 1)) continue;  // fixed start and goal
+        for (Eigen::Index r = 0; r < g.cols(); ++r) {
+          const double lambda0 = first ? I.info.rho.corridor * d.wc(k, r) : 0.0;
+          if (lambda0 > 0 || g(k, r) > nc.b_posed(r) - near_c)
+            add_row(i, k, static_cast<int>(r), nc.A.row(r).transpose(), nc.b_posed(r), lambda0);
+        }
+        if (k == 0 && i > 0) continue;  // v, a there are those at the last sample of segment i - 1
+        auto ball = [&](RowKind kind, const Eigen::RowVector3d& x, const Eigen::RowVector3d& w, double rho, double radius) {
+          const double s = x.norm();
+          if (!(s > 0)) return;
+          const bool active = first && w.dot(x) > 0;  // a positive ADMM multiplier along the trajectory
+          if (active || s > (1.0 - near_b) * radius) add_cone(i, k, kind, radius, first ? Eigen::Vector3d(rho * w.transpose()) : Eigen::Vector3d::Zero());
+        };
+        ball(RowKind::velocity, v.row(k), d.wv.row(k), I.info.rho.velocity, v_posed);
+        ball(RowKind::acceleration, acc.row(k), d.wa.row(k), I.info.rho.acceleration, a_posed);
+      }
+    }
+  }
+
+ private:
   // The (segment, sample, kind) group of a new row or cone: its basis weights on the two knots
   // (a_r on knot i and knot i+1 is wl d', wr d'; rows p, v, a; columns axes), and wl, wr with the
   // fixed knots' entries kept, for their share of the bound.
@@ -192,41 +227,7 @@ class CadmmSolver::Impl::WorkingSet {
     dc.qp.cones.push_back(c);
     dc.cone_tags.push_back({i, k, 0, kind});
   }
-  // Rows and balls of the trajectory through `knots`: in the first pass those within (near_c,
-  // near_b) of their bound or with a positive ADMM multiplier; in the cutting-plane passes the
-  // violated ones.
-  void collect(const std::vector<Mat33>& knots, bool first) {
-    const double near_c = first ? I.st.stop.refine_near_corridor : 0.0, near_b = first ? I.st.stop.refine_near_limit : 0.0;
-    for (int i = 0; i < n; ++i) {
-      const SegmentModel& m = I.models[i];
-      const NormalizedCorridor& nc = I.corridors[m.corridor];
-      const SegmentData& d = I.data[i];
-      Mat63 Zi;
-      Zi << knots[i], knots[i + 1];
-      const Mat63 C = m.Bminv * Zi;
-      const MatX g = (m.Pp * C) * nc.A.transpose();
-      const MatK3 v = m.Pv * C, acc = m.Pa * C;
-      for (int k = 0; k < K; ++k) {
-        if ((i == 0 && k == 0) || (i == n - 1 && k == K - 1)) continue;  // fixed start and goal
-        for (Eigen::Index r = 0; r < g.cols(); ++r) {
-          const double lambda0 = first ? I.info.rho.corridor * d.wc(k, r) : 0.0;
-          if (lambda0 > 0 || g(k, r) > nc.b_posed(r) - near_c)
-            add_row(i, k, static_cast<int>(r), nc.A.row(r).transpose(), nc.b_posed(r), lambda0);
-        }
-        if (k == 0 && i > 0) continue;  // v, a there are those at the last sample of segment i - 1
-        auto ball = [&](RowKind kind, const Eigen::RowVector3d& x, const Eigen::RowVector3d& w, double rho, double radius) {
-          const double s = x.norm();
-          if (!(s > 0)) return;
-          const bool active = first && w.dot(x) > 0;  // a positive ADMM multiplier along the trajectory
-          if (active || s > (1.0 - near_b) * radius) add_cone(i, k, kind, radius, first ? Eigen::Vector3d(rho * w.transpose()) : Eigen::Vector3d::Zero());
-        };
-        ball(RowKind::velocity, v.row(k), d.wv.row(k), I.info.rho.velocity, v_posed);
-        ball(RowKind::acceleration, acc.row(k), d.wa.row(k), I.info.rho.acceleration, a_posed);
-      }
-    }
-  }
 
- private:
   const Impl& I;
   DualCache& dc;
   const int n, K;
