@@ -86,9 +86,15 @@ py::dict info_dict(const CadmmInfo& in) {
   d["lower_bound"] = in.lower_bound;
   d["relative_gap"] = in.relative_gap;
   d["sample_violation"] = in.sample_violation;
+  d["dense_checks"] = in.dense_checks;
+  d["refinements"] = in.refinements;
+  d["refine_rounds"] = in.refine_rounds;
+  d["refine_iterations"] = in.refine_iterations;
+  d["refine_rows"] = in.refine_rows;
   d["refined"] = in.refined;
   d["setup_time"] = in.setup_time;
   d["solve_time"] = in.solve_time;
+  d["refine_time"] = in.refine_time;
   d["message"] = in.message;
   return d;
 }

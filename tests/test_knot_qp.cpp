@@ -218,28 +218,102 @@ TEST_CASE("knot QP: a duplicated row (degenerate multipliers) gives the single r
     CHECK(dup.it.lambda(r) + dup.it.lambda(r + m) == Approx(single.it.lambda(r)).epsilon(1e-3).margin(1e-4));
 }
 
-TEST_CASE("knot QP: contradictory rows end unsolved with finite, dual-feasible multipliers", "[knot_qp]") {
-  std::mt19937 rng(7);
+namespace {
+
+// The Farkas certificate of knot_qp.hpp, recomputed densely from the returned multipliers:
+// q = A' lambda + sum_c U_c' z_v and c = -(beta' lambda + sum_c (radius z_0 - f' z_v)); every
+// feasible x has ||x||_1 >= c / ||q||_inf. Returns that radius (0 unless c > 0).
+double farkas_radius(const KnotQp& qp, const KnotQpIterate& it) {
+  const Qcqp d = dense(qp);
+  Eigen::VectorXd q = d.A.transpose() * it.lambda;
+  double c = -d.b.dot(it.lambda);
+  for (size_t k = 0; k < qp.cones.size(); ++k) {
+    const Eigen::Vector4d& z = it.cone_z[k];
+    q += d.balls[k].U.transpose() * z.tail<3>();
+    c -= qp.cones[k].radius * z(0) - qp.cones[k].fixed.dot(z.tail<3>());
+  }
+  return c > 0 ? c / q.lpNorm<Eigen::Infinity>() : 0.0;
+}
+
+double x0_norm1(const KnotQp& qp) {
+  double v = 0;
+  for (int j = 1; j < qp.n; ++j) v += qp.x0[j].lpNorm<1>();
+  return v;
+}
+
+// Row d'u <= -1 and its mirror d'u >= 1 on one group: no x satisfies both.
+KnotQp contradictory_rows(std::mt19937& rng) {
   KnotQp qp = random_chain(4, 2, rng);
   KnotQpRow a;
   a.group = 2;
   a.direction = Eigen::Vector3d(0, 1, 0);
-  a.beta = -1.0;  // d'u <= -1
+  a.beta = -1.0;
   KnotQpRow b = a;
   b.direction = -a.direction;
-  b.beta = -1.0;  // d'u >= 1
   qp.rows = {a, b};
+  return qp;
+}
+
+}  // namespace
+
+TEST_CASE("knot QP: contradictory rows are certified infeasible by a dense Farkas check", "[knot_qp]") {
+  std::mt19937 rng(7);
+  const KnotQp qp = contradictory_rows(rng);
   std::vector<Vec9> x(qp.n + 1, Vec9::Zero());
   KnotQpSettings s;
   s.max_iterations = 60;
   KnotQpIterate it;
   const KnotQpInfo info = solve_knot_qp(qp, s, x, it);
-  CHECK_FALSE(info.solved());
+  CHECK(info.status == KnotQpStatus::infeasible);
+  CHECK(info.iterations < 30);  // long before the cap
   CHECK(info.primal_residual > 0.1);  // it cannot close the gap between the two rows
   REQUIRE(it.lambda.size() == 2);
   CHECK(it.lambda.allFinite());
   CHECK(it.lambda.minCoeff() >= 0.0);
+  CHECK(farkas_radius(qp, it) > s.infeasible_radius * (1.0 + x0_norm1(qp)));
   for (int j = 1; j < qp.n; ++j) CHECK(x[j].allFinite());
+}
+
+TEST_CASE("knot QP: without the Farkas test contradictory rows run to the cap, multipliers finite", "[knot_qp]") {
+  std::mt19937 rng(7);
+  const KnotQp qp = contradictory_rows(rng);
+  std::vector<Vec9> x(qp.n + 1, Vec9::Zero());
+  KnotQpSettings s;
+  s.max_iterations = 60;
+  s.infeasible_radius = 0;
+  KnotQpIterate it;
+  const KnotQpInfo info = solve_knot_qp(qp, s, x, it);
+  CHECK_FALSE(info.solved());
+  CHECK(info.status != KnotQpStatus::infeasible);
+  CHECK(it.lambda.allFinite());
+  CHECK(it.lambda.minCoeff() >= 0.0);
+}
+
+TEST_CASE("knot QP: a row outside a ball is certified infeasible and a row just inside it solves as Ipopt does", "[knot_qp]") {
+  for (const double offset : {1.05, 0.95}) {
+    std::mt19937 rng(11);
+    KnotQp qp = random_chain(5, 2, rng);
+    KnotQpCone ball;  // ||u_g|| <= 1 on group 3
+    ball.group = 3;
+    ball.radius = 1.0;
+    KnotQpRow row;  // d'u_g >= offset
+    row.group = 3;
+    row.direction = Eigen::Vector3d(1, 2, 2).normalized() * -1.0;
+    row.beta = -offset;
+    qp.cones = {ball};
+    qp.rows = {row};
+    const Solved r = solve(qp);
+    CAPTURE(offset);
+    if (offset > 1) {
+      CHECK(r.info.status == KnotQpStatus::infeasible);
+      CHECK(farkas_radius(qp, r.it) > KnotQpSettings{}.infeasible_radius * (1.0 + x0_norm1(qp)));
+    } else {
+      REQUIRE(r.info.solved());
+      const auto ref = atrs::testing::solve_qcqp_with_ipopt(dense(qp));
+      REQUIRE(ref.ok);
+      CHECK(objective(dense(qp), r.x) == Approx(ref.objective).epsilon(1e-6));
+    }
+  }
 }
 
 TEST_CASE("block-tridiagonal solver equals a dense solve", "[knot_qp]") {

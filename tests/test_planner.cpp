@@ -98,6 +98,7 @@ TEST_CASE("planner with splits: piece origins map every piece to its input corri
   const auto set = load_problem_set(kData + "/problems/perlin_0.2_medium.json");
   PlannerOptions opt;
   opt.method = PlannerMethod::heuristic;
+  opt.split_after_refinement = false;  // polished, the chain is certified at its first refinement, unsplit
   Planner planner(opt);
   const Problem& pb = set.at(0);
   const PlanResult r = planner.plan(pb);
@@ -126,14 +127,18 @@ TEST_CASE("planner decision-loop defaults are the environment's (the policy's tr
   CHECK(p.n_max_factor == e.n_max_factor);
   CHECK(p.hard_cap_factor == e.hard_cap_factor);
   CHECK(p.min_split_duration == e.min_split_duration);
+  CHECK(p.split_after_refinement == e.split_after_refinement);
 }
 
 TEST_CASE("planner with the shipped policy reports inference apart from solve", "[planner][policy]") {
-  // At the speed limit (time tightness above the file's gate) the policy is asked at every step.
+  // At the speed limit (time tightness above the file's gate) the policy is asked at every step
+  // (from the first with split_after_refinement off; polished, it would wait for iteration 25,
+  // where these chains are certified).
   const auto set = load_problem_set(kData + "/problems/perlin_0.2_short_limit.json");
   PlannerOptions opt;
   opt.method = PlannerMethod::policy;
   opt.policy_path = kData + "/models/atrs_policy.pt";
+  opt.split_after_refinement = false;
   Planner planner(opt);
   int successes = 0;
   for (int i = 0; i < 3; ++i) {
@@ -193,6 +198,7 @@ TEST_CASE("the shipped policy's gate: below its time tightness the policy is not
   opt.policy_path = kData + "/models/atrs_policy.pt";
   Planner gated(opt);
   opt.min_time_tightness = 0.0;
+  opt.split_after_refinement = false;  // asked from the first step (polished, these are certified at 25)
   Planner ungated(opt);
   Planner top(PlannerOptions{});
   for (int i = 0; i < 4; ++i) {

@@ -282,6 +282,50 @@ TEST_CASE("the time-tightness gate: no split and no policy call below it, unchan
   CHECK_THROWS_WITH(bad.validate(), Catch::Contains("env.min_time_tightness"));
 }
 
+TEST_CASE("polished splits wait for each structure's first refinement and the ADMM alone splits at once", "[rl]") {
+  // Iterations at which an always-bidding policy's splits happen, every decision step asking.
+  auto split_iterations = [](EnvSettings st) {
+    st.solver.max_iterations = 200;
+    st.solver.stop.gap_rel = 1e-15;  // never certified: the episode runs to the cap
+    st.solver.stop.gap_abs = 1e-15;
+    st.hard_cap_factor = 10;
+    ResplitEnv env(chain(6), 0, st);
+    HeuristicPolicy bid;  // gate 1 on the segment with the largest residual
+    std::vector<int> at;
+    while (!env.done()) {
+      const int k = env.iterations();
+      const bool allowed = env.splits_allowed();
+      const StepResult s = env.step(bid.act(env.observations()));
+      if (s.split) CHECK(allowed);  // (allowed, the bid may still be ineligible: a child too short)
+      if (s.split) at.push_back(k);
+    }
+    return at;
+  };
+  EnvSettings polished = env_settings();
+  polished.solver.stop.polish = true;
+  REQUIRE(polished.split_after_refinement);  // the default
+  const int wait = polished.solver.stop.refine_interval;
+  REQUIRE(wait == 25);
+  REQUIRE(polished.decision_interval == 20);
+  const std::vector<int> deferred = split_iterations(polished);
+  REQUIRE(deferred.size() >= 2);
+  CHECK(deferred.front() == 40);  // 20 < 25: the first decision may not split
+  for (size_t k = 1; k < deferred.size(); ++k) CHECK(deferred[k] - deferred[k - 1] >= wait);
+
+  EnvSettings eager = polished;
+  eager.split_after_refinement = false;
+  const std::vector<int> at_once = split_iterations(eager);
+  REQUIRE_FALSE(at_once.empty());
+  CHECK(at_once.front() == 20);
+  EnvSettings admm = env_settings();  // ADMM alone: the setting changes nothing
+  REQUIRE_FALSE(admm.solver.stop.polish);
+  const std::vector<int> admm_on = split_iterations(admm);
+  admm.split_after_refinement = false;
+  CHECK(split_iterations(admm) == admm_on);
+  REQUIRE_FALSE(admm_on.empty());
+  CHECK(admm_on.front() == 20);
+}
+
 #include "atrs/rl/replay_buffer.hpp"
 
 TEST_CASE("replay buffer wraps around, keeps the newest and samples reproducibly", "[rl]") {

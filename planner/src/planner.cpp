@@ -316,6 +316,7 @@ Planner::Planner(PlannerOptions options) : impl_(std::make_unique<Impl>()) {
   I.env.hard_cap_factor = I.opt.hard_cap_factor;
   I.env.min_split_duration = I.opt.min_split_duration;
   I.env.min_time_tightness = std::max(0.0, I.opt.min_time_tightness);
+  I.env.split_after_refinement = I.opt.split_after_refinement;
   I.env.validate();
   switch (I.opt.method) {
     case PlannerMethod::none:

@@ -44,10 +44,17 @@ class SolverInfo(Record):
     primal_residual (float, m) and dual_residual (float): the last check's residuals;
     energy (float, m^2/s^5): the jerk energy of the returned trajectory;
     lower_bound (float): the certified lower bound on the optimal energy (0 if none);
-    relative_gap (float): (energy - lower_bound) / energy;
-    sample_violation (float, m or m/s or m/s^2): the largest constraint violation at the samples;
-    refined (bool): whether the certificate's refinement ran;
-    setup_time, solve_time (float, s); message (str): why the solver stopped.
+    relative_gap (float): (energy - lower_bound) / max(lower_bound, stop.gap_abs), an upper bound
+    on the energy's suboptimality;
+    sample_violation (float): the worst violation at the samples as a fraction of its success
+    tolerance (<= 1: within);
+    dense_checks (int): dense feasibility checks run by the stopping test;
+    refinements (int): the certificate's dual refinements run; refine_rounds (int) and
+    refine_iterations (int): their cutting-plane rounds and interior-point iterations;
+    refine_rows (int): rows and balls in the last refinement's working set;
+    refined (bool): the returned trajectory is the refinement's QP solution (polishing);
+    setup_time, solve_time (float, s); refine_time (float, s): the part of solve_time spent in
+    the refinements; message (str): why the solver diverged.
     """
 
     status: str
@@ -60,9 +67,15 @@ class SolverInfo(Record):
     lower_bound: float
     relative_gap: float
     sample_violation: float
+    dense_checks: int
+    refinements: int
+    refine_rounds: int
+    refine_iterations: int
+    refine_rows: int
     refined: bool
     setup_time: float
     solve_time: float
+    refine_time: float
     message: str
 
 

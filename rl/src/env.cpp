@@ -142,6 +142,10 @@ double time_tightness(const std::vector<SegmentMetrics>& metrics) {
 bool ResplitEnv::splits_allowed() const {
   if (done_) return false;
   if (num_segments() >= static_cast<int>(std::ceil(st_.hard_cap_factor * n_max_))) return false;
+  const StoppingCriteria& stop = st_.solver.stop;
+  if (st_.split_after_refinement && stop.polish && stop.refine_interval > 0 &&
+      iterations() < structure_since_ + stop.refine_interval)
+    return false;
   return st_.min_time_tightness <= 0 || time_tightness(solver_.segment_metrics()) >= st_.min_time_tightness;
 }
 
@@ -197,7 +201,7 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
   res.rewards.assign(n, 0.0f);
   res.next_index.resize(n);
   for (int j = 0; j < n; ++j) res.next_index[j] = j;
-  const double log_max_before = obs_.front()[6];
+  const double log_max_before = obs_.front()[kObsLogMaxEps];
 
   double r_act = 0.0;
   std::vector<SplitParams> params;
@@ -206,9 +210,10 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
     const int i = *res.split;
     const SplitParams p = params[i];  // resolved above: the elected gate is above the threshold
     solver_.split({i, p.spatial_ratio, p.time_ratio, p.inflation});
+    structure_since_ = iterations();
     const auto& m = solver_.segment_metrics();
     const double balance = std::abs(energy_density(m[i]) - energy_density(m[i + 1]));
-    const double delta = obs_[i][5];
+    const double delta = obs_[i][kObsBoundaryBalance];
     const double toward = std::max(0.0, delta * (std::clamp(static_cast<double>(actions[i][1]), -1.0, 1.0) +
                                                  std::clamp(static_cast<double>(actions[i][2]), -1.0, 1.0)));
     r_act = -w.split - w.balance * balance - w.inflation * p.inflation - w.guidance * toward * guidance_decay;
@@ -228,9 +233,9 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
   observe();
   if (res.split) {  // the split agent continues as its child with the larger residual
     const int i = *res.split;
-    res.next_index[i] = obs_[i + 1][0] > obs_[i][0] ? i + 1 : i;
+    res.next_index[i] = obs_[i + 1][kObsLogEps] > obs_[i][kObsLogEps] ? i + 1 : i;
   }
-  double r_sys = w.progress * (log_max_before - obs_.front()[6]) - w.step;
+  double r_sys = w.progress * (log_max_before - obs_.front()[kObsLogMaxEps]) - w.step;
   if (done_) {
     if (!res.success) r_sys -= w.failure;
     else if (num_segments() >= n_max_) r_sys += 0.5 * w.success;

@@ -287,7 +287,8 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
     for (int j = 1; j < n; ++j) vec(knots[j]) = x[j];
     ++info.refine_rounds;
     info.refine_iterations += qi.iterations;
-    set.collect(knots, false);
+    refinement.infeasible = qi.status == KnotQpStatus::infeasible;
+    if (!refinement.infeasible) set.collect(knots, false);
     return qi.solved();
   };
   for (int round = 0; round < st.stop.refine_rounds; ++round) {
@@ -298,6 +299,7 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
     }
     const bool last = round + 1 == st.stop.refine_rounds;
     bool converged = solve_round(last ? tol : loose, scale, false);
+    if (refinement.infeasible) break;  // a subset of the sampled rows: the sampled problem is infeasible too
     if (set.size() != size) continue;  // rows violated: the next round adds them
     Candidate qp;
     qp.knots = knots;
@@ -305,6 +307,7 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
     const double optimum = std::isfinite(qp.energy) ? std::min(scale, std::abs(qp.energy)) : scale;
     if (loose > tol || optimum < scale) {
       converged = solve_round(tol, optimum, true);
+      if (refinement.infeasible) break;
       if (set.size() != size) continue;
     }
     refinement.closed = true;
@@ -314,6 +317,7 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
   info.refine_rows = static_cast<int>(set.size());
   primal.knots = knots;
   lam = multipliers_of(dc);
+  if (refinement.infeasible) dc.iterate = KnotQpIterate{};  // diverged along the certificate: no warm start after a split
   ++info.refinements;
   return true;
 }

@@ -467,9 +467,12 @@ struct CadmmSolver::Impl {
     int interval = 0;                  // its current interval: stop.refine_interval, x refine_backoff after inexact closes
     bool closed = false;               // set by refine_multipliers: its QP solution violated no row
     bool exact = false;                // ... and its interior point met the tolerance: the bound is final
+    bool infeasible = false;           // a working set's QP was certified infeasible (knot_qp.hpp): so is
+                                       // the sampled problem, and no refinement runs until the structure changes
   } refinement;
   void reset_refinement(bool keep_cache = false) {
     refinement.best_bound = -INFINITY;
+    refinement.infeasible = false;
     if (!keep_cache) refinement.cache.reset();
     refinement.interval = st.stop.refine_interval;
     refinement.next_at = info.iterations + refinement.interval;

@@ -187,8 +187,9 @@ void CadmmSolver::Impl::schedule_refinement() {
   // A closed working set whose QP met the tolerance gives the sampled problem's optimum: no
   // later refinement can raise the bound (nor, with polishing, change the QP's solution) until
   // the structure changes, so none runs before the next setup or split. Closed but short of the
-  // tolerance (the interior point's iteration cap): refine less often.
-  if (refinement.closed && refinement.exact) {
+  // tolerance (the interior point's iteration cap): refine less often. A working set certified
+  // infeasible: none either (more rows cannot make it feasible).
+  if ((refinement.closed && refinement.exact) || refinement.infeasible) {
     refinement.next_at = std::numeric_limits<int>::max();
     return;
   }

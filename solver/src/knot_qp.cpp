@@ -101,7 +101,8 @@ class InteriorPoint {
         ng_(static_cast<int>(qp.groups.size())), degree_(m_ + nc_), gv_(ng_), s_(m_), lam_(m_), ax_(m_), w_rhs_(m_),
         adx_(m_), rp_(m_), ds_(m_), dl_(m_), dsa_(m_), dla_(m_), rc_(m_), cx_(nc_), cdx_(nc_), y_rhs_(nc_), ylam_(nc_),
         cs_(nc_), cz_(nc_), crz_(nc_), cds_(nc_), cdz_(nc_), cdsa_(nc_), cdza_(nc_), ct_(nc_), crc_(nc_), scal_(nc_),
-        rd_(n_ + 1), dx_(n_ + 1), rhs_(n_ + 1), tmp_(n_ + 1), newton_(n_), wll_(ng_), wrr_(ng_), wlr_(ng_), M_(ng_) {
+        rd_(n_ + 1), dx_(n_ + 1), rhs_(n_ + 1), tmp_(n_ + 1), q_(n_ + 1, Vec9::Zero()), newton_(n_), wll_(ng_), wrr_(ng_), wlr_(ng_), M_(ng_) {
+    for (int j = 1; j < n_; ++j) x0_norm1_ += qp.x0[j].lpNorm<1>();
     // The groups' weight products, fixed over the iterations.
     for (int g = 0; g < ng_; ++g) {
       const KnotQpGroup& grp = qp.groups[g];
@@ -120,6 +121,10 @@ class InteriorPoint {
       if (gap <= st_.tolerance * st_.energy_scale && info.primal_residual <= st_.tolerance &&
           info.dual_residual <= st_.tolerance * std::max(1.0, st_.energy_scale)) {
         info.status = KnotQpStatus::solved;
+        break;
+      }
+      if (farkas_certified()) {
+        info.status = KnotQpStatus::infeasible;
         break;
       }
       const KnotQpStatus failed = newton_matrix();
@@ -204,13 +209,15 @@ class InteriorPoint {
     }
   }
 
-  // Residuals r_d = P (x - x0) + A' lambda + U' y, r_p = A x + s - beta (rows) and G x + s - h
-  // (cones) into info; returns the complementarity gap.
+  // Residuals r_d = P (x - x0) + q, q = A' lambda + U' y, r_p = A x + s - beta (rows) and
+  // G x + s - h (cones) into info; returns the complementarity gap.
   double residuals(const std::vector<Vec9>& x, KnotQpInfo& info) {
     for (int j = 1; j < n_; ++j) tmp_[j] = x[j] - qp_.x0[j];
     P_times(tmp_, rd_);
     for (int c = 0; c < nc_; ++c) ylam_[c] = cz_[c].tail<3>();
-    add_At(lam_, ylam_, rd_);
+    std::fill(q_.begin(), q_.end(), Vec9::Zero());
+    add_At(lam_, ylam_, q_);
+    for (int j = 1; j < n_; ++j) rd_[j] += q_[j];
     double pinf = 0, gap = s_.dot(lam_);
     for (int r = 0; r < m_; ++r) {
       rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
@@ -228,6 +235,18 @@ class InteriorPoint {
     info.primal_residual = pinf;
     info.dual_residual = dinf;
     return gap;
+  }
+
+  // The Farkas test of the header comment on the multipliers of the last residuals() (q_).
+  bool farkas_certified() const {
+    if (!(st_.infeasible_radius > 0) || degree_ == 0) return false;
+    double c = 0;
+    for (int r = 0; r < m_; ++r) c -= qp_.rows[r].beta * lam_(r);
+    for (int k = 0; k < nc_; ++k) c -= qp_.cones[k].radius * cz_[k](0) - qp_.cones[k].fixed.dot(cz_[k].tail<3>());
+    if (!(c > 0)) return false;
+    double qinf = 0;
+    for (int j = 1; j < n_; ++j) qinf = std::max(qinf, q_[j].lpNorm<Eigen::Infinity>());
+    return c > st_.infeasible_radius * (1.0 + x0_norm1_) * qinf;
   }
 
   // Newton matrix P + A' diag(lambda / s) A + U' W^-2_uu U, by groups: the rows of a group share
@@ -331,7 +350,8 @@ class InteriorPoint {
   std::vector<Vec4> cs_, cz_, crz_, cds_, cdz_, cdsa_, cdza_, ct_, crc_;  // ct: lambda \ r_c per cone
   std::vector<SocScaling> scal_;
   // Knots: dual residual, direction, right side; the Newton matrix and its group shares.
-  std::vector<Vec9> rd_, dx_, rhs_, tmp_;
+  std::vector<Vec9> rd_, dx_, rhs_, tmp_, q_;  // q_: A' lambda + U' y (the Farkas test)
+  double x0_norm1_ = 0;                        // ||x0||_1 over the interior knots
   BlockTridiagonal<9> newton_;
   std::vector<Mat33> wll_, wrr_, wlr_, M_;
 };

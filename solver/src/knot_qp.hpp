@@ -20,8 +20,15 @@
 //   complementarity gap <= tolerance * energy_scale,
 //   max |primal residual| <= tolerance  (the rows' units),
 //   max |dual residual| <= tolerance * max(1, energy_scale),
-// else after max_iterations or a failed factorization or scaling (an infeasible or degenerate
-// problem ends so: the iterate is still returned, its multipliers >= 0 and in the dual cone).
+// Infeasible: every iteration also tests the multipliers (lambda, z) as a Farkas certificate.
+// With q = A' lambda + U' z_v and c = -(beta' lambda + sum_c (radius_c z_0 - f_c' z_v)), every
+// feasible x' has x'' q <= -c (lambda' (beta - A x') >= 0 and the cones are self-dual), so
+// ||x'||_1 >= c / ||q||_inf. When c > 0 and c / ||q||_inf exceeds infeasible_radius (1 + ||x0||_1)
+// no feasible point lies within that many times the chain's own extent: the QP is reported
+// infeasible (its multipliers then diverge along the certificate; without the test the solve
+// would run to max_iterations). Otherwise it ends after max_iterations or a failed factorization
+// or scaling (a degenerate problem): the iterate is still returned, its multipliers >= 0 and in
+// the dual cone.
 
 #include <vector>
 
@@ -128,13 +135,16 @@ struct KnotQpSettings {
   int max_iterations = 100;  ///< >= 1
   double tolerance = 1e-9;   ///< see the header comment
   double energy_scale = 1;   ///< the objective's scale for the gap and dual tests, > 0
+  /// Farkas test (header comment): infeasible when no feasible point lies within this many times
+  /// (1 + ||x0||_1); 0 = never test
+  double infeasible_radius = 1e3;
   /// Continue from the iterate's slacks and multipliers where it has them (rows and cones added
   /// since start cold); false: slacks from the start point, multipliers from the iterate (else
   /// `warm`), both kept away from zero.
   bool resume = false;
 };
 
-enum class KnotQpStatus { solved, max_iterations, factorization_failed, scaling_failed };
+enum class KnotQpStatus { solved, infeasible, max_iterations, factorization_failed, scaling_failed };
 
 struct KnotQpInfo {
   KnotQpStatus status = KnotQpStatus::max_iterations;

@@ -69,6 +69,8 @@ struct PlannerOptions {
   /// (rl::EnvSettings::min_time_tightness); 0 = regardless of it; -1 = the gate the policy file
   /// records (rl::TorchScriptPolicy::min_time_tightness; 0 for other methods or a file without one)
   double min_time_tightness = -1.0;
+  /// polished: no split of a structure before its first refinement (rl::EnvSettings::split_after_refinement)
+  bool split_after_refinement = true;
   FrontEndSettings front_end;     ///< used by plan(map, start, goal)
   rl::RuleSettings rule;          ///< method rule: the rule (the shipped policy's teacher: configs/train_policy.json demo.rule)
 

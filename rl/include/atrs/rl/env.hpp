@@ -120,6 +120,13 @@ struct EnvSettings {
   /// regardless of it. The policy is then not asked (run_episode, Planner): durations well short of
   /// the limits are the regime where no split pays (docs/METHOD.md, section 3).
   double min_time_tightness = 0.0;
+  /// With polishing on (solver.stop.polish, refine_interval > 0): no split of a structure (the
+  /// chain as set up or as last split) before refine_interval iterations have run on it, i.e.
+  /// before the certificate has had its first refinement on it. Polished, the fixed structure is
+  /// certified at that first refinement on most chains, at the limit too; a split before it
+  /// throws that away and starts the wait again (docs/BENCHMARKS.md, "One policy in every
+  /// regime"). No effect on the ADMM alone, where training runs.
+  bool split_after_refinement = true;
   ObservationSet observation = ObservationSet::extended;  ///< features observed (header comment)
   RewardWeights reward;
 
@@ -172,8 +179,9 @@ class ResplitEnv {
   ResplitEnv(const Problem& problem, int k_base, EnvSettings settings = {});
 
   const std::vector<Observation>& observations() const { return obs_; }
-  /// Whether a split can happen at this step: the episode runs, N is below the hard cap, and the
-  /// chain's time tightness is at least EnvSettings::min_time_tightness. When false, step()
+  /// Whether a split can happen at this step: the episode runs, N is below the hard cap, the
+  /// chain's time tightness is at least EnvSettings::min_time_tightness, and (polished, with
+  /// EnvSettings::split_after_refinement) the structure has had its first refinement. When false, step()
   /// ignores the actions, so a caller need not compute them.
   bool splits_allowed() const;
   int num_segments() const { return solver_.num_segments(); }
@@ -204,6 +212,7 @@ class ResplitEnv {
   CadmmSolver solver_;
   int k_base_ = 0;
   int n_max_ = 0;
+  int structure_since_ = 0;  ///< iteration at which the current structure was set up or split
   bool done_ = false;
   std::vector<Observation> obs_;
 };

@@ -55,6 +55,9 @@
 // stop.refine_tolerance, its bound is the sampled problem's optimum up to that tolerance: no
 // later refinement could raise it, so none runs until the next setup or split (closed but
 // stopped by the interior point's iteration cap: the interval grows by stop.refine_backoff).
+// A working set whose QP the interior point certifies infeasible (a Farkas certificate from its
+// multipliers) makes the sampled problem infeasible too: no refinement runs on that structure
+// again, and the solve goes on (a split can make it feasible).
 // The QP's solution is the optimum of the
 // working-set problem and a second candidate trajectory (stop.polish, on by default, like OSQP's
 // polishing): the test and the returned trajectory use whichever candidate is densely feasible
