@@ -34,17 +34,17 @@ void EnvSettings::validate() const {
 SplitParams decode_action(const Action& raw) {
   auto c = [](float v) { return std::clamp(static_cast<double>(v), -1.0, 1.0); };
   SplitParams p;
-  p.spatial_ratio = std::clamp(0.4 * c(raw[1]) + 0.5, 0.1, 0.9);  // clamp: 0.4 * -1 + 0.5 < 0.1 in floating point
-  p.time_offset = 0.2 * c(raw[2]);
+  p.spatial_ratio = std::clamp(0.4 * c(raw[kActRatio]) + 0.5, 0.1, 0.9);  // clamp: 0.4 * -1 + 0.5 < 0.1 in floating point
+  p.time_offset = 0.2 * c(raw[kActBias]);
   p.time_ratio = std::clamp(p.spatial_ratio + p.time_offset, 0.1, 0.9);
-  p.inflation = std::max(0.0, 0.3 * c(raw[3]));
+  p.inflation = std::max(0.0, 0.3 * c(raw[kActInflation]));
   return p;
 }
 
 std::optional<int> elect(const std::vector<Action>& actions, double gate_threshold) {
   std::optional<int> best;
   for (int i = 0; i < static_cast<int>(actions.size()); ++i)
-    if (actions[i][0] > gate_threshold && (!best || actions[i][0] > actions[*best][0])) best = i;
+    if (actions[i][kActGate] > gate_threshold && (!best || actions[i][kActGate] > actions[*best][kActGate])) best = i;
   return best;
 }
 
@@ -158,11 +158,11 @@ std::optional<int> ResplitEnv::elect_eligible(const std::vector<Action>& actions
   params.assign(n, SplitParams{});
   const auto& metrics = solver_.segment_metrics();
   for (int j = 0; j < n; ++j) {
-    if (!(actions[j][0] > st_.gate_threshold)) continue;
+    if (!(actions[j][kActGate] > st_.gate_threshold)) continue;
     params[j] = resolve(j, actions[j]);
     const SplitParams& p = params[j];
     const double T = (1.0 + p.inflation) * metrics[j].duration;
-    if (std::min(p.time_ratio, 1.0 - p.time_ratio) * T < st_.min_split_duration) eligible[j][0] = -1.0f;
+    if (std::min(p.time_ratio, 1.0 - p.time_ratio) * T < st_.min_split_duration) eligible[j][kActGate] = -1.0f;
   }
   return elect(eligible, st_.gate_threshold);
 }
@@ -214,8 +214,8 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
     const auto& m = solver_.segment_metrics();
     const double balance = std::abs(energy_density(m[i]) - energy_density(m[i + 1]));
     const double delta = obs_[i][kObsBoundaryBalance];
-    const double toward = std::max(0.0, delta * (std::clamp(static_cast<double>(actions[i][1]), -1.0, 1.0) +
-                                                 std::clamp(static_cast<double>(actions[i][2]), -1.0, 1.0)));
+    const double toward = std::max(0.0, delta * (std::clamp(static_cast<double>(actions[i][kActRatio]), -1.0, 1.0) +
+                                                 std::clamp(static_cast<double>(actions[i][kActBias]), -1.0, 1.0)));
     r_act = -w.split - w.balance * balance - w.inflation * p.inflation - w.guidance * toward * guidance_decay;
     res.split_reward = r_act;
     for (int j = i + 1; j < n; ++j) res.next_index[j] = j + 1;

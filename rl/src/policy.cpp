@@ -12,8 +12,8 @@ std::vector<Action> NonePolicy::act(const std::vector<Observation>& obs) {
 std::vector<Action> HeuristicPolicy::act(const std::vector<Observation>& obs) {
   std::vector<Action> a = NonePolicy().act(obs);
   if (obs.empty()) return a;
-  const auto worst = std::max_element(obs.begin(), obs.end(), [](const Observation& x, const Observation& y) { return x[0] < y[0]; });
-  a[static_cast<size_t>(worst - obs.begin())][0] = 1.0f;
+  const auto worst = std::max_element(obs.begin(), obs.end(), [](const Observation& x, const Observation& y) { return x[kObsLogEps] < y[kObsLogEps]; });
+  a[static_cast<size_t>(worst - obs.begin())][kActGate] = 1.0f;
   return a;
 }
 

@@ -810,7 +810,7 @@ void TrainingRun::choose_actions(const std::vector<int>& active, double sigma) {
                                             : action_rng_.uniform(-1.0, 1.0);
         a[d] = static_cast<float>(std::clamp(v, -1.0, 1.0));
       }
-      if (credit.counterfactual && random_phase_ && !st_.demo.enabled) a[0] = -1.0f;  // no bids: splits come from exploration
+      if (credit.counterfactual && random_phase_ && !st_.demo.enabled) a[kActGate] = -1.0f;  // no bids: splits come from exploration
       ++row;
     }
     Slot& se = slots_[static_cast<std::size_t>(e)];
@@ -829,12 +829,12 @@ void TrainingRun::choose_actions(const std::vector<int>& active, double sigma) {
         se.explored = true;
         exploring_[static_cast<std::size_t>(e)] = 1;
       }
-      a[0] = 1.0f;
+      a[kActGate] = 1.0f;
       if (action_rng_.uniform01() < credit.explore_neutral) {
         // The oracle's family (docs/BENCHMARKS.md): arc-length midpoint, neutral time ratio, eta in
         // {0, 0.15, 0.3}.
-        a[1] = a[2] = 0.0f;
-        a[3] = std::array<float, 3>{-1.0f, 0.5f, 1.0f}[action_rng_.below(3)];
+        a[kActRatio] = a[kActBias] = 0.0f;
+        a[kActInflation] = std::array<float, 3>{-1.0f, 0.5f, 1.0f}[action_rng_.below(3)];
       } else {
         for (int d = 1; d < kActDim; ++d) a[d] = static_cast<float>(action_rng_.uniform(-1.0, 1.0));
       }

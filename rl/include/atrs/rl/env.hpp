@@ -86,6 +86,15 @@ const char* to_string(ObservationSet s);
 /// "paper" or "extended"; throws std::invalid_argument naming `field` otherwise.
 ObservationSet observation_set_from_string(const std::string& s, const std::string& field);
 
+/// Entries of an Action, each in [-1, 1] (header comment).
+enum ActIndex : int {
+  kActGate = 0,   ///< split bid: a split needs gate > EnvSettings::gate_threshold
+  kActRatio,      ///< spatial ratio r_s = 0.4 a + 0.5
+  kActBias,       ///< time-ratio offset 0.2 a
+  kActInflation,  ///< eta = max(0, 0.3 a)
+};
+static_assert(kActInflation + 1 == kActDim, "ActIndex covers the action");
+
 /// The action that never splits (gate -1, neutral ratio and bias, no inflation).
 constexpr Action kNoSplitAction = {-1.0f, 0.0f, 0.0f, -1.0f};
 
