@@ -38,6 +38,7 @@ struct EvaluateOptions {
   std::string solver;
   bool policy_solver = false;
   double min_time_tightness = -1;
+  std::string infeasible_split = "on";
   std::string policy_evaluation = "direct";
   std::string out;
   int threads = 1;
@@ -64,6 +65,10 @@ Command register_evaluate(CLI::App& app) {
                  "The atrs methods' gate: no split while the chain's time tightness is below this, in [0, 4] "
                  "(default: the one the policy file records, none if it records none)")
       ->check(CLI::Range(0.0, 4.0));
+  app.add_option("--infeasible-split", o->infeasible_split,
+                 "on (default) or off: the atrs methods split as the blind rule where the certificate proves the "
+                 "structure infeasible and the policy bids nothing (rl::EnvSettings::split_if_infeasible)")
+      ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--policy-evaluation", o->policy_evaluation,
                  "direct (default: the exported weights through BLAS, when the file is atrs export's) or torchscript "
                  "(the file's forward() through LibTorch); they round differently, which moves a few split runs")
@@ -102,6 +107,7 @@ Command register_evaluate(CLI::App& app) {
     if (o->policy_solver && !o->solver.empty()) throw std::invalid_argument("--policy-solver: not with --solver");
     if (o->policy_solver && !needs_policy) throw std::invalid_argument("--policy-solver: needs an atrs method and --policy");
     es.policy = o->policy;
+    es.policy_split_if_infeasible = o->infeasible_split == "on";
     es.policy_evaluation =
         o->policy_evaluation == "torchscript" ? rl::PolicyEvaluation::torchscript : rl::PolicyEvaluation::direct;
     if (needs_policy) {

@@ -101,55 +101,135 @@ double route_length(const std::vector<Eigen::Vector3d>& route) {
   return s;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+struct SoakOptions {
   std::string map_kind = "perlin", csv_path;
   int cycles = 2000, update_every = 4, window = 500;
   std::uint64_t seed = 1;
+};
+
+/// Parses the command line; false (after printing why) on a bad one.
+bool parse(int argc, char** argv, SoakOptions& o) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
       if (i + 1 >= argc) throw std::invalid_argument(a + ": missing value");
       return argv[++i];
     };
-    if (a == "--map") map_kind = value();
-    else if (a == "--cycles") cycles = std::stoi(value());
-    else if (a == "--seed") seed = std::stoull(value());
-    else if (a == "--update-every") update_every = std::stoi(value());
-    else if (a == "--window") window = std::stoi(value());
-    else if (a == "--csv") csv_path = value();
+    if (a == "--map") o.map_kind = value();
+    else if (a == "--cycles") o.cycles = std::stoi(value());
+    else if (a == "--seed") o.seed = std::stoull(value());
+    else if (a == "--update-every") o.update_every = std::stoi(value());
+    else if (a == "--window") o.window = std::stoi(value());
+    else if (a == "--csv") o.csv_path = value();
     else {
       std::fprintf(stderr, "usage: atrs_bench_soak [--map perlin|forest|maze] [--cycles N] [--seed S] "
                            "[--update-every K] [--window W] [--csv OUT.csv]\n");
-      return 2;
+      return false;
     }
   }
-  if (cycles < 1 || update_every < 1 || window < 1) {
+  if (o.cycles < 1 || o.update_every < 1 || o.window < 1) {
     std::fprintf(stderr, "atrs_bench_soak: --cycles, --update-every and --window must be >= 1\n");
-    return 2;
+    return false;
   }
+  return true;
+}
+
+/// The map changes of the header comment: alternately a random box set occupied beside the route
+/// ahead of the vehicle, then that box cleared again, in the Replanner and in the raw map the next
+/// lap starts from.
+class MapChanger {
+ public:
+  MapChanger(std::uint64_t seed, envgen::VoxelMap& raw) : rng_(seed * 7919 + 17), raw_(raw) {}
+  void change(Replanner& replanner, const std::vector<Eigen::Vector3d>& route, double length, const Eigen::Vector3d& at) {
+    Eigen::Vector3d lo, hi;
+    bool occupied;
+    if (pending_) {
+      lo = pending_->first, hi = pending_->second, occupied = false;
+      pending_.reset();
+    } else {
+      const double s_here = project(route, at);
+      const Eigen::Vector3d half(0.25 + 0.75 * unit_(rng_), 0.25 + 0.75 * unit_(rng_), 0.25 + 0.75 * unit_(rng_));
+      const double angle = 2 * M_PI * unit_(rng_), off = 1.0 + half.head<2>().norm() + 2.5 * unit_(rng_);
+      const Eigen::Vector3d centre = point_at(route, std::min(length, s_here + 3.0 + 9.0 * unit_(rng_))) +
+                                     Eigen::Vector3d(off * std::cos(angle), off * std::sin(angle), 2 * unit_(rng_) - 1);
+      lo = centre - half, hi = centre + half, occupied = true;
+    }
+    const Eigen::Vector3d near = at.cwiseMax(lo).cwiseMin(hi);  // the box's point nearest to the vehicle
+    if (occupied && (near - at).norm() < 1.5) return;
+    if (occupied) pending_ = std::make_pair(lo, hi);
+    replanner.update_map(lo, hi, occupied);
+    // The same change in the raw map (voxels whose centres lie in the box).
+    for (int k = 0; k < raw_.nz(); ++k)
+      for (int j = 0; j < raw_.ny(); ++j) {
+        const Eigen::Vector3d cj = raw_.center(0, j, k);
+        if (cj.y() < lo.y() || cj.y() > hi.y() || cj.z() < lo.z() || cj.z() > hi.z()) continue;
+        for (int i = 0; i < raw_.nx(); ++i) {
+          const double cx = raw_.center(i, j, k).x();
+          if (cx >= lo.x() && cx <= hi.x()) raw_.set(i, j, k, occupied);
+        }
+      }
+    (occupied ? set_ : cleared_)++;
+  }
+  int boxes_set() const { return set_; }
+  int boxes_cleared() const { return cleared_; }
+
+ private:
+  std::mt19937_64 rng_;
+  std::uniform_real_distribution<double> unit_{0.0, 1.0};
+  envgen::VoxelMap& raw_;
+  std::optional<std::pair<Eigen::Vector3d, Eigen::Vector3d>> pending_;  // the box set last, cleared next
+  int set_ = 0, cleared_ = 0;
+};
+
+/// One table row: the latency and CPU figures of the last n cycles.
+void print_window(const std::vector<double>& lat, const std::vector<double>& cpu, std::size_t n, int last_cycle,
+                  int failed) {
+  const std::vector<double> lw(lat.end() - static_cast<long>(n), lat.end()), cw(cpu.end() - static_cast<long>(n), cpu.end());
+  std::printf("| %zu-%d | %d | %.2f | %.2f | %.2f | %.2f | %.2f | %ld |\n", lat.size() - n + 1, last_cycle, failed,
+              percentile(lw, 50), percentile(lw, 99), percentile(lw, 100), percentile(cw, 50), percentile(cw, 99),
+              rss_kb());
+  std::fflush(stdout);
+}
+
+/// The failed cycles, runs of consecutive ones as a-b.
+void print_failed(const std::vector<int>& failed_cycles) {
+  std::printf("failed cycles:");
+  for (std::size_t i = 0; i < failed_cycles.size();) {
+    std::size_t j = i;
+    while (j + 1 < failed_cycles.size() && failed_cycles[j + 1] == failed_cycles[j] + 1) ++j;
+    if (j == i) std::printf(" %d", failed_cycles[i]);
+    else std::printf(" %d-%d", failed_cycles[i], failed_cycles[j]);
+    i = j + 1;
+  }
+  std::printf("%s\n", failed_cycles.empty() ? " none" : "");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  SoakOptions o;
+  if (!parse(argc, argv, o)) return 2;
   const long rss_process = rss_kb();
 
   envgen::GeneratorSettings gs;
-  gs.map.kind = envgen::map_kind_from_string(map_kind);
-  gs.map.seed = seed;
+  gs.map.kind = envgen::map_kind_from_string(o.map_kind);
+  gs.map.seed = o.seed;
   gs.map.density = 0.2;
   gs.length = envgen::LengthClass::medium;
   const auto t_map = std::chrono::steady_clock::now();
   std::optional<envgen::GeneratedInstance> inst;
   envgen::VoxelMap raw;
   {
-    const envgen::ProblemGenerator gen(gs, seed);
+    const envgen::ProblemGenerator gen(gs, o.seed);
     for (std::uint64_t i = 0; i < 40 && !inst; ++i) inst = gen.generate(i);
     raw = gen.map();
   }
   if (!inst) {
-    std::fprintf(stderr, "atrs_bench_soak: no medium route on the %s map in 40 draws\n", map_kind.c_str());
+    std::fprintf(stderr, "atrs_bench_soak: no medium route on the %s map in 40 draws\n", o.map_kind.c_str());
     return 1;
   }
   const std::vector<Eigen::Vector3d> forward = inst->problem.knots;
-  std::vector<Eigen::Vector3d> backward(forward.rbegin(), forward.rend());
+  const std::vector<Eigen::Vector3d> backward(forward.rbegin(), forward.rend());
   const double length = route_length(forward);
   ReplannerOptions ropt;
   ropt.planner.method = PlannerMethod::none;
@@ -161,14 +241,13 @@ int main(int argc, char** argv) {
   const long rss_start = rss_kb();
   std::printf("soak: map %s (seed %llu), route %.1f m, %d segments; map, route and Replanner %.1f s; "
               "VmRSS %ld kB at process start, %ld kB before the first cycle\n",
-              map_kind.c_str(), static_cast<unsigned long long>(seed), length, inst->problem.num_segments(), setup_s,
+              o.map_kind.c_str(), static_cast<unsigned long long>(o.seed), length, inst->problem.num_segments(), setup_s,
               rss_process, rss_start);
 
-  std::mt19937_64 rng(seed * 7919 + 17);
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  std::FILE* csv = csv_path.empty() ? nullptr : std::fopen(csv_path.c_str(), "w");
-  if (!csv_path.empty() && !csv) {
-    std::fprintf(stderr, "atrs_bench_soak: cannot write %s\n", csv_path.c_str());
+  MapChanger changes(o.seed, raw);
+  std::FILE* csv = o.csv_path.empty() ? nullptr : std::fopen(o.csv_path.c_str(), "w");
+  if (!o.csv_path.empty() && !csv) {
+    std::fprintf(stderr, "atrs_bench_soak: cannot write %s\n", o.csv_path.c_str());
     return 1;
   }
   if (csv) std::fprintf(csv, "cycle,lap,success,front_end,status,total_ms,cpu_ms,route_s,rss_kb\n");
@@ -176,48 +255,14 @@ int main(int argc, char** argv) {
   State x;
   x.p = route.front();
   double t = 0, best_s = 0;
-  int lap = 0, since_progress = 0, failed = 0, window_failed = 0, laps_done = 0, laps_blocked = 0, updates_set = 0,
-      updates_cleared = 0;
+  int lap = 0, since_progress = 0, failed = 0, window_failed = 0, laps_done = 0, laps_blocked = 0;
   std::vector<double> lat, cpu;
   std::vector<int> failed_cycles;
-  std::optional<std::pair<Eigen::Vector3d, Eigen::Vector3d>> pending;  // the box set last, cleared next
   std::printf("| cycles | failed | latency median (ms) | p99 (ms) | max (ms) | CPU median (ms) | CPU p99 (ms) | VmRSS after (kB) |\n");
   std::printf("|---|---|---|---|---|---|---|---|\n");
   std::fflush(stdout);
-  for (int c = 0; c < cycles; ++c) {
-    // A map change every update_every cycles: alternately a new random box set occupied beside
-    // the route ahead, then that box cleared again (so obstacles do not pile up over the run).
-    if (c > 0 && c % update_every == 0) {
-      Eigen::Vector3d lo, hi;
-      bool occupied;
-      if (pending) {
-        lo = pending->first, hi = pending->second, occupied = false;
-        pending.reset();
-      } else {
-        const double s_here = project(route, x.p);
-        const Eigen::Vector3d half(0.25 + 0.75 * unit(rng), 0.25 + 0.75 * unit(rng), 0.25 + 0.75 * unit(rng));
-        const double angle = 2 * M_PI * unit(rng), off = 1.0 + half.head<2>().norm() + 2.5 * unit(rng);
-        const Eigen::Vector3d centre = point_at(route, std::min(length, s_here + 3.0 + 9.0 * unit(rng))) +
-                                       Eigen::Vector3d(off * std::cos(angle), off * std::sin(angle), 2 * unit(rng) - 1);
-        lo = centre - half, hi = centre + half, occupied = true;
-      }
-      const Eigen::Vector3d near = x.p.cwiseMax(lo).cwiseMin(hi);  // the box's point nearest to the vehicle
-      if (!occupied || (near - x.p).norm() >= 1.5) {
-        if (occupied) pending = std::make_pair(lo, hi);
-        replanner->update_map(lo, hi, occupied);
-        // The same change in the raw map the next lap starts from (voxels whose centres lie in the box).
-        for (int k = 0; k < raw.nz(); ++k)
-          for (int j = 0; j < raw.ny(); ++j) {
-            const Eigen::Vector3d cj = raw.center(0, j, k);
-            if (cj.y() < lo.y() || cj.y() > hi.y() || cj.z() < lo.z() || cj.z() > hi.z()) continue;
-            for (int i = 0; i < raw.nx(); ++i) {
-              const double cx = raw.center(i, j, k).x();
-              if (cx >= lo.x() && cx <= hi.x()) raw.set(i, j, k, occupied);
-            }
-          }
-        (occupied ? updates_set : updates_cleared)++;
-      }
-    }
+  for (int c = 0; c < o.cycles; ++c) {
+    if (c > 0 && c % o.update_every == 0) changes.change(*replanner, route, length, x.p);
     const double cpu0 = thread_cpu_ms();
     const ReplanResult rr = replanner->replan(x, t);
     cpu.push_back(thread_cpu_ms() - cpu0);
@@ -254,29 +299,17 @@ int main(int argc, char** argv) {
       replanner.reset();
       replanner = std::make_unique<Replanner>(raw, route, ropt);
     }
-    if ((c + 1) % window == 0 || c + 1 == cycles) {
-      const std::size_t n = lat.size() % window ? lat.size() % window : static_cast<std::size_t>(window);
-      const std::vector<double> lw(lat.end() - static_cast<long>(n), lat.end()), cw(cpu.end() - static_cast<long>(n), cpu.end());
-      std::printf("| %zu-%d | %d | %.2f | %.2f | %.2f | %.2f | %.2f | %ld |\n", lat.size() - n + 1, c + 1, window_failed,
-                  percentile(lw, 50), percentile(lw, 99), percentile(lw, 100), percentile(cw, 50), percentile(cw, 99),
-                  rss_kb());
-      std::fflush(stdout);
+    if ((c + 1) % o.window == 0 || c + 1 == o.cycles) {
+      print_window(lat, cpu, lat.size() % o.window ? lat.size() % o.window : static_cast<std::size_t>(o.window), c + 1,
+                   window_failed);
       window_failed = 0;
     }
   }
   if (csv) std::fclose(csv);
-  const long rss_end = rss_kb();
   std::printf("soak: %d cycles, %d failed, %d laps to the goal, %d blocked laps restarted, %d boxes set, %d cleared; "
               "VmRSS %ld kB before the first cycle, %ld kB at the end\n",
-              cycles, failed, laps_done, laps_blocked, updates_set, updates_cleared, rss_start, rss_end);
-  std::printf("failed cycles:");
-  for (std::size_t i = 0; i < failed_cycles.size();) {  // runs of consecutive cycles as a-b
-    std::size_t j = i;
-    while (j + 1 < failed_cycles.size() && failed_cycles[j + 1] == failed_cycles[j] + 1) ++j;
-    if (j == i) std::printf(" %d", failed_cycles[i]);
-    else std::printf(" %d-%d", failed_cycles[i], failed_cycles[j]);
-    i = j + 1;
-  }
-  std::printf("%s\n", failed_cycles.empty() ? " none" : "");
+              o.cycles, failed, laps_done, laps_blocked, changes.boxes_set(), changes.boxes_cleared(), rss_start,
+              rss_kb());
+  print_failed(failed_cycles);
   return 0;
 }

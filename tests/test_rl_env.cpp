@@ -7,6 +7,7 @@
 
 #include "atrs/rl/env.hpp"
 #include "atrs/rl/policy.hpp"
+#include "atrs/solver/json_io.hpp"
 #include "support/synthetic.hpp"
 
 using namespace atrs;
@@ -324,6 +325,42 @@ TEST_CASE("polished splits wait for each structure's first refinement and the AD
   CHECK(split_iterations(admm) == admm_on);
   REQUIRE_FALSE(admm_on.empty());
   CHECK(admm_on.front() == 20);
+}
+
+TEST_CASE("a structure certified infeasible is split as the blind rule would when the policy bids nothing", "[rl]") {
+  // The bundled at-limit chains with the tight preset, polished: find one the certificate proves
+  // infeasible as posed (the fixed structure then cannot succeed) and one it solves.
+  const std::vector<Problem> set = load_problem_set(ATRS_SOURCE_DIR "/data/problems/perlin_0.2_short_limit.json");
+  EnvSettings st;
+  st.solver = CadmmSettings::tight_durations();
+  std::optional<std::size_t> infeasible, solved;
+  for (std::size_t k = 0; k < set.size() && !(infeasible && solved); ++k) {
+    const CadmmResult r = solve_problem(set[k], st.solver);
+    if (r.info.infeasible) {
+      CHECK_FALSE(r.success);  // proved: no trajectory within the tolerances exists
+      if (!infeasible) infeasible = k;
+    } else if (r.success && !solved) {
+      solved = k;
+    }
+  }
+  REQUIRE(infeasible);
+  REQUIRE(solved);
+  NonePolicy none;
+  EnvSettings fallback = st;
+  fallback.split_if_infeasible = true;
+  ResplitEnv off(set[*infeasible], 0, st), on(set[*infeasible], 0, fallback);
+  const EpisodeResult r_off = run_episode(off, none), r_on = run_episode(on, none);
+  CHECK(r_off.splits == 0);
+  CHECK_FALSE(r_off.success);
+  CHECK(r_on.splits >= 1);
+  CHECK(r_on.success);
+  CHECK(r_on.iterations < r_off.iterations);
+  // A structure the certificate does not prove infeasible: the setting changes nothing.
+  ResplitEnv s_off(set[*solved], 0, st), s_on(set[*solved], 0, fallback);
+  const EpisodeResult a = run_episode(s_off, none), b = run_episode(s_on, none);
+  CHECK(b.splits == 0);
+  CHECK(b.iterations == a.iterations);
+  CHECK(b.energy == a.energy);
 }
 
 #include "atrs/rl/replay_buffer.hpp"

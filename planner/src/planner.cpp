@@ -330,6 +330,7 @@ Planner::Planner(PlannerOptions options) : impl_(std::make_unique<Impl>()) {
       rl::set_network_threads(1);
       I.learned = std::make_unique<rl::TorchScriptPolicy>(I.opt.policy_path);
       I.policy = I.learned.get();
+      I.env.split_if_infeasible = I.opt.split_if_infeasible;
       if (I.opt.min_time_tightness < 0) I.env.min_time_tightness = I.learned->min_time_tightness().value_or(0.0);
       if (I.opt.solver_from_policy) {
         const std::optional<CadmmSettings> trained = I.learned->training_solver();

@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "atrs/rl/policy.hpp"
+
 namespace atrs::rl {
 
 namespace {
@@ -206,6 +208,15 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
   double r_act = 0.0;
   std::vector<SplitParams> params;
   res.split = elect_eligible(actions, params);
+  std::vector<Action> fallback;
+  if (!res.split && st_.split_if_infeasible && solver_.info().infeasible) {
+    RuleSettings longest;
+    longest.key = kObsDuration;
+    longest.eta = 0.3;
+    fallback = RulePolicy(longest).act(obs_);
+    res.split = elect_eligible(fallback, params);
+  }
+  const std::vector<Action>& acted = fallback.empty() ? actions : fallback;
   if (res.split) {
     const int i = *res.split;
     const SplitParams p = params[i];  // resolved above: the elected gate is above the threshold
@@ -214,8 +225,8 @@ StepResult ResplitEnv::step(const std::vector<Action>& actions, double guidance_
     const auto& m = solver_.segment_metrics();
     const double balance = std::abs(energy_density(m[i]) - energy_density(m[i + 1]));
     const double delta = obs_[i][kObsBoundaryBalance];
-    const double toward = std::max(0.0, delta * (std::clamp(static_cast<double>(actions[i][kActRatio]), -1.0, 1.0) +
-                                                 std::clamp(static_cast<double>(actions[i][kActBias]), -1.0, 1.0)));
+    const double toward = std::max(0.0, delta * (std::clamp(static_cast<double>(acted[i][kActRatio]), -1.0, 1.0) +
+                                                 std::clamp(static_cast<double>(acted[i][kActBias]), -1.0, 1.0)));
     r_act = -w.split - w.balance * balance - w.inflation * p.inflation - w.guidance * toward * guidance_decay;
     res.split_reward = r_act;
     for (int j = i + 1; j < n; ++j) res.next_index[j] = j + 1;

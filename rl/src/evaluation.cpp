@@ -123,7 +123,10 @@ EvaluationRun run_one(const std::vector<EvaluationItem>& items, const Evaluation
   const double inf0 = pol ? pol->inference_time() : 0.0;
   const auto t0 = std::chrono::steady_clock::now();
   EnvSettings env = s.env;
-  if (m == "atrs" || m == "atrs-noinflation") env.min_time_tightness = s.policy_min_time_tightness;
+  if (m == "atrs" || m == "atrs-noinflation") {
+    env.min_time_tightness = s.policy_min_time_tightness;
+    env.split_if_infeasible = s.policy_split_if_infeasible;
+  }
   ResplitEnv e(it.problem, 0, env);
   std::function<void(const ResplitEnv&)> record;
   if (static_cast<int>(item) == s.trace_instance)
@@ -288,6 +291,7 @@ std::string write_evaluation(const std::string& dir, const Evaluation& e, const 
   res["problems"] = problems;
   res["policy"] = s.policy;
   res["policy_min_time_tightness"] = s.policy_min_time_tightness;
+  res["policy_split_if_infeasible"] = s.policy_split_if_infeasible;
   // How the policy ran: "direct" only when the file allowed it (TorchScriptPolicy::direct).
   if (!e.policy_evaluation.empty()) res["policy_evaluation"] = e.policy_evaluation;
   res["solver_threads"] = solver_threads;

@@ -97,6 +97,7 @@ const std::map<std::string, Field>& fields() {
       ATRS_FIELD(double, "env.min_split_duration", s.env.min_split_duration),
       ATRS_FIELD(double, "env.min_time_tightness", s.env.min_time_tightness),
       ATRS_FIELD(bool, "env.split_after_refinement", s.env.split_after_refinement),
+      ATRS_FIELD(bool, "env.split_if_infeasible", s.env.split_if_infeasible),
       ATRS_FIELD(bool, "env.time_ratio_from_arc", s.env.time_ratio_from_arc),
       {"env.observation", observation_field()},
       ATRS_FIELD(double, "env.reward.progress", s.env.reward.progress),

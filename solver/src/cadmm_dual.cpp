@@ -317,6 +317,7 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
   info.refine_rows = static_cast<int>(set.size());
   primal.knots = knots;
   lam = multipliers_of(dc);
+  info.infeasible = refinement.infeasible;
   if (refinement.infeasible) dc.iterate = KnotQpIterate{};  // diverged along the certificate: no warm start after a split
   ++info.refinements;
   return true;

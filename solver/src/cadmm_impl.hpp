@@ -472,7 +472,7 @@ struct CadmmSolver::Impl {
   } refinement;
   void reset_refinement(bool keep_cache = false) {
     refinement.best_bound = -INFINITY;
-    refinement.infeasible = false;
+    refinement.infeasible = info.infeasible = false;
     if (!keep_cache) refinement.cache.reset();
     refinement.interval = st.stop.refine_interval;
     refinement.next_at = info.iterations + refinement.interval;

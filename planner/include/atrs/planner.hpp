@@ -71,6 +71,9 @@ struct PlannerOptions {
   double min_time_tightness = -1.0;
   /// polished: no split of a structure before its first refinement (rl::EnvSettings::split_after_refinement)
   bool split_after_refinement = true;
+  /// method policy: where the certificate proves the structure infeasible and the policy bids
+  /// nothing, split as the blind rule does (rl::EnvSettings::split_if_infeasible)
+  bool split_if_infeasible = true;
   FrontEndSettings front_end;     ///< used by plan(map, start, goal)
   rl::RuleSettings rule;          ///< method rule: the rule (the shipped policy's teacher: configs/train_policy.json demo.rule)
 

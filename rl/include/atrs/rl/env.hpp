@@ -136,6 +136,12 @@ struct EnvSettings {
   /// throws that away and starts the wait again (docs/BENCHMARKS.md, "One policy in every
   /// regime"). No effect on the ADMM alone, where training runs.
   bool split_after_refinement = true;
+  /// Where the certificate has proved the current structure infeasible (CadmmInfo::infeasible: no
+  /// success is possible without a split) and the actions elect no split, split as the blind rule
+  /// does instead: the longest eligible segment at its arc-length midpoint, inflated by 0.3 (the
+  /// shipped policy's teacher, configs/train_policy.json). Off by default and in training; the
+  /// learned policy's deployment and evaluation turn it on (docs/METHOD.md, section 3).
+  bool split_if_infeasible = false;
   ObservationSet observation = ObservationSet::extended;  ///< features observed (header comment)
   RewardWeights reward;
 

@@ -41,6 +41,9 @@ struct EvaluationSettings {
   /// the atrs methods' EnvSettings::min_time_tightness (the policy's deployment gate, atrs
   /// evaluate: the file's record unless --min-time-tightness); the others run with env's
   double policy_min_time_tightness = 0.0;
+  /// the atrs methods' EnvSettings::split_if_infeasible (atrs evaluate --infeasible-split); the
+  /// others run with env's (off: TOP never splits)
+  bool policy_split_if_infeasible = true;
   RuleSettings rule;                 ///< the rule method's settings
   int jobs = 1;                      ///< runs made at once, >= 1
   int trace_instance = -1;           ///< item whose convergence every method records (-1: none)

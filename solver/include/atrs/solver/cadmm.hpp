@@ -218,6 +218,8 @@ struct CadmmInfo {
   int refine_rows = 0;         ///< rows and balls in the working set of the last refinement
   int anderson_rejected = 0;   ///< Anderson steps dropped by the safeguard
   bool refined = false;        ///< the returned trajectory is the refinement's QP solution (stop.polish)
+  bool infeasible = false;     ///< a refinement certified the current structure's sampled problem infeasible
+                               ///< (header comment, "Dual refinement"): no success without a split; reset by one
   Penalties rho;               ///< current penalties
   double setup_time = 0;       ///< s, setup() including factorization
   double solve_time = 0;       ///< s, spent in step() and split() so far
