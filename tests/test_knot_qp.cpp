@@ -241,52 +241,54 @@ double x0_norm1(const KnotQp& qp) {
   return v;
 }
 
-// Row d'u <= -1 and its mirror d'u >= 1 on one group: no x satisfies both.
-KnotQp contradictory_rows(std::mt19937& rng) {
-  KnotQp qp = random_chain(4, 2, rng);
+// Row d'u <= -1 and its mirror d'u >= 1 on one group: no x satisfies both. Solved from x = 0
+// with at most 60 iterations and the given Farkas radius (0: no test).
+struct Contradictory {
+  KnotQp qp;
+  KnotQpSettings settings;
+  std::vector<Vec9> x;
+  KnotQpIterate it;
+  KnotQpInfo info;
+};
+Contradictory solve_contradictory(double infeasible_radius) {
+  std::mt19937 rng(7);
+  Contradictory c;
+  c.qp = random_chain(4, 2, rng);
   KnotQpRow a;
   a.group = 2;
   a.direction = Eigen::Vector3d(0, 1, 0);
   a.beta = -1.0;
   KnotQpRow b = a;
   b.direction = -a.direction;
-  qp.rows = {a, b};
-  return qp;
+  c.qp.rows = {a, b};
+  c.settings.max_iterations = 60;
+  c.settings.infeasible_radius = infeasible_radius;
+  c.x.assign(c.qp.n + 1, Vec9::Zero());
+  c.info = solve_knot_qp(c.qp, c.settings, c.x, c.it);
+  return c;
 }
 
 }  // namespace
 
 TEST_CASE("knot QP: contradictory rows are certified infeasible by a dense Farkas check", "[knot_qp]") {
-  std::mt19937 rng(7);
-  const KnotQp qp = contradictory_rows(rng);
-  std::vector<Vec9> x(qp.n + 1, Vec9::Zero());
-  KnotQpSettings s;
-  s.max_iterations = 60;
-  KnotQpIterate it;
-  const KnotQpInfo info = solve_knot_qp(qp, s, x, it);
-  CHECK(info.status == KnotQpStatus::infeasible);
-  CHECK(info.iterations < 30);  // long before the cap
-  CHECK(info.primal_residual > 0.1);  // it cannot close the gap between the two rows
-  REQUIRE(it.lambda.size() == 2);
-  CHECK(it.lambda.allFinite());
-  CHECK(it.lambda.minCoeff() >= 0.0);
-  CHECK(farkas_radius(qp, it) > s.infeasible_radius * (1.0 + x0_norm1(qp)));
-  for (int j = 1; j < qp.n; ++j) CHECK(x[j].allFinite());
+  const Contradictory c = solve_contradictory(KnotQpSettings{}.infeasible_radius);
+  CHECK(c.info.status == KnotQpStatus::infeasible);
+  CHECK(c.info.iterations < 30);  // long before the cap
+  CHECK(c.info.primal_residual > 0.1);  // it cannot close the gap between the two rows
+  REQUIRE(c.it.lambda.size() == 2);
+  CHECK(c.it.lambda.allFinite());
+  CHECK(c.it.lambda.minCoeff() >= 0.0);
+  CHECK(farkas_radius(c.qp, c.it) > c.settings.infeasible_radius * (1.0 + x0_norm1(c.qp)));
+  for (int j = 1; j < c.qp.n; ++j) CHECK(c.x[j].allFinite());
 }
 
 TEST_CASE("knot QP: without the Farkas test contradictory rows run to the cap, multipliers finite", "[knot_qp]") {
-  std::mt19937 rng(7);
-  const KnotQp qp = contradictory_rows(rng);
-  std::vector<Vec9> x(qp.n + 1, Vec9::Zero());
-  KnotQpSettings s;
-  s.max_iterations = 60;
-  s.infeasible_radius = 0;
-  KnotQpIterate it;
-  const KnotQpInfo info = solve_knot_qp(qp, s, x, it);
-  CHECK_FALSE(info.solved());
-  CHECK(info.status != KnotQpStatus::infeasible);
-  CHECK(it.lambda.allFinite());
-  CHECK(it.lambda.minCoeff() >= 0.0);
+  const Contradictory c = solve_contradictory(0.0);
+  CHECK_FALSE(c.info.solved());
+  CHECK(c.info.status != KnotQpStatus::infeasible);
+  CHECK(c.info.iterations > solve_contradictory(KnotQpSettings{}.infeasible_radius).info.iterations);  // beyond the test's stop
+  CHECK(c.it.lambda.allFinite());
+  CHECK(c.it.lambda.minCoeff() >= 0.0);
 }
 
 TEST_CASE("knot QP: a row outside a ball is certified infeasible and a row just inside it solves as Ipopt does", "[knot_qp]") {
