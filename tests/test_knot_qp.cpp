@@ -3,6 +3,7 @@
 // otherwise. Optimum, solution, multipliers, and the infeasible and degenerate cases.
 #include <catch2/catch.hpp>
 
+#include <functional>
 #include <random>
 
 #include "knot_qp.hpp"
@@ -318,7 +319,33 @@ TEST_CASE("knot QP: a row outside a ball is certified infeasible and a row just 
   }
 }
 
-TEST_CASE("block-tridiagonal solver equals a dense solve", "[knot_qp]") {
+TEST_CASE("knot QP: a large QP gives the same iterate bit for bit whatever the loops' partition", "[knot_qp]") {
+  // 100 knots x 25 samples = 2500 groups: above the size from which the loops go to parallel_for.
+  // The partition here runs the chunks in reverse order; any partition must give the serial sums.
+  std::mt19937 rng(9);
+  KnotQp qp = random_chain(100, 25, rng);
+  add_cutting_constraints(qp, 400, 150, rng);
+  KnotQpSettings serial;
+  serial.energy_scale = std::max(1.0, objective(dense(qp), Eigen::VectorXd::Zero(dim(qp))));
+  KnotQpSettings chunked = serial;
+  int calls = 0;
+  chunked.parallel_for = [&calls](int n, const std::function<void(int, int)>& body) {
+    ++calls;
+    const int chunk = std::max(1, n / 7);
+    for (int b = (n - 1) / chunk * chunk; b >= 0; b -= chunk) body(b, std::min(n, b + chunk));
+  };
+  std::vector<Vec9> xa(qp.n + 1, Vec9::Zero()), xb = xa;
+  KnotQpIterate ia, ib;
+  const KnotQpInfo a = solve_knot_qp(qp, serial, xa, ia), b = solve_knot_qp(qp, chunked, xb, ib);
+  REQUIRE(a.solved());
+  CHECK(calls > 0);
+  CHECK(b.iterations == a.iterations);
+  for (int j = 1; j < qp.n; ++j) CHECK((xb[j] - xa[j]).lpNorm<Eigen::Infinity>() == 0.0);
+  CHECK((ib.lambda - ia.lambda).lpNorm<Eigen::Infinity>() == 0.0);
+  for (size_t c = 0; c < ia.cone_z.size(); ++c) CHECK((ib.cone_z[c] - ia.cone_z[c]).lpNorm<Eigen::Infinity>() == 0.0);
+}
+
+TEST_CASE("block-tridiagonal solver and its twisted factorization equal a dense solve", "[knot_qp]") {
   std::mt19937 rng(8);
   const KnotQp qp = random_chain(9, 1, rng);
   BlockTridiagonal<9> bt(qp.n);
@@ -329,4 +356,27 @@ TEST_CASE("block-tridiagonal solver equals a dense solve", "[knot_qp]") {
   const Eigen::VectorXd ref = dense(qp).P.ldlt().solve(stacked(b, qp.n));
   bt.solve(b);
   CHECK((stacked(b, qp.n) - ref).lpNorm<Eigen::Infinity>() == Approx(0.0).margin(1e-10));
+  // The twisted factorization, meeting at every unknown (the ends included), halves in either order.
+  auto serial = [](const auto& top, const auto& bottom) { top(), bottom(); };
+  auto reversed = [](const auto& top, const auto& bottom) { bottom(), top(); };
+  for (int m = 1; m < qp.n; ++m) {
+    CAPTURE(m);
+    BlockTridiagonal<9> tw(qp.n);
+    for (int j = 1; j < qp.n; ++j) tw.D[j] = qp.P_diag[j], tw.E[j] = qp.P_up[j];
+    const bool factored = m % 2 ? tw.factor_twisted(m, serial) : tw.factor_twisted(m, reversed);
+    REQUIRE(factored);
+    std::vector<Vec9> c(qp.n + 1, Vec9::Zero());
+    for (int j = 1; j < qp.n; ++j) c[j] = qp.x0[j];
+    if (m % 2) tw.solve_twisted(c, reversed);
+    else tw.solve_twisted(c, serial);
+    CHECK((stacked(c, qp.n) - ref).lpNorm<Eigen::Infinity>() == Approx(0.0).margin(1e-10));
+  }
+  // Not positive definite: refused from either half.
+  BlockTridiagonal<9> bad(qp.n);
+  for (int j = 1; j < qp.n; ++j) bad.D[j] = qp.P_diag[j], bad.E[j] = qp.P_up[j];
+  bad.D[qp.n - 1] = -Mat9::Identity();
+  CHECK_FALSE(bad.factor_twisted(2, serial));
+  bad.D[qp.n - 1] = qp.P_diag[qp.n - 1];
+  bad.D[1] = -Mat9::Identity();
+  CHECK_FALSE(bad.factor_twisted(qp.n - 2, serial));
 }

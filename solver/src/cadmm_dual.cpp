@@ -279,6 +279,13 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
   const double scale = std::abs(rebuilt.energy);
   KnotQpSettings qs;
   qs.max_iterations = st.stop.refine_iterations;
+  if (st.num_threads != 1)  // its loops in the solver's arena, 16 chunks each
+    qs.parallel_for = [this](int count, const std::function<void(int, int)>& body) {
+      arena.p->execute([&] {
+        tbb::parallel_for(tbb::blocked_range<int>(0, count, std::max(1, count / 16)),
+                          [&](const tbb::blocked_range<int>& r) { body(r.begin(), r.end()); });
+      });
+    };
   const auto solve_round = [&](double tolerance, double energy_scale, bool resume) {
     qs.tolerance = tolerance;
     qs.energy_scale = energy_scale;

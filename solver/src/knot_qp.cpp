@@ -2,6 +2,7 @@
 #include "knot_qp.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 
 namespace atrs::detail {
@@ -110,6 +111,8 @@ class InteriorPoint {
       wrr_[g] = grp.wr * grp.wr.transpose();
       wlr_[g] = grp.wl * grp.wr.transpose();
     }
+    index_by_group();
+    parallel_ = static_cast<bool>(st_.parallel_for) && ng_ >= kParallelGroups;
   }
 
   KnotQpInfo solve(std::vector<Vec9>& x, KnotQpIterate& iterate) {
@@ -143,35 +146,110 @@ class InteriorPoint {
   }
 
  private:
+  // Loops in parallel (settings.parallel_for) once the QP has this many groups (N ~ 200 at 10
+  // samples per segment; below, a task costs more than it saves).
+  static constexpr int kParallelGroups = 2000;
+  // body(begin, end) over [first, last): on the settings' parallel_for for a large QP, else here.
+  // Every loop handed to it writes only the entries of its own indices.
+  template <typename F>
+  void run(int first, int last, F&& body) const {
+    if (last <= first) return;
+    if (!parallel_) {
+      body(first, last);
+      return;
+    }
+    st_.parallel_for(last - first, [&](int b, int e) { body(first + b, first + e); });
+  }
+
+  // Large QPs factor the Newton matrix from both ends (BlockTridiagonal::factor_twisted): the
+  // choice depends on the size only, so the result does not depend on the thread count.
+  bool twisted() const { return ng_ >= kParallelGroups && n_ >= 4; }
+  // Runs the two halves of a twisted factorization or solve, at once on the settings' parallel_for.
+  auto both_halves() const {
+    return [this](const auto& top, const auto& bottom) {
+      if (!parallel_) {
+        top();
+        bottom();
+        return;
+      }
+      st_.parallel_for(2, [&](int b, int e) {
+        for (int k = b; k < e; ++k) k == 0 ? top() : bottom();
+      });
+    };
+  }
+
+  // Rows and cones by group, and each knot's group terms (the group's left weights if it acts on
+  // the knot as its segment's start, else its right ones), all in increasing index: the order of
+  // the serial sums, so that every sum is the same whatever the partition.
+  void index_by_group() {
+    auto bucket = [](int buckets, int items, auto key, std::vector<int>& start, std::vector<int>& idx) {
+      start.assign(static_cast<size_t>(buckets + 1), 0);
+      for (int i = 0; i < items; ++i) ++start[static_cast<size_t>(key(i)) + 1];
+      for (int b = 0; b < buckets; ++b) start[b + 1] += start[b];
+      idx.resize(static_cast<size_t>(items));
+      std::vector<int> at(start.begin(), start.end() - 1);
+      for (int i = 0; i < items; ++i) idx[static_cast<size_t>(at[static_cast<size_t>(key(i))]++)] = i;
+    };
+    bucket(ng_, m_, [&](int r) { return qp_.rows[r].group; }, row_start_, row_idx_);
+    bucket(ng_, nc_, [&](int c) { return qp_.cones[c].group; }, cone_start_, cone_idx_);
+    // Term t = 2 g + side (0: the knot is the group's segment, weights wl; 1: the next one, wr).
+    std::vector<int> terms;
+    for (int g = 0; g < ng_; ++g) {
+      const int i = qp_.groups[g].segment;
+      if (i >= 1) terms.push_back(2 * g);
+      if (i + 1 <= n_ - 1) terms.push_back(2 * g + 1);
+    }
+    std::vector<int> order;
+    bucket(n_ + 1, static_cast<int>(terms.size()),
+           [&](int k) { return qp_.groups[terms[static_cast<size_t>(k)] / 2].segment + terms[static_cast<size_t>(k)] % 2; },
+           term_start_, order);
+    term_.resize(order.size());
+    for (size_t k = 0; k < order.size(); ++k) term_[k] = terms[static_cast<size_t>(order[k])];
+  }
+
   // out = A v for the rows, cu = U v for the cones. Group g: u_g = V_i' wl + V_{i+1}' wr, V_j
   // knot j's 3 x 3; row r of group g: a_r' v = d_r' u_g.
   void rows_times(const std::vector<Vec9>& v, Eigen::VectorXd& out, std::vector<Eigen::Vector3d>& cu) {
-    for (int g = 0; g < ng_; ++g) {
-      const KnotQpGroup& grp = qp_.groups[g];
-      gv_[g].setZero();
-      if (grp.segment >= 1) gv_[g].noalias() += knot(v[grp.segment]).transpose() * grp.wl;
-      if (grp.segment + 1 <= n_ - 1) gv_[g].noalias() += knot(v[grp.segment + 1]).transpose() * grp.wr;
-    }
-    for (int r = 0; r < m_; ++r) out(r) = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
+    run(0, ng_, [&](int b, int e) {
+      for (int g = b; g < e; ++g) {
+        const KnotQpGroup& grp = qp_.groups[g];
+        gv_[g].setZero();
+        if (grp.segment >= 1) gv_[g].noalias() += knot(v[grp.segment]).transpose() * grp.wl;
+        if (grp.segment + 1 <= n_ - 1) gv_[g].noalias() += knot(v[grp.segment + 1]).transpose() * grp.wr;
+      }
+    });
+    run(0, m_, [&](int b, int e) {
+      for (int r = b; r < e; ++r) out(r) = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
+    });
     for (int c = 0; c < nc_; ++c) cu[c] = gv_[qp_.cones[c].group];
   }
   // out += A' w + U' y: V_i += wl (sum w_r d_r + y)', V_{i+1} += wr (...)' per group.
   void add_At(const Eigen::VectorXd& w, const std::vector<Eigen::Vector3d>& y, std::vector<Vec9>& out) {
-    std::fill(gv_.begin(), gv_.end(), Eigen::Vector3d::Zero());
-    for (int r = 0; r < m_; ++r) gv_[qp_.rows[r].group] += w(r) * qp_.rows[r].direction;
-    for (int c = 0; c < nc_; ++c) gv_[qp_.cones[c].group] += y[c];
-    for (int g = 0; g < ng_; ++g) {
-      const KnotQpGroup& grp = qp_.groups[g];
-      if (grp.segment >= 1) knot(out[grp.segment]).noalias() += grp.wl * gv_[g].transpose();
-      if (grp.segment + 1 <= n_ - 1) knot(out[grp.segment + 1]).noalias() += grp.wr * gv_[g].transpose();
-    }
+    run(0, ng_, [&](int b, int e) {
+      for (int g = b; g < e; ++g) {
+        Eigen::Vector3d acc = Eigen::Vector3d::Zero();
+        for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) acc += w(row_idx_[k]) * qp_.rows[row_idx_[k]].direction;
+        for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) acc += y[cone_idx_[k]];
+        gv_[g] = acc;
+      }
+    });
+    run(1, n_, [&](int b, int e) {
+      for (int j = b; j < e; ++j)
+        for (int k = term_start_[j]; k < term_start_[j + 1]; ++k) {
+          const int g = term_[k] / 2;
+          const Eigen::Vector3d& wt = term_[k] % 2 ? qp_.groups[g].wr : qp_.groups[g].wl;
+          knot(out[j]).noalias() += wt * gv_[g].transpose();
+        }
+    });
   }
   void P_times(const std::vector<Vec9>& v, std::vector<Vec9>& out) const {
-    for (int j = 1; j < n_; ++j) {
-      out[j].noalias() = qp_.P_diag[j] * v[j];
-      if (j + 1 < n_) out[j].noalias() += qp_.P_up[j] * v[j + 1];
-      if (j > 1) out[j].noalias() += qp_.P_up[j - 1].transpose() * v[j - 1];
-    }
+    run(1, n_, [&](int b, int e) {
+      for (int j = b; j < e; ++j) {
+        out[j].noalias() = qp_.P_diag[j] * v[j];
+        if (j + 1 < n_) out[j].noalias() += qp_.P_up[j] * v[j + 1];
+        if (j > 1) out[j].noalias() += qp_.P_up[j - 1].transpose() * v[j - 1];
+      }
+    });
   }
 
   // Starting point: slacks at least a small positive value, multipliers warm (ADMM or last
@@ -217,7 +295,9 @@ class InteriorPoint {
     for (int c = 0; c < nc_; ++c) ylam_[c] = cz_[c].tail<3>();
     std::fill(q_.begin(), q_.end(), Vec9::Zero());
     add_At(lam_, ylam_, q_);
-    for (int j = 1; j < n_; ++j) rd_[j] += q_[j];
+    run(1, n_, [&](int b, int e) {
+      for (int j = b; j < e; ++j) rd_[j] += q_[j];
+    });
     double pinf = 0, gap = s_.dot(lam_);
     for (int r = 0; r < m_; ++r) {
       rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
@@ -252,23 +332,40 @@ class InteriorPoint {
   // Newton matrix P + A' diag(lambda / s) A + U' W^-2_uu U, by groups: the rows of a group share
   // its weights, so its share is kron(sum_r w_r d_r d_r' (+ W^-2_uu for a ball), w w'). Factorized.
   KnotQpStatus newton_matrix() {
-    for (int c = 0; c < nc_; ++c)
-      if (!scal_[c].compute(cs_[c], cz_[c])) return KnotQpStatus::scaling_failed;
-    for (int j = 1; j < n_; ++j) newton_.D[j] = qp_.P_diag[j], newton_.E[j] = qp_.P_up[j];
-    std::fill(M_.begin(), M_.end(), Mat33::Zero());
-    for (int r = 0; r < m_; ++r) {
-      const KnotQpRow& row = qp_.rows[r];
-      M_[row.group].noalias() += (lam_(r) / s_(r)) * row.direction * row.direction.transpose();
-    }
-    for (int c = 0; c < nc_; ++c) M_[qp_.cones[c].group] += scal_[c].Winv2_uu();
-    for (int g = 0; g < ng_; ++g) {
-      const int i = qp_.groups[g].segment;
-      const bool l = i >= 1, rr = i + 1 <= n_ - 1;
-      if (l) add_kron(M_[g], wll_[g], newton_.D[i], true);
-      if (rr) add_kron(M_[g], wrr_[g], newton_.D[i + 1], true);
-      if (l && rr) add_kron(M_[g], wlr_[g], newton_.E[i], false);
-    }
-    return newton_.factor() ? KnotQpStatus::solved : KnotQpStatus::factorization_failed;
+    std::atomic<bool> scaled{true};
+    run(0, nc_, [&](int b, int e) {
+      for (int c = b; c < e; ++c)
+        if (!scal_[c].compute(cs_[c], cz_[c])) scaled = false;
+    });
+    if (!scaled) return KnotQpStatus::scaling_failed;
+    run(0, ng_, [&](int b, int e) {
+      for (int g = b; g < e; ++g) {
+        Mat33 M = Mat33::Zero();
+        for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) {
+          const int r = row_idx_[k];
+          const KnotQpRow& row = qp_.rows[r];
+          M.noalias() += (lam_(r) / s_(r)) * row.direction * row.direction.transpose();
+        }
+        for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) M += scal_[cone_idx_[k]].Winv2_uu();
+        M_[g] = M;
+      }
+    });
+    run(1, n_, [&](int b, int e) {
+      for (int j = b; j < e; ++j) {
+        newton_.D[j] = qp_.P_diag[j], newton_.E[j] = qp_.P_up[j];
+        for (int k = term_start_[j]; k < term_start_[j + 1]; ++k) {
+          const int g = term_[k] / 2;
+          if (term_[k] % 2) {
+            add_kron(M_[g], wrr_[g], newton_.D[j], true);
+            continue;
+          }
+          add_kron(M_[g], wll_[g], newton_.D[j], true);
+          if (j + 1 <= n_ - 1) add_kron(M_[g], wlr_[g], newton_.E[j], false);
+        }
+      }
+    });
+    const bool factored = twisted() ? newton_.factor_twisted(n_ / 2, both_halves()) : newton_.factor();
+    return factored ? KnotQpStatus::solved : KnotQpStatus::factorization_failed;
   }
 
   // One Newton direction for the complementarity targets. Rows (r_c = S Lambda e - target):
@@ -282,24 +379,31 @@ class InteriorPoint {
     w_rhs_ = (rcv - lam_.cwiseProduct(rp_)).cwiseQuotient(s_);
     // W^-2 (r_p + W t) = W^-1 (W^-1 r_p + t): applied so, not through W (ill-conditioned near
     // the cone's boundary).
-    for (int c = 0; c < nc_; ++c) {
-      ct_[c] = soc_divide(scal_[c].lambda, crcv[c]);  // t
-      y_rhs_[c] = -scal_[c].Winv(scal_[c].Winv(crz_[c]) + ct_[c]).tail<3>();
-    }
+    run(0, nc_, [&](int b, int e) {
+      for (int c = b; c < e; ++c) {
+        ct_[c] = soc_divide(scal_[c].lambda, crcv[c]);  // t
+        y_rhs_[c] = -scal_[c].Winv(scal_[c].Winv(crz_[c]) + ct_[c]).tail<3>();
+      }
+    });
     add_At(w_rhs_, y_rhs_, rhs_);
-    newton_.solve(rhs_);
+    if (twisted()) newton_.solve_twisted(rhs_, both_halves());
+    else newton_.solve(rhs_);
     dx_ = rhs_;
     rows_times(dx_, adx_, cdx_);
-    for (int r = 0; r < m_; ++r) {
-      ds_out(r) = -rp_(r) - adx_(r);
-      dl_out(r) = (-rcv(r) - lam_(r) * ds_out(r)) / s_(r);
-    }
-    for (int c = 0; c < nc_; ++c) {
-      Vec4 gdx;
-      gdx << 0.0, cdx_[c];
-      cds_out[c] = -crz_[c] - gdx;
-      cdz_out[c] = scal_[c].Winv(scal_[c].Winv(gdx + crz_[c]) + ct_[c]);
-    }
+    run(0, m_, [&](int b, int e) {
+      for (int r = b; r < e; ++r) {
+        ds_out(r) = -rp_(r) - adx_(r);
+        dl_out(r) = (-rcv(r) - lam_(r) * ds_out(r)) / s_(r);
+      }
+    });
+    run(0, nc_, [&](int b, int e) {
+      for (int c = b; c < e; ++c) {
+        Vec4 gdx;
+        gdx << 0.0, cdx_[c];
+        cds_out[c] = -crz_[c] - gdx;
+        cdz_out[c] = scal_[c].Winv(scal_[c].Winv(gdx + crz_[c]) + ct_[c]);
+      }
+    });
   }
 
   // Largest step in [0, 1] keeping v + a dv in the cones.
@@ -354,6 +458,10 @@ class InteriorPoint {
   double x0_norm1_ = 0;                        // ||x0||_1 over the interior knots
   BlockTridiagonal<9> newton_;
   std::vector<Mat33> wll_, wrr_, wlr_, M_;
+  // index_by_group(): rows and cones of group g at [*_start_[g], *_start_[g + 1]) of *_idx_; the
+  // terms of knot j at [term_start_[j], term_start_[j + 1]) of term_ (2 g + side).
+  std::vector<int> row_start_, row_idx_, cone_start_, cone_idx_, term_start_, term_;
+  bool parallel_ = false;
 };
 
 }  // namespace

@@ -30,6 +30,7 @@
 // or scaling (a degenerate problem): the iterate is still returned, its multipliers >= 0 and in
 // the dual cone.
 
+#include <functional>
 #include <vector>
 
 #include <Eigen/Cholesky>
@@ -87,11 +88,94 @@ class BlockTridiagonal {
     }
   }
 
+  /// Twisted factorization ("burn at both ends"), for two threads: unknowns 1..m-1 eliminated
+  /// from the top as in factor(), m+1..n-1 from the bottom,
+  ///   R_j R_j' = D_j - H_{j+1}' H_{j+1},   H_j = R_j^{-1} E_{j-1}',
+  /// meeting at 1 <= m <= n-1:  L_m L_m' = D_m - G_{m-1}' G_{m-1} - H_{m+1}' H_{m+1}. The halves
+  /// are independent: both(top, bottom) runs the two callables, at once or one after the other.
+  /// Then solve() uses it (the same solution, rounded differently). False as factor().
+  template <typename Both>
+  bool factor_twisted(int m, Both&& both) {
+    m_ = m;
+    H_.resize(static_cast<size_t>(n_ + 1), Block::Zero());
+    bool top_ok = true, bottom_ok = true;
+    both([&] { top_ok = eliminate_top(m); }, [&] { bottom_ok = eliminate_bottom(m); });
+    if (!(top_ok && bottom_ok)) return false;
+    Block S = D[m];
+    if (m > 1) S.noalias() -= G_[m - 1].transpose().lazyProduct(G_[m - 1]);
+    if (m + 1 < n_) S.noalias() -= H_[m + 1].transpose().lazyProduct(H_[m + 1]);
+    Eigen::LLT<Eigen::Ref<Block>> llt(S);
+    if (llt.info() != Eigen::Success) return false;
+    L_[m] = S.template triangularView<Eigen::Lower>();
+    return true;
+  }
+  /// solve() after factor_twisted(): both(top, bottom) as there.
+  template <typename Rhs, typename Both>
+  void solve_twisted(std::vector<Rhs>& x, Both&& both) const {
+    const int m = m_;
+    both(
+        [&] {
+          for (int j = 1; j < m; ++j) {
+            if (j > 1) x[j].noalias() -= G_[j - 1].transpose().lazyProduct(x[j - 1]);
+            L_[j].template triangularView<Eigen::Lower>().solveInPlace(x[j]);
+          }
+        },
+        [&] {
+          for (int j = n_ - 1; j > m; --j) {
+            if (j + 1 < n_) x[j].noalias() -= H_[j + 1].transpose().lazyProduct(x[j + 1]);
+            L_[j].template triangularView<Eigen::Lower>().solveInPlace(x[j]);
+          }
+        });
+    if (m > 1) x[m].noalias() -= G_[m - 1].transpose().lazyProduct(x[m - 1]);
+    if (m + 1 < n_) x[m].noalias() -= H_[m + 1].transpose().lazyProduct(x[m + 1]);
+    L_[m].template triangularView<Eigen::Lower>().solveInPlace(x[m]);
+    L_[m].template triangularView<Eigen::Lower>().transpose().solveInPlace(x[m]);
+    both(
+        [&] {
+          for (int j = m - 1; j >= 1; --j) {
+            x[j].noalias() -= G_[j].lazyProduct(x[j + 1]);
+            L_[j].template triangularView<Eigen::Lower>().transpose().solveInPlace(x[j]);
+          }
+        },
+        [&] {
+          for (int j = m + 1; j < n_; ++j) {
+            x[j].noalias() -= H_[j].lazyProduct(x[j - 1]);
+            L_[j].template triangularView<Eigen::Lower>().transpose().solveInPlace(x[j]);
+          }
+        });
+  }
+
   std::vector<Block> D, E;  ///< the matrix: set these, then factor()
 
  private:
+  bool eliminate_top(int m) {
+    for (int j = 1; j < m; ++j) {
+      Block S = D[j];
+      if (j > 1) S.noalias() -= G_[j - 1].transpose().lazyProduct(G_[j - 1]);
+      Eigen::LLT<Eigen::Ref<Block>> llt(S);
+      if (llt.info() != Eigen::Success) return false;
+      L_[j] = S.template triangularView<Eigen::Lower>();
+      G_[j] = E[j];
+      L_[j].template triangularView<Eigen::Lower>().solveInPlace(G_[j]);
+    }
+    return true;
+  }
+  bool eliminate_bottom(int m) {
+    for (int j = n_ - 1; j > m; --j) {
+      Block S = D[j];
+      if (j + 1 < n_) S.noalias() -= H_[j + 1].transpose().lazyProduct(H_[j + 1]);
+      Eigen::LLT<Eigen::Ref<Block>> llt(S);
+      if (llt.info() != Eigen::Success) return false;
+      L_[j] = S.template triangularView<Eigen::Lower>();
+      H_[j] = E[j - 1].transpose();
+      L_[j].template triangularView<Eigen::Lower>().solveInPlace(H_[j]);
+    }
+    return true;
+  }
+
   int n_ = 0;
-  std::vector<Block> L_, G_;
+  int m_ = 0;                 // factor_twisted's meeting unknown
+  std::vector<Block> L_, G_, H_;  // H_: factor_twisted's bottom couplings
 };
 
 /// The sample value u_g of a group: a row or ball at one sample of segment `segment` acts on
@@ -142,6 +226,10 @@ struct KnotQpSettings {
   /// since start cold); false: slacks from the start point, multipliers from the iterate (else
   /// `warm`), both kept away from zero.
   bool resume = false;
+  /// Runs body(begin, end) over the sub-ranges of [0, n) in parallel (the solver's TBB arena);
+  /// empty = serially. The interior point hands it its per-row, per-group and per-knot loops,
+  /// each writing only its own entries, so that the result is the same whatever it does.
+  std::function<void(int n, const std::function<void(int, int)>& body)> parallel_for;
 };
 
 enum class KnotQpStatus { solved, infeasible, max_iterations, factorization_failed, scaling_failed };
