@@ -70,6 +70,7 @@
 // computed against the sets as posed, so it bounds the gap to the user's problem.
 // Every loop over segments is a oneTBB parallel_for whose body writes only its own segment; all
 // reductions run sequentially in segment order, so results do not depend on the thread count.
+// The refinement's interior point keeps the same rule on large working sets (knot_qp.hpp).
 
 #include <memory>
 #include <string>
