@@ -61,20 +61,7 @@ class BlockTridiagonal {
   int size() const { return n_; }
   /// Factorizes D, E (only their lower triangles of D are read); false if a pivot block is not
   /// positive definite.
-  bool factor() {
-    for (int j = 1; j < n_; ++j) {
-      Block S = D[j];
-      if (j > 1) S.noalias() -= G_[j - 1].transpose().lazyProduct(G_[j - 1]);
-      Eigen::LLT<Eigen::Ref<Block>> llt(S);
-      if (llt.info() != Eigen::Success) return false;
-      L_[j] = S.template triangularView<Eigen::Lower>();
-      if (j + 1 < n_) {
-        G_[j] = E[j];
-        L_[j].template triangularView<Eigen::Lower>().solveInPlace(G_[j]);
-      }
-    }
-    return true;
-  }
+  bool factor() { return eliminate_top(n_); }
   /// Solves in place; x[j] has B rows (any number of columns).
   template <typename Rhs>
   void solve(std::vector<Rhs>& x) const {
@@ -148,6 +135,8 @@ class BlockTridiagonal {
   std::vector<Block> D, E;  ///< the matrix: set these, then factor()
 
  private:
+  // L_j and G_j for j = 1..m-1 (G_j only where unknown j + 1 exists): factor() with m = n, the
+  // top half of factor_twisted() with m < n.
   bool eliminate_top(int m) {
     for (int j = 1; j < m; ++j) {
       Block S = D[j];
@@ -155,8 +144,10 @@ class BlockTridiagonal {
       Eigen::LLT<Eigen::Ref<Block>> llt(S);
       if (llt.info() != Eigen::Success) return false;
       L_[j] = S.template triangularView<Eigen::Lower>();
-      G_[j] = E[j];
-      L_[j].template triangularView<Eigen::Lower>().solveInPlace(G_[j]);
+      if (j + 1 < n_) {
+        G_[j] = E[j];
+        L_[j].template triangularView<Eigen::Lower>().solveInPlace(G_[j]);
+      }
     }
     return true;
   }
