@@ -34,7 +34,7 @@ void CadmmSettings::validate() const {
   auto bad = [](const std::string& f, const std::string& why) {
     throw std::invalid_argument("settings." + f + ": " + why);
   };
-  auto positive = [&](double v, const char* f) {
+  auto positive = [&](double v, const std::string& f) {
     if (!(std::isfinite(v) && v > 0)) bad(f, "must be a finite positive number");
   };
   if (samples_per_segment < 2 || samples_per_segment > 1000) bad("samples_per_segment", "must be in [2, 1000]");
@@ -42,8 +42,7 @@ void CadmmSettings::validate() const {
   if (!(consensus_duration_exponent >= 0 && consensus_duration_exponent <= 3))
     bad("consensus_duration_exponent", "must be in [0, 3]");
   positive(rho.corridor, "rho.corridor");
-  positive(rho.velocity, "rho.velocity");
-  positive(rho.acceleration, "rho.acceleration");
+  for (const BallFamily& f : kBallFamilies) positive(rho.*f.rho, std::string("rho.") + f.name);
   if (!(relaxation > 0 && relaxation < 2)) bad("relaxation", "must be in (0, 2)");
   if (adaptive_rho_interval < 1) bad("adaptive_rho_interval", "must be >= 1");
   if (!(adaptive_rho_mu > 1)) bad("adaptive_rho_mu", "must be > 1");
@@ -67,8 +66,8 @@ void CadmmSettings::validate() const {
   if (stop.refine_rounds < 1) bad("stop.refine_rounds", "must be >= 1");
   if (stop.refine_max_rows < 1) bad("stop.refine_max_rows", "must be >= 1");
   if (!(margin.corridor >= 0 && margin.corridor <= 0.5)) bad("margin.corridor", "must be in [0, 0.5] (m)");
-  if (!(margin.velocity >= 0 && margin.velocity < 0.5)) bad("margin.velocity", "must be in [0, 0.5)");
-  if (!(margin.acceleration >= 0 && margin.acceleration < 0.5)) bad("margin.acceleration", "must be in [0, 0.5)");
+  for (const BallFamily& f : kBallFamilies)
+    if (!(margin.*f.margin >= 0 && margin.*f.margin < 0.5)) bad(std::string("margin.") + f.name, "must be in [0, 0.5)");
   if (max_iterations < 1) bad("max_iterations", "must be >= 1");
   if (std::isnan(time_limit)) bad("time_limit", "must be a number (<= 0: no limit)");
   if (check_interval < 1) bad("check_interval", "must be >= 1");
@@ -80,8 +79,8 @@ void CadmmSettings::validate() const {
   if (dense_samples < 2 || dense_samples > 100000) bad("dense_samples", "must be in [2, 100000]");
   positive(feasibility.continuity, "feasibility.continuity");
   positive(feasibility.corridor, "feasibility.corridor");
-  positive(feasibility.velocity_rel, "feasibility.velocity_rel");
-  positive(feasibility.acceleration_rel, "feasibility.acceleration_rel");
+  for (const BallFamily& f : kBallFamilies)
+    positive(feasibility.*f.tolerance, std::string("feasibility.") + f.name + "_rel");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -144,11 +143,19 @@ void CadmmSolver::setup(const Problem& problem) {
     }
     nc.gram = nc.A.transpose() * nc.A;
   }
-  // Ball radii with the margins, never below the fixed end states' own speed and acceleration.
-  const double v_end = std::max(start.v.norm(), goal.v.norm()), a_end = std::max(start.a.norm(), goal.a.norm());
-  I.v_radius = I.Tc * std::max(problem.limits.v_max * (1.0 - I.st.margin.velocity), std::min(v_end, problem.limits.v_max));
-  I.a_radius = I.Tc * I.Tc *
-               std::max(problem.limits.a_max * (1.0 - I.st.margin.acceleration), std::min(a_end, problem.limits.a_max));
+  // Ball radii with the margins, never below the fixed end states' own speed and acceleration
+  // (for the derivatives a state fixes, r <= 2).
+  for (int f = 0; f < kNumBallFamilies; ++f) {
+    const BallFamily& F = kBallFamilies[f];
+    const double limit = problem.limits.*F.limit, scale = ipow(I.Tc, F.derivative);
+    double radius = limit * (1.0 - I.st.margin.*F.margin);
+    if (F.derivative <= 2) {
+      const auto end = [&](const State& s) { return (F.derivative == 1 ? s.v : s.a).norm(); };
+      radius = std::max(radius, std::min(std::max(end(start), end(goal)), limit));
+    }
+    I.radius[f] = scale * radius;
+    I.radius_posed[f] = scale * limit;
+  }
   // Knot warm start: front-end positions, mean neighbouring chord velocity, zero acceleration.
   std::vector<State> knots(N + 1);
   knots[0] = start;

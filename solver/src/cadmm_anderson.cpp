@@ -22,11 +22,9 @@ void CadmmSolver::Impl::anderson_visit(int i, F&& f) {
   f(zt[i]);
   f(u[i]);
   f(d.sc);
-  f(d.sv);
-  f(d.sa);
+  for (BallRows& b : d.ball) f(b.s);
   f(d.wc);
-  f(d.wv);
-  f(d.wa);
+  for (BallRows& b : d.ball) f(b.w);
 }
 
 void CadmmSolver::Impl::anderson_pack(int i, Eigen::VectorXd& x) {

@@ -16,6 +16,7 @@
 // lagrangian_bound() as the ADMM's own, over every row, so an inexact interior-point solve can
 // only give a weaker bound, never an invalid one.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <unordered_map>
 
@@ -36,12 +37,16 @@ constexpr double kRoundTolerance = 1e-3;
 // this (StoppingCriteria::refine_tolerance).
 constexpr double kPolishTolerance = 1e-9;
 
-enum class RowKind { corridor, velocity, acceleration };
+// What a row or cone of the knot QP constrains: a corridor face, or ball family f (kBallFamilies)
+// as kind 1 + f.
+constexpr int kCorridorKind = 0;
+constexpr int kNumKinds = 1 + kNumBallFamilies;
+inline int ball_kind(int family) { return 1 + family; }
 
 // Where a row or cone of the knot QP comes from: a corridor face (index) or ball at one sample.
 struct RowTag {
   int segment = 0, sample = 0, index = 0;
-  RowKind kind = RowKind::corridor;
+  int kind = kCorridorKind;
 };
 
 inline Eigen::Map<const Vec9> vec(const Mat33& m) { return Eigen::Map<const Vec9>(m.data()); }
@@ -55,8 +60,8 @@ Mat9 per_axis(const Mat33& B) {
 }
 
 // Key of row `index` (corridor face; 0 for a ball) at sample k of segment i.
-inline long long row_key(int K, int i, int k, RowKind kind, int index) {
-  return ((static_cast<long long>(i) * K + k) * 3 + static_cast<int>(kind)) * (kMaxCorridorRows + 1) + index;
+inline long long row_key(int K, int i, int k, int kind, int index) {
+  return ((static_cast<long long>(i) * K + k) * kNumKinds + kind) * (kMaxCorridorRows + 1) + index;
 }
 
 }  // namespace
@@ -85,7 +90,7 @@ void CadmmSolver::Impl::split_dual_cache(int segment) {
   DualCache out;
   std::vector<int> group_map(dc.qp.groups.size(), -1);
   // The kept group of `g`, now at segment `seg`.
-  const auto regroup = [&](int g, int seg, int sample, RowKind kind) {
+  const auto regroup = [&](int g, int seg, int sample, int kind) {
     int& to = group_map[static_cast<std::size_t>(g)];
     if (to < 0) {
       to = static_cast<int>(out.qp.groups.size());
@@ -105,8 +110,8 @@ void CadmmSolver::Impl::split_dual_cache(int segment) {
     if (tag.segment == segment) continue;
     if (tag.segment > segment) ++tag.segment;
     KnotQpRow row = dc.qp.rows[r];
-    row.group = regroup(row.group, tag.segment, tag.sample, RowKind::corridor);
-    out.index[row_key(K, tag.segment, tag.sample, RowKind::corridor, tag.index)] = static_cast<int>(out.qp.rows.size());
+    row.group = regroup(row.group, tag.segment, tag.sample, kCorridorKind);
+    out.index[row_key(K, tag.segment, tag.sample, kCorridorKind, tag.index)] = static_cast<int>(out.qp.rows.size());
     if (static_cast<Eigen::Index>(r) < dc.iterate.lambda.size()) lambda.push_back(dc.iterate.lambda(static_cast<Eigen::Index>(r)));
     out.qp.rows.push_back(row);
     out.row_tags.push_back(tag);
@@ -132,8 +137,7 @@ void CadmmSolver::Impl::split_dual_cache(int segment) {
 class CadmmSolver::Impl::WorkingSet {
  public:
   WorkingSet(const Impl& impl, DualCache& dc)
-    : I(impl), dc(dc), n(impl.N()), K(impl.st.samples_per_segment), v_posed(impl.Tc * impl.problem.limits.v_max),
-      a_posed(impl.Tc * impl.Tc * impl.problem.limits.a_max) {}
+    : I(impl), dc(dc), n(impl.N()), K(impl.st.samples_per_segment) {}
   std::size_t size() const { return dc.qp.rows.size() + dc.qp.cones.size(); }
 
   // Rows and balls of the trajectory through `knots`: in the first pass those within (near_c,
@@ -149,23 +153,30 @@ class CadmmSolver::Impl::WorkingSet {
       Zi << knots[i], knots[i + 1];
       const Mat63 C = m.Bminv * Zi;
       const MatX g = (m.Pp * C) * nc.A.transpose();
-      const MatK3 v = m.Pv * C, acc = m.Pa * C;
+      std::array<MatK3, kNumBallFamilies> x;
+      for (int f = 0; f < kNumBallFamilies; ++f) x[f] = m.Pb[f] * C;
       for (int k = 0; k < K; ++k) {
-        if ((i == 0 && k == 0) || (i == n - 1 && k == K - 1)) continue;  // fixed start and goal
-        for (Eigen::Index r = 0; r < g.cols(); ++r) {
-          const double lambda0 = first ? I.info.rho.corridor * d.wc(k, r) : 0.0;
-          if (lambda0 > 0 || g(k, r) > nc.b_posed(r) - near_c)
-            add_row(i, k, static_cast<int>(r), nc.A.row(r).transpose(), nc.b_posed(r), lambda0);
+        // Rows of the fixed start and goal states alone (positions, and derivatives r <= 2).
+        const bool fixed = (i == 0 && k == 0) || (i == n - 1 && k == K - 1);
+        if (!fixed)
+          for (Eigen::Index r = 0; r < g.cols(); ++r) {
+            const double lambda0 = first ? I.info.rho.corridor * d.wc(k, r) : 0.0;
+            if (lambda0 > 0 || g(k, r) > nc.b_posed(r) - near_c)
+              add_row(i, k, static_cast<int>(r), nc.A.row(r).transpose(), nc.b_posed(r), lambda0);
+          }
+        for (int f = 0; f < kNumBallFamilies; ++f) {
+          // Derivatives r <= 2 are continuous: at sample 0 of segment i > 0 they are those at the
+          // last sample of segment i - 1.
+          if (kBallFamilies[f].derivative <= 2 && (fixed || (k == 0 && i > 0))) continue;
+          const Eigen::RowVector3d xk = x[f].row(k), w = d.ball[f].w.row(k);
+          const double s = xk.norm();
+          if (!(s > 0)) continue;
+          const bool active = first && w.dot(xk) > 0;  // a positive ADMM multiplier along the trajectory
+          const double radius = I.radius_posed[f];
+          if (active || s > (1.0 - near_b) * radius)
+            add_cone(i, k, ball_kind(f), radius,
+                     first ? Eigen::Vector3d(I.info.rho.*kBallFamilies[f].rho * w.transpose()) : Eigen::Vector3d::Zero());
         }
-        if (k == 0 && i > 0) continue;  // v, a there are those at the last sample of segment i - 1
-        auto ball = [&](RowKind kind, const Eigen::RowVector3d& x, const Eigen::RowVector3d& w, double rho, double radius) {
-          const double s = x.norm();
-          if (!(s > 0)) return;
-          const bool active = first && w.dot(x) > 0;  // a positive ADMM multiplier along the trajectory
-          if (active || s > (1.0 - near_b) * radius) add_cone(i, k, kind, radius, first ? Eigen::Vector3d(rho * w.transpose()) : Eigen::Vector3d::Zero());
-        };
-        ball(RowKind::velocity, v.row(k), d.wv.row(k), I.info.rho.velocity, v_posed);
-        ball(RowKind::acceleration, acc.row(k), d.wa.row(k), I.info.rho.acceleration, a_posed);
       }
     }
   }
@@ -178,9 +189,9 @@ class CadmmSolver::Impl::WorkingSet {
     Eigen::Vector3d wl, wr;
     int group;
   };
-  Weights group_of(int i, int k, RowKind kind) {
+  Weights group_of(int i, int k, int kind) {
     const SegmentModel& m = I.models[i];
-    const auto& P = kind == RowKind::corridor ? m.Pp : kind == RowKind::velocity ? m.Pv : m.Pa;
+    const MatK6& P = kind == kCorridorKind ? m.Pp : m.Pb[kind - 1];
     const Basis w = P.row(k) * m.Bminv;
     Weights out{w.head<3>().transpose(), w.tail<3>().transpose(), 0};
     const auto [g, fresh] = dc.group_index.emplace(row_key(K, i, k, kind, 0), static_cast<int>(dc.qp.groups.size()));
@@ -202,19 +213,19 @@ class CadmmSolver::Impl::WorkingSet {
     return u;
   }
   void add_row(int i, int k, int index, const Eigen::Vector3d& dir, double beta, double lambda0) {
-    const long long id = row_key(K, i, k, RowKind::corridor, index);
+    const long long id = row_key(K, i, k, kCorridorKind, index);
     if (dc.index.count(id)) return;
     dc.index[id] = static_cast<int>(dc.qp.rows.size());
-    const Weights w = group_of(i, k, RowKind::corridor);
+    const Weights w = group_of(i, k, kCorridorKind);
     KnotQpRow r;
     r.direction = dir;
     r.beta = beta - dir.dot(fixed_part(i, w));  // fixed knots move to the bound's side
     r.warm = std::max(0.0, lambda0);
     r.group = w.group;
     dc.qp.rows.push_back(r);
-    dc.row_tags.push_back({i, k, index, RowKind::corridor});
+    dc.row_tags.push_back({i, k, index, kCorridorKind});
   }
-  void add_cone(int i, int k, RowKind kind, double radius, const Eigen::Vector3d& y0) {
+  void add_cone(int i, int k, int kind, double radius, const Eigen::Vector3d& y0) {
     const long long id = row_key(K, i, k, kind, 0);
     if (dc.index.count(id)) return;
     dc.index[id] = static_cast<int>(dc.qp.cones.size());
@@ -231,7 +242,6 @@ class CadmmSolver::Impl::WorkingSet {
   const Impl& I;
   DualCache& dc;
   const int n, K;
-  const double v_posed, a_posed;
 };
 
 void CadmmSolver::Impl::prepare_dual_chain() {
@@ -335,13 +345,10 @@ Multipliers CadmmSolver::Impl::multipliers_of(const DualCache& dc) const {
   const int K = st.samples_per_segment;
   Multipliers lam;
   // The refinement's multipliers in the solver's layout.
-  lam.corridor.resize(n);
-  lam.velocity.resize(n);
-  lam.acceleration.resize(n);
+  lam.resize(n);
   for (int i = 0; i < n; ++i) {
     lam.corridor[i].setZero(K, data[i].wc.cols());
-    lam.velocity[i].setZero(K, 3);
-    lam.acceleration[i].setZero(K, 3);
+    for (auto& b : lam.ball) b[i].setZero(K, 3);
   }
   for (Eigen::Index r = 0; r < dc.iterate.lambda.size(); ++r) {
     const RowTag& tag = dc.row_tags[static_cast<std::size_t>(r)];
@@ -349,8 +356,7 @@ Multipliers CadmmSolver::Impl::multipliers_of(const DualCache& dc) const {
   }
   for (std::size_t c = 0; c < dc.iterate.cone_z.size(); ++c) {
     const RowTag& tag = dc.cone_tags[c];
-    auto& out = tag.kind == RowKind::velocity ? lam.velocity : lam.acceleration;
-    out[tag.segment].row(tag.sample) += dc.iterate.cone_z[c].tail<3>().transpose();
+    lam.ball[tag.kind - 1][tag.segment].row(tag.sample) += dc.iterate.cone_z[c].tail<3>().transpose();
   }
   return lam;
 }

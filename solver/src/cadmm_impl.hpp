@@ -4,6 +4,7 @@
 // cadmm_metrics.cpp (the per-segment metrics). Not installed.
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -51,7 +52,8 @@ struct SegmentModel {
   double T = 1.0;
   int corridor = 0;
   Mat6 Bm = Mat6::Zero();  // E-scaled boundary rows [p(0), Tc v(0), Tc^2 a(0), p(1), Tc v(1), Tc^2 a(1)]
-  MatK6 Pp, Pv, Pa;   // K x 6 sample rows of p, Tc v, Tc^2 a (normalized coefficients)
+  MatK6 Pp;           // K x 6 sample rows of p (normalized coefficients)
+  std::array<MatK6, kNumBallFamilies> Pb;  // ... of Tc^r d^r p / dt^r, family by family (kBallFamilies)
   double rho_z = 1.0;      // this segment's consensus penalty, rho.consensus (T_c / T)^q
   Mat6 Q = Mat6::Zero();   // jerk energy per axis = cbar' Q cbar
   Mat6 Bminv = Mat6::Zero();  // Bm^{-1}: the quintic through given scaled boundary states
@@ -60,11 +62,16 @@ struct SegmentModel {
   Mat6 Minv[3];       // (H0 + lambda_j Hp)^{-1} in the eigenbasis
 };
 
+/// One ball family's K x 3 rows of a segment: G c, the slack s (in the ball) and the scaled dual w.
+struct BallRows {
+  MatK3 g, s, w;
+};
+
 /// Mutable per-segment iterate; parallel loops write only their own element.
 struct SegmentData {
   Mat63 C = Mat63::Zero();    // normalized coefficients
   Mat63 bnd = Mat63::Zero();  // Bm C
-  MatK3 gv, ga, sv, sa, wv, wa;
+  std::array<BallRows, kNumBallFamilies> ball;
   MatK3 scratch;              // K x 3 work space (sampled positions, corridor multipliers)
   MatX gc, sc, wc;            // K x m corridor rows
   Mat63 Z = Mat63::Zero();    // A_i' P zhat: consensus and slack part of the x-update right side
@@ -75,11 +82,22 @@ struct SegmentData {
 };
 
 /// Constraint multipliers in Lagrangian units (lambda, not the scaled w), per segment: K x m
-/// corridor rows (>= 0), K x 3 velocity and acceleration vectors (any direction).
+/// corridor rows (>= 0), and per ball family K x 3 vectors (any direction).
 struct Multipliers {
   std::vector<MatX> corridor;
-  std::vector<MatK3> velocity, acceleration;
+  std::array<std::vector<MatK3>, kNumBallFamilies> ball;
+  void resize(int n) {
+    corridor.resize(n);
+    for (auto& b : ball) b.resize(n);
+  }
 };
+
+/// r-th power by repeated multiplication, x * x * ... (the rounding of the products written out).
+inline double ipow(double x, int r) {
+  double out = 1.0;
+  for (int j = 0; j < r; ++j) out *= x;
+  return out;
+}
 
 /// A candidate trajectory given by its knots (the scaled 3 x 3 [p; Tc v; Tc^2 a] of knots
 /// 0..N), with its energy and worst sampled violations against the sets as posed.
@@ -145,7 +163,8 @@ struct CadmmSolver::Impl {
   mutable bool metrics_valid = false;
   Mat63 z_start = Mat63::Zero(), z_goal = Mat63::Zero();  // scaled fixed end states (top 3 rows used)
   double Tc = 1.0;
-  double v_radius = 0, a_radius = 0;  // scaled ball radii with the margins: Tc v_max (1 - m_v), Tc^2 a_max (1 - m_a)
+  // Per ball family: the scaled radius with its margin, Tc^r limit (1 - margin), and as posed, Tc^r limit.
+  std::array<double, kNumBallFamilies> radius{}, radius_posed{};
   Vec3 origin = Vec3::Zero();  // world position of the internal frame's origin (the start point)
   /// The solver's TBB arena; a copy of the solver gets its own arena of the same size.
   struct Arena {
@@ -192,13 +211,15 @@ struct CadmmSolver::Impl {
       m.Bm.row(3 + r) = basis_derivative(1.0, r) * std::pow(s, r);
     }
     m.Pp.resize(K, 6);
-    m.Pv.resize(K, 6);
-    m.Pa.resize(K, 6);
+    for (auto& P : m.Pb) P.resize(K, 6);
     for (int k = 0; k < K; ++k) {
       const double tau = static_cast<double>(k) / (K - 1);
       m.Pp.row(k) = basis_derivative(tau, 0);
-      m.Pv.row(k) = basis_derivative(tau, 1) * s;
-      m.Pa.row(k) = basis_derivative(tau, 2) * s * s;
+      for (int f = 0; f < kNumBallFamilies; ++f) {
+        Basis row = basis_derivative(tau, kBallFamilies[f].derivative);
+        for (int r = 0; r < kBallFamilies[f].derivative; ++r) row *= s;
+        m.Pb[f].row(k) = row;
+      }
     }
     m.Bminv = m.Bm.inverse();
     // ADMM works on the energy scaled by T_c^5 (same optimum), so penalties are scale-free.
@@ -206,8 +227,11 @@ struct CadmmSolver::Impl {
     m.H = m.Bminv.transpose() * m.Q * m.Bminv;
     const Penalties& rho = info.rho;
     m.rho_z = rho.consensus * std::pow(Tc / T, st.consensus_duration_exponent);
-    const Mat6 H0 = 2.0 * m.Q + m.rho_z * m.Bm.transpose() * m.Bm +
-                    rho.velocity * m.Pv.transpose() * m.Pv + rho.acceleration * m.Pa.transpose() * m.Pa;
+    Mat6 H0 = 2.0 * m.Q + m.rho_z * m.Bm.transpose() * m.Bm;
+    for (int f = 0; f < kNumBallFamilies; ++f) {
+      const Mat6 term = rho.*kBallFamilies[f].rho * m.Pb[f].transpose() * m.Pb[f];
+      H0 += term;
+    }
     const Mat6 Hp = rho.corridor * m.Pp.transpose() * m.Pp;
     Eigen::SelfAdjointEigenSolver<Mat33> eig(nc.gram);
     m.U = eig.eigenvectors();
@@ -228,31 +252,29 @@ struct CadmmSolver::Impl {
     const int K = st.samples_per_segment;
     d.C = C;
     d.bnd = m.Bm * C;
-    d.gv = m.Pv * C;
-    d.ga = m.Pa * C;
+    for (int f = 0; f < kNumBallFamilies; ++f) d.ball[f].g = m.Pb[f] * C;
     d.gc = (m.Pp * C) * nc.A.transpose();
     d.sc = d.gc.cwiseMin(nc.b.replicate(K, 1));
-    d.sv = d.gv;
-    d.sa = d.ga;
-    project_balls(d.sv, v_radius);
-    project_balls(d.sa, a_radius);
+    for (int f = 0; f < kNumBallFamilies; ++f) {
+      d.ball[f].s = d.ball[f].g;
+      project_balls(d.ball[f].s, radius[f]);
+    }
     d.wc.setZero(K, nc.A.rows());
-    d.wv.setZero(K, 3);
-    d.wa.setZero(K, 3);
+    for (BallRows& b : d.ball) b.w.setZero(K, 3);
     d.scratch.setZero(K, 3);
   }
 
-  /// A_i' P v for stacked row values (consensus part, corridor, velocity, acceleration).
-  Mat63 apply_At(int i, const Mat63& cons, const MatX& corr, const MatK3& vel, const MatK3& acc,
-                 MatK3& scratch) const {
+  /// A_i' P v for stacked row values (consensus part, corridor, each ball family's `part` of
+  /// segment i's rows: its slacks s or duals w).
+  Mat63 apply_At(int i, const Mat63& cons, const MatX& corr, MatK3 BallRows::*part, MatK3& scratch) const {
     const SegmentModel& m = models[i];
     const Penalties& rho = info.rho;
     scratch.noalias() = corr * corridors[m.corridor].A;
     Mat63 out;
     out.noalias() = m.rho_z * (m.Bm.transpose() * cons);
     out.noalias() += rho.corridor * (m.Pp.transpose() * scratch);
-    out.noalias() += rho.velocity * (m.Pv.transpose() * vel);
-    out.noalias() += rho.acceleration * (m.Pa.transpose() * acc);
+    for (int f = 0; f < kNumBallFamilies; ++f)
+      out.noalias() += rho.*kBallFamilies[f].rho * (m.Pb[f].transpose() * (data[i].ball[f].*part));
     return out;
   }
 
@@ -260,8 +282,8 @@ struct CadmmSolver::Impl {
   /// Returns Z^{new} - Z^{old}, the segment's dual residual.
   Mat63 refresh_linear_terms(int i, const Mat63& zti, const Mat63& ui) {
     SegmentData& d = data[i];
-    const Mat63 Z = apply_At(i, zti, d.sc, d.sv, d.sa, d.scratch);
-    const Mat63 Y = apply_At(i, ui, d.wc, d.wv, d.wa, d.scratch);
+    const Mat63 Z = apply_At(i, zti, d.sc, &BallRows::s, d.scratch);
+    const Mat63 Y = apply_At(i, ui, d.wc, &BallRows::w, d.scratch);
     const Mat63 dual = Z - d.Z;
     d.Z = Z;
     d.rhs = Z - Y;
@@ -281,8 +303,7 @@ struct CadmmSolver::Impl {
     for (int j = 0; j < 3; ++j) Cr.col(j) = m.Minv[j] * R.col(j);
     d.C = Cr * m.U.transpose();
     d.bnd = m.Bm * d.C;
-    d.gv = m.Pv * d.C;
-    d.ga = m.Pa * d.C;
+    for (int f = 0; f < kNumBallFamilies; ++f) d.ball[f].g = m.Pb[f] * d.C;
     d.scratch.noalias() = m.Pp * d.C;
     d.gc.noalias() = d.scratch * nc.A.transpose();
     // s-update: projections onto half-lines and balls; keep the change for the dual residual.
@@ -300,21 +321,21 @@ struct CadmmSolver::Impl {
         rinf = std::max(rinf, std::abs(g - s));
       }
     }
-    auto balls = [&](const MatK3& g, MatK3& sl, MatK3& w, double radius) {
+    for (int f = 0; f < kNumBallFamilies; ++f) {
+      BallRows& b = d.ball[f];
+      const double radius_f = radius[f];
       for (int k = 0; k < K; ++k) {
-        const Eigen::RowVector3d h = al * g.row(k) + bl * sl.row(k);
-        Eigen::RowVector3d s = h + w.row(k);
+        const Eigen::RowVector3d h = al * b.g.row(k) + bl * b.s.row(k);
+        Eigen::RowVector3d s = h + b.w.row(k);
         const double n = s.norm();
-        if (n > radius) s *= radius / n;
-        w.row(k) += h - s;
-        sl.row(k) = s;
-        const Eigen::RowVector3d res = g.row(k) - s;
+        if (n > radius_f) s *= radius_f / n;
+        b.w.row(k) += h - s;
+        b.s.row(k) = s;
+        const Eigen::RowVector3d res = b.g.row(k) - s;
         r2 += res.squaredNorm();
         rinf = std::max(rinf, res.cwiseAbs().maxCoeff());
       }
-    };
-    balls(d.gv, d.sv, d.wv, v_radius);
-    balls(d.ga, d.sa, d.wa, a_radius);
+    }
     d.constraint2 = r2;
     d.constraint_inf = rinf;
   }

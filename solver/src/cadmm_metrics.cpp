@@ -22,13 +22,15 @@ const std::vector<SegmentMetrics>& CadmmSolver::segment_metrics() const {
     m.left_residual = std::sqrt(d.left2);
     m.right_residual = std::sqrt(d.right2);
     m.corridor_multiplier = I.info.rho.corridor * d.wc.cwiseMax(0.0).sum();
-    m.velocity_multiplier = I.info.rho.velocity * d.wv.rowwise().norm().sum();
-    m.acceleration_multiplier = I.info.rho.acceleration * d.wa.rowwise().norm().sum();
-    m.peak_speed_ratio = d.gv.rowwise().norm().maxCoeff() / I.v_radius;
-    m.peak_acceleration_ratio = d.ga.rowwise().norm().maxCoeff() / I.a_radius;
+    const BallRows &vel = d.ball[kVelocityFamily], &acc = d.ball[kAccelerationFamily];
+    const double v_radius = I.radius[kVelocityFamily], a_radius = I.radius[kAccelerationFamily];
+    m.velocity_multiplier = I.info.rho.velocity * vel.w.rowwise().norm().sum();
+    m.acceleration_multiplier = I.info.rho.acceleration * acc.w.rowwise().norm().sum();
+    m.peak_speed_ratio = vel.g.rowwise().norm().maxCoeff() / v_radius;
+    m.peak_acceleration_ratio = acc.g.rowwise().norm().maxCoeff() / a_radius;
     // zt rows 0 and 3: the positions of the segment's copies of its knots z_{i-1}, z_i (m).
-    m.mean_speed_ratio = (I.zt[i].row(3) - I.zt[i].row(0)).norm() / m.duration / (I.v_radius / I.Tc);
-    m.speed_up_time = (I.v_radius / I.Tc) / (I.a_radius / (I.Tc * I.Tc));
+    m.mean_speed_ratio = (I.zt[i].row(3) - I.zt[i].row(0)).norm() / m.duration / (v_radius / I.Tc);
+    m.speed_up_time = (v_radius / I.Tc) / (a_radius / (I.Tc * I.Tc));
     m.log_epsilon_history.resize(H);
     for (int h = 0; h < H; ++h) m.log_epsilon_history[h] = I.history[i][(I.history_head + h) % H];
   }

@@ -124,8 +124,7 @@ void CadmmSolver::split(const SplitAction& a) {
       const double sigma = static_cast<double>(k) / (K - 1);
       const double t = c == 0 ? tau * sigma : tau + (1.0 - tau) * sigma;
       d.wc.row(k) = share * interp(old_d.wc, t);
-      d.wv.row(k) = share * interp(old_d.wv, t);
-      d.wa.row(k) = share * interp(old_d.wa, t);
+      for (int f = 0; f < kNumBallFamilies; ++f) d.ball[f].w.row(k) = share * interp(old_d.ball[f].w, t);
     }
     SegmentModel em;
     const double Te = share * T;
@@ -136,8 +135,8 @@ void CadmmSolver::split(const SplitAction& a) {
     const Penalties& rho = I.info.rho;
     Mat63 F = 2.0 * em.Q * Ce;
     F.noalias() += rho.corridor * (em.Pp.transpose() * (d.wc * nc.A));
-    F.noalias() += rho.velocity * (em.Pv.transpose() * d.wv);
-    F.noalias() += rho.acceleration * (em.Pa.transpose() * d.wa);
+    for (int f = 0; f < kNumBallFamilies; ++f)
+      F.noalias() += rho.*kBallFamilies[f].rho * (em.Pb[f].transpose() * d.ball[f].w);
     u_stat[c] = -em.Bm.transpose().partialPivLu().solve(F);  // the consensus force y = rho_z u
   }
   // Forces y = rho_z u are what the warm start keeps; the children's penalties differ from the

@@ -35,8 +35,8 @@ std::vector<Mat33> CadmmSolver::Impl::consensus_knots() const {
 
 void CadmmSolver::Impl::evaluate_candidate(Candidate& cand) {
   const int n = N();
-  const double v_posed = Tc * problem.limits.v_max, a_posed = Tc * Tc * problem.limits.a_max;
-  std::vector<double> energy(n), corridor(n), speed(n), accel(n);
+  std::vector<double> energy(n), corridor(n);
+  std::vector<std::array<double, kNumBallFamilies>> ball(n);  // worst sampled norm / posed radius - 1
   for_each_segment([&](int i) {
     const SegmentModel& m = models[i];
     const NormalizedCorridor& nc = corridors[m.corridor];
@@ -45,16 +45,17 @@ void CadmmSolver::Impl::evaluate_candidate(Candidate& cand) {
     const Mat63 C = m.Bminv * Zi;
     energy[i] = (C.transpose() * m.Q * C).trace();
     corridor[i] = (((m.Pp * C) * nc.A.transpose()).rowwise() - nc.b_posed).maxCoeff();
-    speed[i] = (m.Pv * C).rowwise().norm().maxCoeff() / v_posed - 1.0;
-    accel[i] = (m.Pa * C).rowwise().norm().maxCoeff() / a_posed - 1.0;
+    for (int f = 0; f < kNumBallFamilies; ++f)
+      ball[i][f] = (m.Pb[f] * C).rowwise().norm().maxCoeff() / radius_posed[f] - 1.0;
   });
   const FeasibilityTolerances& tol = st.feasibility;
   cand.energy = 0;
   cand.violation = 0;
   for (int i = 0; i < n; ++i) {
     cand.energy += energy[i];
-    cand.violation = std::max({cand.violation, corridor[i] / tol.corridor, speed[i] / tol.velocity_rel,
-                               accel[i] / tol.acceleration_rel});
+    cand.violation = std::max(cand.violation, corridor[i] / tol.corridor);
+    for (int f = 0; f < kNumBallFamilies; ++f)
+      cand.violation = std::max(cand.violation, ball[i][f] / (tol.*kBallFamilies[f].tolerance));
   }
   cand.valid = std::isfinite(cand.energy) && std::isfinite(cand.violation);
 }
@@ -62,20 +63,16 @@ void CadmmSolver::Impl::evaluate_candidate(Candidate& cand) {
 Multipliers CadmmSolver::Impl::admm_multipliers() const {
   const int n = N();
   Multipliers lam;
-  lam.corridor.resize(n);
-  lam.velocity.resize(n);
-  lam.acceleration.resize(n);
+  lam.resize(n);
   for (int i = 0; i < n; ++i) {
     lam.corridor[i] = info.rho.corridor * data[i].wc;
-    lam.velocity[i] = info.rho.velocity * data[i].wv;
-    lam.acceleration[i] = info.rho.acceleration * data[i].wa;
+    for (int f = 0; f < kNumBallFamilies; ++f) lam.ball[f][i] = info.rho.*kBallFamilies[f].rho * data[i].ball[f].w;
   }
   return lam;
 }
 
 double CadmmSolver::Impl::lagrangian_bound(const Multipliers& lam) {
   const int n = N();
-  const double v_posed = Tc * problem.limits.v_max, a_posed = Tc * Tc * problem.limits.a_max;
   // Per segment (parallel): f = Bminv' G' lambda, the multipliers' linear term on the knots, and
   // the support function of the posed sets.
   std::vector<Mat63> f(n);
@@ -83,11 +80,15 @@ double CadmmSolver::Impl::lagrangian_bound(const Multipliers& lam) {
   for_each_segment([&](int i) {
     const SegmentModel& m = models[i];
     const NormalizedCorridor& nc = corridors[m.corridor];
-    const Mat63 F = m.Pp.transpose() * (lam.corridor[i] * nc.A) + m.Pv.transpose() * lam.velocity[i] +
-                    m.Pa.transpose() * lam.acceleration[i];
+    Mat63 F = m.Pp.transpose() * (lam.corridor[i] * nc.A);
+    double sigma = (lam.corridor[i].array().rowwise() * nc.b_posed.array()).sum();
+    for (int b = 0; b < kNumBallFamilies; ++b) {
+      const Mat63 term = m.Pb[b].transpose() * lam.ball[b][i];
+      F += term;
+      sigma += radius_posed[b] * lam.ball[b][i].rowwise().norm().sum();
+    }
     f[i].noalias() = m.Bminv.transpose() * F;
-    support[i] = (lam.corridor[i].array().rowwise() * nc.b_posed.array()).sum() +
-                 v_posed * lam.velocity[i].rowwise().norm().sum() + a_posed * lam.acceleration[i].rowwise().norm().sum();
+    support[i] = sigma;
   });
   // Knots minimizing sum_i tr(z~_i' H_i z~_i) + tr(f_i' z~_i) with z_0, z_N fixed: K z = r with
   // r_j = -(f2^{j-1} + f1^j) / 2 and the fixed ends moved to the right side (ChainFactor).
@@ -218,16 +219,14 @@ void CadmmSolver::Impl::adapt_rho() {
   anderson_reset();  // the scaled duals change units: the stored differences no longer apply
   info.rho.consensus *= f;
   info.rho.corridor *= f;
-  info.rho.velocity *= f;
-  info.rho.acceleration *= f;
+  for (const BallFamily& F : kBallFamilies) info.rho.*F.rho *= f;
   // Scaled duals u = y / rho keep y fixed.
   for_each_segment([this, f](int i) {
     build_model(models[i], models[i].T, models[i].corridor);
     u[i] /= f;
     data[i].wc /= f;
-    data[i].wv /= f;
-    data[i].wa /= f;
-    data[i].Z = apply_At(i, zt[i], data[i].sc, data[i].sv, data[i].sa, data[i].scratch);
+    for (BallRows& b : data[i].ball) b.w /= f;
+    data[i].Z = apply_At(i, zt[i], data[i].sc, &BallRows::s, data[i].scratch);
     refresh_linear_terms(i, zt[i], u[i]);
   });
 }

@@ -1,5 +1,7 @@
 #include "atrs/solver/feasibility.hpp"
 
+#include "atrs/solver/cadmm.hpp"  // kBallFamilies
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -8,19 +10,23 @@
 namespace atrs {
 
 bool FeasibilityReport::within(const FeasibilityTolerances& tol) const {
-  return max_continuity_gap <= tol.continuity && max_corridor_violation <= tol.corridor &&
-         max_velocity_excess <= tol.velocity_rel * limits.v_max &&
-         max_acceleration_excess <= tol.acceleration_rel * limits.a_max;
+  if (!(max_continuity_gap <= tol.continuity && max_corridor_violation <= tol.corridor)) return false;
+  for (const BallFamily& f : kBallFamilies)
+    if (!(this->*f.excess <= tol.*f.tolerance * limits.*f.limit)) return false;
+  return true;
 }
 
 std::string FeasibilityReport::to_string() const {
-  char buf[256];
-  std::snprintf(buf, sizeof buf,
-                "continuity gap %.2e, corridor violation %.2e m, v excess %.2e m/s, "
-                "a excess %.2e m/s^2 (%d samples/segment)",
-                max_continuity_gap, max_corridor_violation, max_velocity_excess,
-                max_acceleration_excess, samples_per_segment);
-  return buf;
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "continuity gap %.2e, corridor violation %.2e m", max_continuity_gap,
+                max_corridor_violation);
+  std::string out = buf;
+  for (const BallFamily& f : kBallFamilies) {
+    std::snprintf(buf, sizeof buf, ", %s excess %.2e %s", f.label, this->*f.excess, f.unit);
+    out += buf;
+  }
+  std::snprintf(buf, sizeof buf, " (%d samples/segment)", samples_per_segment);
+  return out + buf;
 }
 
 FeasibilityReport check_feasibility(const Trajectory& traj, const std::vector<const Polytope*>& corridors,
@@ -58,8 +64,8 @@ FeasibilityReport check_feasibility(const Trajectory& traj, const std::vector<co
       const double t = T * k / (samples_per_segment - 1);
       const Vec3 p = traj.evaluate_piece(i, t, 0);
       raise(rep.max_corridor_violation, p.allFinite() ? P.violation(p) : INFINITY);
-      raise(rep.max_velocity_excess, traj.evaluate_piece(i, t, 1).norm() - limits.v_max);
-      raise(rep.max_acceleration_excess, traj.evaluate_piece(i, t, 2).norm() - limits.a_max);
+      for (const BallFamily& f : kBallFamilies)
+        raise(rep.*f.excess, traj.evaluate_piece(i, t, f.derivative).norm() - limits.*f.limit);
     }
   }
   return rep;

@@ -70,9 +70,11 @@ json problem_json(const Problem& pb) {
     segs.push_back({{"duration", s.duration}, {"corridor", rows}});
   }
   json meta = json::parse(pb.meta.empty() ? "{}" : pb.meta);
+  json limits = json::object();
+  for (const BallFamily& f : kBallFamilies) limits[f.limit_key] = pb.limits.*f.limit;
   return {{"start", state_to_json(pb.start)}, {"goal", state_to_json(pb.goal)},
           {"knots", knots},                   {"segments", segs},
-          {"limits", {{"v_max", pb.limits.v_max}, {"a_max", pb.limits.a_max}}},
+          {"limits", limits},
           {"meta", meta}};
 }
 
@@ -112,8 +114,8 @@ Problem problem_from(const json& j, const std::string& path) {
     pb.segments.push_back(std::move(s));
   }
   const json& lim = field(j, "limits", path);
-  pb.limits.v_max = number(field(lim, "v_max", path + ".limits"), path + ".limits.v_max");
-  pb.limits.a_max = number(field(lim, "a_max", path + ".limits"), path + ".limits.a_max");
+  for (const BallFamily& f : kBallFamilies)
+    pb.limits.*f.limit = number(field(lim, f.limit_key, path + ".limits"), path + ".limits." + f.limit_key);
   if (j.contains("meta")) {
     if (!j["meta"].is_object()) fail(path + ".meta", "expected an object");
     pb.meta = j["meta"].dump();
@@ -179,54 +181,55 @@ SettingField make_nested(Outer CadmmSettings::*outer, T Outer::*member) {
 }
 
 const std::map<std::string, SettingField>& settings_fields() {
-  static const std::map<std::string, SettingField> f = {
-      {"samples_per_segment", make_field(&CadmmSettings::samples_per_segment)},
-      {"rho.consensus", make_nested(&CadmmSettings::rho, &Penalties::consensus)},
-      {"rho.corridor", make_nested(&CadmmSettings::rho, &Penalties::corridor)},
-      {"rho.velocity", make_nested(&CadmmSettings::rho, &Penalties::velocity)},
-      {"rho.acceleration", make_nested(&CadmmSettings::rho, &Penalties::acceleration)},
-      {"relaxation", make_field(&CadmmSettings::relaxation)},
-      {"consensus_duration_exponent", make_field(&CadmmSettings::consensus_duration_exponent)},
-      {"adaptive_rho", make_field(&CadmmSettings::adaptive_rho)},
-      {"adaptive_rho_interval", make_field(&CadmmSettings::adaptive_rho_interval)},
-      {"adaptive_rho_mu", make_field(&CadmmSettings::adaptive_rho_mu)},
-      {"adaptive_rho_tau", make_field(&CadmmSettings::adaptive_rho_tau)},
-      {"adaptive_rho_primal_scale", make_field(&CadmmSettings::adaptive_rho_primal_scale)},
-      {"adaptive_rho_dual_abs", make_field(&CadmmSettings::adaptive_rho_dual_abs)},
-      {"adaptive_rho_dual_rel", make_field(&CadmmSettings::adaptive_rho_dual_rel)},
-      {"anderson_memory", make_field(&CadmmSettings::anderson_memory)},
-      {"anderson_safeguard", make_field(&CadmmSettings::anderson_safeguard)},
-      {"anderson_regularization", make_field(&CadmmSettings::anderson_regularization)},
-      {"stop.gap_rel", make_nested(&CadmmSettings::stop, &StoppingCriteria::gap_rel)},
-      {"stop.gap_abs", make_nested(&CadmmSettings::stop, &StoppingCriteria::gap_abs)},
-      {"stop.refine_interval", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_interval)},
-      {"stop.refine_violation", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_violation)},
-      {"stop.refine_near_corridor", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_near_corridor)},
-      {"stop.refine_near_limit", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_near_limit)},
-      {"stop.refine_backoff", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_backoff)},
-      {"stop.refine_iterations", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_iterations)},
-      {"stop.refine_tolerance", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_tolerance)},
-      {"stop.polish", make_nested(&CadmmSettings::stop, &StoppingCriteria::polish)},
-      {"stop.refine_rounds", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_rounds)},
-      {"stop.refine_max_rows", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_max_rows)},
-      {"margin.corridor", make_nested(&CadmmSettings::margin, &ConstraintMargins::corridor)},
-      {"margin.velocity", make_nested(&CadmmSettings::margin, &ConstraintMargins::velocity)},
-      {"margin.acceleration", make_nested(&CadmmSettings::margin, &ConstraintMargins::acceleration)},
-      {"max_iterations", make_field(&CadmmSettings::max_iterations)},
-      {"time_limit", make_field(&CadmmSettings::time_limit)},
-      {"check_interval", make_field(&CadmmSettings::check_interval)},
-      {"time_scale", make_field(&CadmmSettings::time_scale)},
-      {"num_threads", make_field(&CadmmSettings::num_threads)},
-      {"parallel_grain", make_field(&CadmmSettings::parallel_grain)},
-      {"history_length", make_field(&CadmmSettings::history_length)},
-      {"divergence_threshold", make_field(&CadmmSettings::divergence_threshold)},
-      {"dense_samples", make_field(&CadmmSettings::dense_samples)},
-      {"feasibility.continuity", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::continuity)},
-      {"feasibility.corridor", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::corridor)},
-      {"feasibility.velocity_rel", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::velocity_rel)},
-      {"feasibility.acceleration_rel",
-       make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::acceleration_rel)},
-  };
+  static const std::map<std::string, SettingField> f = [] {
+    std::map<std::string, SettingField> fields = {
+        {"samples_per_segment", make_field(&CadmmSettings::samples_per_segment)},
+        {"rho.consensus", make_nested(&CadmmSettings::rho, &Penalties::consensus)},
+        {"rho.corridor", make_nested(&CadmmSettings::rho, &Penalties::corridor)},
+        {"relaxation", make_field(&CadmmSettings::relaxation)},
+        {"consensus_duration_exponent", make_field(&CadmmSettings::consensus_duration_exponent)},
+        {"adaptive_rho", make_field(&CadmmSettings::adaptive_rho)},
+        {"adaptive_rho_interval", make_field(&CadmmSettings::adaptive_rho_interval)},
+        {"adaptive_rho_mu", make_field(&CadmmSettings::adaptive_rho_mu)},
+        {"adaptive_rho_tau", make_field(&CadmmSettings::adaptive_rho_tau)},
+        {"adaptive_rho_primal_scale", make_field(&CadmmSettings::adaptive_rho_primal_scale)},
+        {"adaptive_rho_dual_abs", make_field(&CadmmSettings::adaptive_rho_dual_abs)},
+        {"adaptive_rho_dual_rel", make_field(&CadmmSettings::adaptive_rho_dual_rel)},
+        {"anderson_memory", make_field(&CadmmSettings::anderson_memory)},
+        {"anderson_safeguard", make_field(&CadmmSettings::anderson_safeguard)},
+        {"anderson_regularization", make_field(&CadmmSettings::anderson_regularization)},
+        {"stop.gap_rel", make_nested(&CadmmSettings::stop, &StoppingCriteria::gap_rel)},
+        {"stop.gap_abs", make_nested(&CadmmSettings::stop, &StoppingCriteria::gap_abs)},
+        {"stop.refine_interval", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_interval)},
+        {"stop.refine_violation", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_violation)},
+        {"stop.refine_near_corridor", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_near_corridor)},
+        {"stop.refine_near_limit", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_near_limit)},
+        {"stop.refine_backoff", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_backoff)},
+        {"stop.refine_iterations", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_iterations)},
+        {"stop.refine_tolerance", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_tolerance)},
+        {"stop.polish", make_nested(&CadmmSettings::stop, &StoppingCriteria::polish)},
+        {"stop.refine_rounds", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_rounds)},
+        {"stop.refine_max_rows", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_max_rows)},
+        {"margin.corridor", make_nested(&CadmmSettings::margin, &ConstraintMargins::corridor)},
+        {"max_iterations", make_field(&CadmmSettings::max_iterations)},
+        {"time_limit", make_field(&CadmmSettings::time_limit)},
+        {"check_interval", make_field(&CadmmSettings::check_interval)},
+        {"time_scale", make_field(&CadmmSettings::time_scale)},
+        {"num_threads", make_field(&CadmmSettings::num_threads)},
+        {"parallel_grain", make_field(&CadmmSettings::parallel_grain)},
+        {"history_length", make_field(&CadmmSettings::history_length)},
+        {"divergence_threshold", make_field(&CadmmSettings::divergence_threshold)},
+        {"dense_samples", make_field(&CadmmSettings::dense_samples)},
+        {"feasibility.continuity", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::continuity)},
+        {"feasibility.corridor", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::corridor)},
+    };
+    for (const BallFamily& b : kBallFamilies) {  // rho.<name>, margin.<name>, feasibility.<name>_rel
+      fields[std::string("rho.") + b.name] = make_nested(&CadmmSettings::rho, b.rho);
+      fields[std::string("margin.") + b.name] = make_nested(&CadmmSettings::margin, b.margin);
+      fields[std::string("feasibility.") + b.name + "_rel"] = make_nested(&CadmmSettings::feasibility, b.tolerance);
+    }
+    return fields;
+  }();
   return f;
 }
 

@@ -1,5 +1,7 @@
 #include "atrs/solver/problem.hpp"
 
+#include "atrs/solver/cadmm.hpp"  // kBallFamilies
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -79,10 +81,9 @@ void validate(const Problem& pb) {
                        std::to_string(kMaxSegments));
   validate_state(pb.start, "start");
   validate_state(pb.goal, "goal");
-  if (!(std::isfinite(pb.limits.v_max) && pb.limits.v_max > 0))
-    throw ProblemError("limits.v_max: must be a finite positive number");
-  if (!(std::isfinite(pb.limits.a_max) && pb.limits.a_max > 0))
-    throw ProblemError("limits.a_max: must be a finite positive number");
+  for (const BallFamily& f : kBallFamilies)
+    if (!(std::isfinite(pb.limits.*f.limit) && pb.limits.*f.limit > 0))
+      throw ProblemError(std::string("limits.") + f.limit_key + ": must be a finite positive number");
   if (static_cast<int>(pb.knots.size()) != N + 1)
     throw ProblemError("knots: expected " + std::to_string(N + 1) + " knots (segments + 1), got " +
                        std::to_string(pb.knots.size()));

@@ -134,6 +134,38 @@ struct ConstraintMargins {
   double acceleration = 0.0;  ///< relative: the acceleration ball radius is a_max (1 - acceleration), [0, 0.5)
 };
 
+/// The ball constraint families  ||d^r p_i(t_k) / dt^r|| <= limit (1 - margin)  at the K samples,
+/// as data: each entry names where its limit, penalty, margin, success tolerance and dense-check
+/// field live in the structs above. Every part of the solver loops over this table: the ADMM's
+/// slacks and ball projections, the x-update matrix, the Lagrangian bound and its support
+/// function, the certificate's second-order cones, the candidate check, the split's warm start,
+/// the adaptive penalty, the settings' validation and JSON keys (rho.<name>, margin.<name>,
+/// feasibility.<name>_rel), the problem's limits.<limit_key> and check_feasibility. A new family
+/// (a jerk limit, r = 3) is one entry here plus its fields in Limits, Penalties,
+/// ConstraintMargins and the feasibility structs. The corridor is the one half-space family.
+struct BallFamily {
+  const char* name;       ///< "velocity"
+  const char* limit_key;  ///< "v_max": its field in a problem's "limits"
+  const char* label;      ///< "v": in FeasibilityReport::to_string, with `unit`
+  const char* unit;       ///< "m/s"
+  int derivative;         ///< r in 1..3 (<= 2: continuous at the knots, fixed at the chain's ends)
+  double Limits::*limit;
+  double Penalties::*rho;
+  double ConstraintMargins::*margin;
+  double FeasibilityTolerances::*tolerance;  ///< relative to the limit
+  double FeasibilityReport::*excess;         ///< physical units above the limit
+};
+inline constexpr BallFamily kBallFamilies[] = {
+    {"velocity", "v_max", "v", "m/s", 1, &Limits::v_max, &Penalties::velocity, &ConstraintMargins::velocity,
+     &FeasibilityTolerances::velocity_rel, &FeasibilityReport::max_velocity_excess},
+    {"acceleration", "a_max", "a", "m/s^2", 2, &Limits::a_max, &Penalties::acceleration,
+     &ConstraintMargins::acceleration, &FeasibilityTolerances::acceleration_rel,
+     &FeasibilityReport::max_acceleration_excess},
+};
+inline constexpr int kNumBallFamilies = static_cast<int>(sizeof kBallFamilies / sizeof kBallFamilies[0]);
+/// The families the per-segment metrics (SegmentMetrics) name.
+inline constexpr int kVelocityFamily = 0, kAccelerationFamily = 1;
+
 struct CadmmSettings {
   int samples_per_segment = 10;     ///< K constraint samples per segment, endpoints included, [2, 1000]
   Penalties rho;                    ///< initial penalties
