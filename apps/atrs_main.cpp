@@ -1,11 +1,13 @@
 // atrs: command-line tool of the ATRS framework.
 #include <omp.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "atrs/dist/comm.hpp"
 #include "commands.hpp"
@@ -22,40 +24,22 @@ std::string one_line(std::string s) {
 
 }  // namespace
 
+std::vector<atrs::apps::CommandSpec>& atrs::apps::command_registry() {
+  static std::vector<CommandSpec> registry;
+  return registry;
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"ATRS: long-horizon quadrotor trajectory optimization with adaptive re-splitting"};
   app.require_subcommand(1);
   std::map<CLI::App*, atrs::apps::Command> commands;
-  auto add = [&](CLI::App* sub, atrs::apps::Command run) { commands[sub] = std::move(run); };
-  {
-    CLI::App* sub = app.add_subcommand("plan", "Solve problems of a problem set with the CADMM solver, or plan start -> goal on a point cloud (--map)");
-    add(sub, atrs::apps::register_plan(*sub));
-  }
-  {
-    CLI::App* sub = app.add_subcommand("generate", "Generate a map and a problem set on it");
-    add(sub, atrs::apps::register_generate(*sub));
-  }
-#ifdef ATRS_WITH_TORCH
-  {
-    CLI::App* sub = app.add_subcommand("train", "Train the re-splitting policy with TD3 on a problem set");
-    add(sub, atrs::apps::register_train(*sub));
-  }
-  {
-    CLI::App* sub = app.add_subcommand("export", "Export a training checkpoint's actor as a TorchScript policy");
-    add(sub, atrs::apps::register_export(*sub));
-  }
-  {
-    CLI::App* sub = app.add_subcommand("evaluate", "Compare top, heuristic and the learned policy on problem sets");
-    add(sub, atrs::apps::register_evaluate(*sub));
-  }
-  {
-    CLI::App* sub = app.add_subcommand("replan", "Receding-horizon replanning along a global route through a generated map");
-    add(sub, atrs::apps::register_replan(*sub));
-  }
-#endif
-  {
-    CLI::App* sub = app.add_subcommand("config", "Print the default solver (or --train: training) settings");
-    add(sub, atrs::apps::register_config(*sub));
+  std::vector<atrs::apps::CommandSpec> specs = atrs::apps::command_registry();
+  std::sort(specs.begin(), specs.end(), [](const auto& x, const auto& y) { return x.order < y.order; });
+  std::map<const CLI::App*, bool> distributed;
+  for (const atrs::apps::CommandSpec& spec : specs) {
+    CLI::App* sub = app.add_subcommand(spec.name, spec.description);
+    commands[sub] = spec.add(*sub);
+    distributed[sub] = spec.distributed;
   }
   try {
     app.parse(argc, argv);
@@ -68,18 +52,21 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "atrs: error: %s\n%s", one_line(e.what()).c_str(), where->help().c_str());
     return 2;
   }
-  // Under mpirun/srun every rank runs the same command. generate, evaluate and train share their
-  // work across the ranks; the other commands would only repeat it (and race on their outputs),
-  // so they refuse to run under a launcher with more than one process.
+  // Under mpirun/srun every rank runs the same command. The distributed ones (generate, evaluate,
+  // train) share their work across the ranks; the others would only repeat it (and race on their
+  // outputs), so they refuse to run under a launcher with more than one process.
   atrs::dist::Comm& comm = atrs::dist::Comm::world();
   if (comm.distributed())
     for (const auto& [sub, run] : commands)
-      if (sub->parsed() && sub->get_name() != "generate" && sub->get_name() != "evaluate" && sub->get_name() != "train") {
+      if (sub->parsed() && !distributed[sub]) {
+        std::string shared;
+        for (const auto& spec : specs)
+          if (spec.distributed) shared += (shared.empty() ? "" : ", ") + spec.name;
         if (comm.rank() == 0)
           std::fprintf(stderr,
-                       "atrs: error: atrs %s runs in one process: start it without mpirun/srun (generate, evaluate "
-                       "and train share their work across %d processes)\n",
-                       sub->get_name().c_str(), comm.size());
+                       "atrs: error: atrs %s runs in one process: start it without mpirun/srun (%s share their "
+                       "work across %d processes)\n",
+                       sub->get_name().c_str(), shared.c_str(), comm.size());
         return 2;
       }
   // Ranks sharing a node share its cores (unless OMP_NUM_THREADS says otherwise).

@@ -54,13 +54,24 @@ inline const envgen::CloudMapFields kCloudOptionNames{"--resolution", "--bounds"
 
 using Command = std::function<int()>;
 
-Command register_plan(CLI::App& app);
-Command register_config(CLI::App& app);
-Command register_generate(CLI::App& app);
-// Only with ATRS_WITH_TORCH (atrs_rl).
-Command register_train(CLI::App& app);
-Command register_export(CLI::App& app);
-Command register_evaluate(CLI::App& app);
-Command register_replan(CLI::App& app);
+/// A subcommand of the `atrs` tool. Each cmd_*.cpp defines one static CommandRegistration per
+/// command (a new command is its file and its line in apps/CMakeLists.txt): `add` registers its
+/// options on its CLI11 subcommand and returns the function that runs it (exit code); `order`
+/// places it in --help; `distributed` says it shares its work across MPI ranks (the others refuse
+/// to run under a launcher with more than one process).
+struct CommandSpec {
+  std::string name;
+  std::function<Command(CLI::App&)> add;
+  std::string description;
+  int order = 0;
+  bool distributed = false;
+};
+
+/// Every registered command (atrs_main.cpp; filled before main runs).
+std::vector<CommandSpec>& command_registry();
+
+struct CommandRegistration {
+  explicit CommandRegistration(CommandSpec spec) { command_registry().push_back(std::move(spec)); }
+};
 
 }  // namespace atrs::apps
