@@ -210,16 +210,41 @@ TEST_CASE("duration floor: minimum and ratio to the neighbours' durations before
 }
 
 TEST_CASE("initial durations follow the trapezoidal profile", "[envgen]") {
-  // 20 m straight line, v = 2, a = 1: 2 m accelerating (2 s), 16 m cruise (8 s), 2 m braking (2 s).
+  // 20 m straight line, cruise v = 0.5 * 4 = 2 m/s, a = 0.5 * 2 = 1 m/s^2. Rest to rest: 2 m
+  // accelerating (2 s), 16 m cruise (8 s), 2 m braking (2 s).
   std::vector<Eigen::Vector3d> knots;
   for (int i = 0; i <= 10; ++i) knots.emplace_back(2.0 * i, 0, 1);
-  const std::vector<double> T = trapezoid_durations(knots, 2.0, 1.0);
-  double total = 0;
-  for (double t : T) total += t;
-  CHECK(total == Approx(12.0).epsilon(1e-12));
+  FrontEndSettings st;
+  st.limits = {4.0, 2.0};
+  st.speed_factor = 0.5;
+  st.accel_factor = 0.5;
+  const auto total = [](const std::vector<double>& T) {
+    double sum = 0;
+    for (double t : T) sum += t;
+    return sum;
+  };
+  const std::vector<double> T = initial_durations(knots, 0.0, 0.0, st);
+  CHECK(total(T) == Approx(12.0).epsilon(1e-12));
   CHECK(T[0] == Approx(2.0));      // first 2 m: accelerating, t = sqrt(2 s / a)
   CHECK(T[5] == Approx(1.0));      // cruise: 2 m at 2 m/s
   CHECK(T[9] == Approx(T[0]));     // symmetric
+  // In motion at the cruise speed: all cruise; then braking to rest over the last 2 m (2 s).
+  const std::vector<double> cruise = initial_durations(knots, 2.0, 2.0, st);
+  for (double t : cruise) CHECK(t == Approx(1.0).epsilon(1e-12));
+  const std::vector<double> braking = initial_durations(knots, 2.0, 0.0, st);
+  CHECK(total(braking) == Approx(11.0).epsilon(1e-12));
+  CHECK(braking[9] == Approx(2.0));
+  // Starting faster than the cruise speed (4 m/s): braking to 2 m/s over (16 - 4) / 2 = 6 m,
+  // in (4 - 2) / 1 = 2 s; the first 2 m piece takes 2 (2 - sqrt(3)) s (v^2 = 16 - 2 s).
+  const std::vector<double> fast = initial_durations(knots, 4.0, 2.0, st);
+  CHECK(fast[0] == Approx(2.0 * (2.0 - std::sqrt(3.0))).epsilon(1e-12));
+  CHECK(total(fast) == Approx(2.0 + 14.0 / 2.0).epsilon(1e-12));
+  // Too short for the cruise speed: the triangular profile, vp = sqrt(a S) = 2 m/s over 4 m.
+  const std::vector<Eigen::Vector3d> two = {{0, 0, 1}, {2, 0, 1}, {4, 0, 1}};
+  st.speed_factor = 1.0;  // cruise 4 m/s, not reached
+  const std::vector<double> tri = initial_durations(two, 0.0, 0.0, st);
+  CHECK(tri[0] == Approx(2.0).epsilon(1e-12));
+  CHECK(tri[1] == Approx(2.0).epsilon(1e-12));
 }
 
 TEST_CASE("same seed gives byte-identical problem sets, JSON round trip, meta fields", "[envgen][io]") {

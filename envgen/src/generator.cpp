@@ -70,26 +70,6 @@ void GeneratorSettings::validate() const {
   if (max_attempts < 1) bad("max_attempts", "must be >= 1");
 }
 
-std::vector<double> trapezoid_durations(const std::vector<Eigen::Vector3d>& knots, double v, double a) {
-  std::vector<double> s(knots.size(), 0.0);
-  for (size_t i = 1; i < knots.size(); ++i) s[i] = s[i - 1] + (knots[i] - knots[i - 1]).norm();
-  const double S = s.back();
-  // Peak speed of the rest-to-rest profile: cruise v if the path is long enough, else triangular.
-  const double vp = std::min(v, std::sqrt(a * S));
-  const double sa = vp * vp / (2 * a);  // distance spent accelerating (and decelerating)
-  const double ta = vp / a;
-  const double tc = (S - 2 * sa) / vp;
-  auto time_at = [&](double x) {
-    if (x <= sa) return std::sqrt(2 * x / a);
-    if (x <= S - sa) return ta + (x - sa) / vp;
-    const double r = std::max(0.0, S - x);  // distance left to the goal
-    return 2 * ta + tc - std::sqrt(2 * r / a);
-  };
-  std::vector<double> T(knots.size() - 1);
-  for (size_t i = 0; i + 1 < knots.size(); ++i) T[i] = std::max(0.05, time_at(s[i + 1]) - time_at(s[i]));
-  return T;
-}
-
 ProblemGenerator::ProblemGenerator(GeneratorSettings settings, std::uint64_t instance_seed)
     : settings_(std::move(settings)), instance_seed_(instance_seed) {
   settings_.validate();
@@ -154,17 +134,13 @@ std::optional<GeneratedInstance> ProblemGenerator::generate(std::uint64_t index)
     if (classify_length(L) != st.length) continue;
     const std::vector<Eigen::Vector3d> knots = split_long_pieces(shortened, st.front_end.max_piece_length);
     const auto t1 = Clock::now();
+    State rest_start, rest_goal;
+    rest_start.p = knots.front();
+    rest_goal.p = knots.back();
     Problem pb;
-    pb.start.p = knots.front();
-    pb.goal.p = knots.back();
-    pb.knots = knots;
-    pb.limits = st.front_end.limits;
-    std::vector<double> T = trapezoid_durations(knots, st.front_end.speed_factor * st.front_end.limits.v_max,
-                                                st.front_end.accel_factor * st.front_end.limits.a_max);
-    apply_duration_floor(T, st.front_end.duration_floor);
     bool ok = true;
     try {
-      pb.segments = corridor_segments(inflated_, knots, T, st.front_end.corridor);
+      pb = problem_through(knots, rest_start, rest_goal, inflated_, st.front_end);
     } catch (const std::runtime_error&) {
       ok = false;
     }

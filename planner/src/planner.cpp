@@ -20,65 +20,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
-// Time at arc length x of a profile that goes from speed v0 to the cruise speed vp with |acc| = a,
-// cruises, and changes to the end speed v1 at S with |acc| = a (vp lowered when the path is too
-// short; if even the change from v0 to v1 does not fit, one uniform change from v0 to v1 over S).
-struct SpeedProfile {
-  struct Phase {
-    double length, v_start, v_end;
-  };
-  std::vector<Phase> phases;
-
-  SpeedProfile(double S, double v0, double v, double a, double v1) {
-    v0 = std::max(0.0, v0);
-    v1 = std::max(0.0, v1);
-    if (S <= 0) return;
-    double vp = std::max({v, v1, 1e-3});
-    auto change = [&](double from, double to) { return std::abs(to * to - from * from) / (2 * a); };
-    if (change(v0, vp) + change(vp, v1) > S) {
-      // Triangular: (vp^2 - v0^2) / 2a + (vp^2 - v1^2) / 2a = S.
-      const double vp2 = a * S + 0.5 * (v0 * v0 + v1 * v1);
-      if (vp2 <= std::max(v0, v1) * std::max(v0, v1)) {
-        phases.push_back({S, std::max(v0, 1e-3), v1});
-        return;
-      }
-      vp = std::sqrt(vp2);
-    }
-    const double d1 = change(v0, vp), d3 = change(vp, v1);
-    if (d1 > 0) phases.push_back({d1, v0, vp});
-    if (S - d1 - d3 > 1e-12) phases.push_back({S - d1 - d3, vp, vp});
-    if (d3 > 0) phases.push_back({d3, vp, v1});
-  }
-
-  double time_at(double x) const {
-    double t = 0;
-    for (const Phase& ph : phases) {
-      const double d = std::clamp(x, 0.0, ph.length);
-      if (std::abs(ph.v_end - ph.v_start) < 1e-12) {
-        t += d / ph.v_start;
-      } else {
-        const double alpha = (ph.v_end * ph.v_end - ph.v_start * ph.v_start) / (2 * ph.length);
-        const double vd = std::sqrt(std::max(0.0, ph.v_start * ph.v_start + 2 * alpha * d));
-        t += (vd - ph.v_start) / alpha;
-      }
-      x -= ph.length;
-      if (x <= 0) break;
-    }
-    return t;
-  }
-};
-
-std::vector<double> profile_durations(const std::vector<Eigen::Vector3d>& knots, double v0, double v, double a,
-                                      double v1, double min_duration) {
-  std::vector<double> s(knots.size(), 0.0);
-  for (size_t i = 1; i < knots.size(); ++i) s[i] = s[i - 1] + (knots[i] - knots[i - 1]).norm();
-  const SpeedProfile prof(s.back(), v0, v, a, v1);
-  std::vector<double> T(knots.size() - 1);
-  for (size_t i = 0; i + 1 < knots.size(); ++i)
-    T[i] = std::max(min_duration, prof.time_at(s[i + 1]) - prof.time_at(s[i]));
-  return T;
-}
-
 // Physical coefficients of piece c re-expanded around local time a: c'_k = sum_{j>=k} C(j,k) c_j a^(j-k).
 Coeffs shift_coeffs(const Coeffs& c, double a) {
   Coeffs out = Coeffs::Zero();
@@ -261,21 +202,14 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
   out.astar_ms = ms_since(t0) - first_corridor_ms;
 
   const auto t1 = Clock::now();
-  Problem& pb = out.problem;
-  pb.start = start;
-  pb.goal = goal;
+  State local_goal = goal;
   if (st.goal_velocity_along_path && knots.size() >= 2) {
     const Eigen::Vector3d last = knots[knots.size() - 1] - knots[knots.size() - 2];
-    if (last.norm() > 0) pb.goal.v = goal.v.norm() * last.normalized();
+    if (last.norm() > 0) local_goal.v = goal.v.norm() * last.normalized();
   }
-  pb.knots = knots;
-  pb.limits = st.limits;
-  std::vector<double> T = profile_durations(knots, std::min(start.v.norm(), st.limits.v_max),
-                                            st.speed_factor * st.limits.v_max, st.accel_factor * st.limits.a_max,
-                                            std::min(goal.v.norm(), st.limits.v_max), st.duration_floor.min_duration);
-  envgen::apply_duration_floor(T, st.duration_floor);
   try {
-    pb.segments = envgen::corridor_segments(map.inflated, knots, T, st.corridor, first_corridor ? &*first_corridor : nullptr);
+    out.problem = envgen::problem_through(knots, start, local_goal, map.inflated, st,
+                                          first_corridor ? &*first_corridor : nullptr);
   } catch (const std::runtime_error& e) {
     out.status = FrontEndStatus::corridor_failed;
     out.message = e.what();
@@ -284,7 +218,7 @@ FrontEndResult build_problem(const PlanningMap& map, const State& start, const S
   }
   out.corridor_ms = ms_since(t1) + first_corridor_ms;
   try {
-    validate(pb);
+    validate(out.problem);
   } catch (const ProblemError& e) {
     out.status = FrontEndStatus::corridor_failed;
     out.message = e.what();

@@ -2,6 +2,7 @@
 // The front end's settings, shared by envgen::ProblemGenerator and atrs::Planner.
 
 #include <string>
+#include <vector>
 
 #include "atrs/envgen/astar.hpp"
 #include "atrs/envgen/corridor.hpp"
@@ -44,5 +45,24 @@ struct FrontEndSettings {
   /// Throws std::invalid_argument naming `prefix`.field.
   void validate(const std::string& prefix) const;
 };
+
+/// The front end's one time allocation: initial durations of the pieces of the polyline `knots`.
+/// Along the arc length s in [0, S] the speed goes from v0 to the cruise speed
+/// v = speed_factor v_max at |acceleration| a = accel_factor a_max, cruises, and goes to v1 at S
+/// (v0, v1 clamped to [0, v_max]); the cruise speed is lowered to
+/// sqrt(a S + (v0^2 + v1^2) / 2) when the path is too short for it (the triangular profile), and
+/// if even the change from v0 to v1 does not fit, the speed changes uniformly over the path.
+/// Rest to rest (the generator's problems) it is the trapezoid: t(s) = sqrt(2 s / a) while
+/// accelerating, vp / a + (s - s_a) / vp cruising, T - sqrt(2 (S - s) / a) braking. Piece i gets
+/// t(s_{i+1}) - t(s_i), at least duration_floor.min_duration, then apply_duration_floor.
+std::vector<double> initial_durations(const std::vector<Eigen::Vector3d>& knots, double v0, double v1,
+                                      const FrontEndSettings& st);
+
+/// The problem through front-end knots (knots[0] = start.p, knots.back() = goal.p): start, goal,
+/// knots, st.limits, initial_durations from ||start.v|| to ||goal.v||, and one corridor per piece
+/// on `inflated` (corridor_segments; piece 0's is `first` when given). Throws std::runtime_error
+/// "piece i: ..." when a piece is blocked.
+Problem problem_through(const std::vector<Eigen::Vector3d>& knots, const State& start, const State& goal,
+                        const VoxelMap& inflated, const FrontEndSettings& st, const Polytope* first = nullptr);
 
 }  // namespace atrs::envgen

@@ -62,10 +62,6 @@ struct GeneratedInstance {
   double astar_time = 0, corridor_time = 0;  ///< s
 };
 
-/// Initial segment durations along a polyline: rest-to-rest trapezoidal speed profile over the
-/// whole path (cruise v, acceleration a), split at the knots; every duration >= 0.05 s.
-std::vector<double> trapezoid_durations(const std::vector<Eigen::Vector3d>& knots, double v, double a);
-
 class ProblemGenerator {
  public:
   /// Builds and inflates the map (the expensive part; timed in map_time()).
