@@ -9,8 +9,7 @@ add_library(atrs_solver
   src/cadmm_stopping.cpp
   src/cadmm_metrics.cpp
   src/cadmm_dual.cpp
-  src/knot_qp.cpp
-  src/cadmm_anderson.cpp)
+  src/knot_qp.cpp)
 add_library(atrs::solver ALIAS atrs_solver)
 target_include_directories(atrs_solver PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

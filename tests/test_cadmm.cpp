@@ -110,8 +110,6 @@ TEST_CASE("durations too tight to converge are reported as not successful", "[ca
 }
 
 TEST_CASE("results do not depend on the thread count", "[cadmm][threads]") {
-  const int anderson = GENERATE(0, 5);  // the Anderson reductions are summed in segment order too
-  CAPTURE(anderson);
   ChainOptions opt;
   opt.segments = 96;  // above 2 x parallel_grain, so the TBB path runs
   opt.seed = 5;
@@ -121,7 +119,6 @@ TEST_CASE("results do not depend on the thread count", "[cadmm][threads]") {
   for (int threads : {1, 2}) {
     CadmmSettings st;
     st.num_threads = threads;
-    st.anderson_memory = anderson;
     CadmmSolver solver(st);
     solver.setup(pb);
     solver.step(120);

@@ -85,6 +85,20 @@ TEST_CASE("solver settings JSON: defaults, round trip, unknown and bad fields", 
   CHECK_THROWS_WITH(settings_from_json(R"({"eps_abs": 1e-3})"), Catch::Contains("adaptive_rho_primal_scale"));
   CHECK_THROWS_WITH(settings_from_json(R"({"feasibility": {"velocity": 0.05}})"), Catch::Contains("velocity_rel"));
   CHECK(settings_from_json("{}").max_iterations == CadmmSettings{}.max_iterations);
+  // Anderson acceleration was removed: recorded off it still loads, on it is refused by name.
+  CHECK(settings_to_json(settings_from_json(R"({"anderson_memory": 0, "anderson_safeguard": 1.0})")) ==
+        settings_to_json(CadmmSettings{}));
+  CHECK_THROWS_WITH(settings_from_json(R"({"anderson_memory": 5})"), Catch::Contains("settings.anderson_memory: removed"));
+  // Every ball family's keys are read and written (kBallFamilies).
+  CadmmSettings fam;
+  fam.rho.acceleration = 0.25;
+  fam.margin.velocity = 0.125;
+  fam.feasibility.acceleration_rel = 0.0625;
+  const CadmmSettings fam_back = settings_from_json(settings_to_json(fam));
+  CHECK(fam_back.rho.acceleration == 0.25);
+  CHECK(fam_back.margin.velocity == 0.125);
+  CHECK(fam_back.feasibility.acceleration_rel == 0.0625);
+  CHECK_THROWS_WITH(settings_from_json(R"({"margin": {"acceleration": 0.7}})"), Catch::Contains("settings.margin.acceleration"));
   CHECK_THROWS_WITH(settings_from_json(R"({"rho": {"corrdior": 1}})"), Catch::Contains("settings.rho.corrdior"));
   CHECK_THROWS_WITH(settings_from_json(R"({"max_iterations": 0})"), Catch::Contains("settings.max_iterations"));
   CHECK_THROWS_WITH(settings_from_json(R"({"max_iterations": 1.5})"), Catch::Contains("settings.max_iterations"));

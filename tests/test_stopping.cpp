@@ -182,18 +182,17 @@ TEST_CASE("no false success on the referenced instances in data/", "[cadmm][stop
   CHECK(solved * 10 >= checked * 8);
 }
 
-TEST_CASE("Anderson acceleration and polishing keep the certificate's guarantees", "[cadmm][stopping][references]") {
+TEST_CASE("the ADMM alone and polishing keep the certificate's guarantees", "[cadmm][stopping][references]") {
   const auto [problems, refs] = load_referenced("perlin_0.2_medium");
   const bool polish = GENERATE(false, true);
   CAPTURE(polish);
   CadmmSettings st;
-  st.anderson_memory = polish ? 0 : 5;
   st.stop.polish = polish;
   int refined = 0;
   for (int k = 0; k < 6; ++k) {
     const double optimum = refs.at("entries")[k].at("reference");
     const CadmmResult r = solve_problem(problems[k], st);
-    CAPTURE(k, r.info.iterations, r.info.lower_bound, r.info.energy, optimum, r.info.anderson_rejected);
+    CAPTURE(k, r.info.iterations, r.info.lower_bound, r.info.energy, optimum);
     REQUIRE(r.success);
     refined += r.info.refined;
     CHECK(r.info.lower_bound <= optimum * (1 + 1e-6));

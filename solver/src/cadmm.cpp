@@ -53,9 +53,6 @@ void CadmmSettings::validate() const {
     bad("adaptive_rho_dual_rel", "must be finite and >= 0");
   positive(stop.gap_rel, "stop.gap_rel");
   positive(stop.gap_abs, "stop.gap_abs");
-  if (anderson_memory < 0 || anderson_memory > 50) bad("anderson_memory", "must be in [0, 50] (0: off)");
-  positive(anderson_safeguard, "anderson_safeguard");
-  if (!(anderson_regularization >= 0)) bad("anderson_regularization", "must be >= 0");
   if (stop.refine_interval < 0) bad("stop.refine_interval", "must be >= 0 (0: never)");
   positive(stop.refine_violation, "stop.refine_violation");
   if (!(stop.refine_near_corridor >= 0)) bad("stop.refine_near_corridor", "must be >= 0");
@@ -187,7 +184,6 @@ void CadmmSolver::setup(const Problem& problem) {
   });
   I.info.num_segments = N;
   I.reset_refinement();  // a new problem: earlier bounds do not apply
-  I.anderson_reset();
   I.returned_knots.clear();
   I.metrics_valid = false;
   I.ready = true;

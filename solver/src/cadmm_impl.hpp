@@ -390,8 +390,6 @@ struct CadmmSolver::Impl {
   }
 
   void iterate_once() {
-    const bool anderson = st.anderson_memory > 0;
-    if (anderson) anderson_before();
     for_each_segment([this](int i) { update_x_s_w(i); });
     for_each_segment([this](int i) { update_z_u(i); });
     std::swap(u, u_next);
@@ -399,32 +397,7 @@ struct CadmmSolver::Impl {
     push_history();
     metrics_valid = false;
     ++info.iterations;
-    if (anderson) anderson_after();
   }
-
-  // Anderson acceleration of the ADMM map (cadmm_anderson.cpp; cadmm.hpp, "Anderson").
-  struct AndersonSegment {
-    Eigen::VectorXd base, plain, g, x_prev, g_prev;
-    std::vector<Eigen::VectorXd> dx, dg;
-  };
-  struct AndersonState {
-    std::vector<AndersonSegment> segments;
-    int count = 0, head = 0;
-    bool pending = false, mixed = false, have_prev = false;
-    double prev_norm = 0;
-    Eigen::VectorXd gamma;
-  } aa;
-  void anderson_reset() {
-    aa.segments.clear();
-    aa.count = aa.head = 0;
-    aa.pending = aa.mixed = aa.have_prev = false;
-  }
-  template <typename F>
-  void anderson_visit(int i, F&& f);
-  void anderson_pack(int i, Eigen::VectorXd& x);
-  void anderson_unpack(int i, const Eigen::VectorXd& x);
-  void anderson_before();
-  void anderson_after();
 
   // cadmm_stopping.cpp: the stopping test and its certificate, and the penalty adaptation.
   /// Residual scan in segment order: info.primal_residual and the worst per-segment dual

@@ -155,7 +155,6 @@ void CadmmSolver::split(const SplitAction& a) {
   I.info.num_segments = I.N();
   I.reset_refinement(/*keep_cache=*/true);  // a new problem: earlier bounds do not apply
   I.split_dual_cache(i);                     // but the other segments' working rows do
-  I.anderson_reset();
   I.returned_knots.clear();
   ++I.info.num_splits;
   if (I.info.status == SolverStatus::solved) I.info.status = SolverStatus::unsolved;

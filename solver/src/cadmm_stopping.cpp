@@ -216,7 +216,6 @@ void CadmmSolver::Impl::adapt_rho() {
   const double raw = std::sqrt(ratio);
   if (raw < st.adaptive_rho_mu && raw > 1.0 / st.adaptive_rho_mu) return;
   const double f = std::clamp(raw, 1.0 / st.adaptive_rho_tau, st.adaptive_rho_tau);
-  anderson_reset();  // the scaled duals change units: the stored differences no longer apply
   info.rho.consensus *= f;
   info.rho.corridor *= f;
   for (const BallFamily& F : kBallFamilies) info.rho.*F.rho *= f;

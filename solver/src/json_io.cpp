@@ -195,21 +195,6 @@ const std::map<std::string, SettingField>& settings_fields() {
         {"adaptive_rho_primal_scale", make_field(&CadmmSettings::adaptive_rho_primal_scale)},
         {"adaptive_rho_dual_abs", make_field(&CadmmSettings::adaptive_rho_dual_abs)},
         {"adaptive_rho_dual_rel", make_field(&CadmmSettings::adaptive_rho_dual_rel)},
-        {"anderson_memory", make_field(&CadmmSettings::anderson_memory)},
-        {"anderson_safeguard", make_field(&CadmmSettings::anderson_safeguard)},
-        {"anderson_regularization", make_field(&CadmmSettings::anderson_regularization)},
-        {"stop.gap_rel", make_nested(&CadmmSettings::stop, &StoppingCriteria::gap_rel)},
-        {"stop.gap_abs", make_nested(&CadmmSettings::stop, &StoppingCriteria::gap_abs)},
-        {"stop.refine_interval", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_interval)},
-        {"stop.refine_violation", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_violation)},
-        {"stop.refine_near_corridor", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_near_corridor)},
-        {"stop.refine_near_limit", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_near_limit)},
-        {"stop.refine_backoff", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_backoff)},
-        {"stop.refine_iterations", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_iterations)},
-        {"stop.refine_tolerance", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_tolerance)},
-        {"stop.polish", make_nested(&CadmmSettings::stop, &StoppingCriteria::polish)},
-        {"stop.refine_rounds", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_rounds)},
-        {"stop.refine_max_rows", make_nested(&CadmmSettings::stop, &StoppingCriteria::refine_max_rows)},
         {"margin.corridor", make_nested(&CadmmSettings::margin, &ConstraintMargins::corridor)},
         {"max_iterations", make_field(&CadmmSettings::max_iterations)},
         {"time_limit", make_field(&CadmmSettings::time_limit)},
@@ -223,6 +208,26 @@ const std::map<std::string, SettingField>& settings_fields() {
         {"feasibility.continuity", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::continuity)},
         {"feasibility.corridor", make_nested(&CadmmSettings::feasibility, &FeasibilityTolerances::corridor)},
     };
+    // stop.<name>: StoppingCriteria::for_each_field.
+    const StoppingCriteria defaults;
+    StoppingCriteria::for_each_field(defaults, [&](const char* name, const auto& field) {
+      using T = std::decay_t<decltype(field)>;
+      const std::string key = name;
+      fields["stop." + key] = {
+          [key](const CadmmSettings& s) {
+            json out;
+            StoppingCriteria::for_each_field(s.stop, [&](const char* n, const auto& v) {
+              if (key == n) out = v;
+            });
+            return out;
+          },
+          [key](CadmmSettings& s, const json& j, const std::string& path) {
+            StoppingCriteria::for_each_field(s.stop, [&](const char* n, auto& v) {
+              if constexpr (std::is_same_v<std::decay_t<decltype(v)>, T>)
+                if (key == n) read_value(v, j, path);
+            });
+          }};
+    });
     for (const BallFamily& b : kBallFamilies) {  // rho.<name>, margin.<name>, feasibility.<name>_rel
       fields[std::string("rho.") + b.name] = make_nested(&CadmmSettings::rho, b.rho);
       fields[std::string("margin.") + b.name] = make_nested(&CadmmSettings::margin, b.margin);
@@ -239,6 +244,15 @@ void read_settings(CadmmSettings& s, const json& j, const std::string& prefix) {
     const std::string name = prefix.empty() ? it.key() : prefix + "." + it.key();
     if (it.value().is_object() && has_prefix(settings_fields(), name)) {
       read_settings(s, it.value(), name);
+      continue;
+    }
+    // Anderson acceleration of the ADMM was removed (it never paid: docs/BENCHMARKS.md, "Long
+    // chains"); files that record it off (earlier configs, policies' recorded settings) still load.
+    if (name == "anderson_safeguard" || name == "anderson_regularization") continue;
+    if (name == "anderson_memory") {
+      if (integer<int>(it.value(), "settings." + name) != 0)
+        fail("settings." + name, "removed: Anderson acceleration did not pay (more iterations at 2-3x the time); "
+                                 "0 (off) is accepted");
       continue;
     }
     auto f = settings_fields().find(name);

@@ -123,6 +123,24 @@ struct StoppingCriteria {
   /// densely feasible and lower (header comment). false: the stop waits for the ADMM's own
   /// rebuilt trajectory (what studies of the parallel iteration itself want).
   bool polish = true;
+
+  /// f(name, field) for every field: the settings' JSON keys stop.<name> (json_io) come from
+  /// here, so a new criterion is its field, its line below and its step in cadmm_stopping.cpp.
+  template <typename Self, typename F>
+  static void for_each_field(Self& s, F&& f) {
+    f("gap_rel", s.gap_rel);
+    f("gap_abs", s.gap_abs);
+    f("refine_interval", s.refine_interval);
+    f("refine_violation", s.refine_violation);
+    f("refine_near_corridor", s.refine_near_corridor);
+    f("refine_near_limit", s.refine_near_limit);
+    f("refine_backoff", s.refine_backoff);
+    f("refine_iterations", s.refine_iterations);
+    f("refine_tolerance", s.refine_tolerance);
+    f("refine_rounds", s.refine_rounds);
+    f("refine_max_rows", s.refine_max_rows);
+    f("polish", s.polish);
+  }
 };
 
 /// Tightening of the constraint sets the ADMM projects onto (the certificate and the success
@@ -173,12 +191,6 @@ struct CadmmSettings {
   /// segments get a stiffer consensus; z is then the rho-weighted average at each knot. [0, 3]
   double consensus_duration_exponent = 1.0;
   double relaxation = 1.8;          ///< over-relaxation alpha (Boyd 3.4.3), in (0, 2)
-  /// Anderson acceleration of the ADMM map (cadmm_anderson.cpp): memory m (0: off), the
-  /// safeguard factor (a mixed point whose fixed-point residual exceeds this times the last one's
-  /// is dropped) and the ridge of the least-squares problem (relative to its trace).
-  int anderson_memory = 0;            ///< [0, 50]
-  double anderson_safeguard = 1.0;    ///< > 0
-  double anderson_regularization = 1e-10;  ///< >= 0
   bool adaptive_rho = true;         ///< rescale all penalties by sqrt((r/s_p)/(d/s_d)) (OSQP rule)
   int adaptive_rho_interval = 25;   ///< iterations between adaptive-rho checks, >= 1
   double adaptive_rho_mu = 5.0;     ///< act only when that factor leaves [1/mu, mu], > 1
@@ -249,7 +261,6 @@ struct CadmmInfo {
   int refine_rounds = 0;       ///< their cutting-plane rounds, over all refinements
   int refine_iterations = 0;   ///< their interior-point iterations, over all rounds
   int refine_rows = 0;         ///< rows and balls in the working set of the last refinement
-  int anderson_rejected = 0;   ///< Anderson steps dropped by the safeguard
   bool refined = false;        ///< the returned trajectory is the refinement's QP solution (stop.polish)
   bool infeasible = false;     ///< a refinement certified the current structure's sampled problem infeasible
                                ///< (header comment, "Dual refinement"): no success without a split; reset by one
