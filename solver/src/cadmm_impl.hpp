@@ -448,6 +448,9 @@ struct CadmmSolver::Impl {
   void schedule_refinement();
   /// Sets the certificate in info; true when `best` is feasible at the samples and within the gap.
   bool gap_certified(const Candidate& best);
+  /// check_feasibility of the trajectory through `knots` at dense_samples per segment, its
+  /// per-segment part in the solver's arena.
+  FeasibilityReport dense_check(const std::vector<Mat33>& knots);
   void adapt_rho();
   /// Rebuilt trajectory in world coordinates (the quintics through the consensus knots).
   Trajectory rebuilt_trajectory() const;

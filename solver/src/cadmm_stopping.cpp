@@ -2,6 +2,7 @@
 // the adaptive penalty, which balances the ADMM residuals against fixed scales and is
 // deliberately independent of the stopping test.
 #include "cadmm_impl.hpp"
+#include "feasibility_parts.hpp"
 
 namespace atrs {
 
@@ -133,12 +134,24 @@ void CadmmSolver::Impl::check_convergence() {
   if (!gap_certified(best)) return;
   // The dense check (the success test itself) runs only when the cheap tests pass.
   ++info.dense_checks;
-  const FeasibilityReport rep = check_feasibility(trajectory_through(best.knots), corridor_pointers(), problem.limits,
-                                                  problem.start, problem.goal, st.dense_samples);
-  if (!rep.within(st.feasibility)) return;
+  if (!dense_check(best.knots).within(st.feasibility)) return;
   info.status = SolverStatus::solved;
   info.refined = refined;
   if (refined) returned_knots = std::move(best.knots);
+}
+
+FeasibilityReport CadmmSolver::Impl::dense_check(const std::vector<Mat33>& knots) {
+  // check_feasibility, its per-piece part in parallel (the maximum is the same in any order).
+  const Trajectory traj = trajectory_through(knots);
+  const std::vector<const Polytope*> corr = corridor_pointers();
+  FeasibilityReport rep;
+  rep.samples_per_segment = st.dense_samples;
+  rep.limits = problem.limits;
+  detail::check_continuity(traj, problem.start, problem.goal, rep);
+  std::vector<FeasibilityReport> part(static_cast<std::size_t>(N()));
+  for_each_segment([&](int i) { detail::check_pieces(traj, corr, problem.limits, st.dense_samples, i, i + 1, part[i]); });
+  for (const FeasibilityReport& p : part) detail::merge_reports(rep, p);
+  return rep;
 }
 
 void CadmmSolver::Impl::raise_bound(double bound) {

@@ -1,6 +1,7 @@
 #include "atrs/solver/feasibility.hpp"
 
 #include "atrs/solver/cadmm.hpp"  // kBallFamilies
+#include "feasibility_parts.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -29,23 +30,19 @@ std::string FeasibilityReport::to_string() const {
   return out + buf;
 }
 
-FeasibilityReport check_feasibility(const Trajectory& traj, const std::vector<const Polytope*>& corridors,
-                                    const Limits& limits, const State& start, const State& goal,
-                                    int samples_per_segment) {
+namespace detail {
+namespace {
+// A non-finite value makes its field infinite: a NaN must never pass as feasible.
+void raise(double& field, double v) { field = std::isfinite(v) ? std::max(field, v) : INFINITY; }
+}  // namespace
+
+void check_continuity(const Trajectory& traj, const State& start, const State& goal, FeasibilityReport& rep) {
   const int N = traj.num_segments();
-  if (static_cast<int>(corridors.size()) != N)
-    throw std::invalid_argument("check_feasibility: corridors must have one entry per trajectory piece");
-  if (samples_per_segment < 2) throw std::invalid_argument("check_feasibility: samples_per_segment < 2");
-  FeasibilityReport rep;
-  rep.samples_per_segment = samples_per_segment;
-  rep.limits = limits;
-  // A non-finite value makes its field infinite: a NaN must never pass as feasible.
-  auto raise = [](double& field, double v) { field = std::isfinite(v) ? std::max(field, v) : INFINITY; };
+  if (N == 0) return;
   auto gap = [&](const Vec3& x, const Vec3& y) {
     const Vec3 d = x - y;
     raise(rep.max_continuity_gap, d.allFinite() ? d.cwiseAbs().maxCoeff() : INFINITY);
   };
-  if (N == 0) return rep;
   gap(traj.evaluate_piece(0, 0.0, 0), start.p);
   gap(traj.evaluate_piece(0, 0.0, 1), start.v);
   gap(traj.evaluate_piece(0, 0.0, 2), start.a);
@@ -57,7 +54,11 @@ FeasibilityReport check_feasibility(const Trajectory& traj, const std::vector<co
     const double T = traj.pieces()[i].duration;
     for (int r = 0; r < 3; ++r) gap(traj.evaluate_piece(i, T, r), traj.evaluate_piece(i + 1, 0.0, r));
   }
-  for (int i = 0; i < N; ++i) {
+}
+
+void check_pieces(const Trajectory& traj, const std::vector<const Polytope*>& corridors, const Limits& limits,
+                  int samples_per_segment, int begin, int end, FeasibilityReport& rep) {
+  for (int i = begin; i < end; ++i) {
     const double T = traj.pieces()[i].duration;
     const Polytope& P = *corridors[i];
     for (int k = 0; k < samples_per_segment; ++k) {
@@ -68,6 +69,28 @@ FeasibilityReport check_feasibility(const Trajectory& traj, const std::vector<co
         raise(rep.*f.excess, traj.evaluate_piece(i, t, f.derivative).norm() - limits.*f.limit);
     }
   }
+}
+
+void merge_reports(FeasibilityReport& into, const FeasibilityReport& part) {
+  raise(into.max_continuity_gap, part.max_continuity_gap);
+  raise(into.max_corridor_violation, part.max_corridor_violation);
+  for (const BallFamily& f : kBallFamilies) raise(into.*f.excess, part.*f.excess);
+}
+
+}  // namespace detail
+
+FeasibilityReport check_feasibility(const Trajectory& traj, const std::vector<const Polytope*>& corridors,
+                                    const Limits& limits, const State& start, const State& goal,
+                                    int samples_per_segment) {
+  const int N = traj.num_segments();
+  if (static_cast<int>(corridors.size()) != N)
+    throw std::invalid_argument("check_feasibility: corridors must have one entry per trajectory piece");
+  if (samples_per_segment < 2) throw std::invalid_argument("check_feasibility: samples_per_segment < 2");
+  FeasibilityReport rep;
+  rep.samples_per_segment = samples_per_segment;
+  rep.limits = limits;
+  detail::check_continuity(traj, start, goal, rep);
+  detail::check_pieces(traj, corridors, limits, samples_per_segment, 0, N, rep);
   return rep;
 }
 

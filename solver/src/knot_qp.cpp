@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <mutex>
 
 namespace atrs::detail {
 
@@ -102,6 +103,7 @@ class InteriorPoint {
         ng_(static_cast<int>(qp.groups.size())), degree_(m_ + nc_), gv_(ng_), s_(m_), lam_(m_), ax_(m_), w_rhs_(m_),
         adx_(m_), rp_(m_), ds_(m_), dl_(m_), dsa_(m_), dla_(m_), rc_(m_), cx_(nc_), cdx_(nc_), y_rhs_(nc_), ylam_(nc_),
         cs_(nc_), cz_(nc_), crz_(nc_), cds_(nc_), cdz_(nc_), cdsa_(nc_), cdza_(nc_), ct_(nc_), crc_(nc_), scal_(nc_),
+        cone_value_(static_cast<std::size_t>(nc_)),
         rd_(n_ + 1), dx_(n_ + 1), rhs_(n_ + 1), tmp_(n_ + 1), q_(n_ + 1, Vec9::Zero()), newton_(n_), wll_(ng_), wrr_(ng_), wlr_(ng_), M_(ng_) {
     for (int j = 1; j < n_; ++j) x0_norm1_ += qp.x0[j].lpNorm<1>();
     // The groups' weight products, fixed over the iterations.
@@ -159,6 +161,27 @@ class InteriorPoint {
       return;
     }
     st_.parallel_for(last - first, [&](int b, int e) { body(first + b, first + e); });
+  }
+
+  // min (or max: `largest`) of f(i) over [first, last) and `init`: exact in any order, so the
+  // partition of a parallel run does not change it. Each chunk folds its part, then the chunks'
+  // results meet under a lock (one per chunk).
+  template <typename F>
+  double fold(int first, int last, double init, bool largest, F&& f) const {
+    std::mutex lock;
+    double out = init;
+    run(first, last, [&](int b, int e) {
+      double part = init;
+      for (int i = b; i < e; ++i) part = largest ? std::max(part, f(i)) : std::min(part, f(i));
+      std::lock_guard<std::mutex> guard(lock);
+      out = largest ? std::max(out, part) : std::min(out, part);
+    });
+    return out;
+  }
+  // v = f(segment) elementwise over the rows, in parallel chunks (elementwise: any partition).
+  template <typename F>
+  void rows_assign(Eigen::VectorXd& v, F&& f) const {
+    run(0, m_, [&](int b, int e) { v.segment(b, e - b) = f(b, e - b); });
   }
 
   // Large QPs factor the Newton matrix from both ends (BlockTridiagonal::factor_twisted): the
@@ -298,14 +321,18 @@ class InteriorPoint {
     run(1, n_, [&](int b, int e) {
       for (int j = b; j < e; ++j) rd_[j] += q_[j];
     });
-    double pinf = 0, gap = s_.dot(lam_);
-    for (int r = 0; r < m_; ++r) {
-      rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
-      pinf = std::max(pinf, std::abs(rp_(r)));
-    }
+    run(0, m_, [&](int b, int e) {
+      for (int r = b; r < e; ++r) rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
+    });
+    run(0, nc_, [&](int b, int e) {
+      for (int c = b; c < e; ++c) {
+        crz_[c](0) = cs_[c](0) - qp_.cones[c].radius;
+        crz_[c].tail<3>() = cx_[c] + qp_.cones[c].fixed + cs_[c].tail<3>();
+      }
+    });
+    // The reductions in index order (the serial sums, whatever the partition above).
+    double pinf = fold(0, m_, 0.0, true, [&](int r) { return std::abs(rp_(r)); }), gap = s_.dot(lam_);
     for (int c = 0; c < nc_; ++c) {
-      crz_[c](0) = cs_[c](0) - qp_.cones[c].radius;
-      crz_[c].tail<3>() = cx_[c] + qp_.cones[c].fixed + cs_[c].tail<3>();
       pinf = std::max(pinf, crz_[c].lpNorm<Eigen::Infinity>());
       gap += cs_[c].dot(cz_[c]);
     }
@@ -406,13 +433,15 @@ class InteriorPoint {
     });
   }
 
-  // Largest step in [0, 1] keeping v + a dv in the cones.
+  // Largest step in [0, 1] keeping v + a dv in the cones (each cone's step in parallel, the
+  // minimum in index order).
   double max_step(const Eigen::VectorXd& v, const Eigen::VectorXd& dv, const std::vector<Vec4>& cv,
-                  const std::vector<Vec4>& cdv) const {
-    double a = 1.0;
-    for (Eigen::Index r = 0; r < v.size(); ++r)
-      if (dv(r) < 0) a = std::min(a, -v(r) / dv(r));
-    for (int c = 0; c < nc_; ++c) a = std::min(a, soc_step(cv[c], cdv[c]));
+                  const std::vector<Vec4>& cdv) {
+    double a = fold(0, static_cast<int>(v.size()), 1.0, false, [&](int r) { return dv(r) < 0 ? -v(r) / dv(r) : 1.0; });
+    run(0, nc_, [&](int b, int e) {
+      for (int c = b; c < e; ++c) cone_value_[c] = soc_step(cv[c], cdv[c]);
+    });
+    for (int c = 0; c < nc_; ++c) a = std::min(a, cone_value_[c]);
     return a;
   }
 
@@ -420,26 +449,42 @@ class InteriorPoint {
   // and the step to 0.99 of the boundary.
   void predictor_corrector_step(std::vector<Vec9>& x, double gap) {
     const double mu = degree_ ? gap / degree_ : 0.0;
-    rc_ = s_.cwiseProduct(lam_);
-    for (int c = 0; c < nc_; ++c) crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda);
+    rows_assign(rc_, [&](int b, int k) { return s_.segment(b, k).cwiseProduct(lam_.segment(b, k)); });
+    run(0, nc_, [&](int b, int e) {
+      for (int c = b; c < e; ++c) crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda);
+    });
     direction(rc_, crc_, dsa_, dla_, cdsa_, cdza_);
     const double aa = std::min(max_step(s_, dsa_, cs_, cdsa_), max_step(lam_, dla_, cz_, cdza_));
     double gap_aff = (s_ + aa * dsa_).dot(lam_ + aa * dla_);
-    for (int c = 0; c < nc_; ++c) gap_aff += (cs_[c] + aa * cdsa_[c]).dot(cz_[c] + aa * cdza_[c]);
+    run(0, nc_, [&](int b, int e) {
+      for (int c = b; c < e; ++c) cone_value_[c] = (cs_[c] + aa * cdsa_[c]).dot(cz_[c] + aa * cdza_[c]);
+    });
+    for (int c = 0; c < nc_; ++c) gap_aff += cone_value_[c];
     const double sigma = std::pow(std::clamp(gap_aff / std::max(gap, 1e-300), 0.0, 1.0), 3);
-    rc_ = s_.cwiseProduct(lam_) + dsa_.cwiseProduct(dla_) - Eigen::VectorXd::Constant(m_, sigma * mu);
-    for (int c = 0; c < nc_; ++c) {
-      // Mehrotra's corrector in the scaled space: (W^-1 ds_a) o (W dz_a).
-      crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda) - soc_product(scal_[c].Winv(cdsa_[c]), scal_[c].W(cdza_[c]));
-      crc_[c](0) += sigma * mu;
-    }
+    rows_assign(rc_, [&](int b, int k) {
+      return s_.segment(b, k).cwiseProduct(lam_.segment(b, k)) + dsa_.segment(b, k).cwiseProduct(dla_.segment(b, k)) -
+             Eigen::VectorXd::Constant(k, sigma * mu);
+    });
+    run(0, nc_, [&](int b, int e) {
+      for (int c = b; c < e; ++c) {
+        // Mehrotra's corrector in the scaled space: (W^-1 ds_a) o (W dz_a).
+        crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda) - soc_product(scal_[c].Winv(cdsa_[c]), scal_[c].W(cdza_[c]));
+        crc_[c](0) += sigma * mu;
+      }
+    });
     direction(rc_, crc_, ds_, dl_, cds_, cdz_);
     // The full Newton step where nothing limits it (no rows: x = x0 in one step).
     const double a = degree_ ? std::min(1.0, 0.99 * std::min(max_step(s_, ds_, cs_, cds_), max_step(lam_, dl_, cz_, cdz_))) : 1.0;
-    for (int j = 1; j < n_; ++j) x[j] += a * dx_[j];
-    s_ += a * ds_;
-    lam_ += a * dl_;
-    for (int c = 0; c < nc_; ++c) cs_[c] += a * cds_[c], cz_[c] += a * cdz_[c];
+    run(1, n_, [&](int b, int e) {
+      for (int j = b; j < e; ++j) x[j] += a * dx_[j];
+    });
+    run(0, m_, [&](int b, int e) {
+      s_.segment(b, e - b) += a * ds_.segment(b, e - b);
+      lam_.segment(b, e - b) += a * dl_.segment(b, e - b);
+    });
+    run(0, nc_, [&](int b, int e) {
+      for (int c = b; c < e; ++c) cs_[c] += a * cds_[c], cz_[c] += a * cdz_[c];
+    });
     rows_times(x, ax_, cx_);
   }
 
@@ -453,6 +498,7 @@ class InteriorPoint {
   std::vector<Eigen::Vector3d> cx_, cdx_, y_rhs_, ylam_;
   std::vector<Vec4> cs_, cz_, crz_, cds_, cdz_, cdsa_, cdza_, ct_, crc_;  // ct: lambda \ r_c per cone
   std::vector<SocScaling> scal_;
+  std::vector<double> cone_value_;  // per cone: its step (max_step) or gap term, reduced in index order
   // Knots: dual residual, direction, right side; the Newton matrix and its group shares.
   std::vector<Vec9> rd_, dx_, rhs_, tmp_, q_;  // q_: A' lambda + U' y (the Farkas test)
   double x0_norm1_ = 0;                        // ||x0||_1 over the interior knots
