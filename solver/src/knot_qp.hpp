@@ -218,8 +218,9 @@ struct KnotQpSettings {
   /// `warm`), both kept away from zero.
   bool resume = false;
   /// Runs body(begin, end) over the sub-ranges of [0, n) in parallel (the solver's TBB arena);
-  /// empty = serially. The interior point hands it its per-row, per-group and per-knot loops,
-  /// each writing only its own entries, so that the result is the same whatever it does.
+  /// empty = serially. The interior point hands it its per-row, per-cone, per-group and per-knot
+  /// loops, each writing only its own entries, and its min / max reductions (exact in any order;
+  /// its sums stay serial), so that the result is the same whatever it does.
   std::function<void(int n, const std::function<void(int, int)>& body)> parallel_for;
 };
 
