@@ -92,9 +92,7 @@ Command register_evaluate(CLI::App& app) {
     }
     bool needs_policy = false;
     for (const auto& m : es.methods) {
-      const auto& known = rl::evaluation_methods();
-      if (std::find(known.begin(), known.end(), m) == known.end())
-        throw std::invalid_argument("--methods: unknown method '" + m + "' (top, heuristic, rule, atrs, atrs-noinflation)");
+      rl::check_evaluation_method(m, "--methods");
       needs_policy |= m == "atrs" || m == "atrs-noinflation";
     }
     if (es.methods.empty()) throw std::invalid_argument("--methods: no method given");

@@ -132,17 +132,22 @@ Command register_plan(CLI::App& app) {
   auto* input = app.add_option_group("input", "What to plan: a problem set or a point cloud (one of them)");
   input->add_option("-p,--problem,--problems,problems", opt->problems, "Problem set (atrs-problems/1 JSON)")
       ->check(CLI::ExistingFile);
-  input->add_option("--map", opt->map, "Plan start -> goal on this point cloud (PLY: ascii or binary) instead")
+  CLI::Option* map = input->add_option("--map", opt->map, "Plan start -> goal on this point cloud (PLY: ascii or binary) instead")
       ->check(CLI::ExistingFile);
   input->require_option(1);
-  app.add_option("--start", opt->start, "With --map: start position x,y,z (at rest)");
-  app.add_option("--goal", opt->goal, "With --map: goal position x,y,z (at rest)");
-  app.add_option("--resolution", opt->resolution, "With --map: voxel edge (m; default: the file's atrs comment, else 0.25)");
-  app.add_option("--bounds", opt->bounds, "With --map: grid bounds x0,y0,z0,x1,y1,z1 (default: the file's, else the cloud's box)");
-  app.add_option("--robot-radius", opt->robot_radius, "With --map: obstacle inflation (m)")->check(CLI::NonNegativeNumber);
-  app.add_option("--clearance", opt->clearance, "With --map: extra clearance A* prefers (m)")->check(CLI::NonNegativeNumber);
-  app.add_option("--method", opt->method, "With --map: top, heuristic or atrs (needs --policy)");
-  app.add_option("--policy", opt->policy, "With --map: TorchScript policy for --method atrs");
+  // The point-cloud options are a parse error with a problem set (solved by the fixed structure).
+  app.add_option("--start", opt->start, "With --map: start position x,y,z (at rest)")->needs(map);
+  app.add_option("--goal", opt->goal, "With --map: goal position x,y,z (at rest)")->needs(map);
+  app.add_option("--resolution", opt->resolution, "With --map: voxel edge (m; default: the file's atrs comment, else 0.25)")
+      ->needs(map);
+  app.add_option("--bounds", opt->bounds, "With --map: grid bounds x0,y0,z0,x1,y1,z1 (default: the file's, else the cloud's box)")
+      ->needs(map);
+  app.add_option("--robot-radius", opt->robot_radius, "With --map: obstacle inflation (m)")->check(CLI::NonNegativeNumber)->needs(map);
+  app.add_option("--clearance", opt->clearance, "With --map: extra clearance A* prefers (m)")->check(CLI::NonNegativeNumber)->needs(map);
+  app.add_option("--method", opt->method, "With --map: top, heuristic, rule or atrs (needs --policy)")
+      ->check(CLI::IsMember({"top", "none", "heuristic", "rule", "atrs", "policy"}))
+      ->needs(map);
+  app.add_option("--policy", opt->policy, "With --map: TorchScript policy for --method atrs")->needs(map);
   app.add_option("-i,--index", opt->index, "Solve only this problem (default: all)");
   app.add_option("-c,--config", opt->config, "Solver settings JSON (default: built-in defaults)")->check(CLI::ExistingFile);
   app.add_option("-o,--out", opt->out, "Write the trajectory of the (last) solved problem as JSON");

@@ -262,6 +262,8 @@ TEST_CASE("command-line errors print usage and exit 2", "[cli][errors]") {
       "train --problems " + good + " --out " + (dir / "t").string() + " --episodes 0",
       "evaluate --problems " + good + " --out " + (dir / "e").string() + " --threads 100000",
       "generate --map perlin --out " + (dir / "g.json").string() + " --density 2",
+      "plan --problems " + good + " --method bogus",    // not a method
+      "plan --problems " + good + " --start 1,1,1",     // a point-cloud option with a problem set
   };
   for (const std::string& args : bad) {
     const Outcome o = run_atrs(args, dir);

@@ -187,8 +187,22 @@ void gather(Evaluation& ev, dist::Comm& comm, const std::string& rank_error, boo
 }  // namespace
 
 const std::vector<std::string>& evaluation_methods() {
-  static const std::vector<std::string> m = {"top", "heuristic", "rule", "atrs", "atrs-noinflation"};
+  static const std::vector<std::string> m = [] {
+    std::vector<std::string> out{"top"};
+    for (const BuiltinPolicy& p : builtin_policies())
+      if (p.name != "none") out.push_back(p.name);
+    out.insert(out.end(), {"atrs", "atrs-noinflation"});
+    return out;
+  }();
   return m;
+}
+
+void check_evaluation_method(const std::string& method, const std::string& field) {
+  const std::vector<std::string>& known = evaluation_methods();
+  if (std::find(known.begin(), known.end(), method) != known.end()) return;
+  std::string list;
+  for (const std::string& k : known) list += (list.empty() ? "" : ", ") + k;
+  throw std::invalid_argument(field + ": unknown method '" + method + "' (" + list + ")");
 }
 
 void EvaluationSettings::validate() const {
@@ -196,8 +210,7 @@ void EvaluationSettings::validate() const {
   if (methods.empty()) bad("methods", "no method given");
   bool needs_policy = false;
   for (const auto& m : methods) {
-    if (std::find(evaluation_methods().begin(), evaluation_methods().end(), m) == evaluation_methods().end())
-      bad("methods", "unknown method '" + m + "' (top, heuristic, rule, atrs, atrs-noinflation)");
+    check_evaluation_method(m, "methods");
     needs_policy |= learned(m);
   }
   if (needs_policy && policy.empty()) bad("policy", "required by the atrs methods");

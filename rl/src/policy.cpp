@@ -53,10 +53,26 @@ std::vector<Action> RulePolicy::act(const std::vector<Observation>& obs) {
   return a;
 }
 
+const std::vector<BuiltinPolicy>& builtin_policies() {
+  static const std::vector<BuiltinPolicy> table = {
+      {"none", [](const RuleSettings&) { return std::unique_ptr<Policy>(std::make_unique<NonePolicy>()); }},
+      {"heuristic", [](const RuleSettings&) { return std::unique_ptr<Policy>(std::make_unique<HeuristicPolicy>()); }},
+      {"rule", [](const RuleSettings& rule) { return std::unique_ptr<Policy>(std::make_unique<RulePolicy>(rule)); }},
+  };
+  return table;
+}
+
+std::string builtin_policy_names() {
+  std::string out;
+  for (const BuiltinPolicy& p : builtin_policies())
+    out += (out.empty() ? "'" : ", '") + p.name + (p.name == "none" ? "' (or 'top')" : "'");
+  return out;
+}
+
 std::unique_ptr<Policy> make_builtin_policy(const std::string& name, const RuleSettings& rule) {
-  if (name == "none" || name == "top") return std::make_unique<NonePolicy>();
-  if (name == "heuristic") return std::make_unique<HeuristicPolicy>();
-  if (name == "rule") return std::make_unique<RulePolicy>(rule);
+  const std::string key = name == "top" ? "none" : name;
+  for (const BuiltinPolicy& p : builtin_policies())
+    if (p.name == key) return p.make(rule);
   return nullptr;
 }
 

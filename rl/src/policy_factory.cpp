@@ -11,7 +11,7 @@ bool is_policy_file(const std::string& name) {
 std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions& options, const std::string& field) {
   if (std::unique_ptr<Policy> builtin = make_builtin_policy(name, options.rule)) return builtin;
   if (!is_policy_file(name))
-    throw std::invalid_argument(field + ": unknown method '" + name + "', expected " + kBuiltinPolicyNames +
+    throw std::invalid_argument(field + ": unknown method '" + name + "', expected " + builtin_policy_names() +
                                 " or a TorchScript policy file (a path ending in .pt or containing '/')");
   return std::make_unique<TorchScriptPolicy>(name, options.evaluation);
 }

@@ -227,11 +227,7 @@ TrainSettings train_settings_from_json(const std::string& text) {
 }
 
 TrainSettings load_train_settings(const std::string& path) {
-  try {
-    return train_settings_from_json(read_text_file(path));
-  } catch (const JsonError& e) {
-    throw JsonError(path + ": " + e.what());
-  }
+  return load_json_file(path, [](const std::string& text) { return train_settings_from_json(text); });
 }
 
 }  // namespace atrs::rl

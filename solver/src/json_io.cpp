@@ -301,11 +301,7 @@ std::vector<Problem> problem_set_from_json(const std::string& text) {
 }
 
 std::vector<Problem> load_problem_set(const std::string& path) {
-  try {
-    return problem_set_from_json(read_text_file(path));
-  } catch (const JsonError& e) {
-    throw JsonError(path + ": " + e.what());
-  }
+  return load_json_file(path, [](const std::string& text) { return problem_set_from_json(text); });
 }
 
 void save_problem_set(const std::string& path, const std::vector<Problem>& problems) {
@@ -376,11 +372,7 @@ CadmmSettings settings_from_json(const std::string& text) {
 }
 
 CadmmSettings load_settings(const std::string& path) {
-  try {
-    return settings_from_json(read_text_file(path));
-  } catch (const JsonError& e) {
-    throw JsonError(path + ": " + e.what());
-  }
+  return load_json_file(path, [](const std::string& text) { return settings_from_json(text); });
 }
 
 std::string read_text_file(const std::string& path, long long max_bytes) {

@@ -24,8 +24,13 @@
 
 namespace atrs::rl {
 
-/// The method names evaluate() accepts, in a fixed order.
+/// The method names evaluate() accepts, in a fixed order: "top" (the fixed structure), the other
+/// built-in policies (builtin_policies()), then "atrs" and "atrs-noinflation" (the learned policy
+/// file, without its inflation head).
 const std::vector<std::string>& evaluation_methods();
+/// Throws std::invalid_argument "<field>: unknown method '<method>' (<the list>)" unless `method`
+/// is one of evaluation_methods().
+void check_evaluation_method(const std::string& method, const std::string& field);
 
 struct EvaluationItem {
   Problem problem;

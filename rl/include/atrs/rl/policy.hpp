@@ -59,11 +59,19 @@ class RulePolicy final : public Policy {
   RuleSettings st_;
 };
 
-/// The built-in names, as error messages list them.
-constexpr const char* kBuiltinPolicyNames = "'none' (or 'top'), 'heuristic', 'rule'";
+/// The built-in policies, one entry each in policy.cpp: make_builtin_policy, the error messages
+/// and `atrs evaluate`'s methods read this list, so a new policy is its class and its entry.
+struct BuiltinPolicy {
+  std::string name;
+  std::function<std::unique_ptr<Policy>(const RuleSettings&)> make;
+};
+const std::vector<BuiltinPolicy>& builtin_policies();
+/// The built-in names, as error messages list them: 'none' (or 'top'), 'heuristic', 'rule'.
+std::string builtin_policy_names();
 
-/// "none" or "top" (NonePolicy), "heuristic" (HeuristicPolicy) or "rule" (RulePolicy of `rule`);
-/// nullptr for any other name (rl::make_policy, policy_factory.hpp, also reads policy files).
+/// The entry of builtin_policies() called `name` ("top" is "none", the fixed structure), made
+/// with `rule` where it takes it; nullptr for any other name (rl::make_policy,
+/// policy_factory.hpp, also reads policy files).
 std::unique_ptr<Policy> make_builtin_policy(const std::string& name, const RuleSettings& rule = {});
 
 struct EpisodeResult {

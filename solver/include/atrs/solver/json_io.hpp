@@ -76,6 +76,16 @@ CadmmSettings load_settings(const std::string& path);
 /// Reads a whole file; throws std::invalid_argument naming the path when it cannot be opened or
 /// is larger than max_bytes (input errors).
 std::string read_text_file(const std::string& path, long long max_bytes = kMaxInputBytes);
+/// parse(read_text_file(path)) with a JsonError of either prefixed by "path: ": the file loaders'
+/// shared form (load_problem_set, load_settings, rl::load_train_settings).
+template <typename Parse>
+auto load_json_file(const std::string& path, Parse&& parse) {
+  try {
+    return parse(read_text_file(path));
+  } catch (const JsonError& e) {
+    throw JsonError(path + ": " + e.what());
+  }
+}
 /// Writes a whole file atomically: a temporary file in the same directory, fsync, rename, fsync
 /// of the directory. A crash or kill leaves either the old file or the new one, never a torn one.
 /// Throws std::runtime_error naming the path (and the reason, e.g. "No space left on device").
