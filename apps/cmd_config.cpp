@@ -29,7 +29,6 @@ Command register_config(CLI::App& app) {
   };
 }
 
-
 const CommandRegistration kConfigCommand{{"config", register_config,
                                        "Print the default solver (or --train: training) settings", 70, false}};
 }  // namespace atrs::apps

@@ -165,7 +165,6 @@ Command register_evaluate(CLI::App& app) {
   };
 }
 
-
 const CommandRegistration kEvaluateCommand{{"evaluate", register_evaluate,
                                        "Compare top, heuristic and the learned policy on problem sets", 50, true}};
 }  // namespace atrs::apps

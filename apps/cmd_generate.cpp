@@ -157,7 +157,6 @@ Command register_generate(CLI::App& app) {
   };
 }
 
-
 const CommandRegistration kGenerateCommand{{"generate", register_generate,
                                        "Generate a map and a problem set on it", 20, true}};
 }  // namespace atrs::apps

@@ -194,7 +194,6 @@ Command register_plan(CLI::App& app) {
   };
 }
 
-
 const CommandRegistration kPlanCommand{{"plan", register_plan,
                                        "Solve problems of a problem set with the CADMM solver, or plan start -> goal on a point cloud (--map)", 10, false}};
 }  // namespace atrs::apps

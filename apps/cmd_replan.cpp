@@ -196,7 +196,6 @@ Command register_replan(CLI::App& app) {
   };
 }
 
-
 const CommandRegistration kReplanCommand{{"replan", register_replan,
                                        "Receding-horizon replanning along a global route through a generated map", 60, false}};
 }  // namespace atrs::apps

@@ -116,7 +116,6 @@ Command register_export(CLI::App& app) {
   };
 }
 
-
 const CommandRegistration kTrainCommand{{"train", register_train,
                                        "Train the re-splitting policy with TD3 on a problem set", 30, true}};
 const CommandRegistration kExportCommand{{"export", register_export,
