@@ -330,7 +330,7 @@ class InteriorPoint {
         crz_[c].tail<3>() = cx_[c] + qp_.cones[c].fixed + cs_[c].tail<3>();
       }
     });
-    // The reductions in index order (the serial sums, whatever the partition above).
+    // The sums in index order (the serial ones, whatever the partition above); the max folds.
     double pinf = fold(0, m_, 0.0, true, [&](int r) { return std::abs(rp_(r)); }), gap = s_.dot(lam_);
     for (int c = 0; c < nc_; ++c) {
       pinf = std::max(pinf, crz_[c].lpNorm<Eigen::Infinity>());
