@@ -3,10 +3,13 @@
 // otherwise. Optimum, solution, multipliers, and the infeasible and degenerate cases.
 #include <catch2/catch.hpp>
 
+#include <atomic>
 #include <functional>
 #include <random>
+#include <thread>
 
 #include "knot_qp.hpp"
+#include "spin_team.hpp"
 #include "support/ipopt_qcqp.hpp"
 
 using namespace atrs::detail;
@@ -343,6 +346,82 @@ TEST_CASE("knot QP: a large QP gives the same iterate bit for bit whatever the l
   for (int j = 1; j < qp.n; ++j) CHECK((xb[j] - xa[j]).lpNorm<Eigen::Infinity>() == 0.0);
   CHECK((ib.lambda - ia.lambda).lpNorm<Eigen::Infinity>() == 0.0);
   for (size_t c = 0; c < ia.cone_z.size(); ++c) CHECK((ib.cone_z[c] - ia.cone_z[c]).lpNorm<Eigen::Infinity>() == 0.0);
+}
+
+TEST_CASE("knot QP on a spinning team with a real helper thread equals the serial solve bit for bit", "[knot_qp]") {
+  // A mid-sized chain (above knot_qp_parallel's size, as the long bundled sets are) solved with
+  // the solver's two-thread setting: the caller and one helper share every loop, the split
+  // adapting as it goes, and the factorization runs from both ends. Whatever the split and the
+  // helper's timing, the iterate must be the serial one.
+  std::mt19937 rng(21);
+  KnotQp qp = random_chain(40, 10, rng);
+  add_cutting_constraints(qp, 600, 60, rng);
+  REQUIRE(knot_qp_parallel(qp));
+  KnotQpSettings serial;
+  serial.energy_scale = std::max(1.0, objective(dense(qp), Eigen::VectorXd::Zero(dim(qp))));
+  std::vector<Vec9> xa(qp.n + 1, Vec9::Zero());
+  KnotQpIterate ia;
+  const KnotQpInfo a = solve_knot_qp(qp, serial, xa, ia);
+  REQUIRE(a.solved());
+  const auto caller = std::this_thread::get_id();
+  int helped = 0;  // trials in which the helper took part (it is timing: any of the three will do)
+  for (int trial = 0; trial < 3; ++trial) {
+    SpinTeam team;
+    std::atomic<int> helper_chunks{0};
+    std::atomic<bool> started{false};
+    KnotQpSettings shared = serial;
+    shared.parallel_for = [&](int n, const std::function<void(int, int)>& body) {
+      team.parallel_for(n, 2, [&](int b, int e) {
+        if (std::this_thread::get_id() != caller) ++helper_chunks;
+        body(b, e);
+      });
+    };
+    std::thread helper([&] {
+      started = true;
+      team.serve();
+    });
+    while (!started) std::this_thread::yield();
+    std::vector<Vec9> xb(qp.n + 1, Vec9::Zero());
+    KnotQpIterate ib;
+    const KnotQpInfo b = solve_knot_qp(qp, shared, xb, ib);
+    team.stop();
+    helper.join();
+    CAPTURE(trial, helper_chunks.load());
+    CHECK(b.iterations == a.iterations);
+    for (int j = 1; j < qp.n; ++j) CHECK((xb[j] - xa[j]).lpNorm<Eigen::Infinity>() == 0.0);
+    CHECK((ib.lambda - ia.lambda).lpNorm<Eigen::Infinity>() == 0.0);
+    for (size_t c = 0; c < ia.cone_z.size(); ++c) CHECK((ib.cone_z[c] - ia.cone_z[c]).lpNorm<Eigen::Infinity>() == 0.0);
+    helped += helper_chunks > 0;
+  }
+  CHECK(helped > 0);
+}
+
+TEST_CASE("spinning team: every index once per job, with the helper running, late, or never started", "[knot_qp]") {
+  for (const int helper_mode : {0, 1, 2}) {  // 0: none, 1: running from the start, 2: starts mid-way
+    SpinTeam team;
+    std::vector<int> visits(5000, 0);
+    std::thread helper;
+    if (helper_mode == 1) helper = std::thread([&team] { team.serve(); });
+    long expected = 0;
+    for (int job = 0; job < 400; ++job) {
+      if (helper_mode == 2 && job == 200) helper = std::thread([&team] { team.serve(); });
+      const int count = 1 + (job * 37) % 5000;
+      team.parallel_for(count, 2, [&](int b, int e) {
+        for (int i = b; i < e; ++i) ++visits[static_cast<size_t>(i)];
+      });
+      expected += count;
+    }
+    team.stop();
+    if (helper.joinable()) helper.join();
+    long total = 0;
+    std::vector<int> want(5000, 0);
+    for (int job = 0; job < 400; ++job)
+      for (int i = 0; i < 1 + (job * 37) % 5000; ++i) ++want[static_cast<size_t>(i)];
+    for (int v : visits) total += v;
+    CAPTURE(helper_mode);
+    CHECK(total == expected);
+    CHECK(visits == want);
+  }
 }
 
 TEST_CASE("block-tridiagonal solver and its twisted factorization equal a dense solve", "[knot_qp]") {

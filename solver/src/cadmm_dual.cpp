@@ -20,8 +20,11 @@
 #include <cmath>
 #include <unordered_map>
 
+#include <tbb/task_group.h>
+
 #include "cadmm_impl.hpp"
 #include "knot_qp.hpp"
+#include "spin_team.hpp"
 
 namespace atrs {
 
@@ -289,18 +292,36 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
   const double scale = std::abs(rebuilt.energy);
   KnotQpSettings qs;
   qs.max_iterations = st.stop.refine_iterations;
-  if (st.num_threads != 1)  // its loops in the solver's arena, 16 chunks each
-    qs.parallel_for = [this](int count, const std::function<void(int, int)>& body) {
-      arena.p->execute([&] {
-        tbb::parallel_for(tbb::blocked_range<int>(0, count, std::max(1, count / 16)),
-                          [&](const tbb::blocked_range<int>& r) { body(r.begin(), r.end()); });
-      });
+  // A large QP's loops run on a spinning team in the solver's arena (spin_team.hpp): the caller
+  // and one helper per further thread of the arena, each loop shared only where that has been
+  // faster.
+  const int helpers = st.num_threads == 1 ? 0 : arena.p->max_concurrency() - 1;
+  SpinTeam* team = nullptr;
+  if (helpers > 0)
+    qs.parallel_for = [&team, helpers](int count, const std::function<void(int, int)>& body) {
+      team->parallel_for(count, helpers + 1, body);
     };
+  const auto solve_qp = [&]() {
+    // (The interior point calls parallel_for only where knot_qp_parallel holds.)
+    if (helpers <= 0 || !knot_qp_parallel(dc.qp)) return solve_knot_qp(dc.qp, qs, x, dc.iterate);
+    SpinTeam crew;
+    team = &crew;
+    KnotQpInfo qi;
+    arena.p->execute([&] {
+      tbb::task_group helpers_group;
+      for (int h = 0; h < helpers; ++h) helpers_group.run([&crew] { crew.serve(); });
+      qi = solve_knot_qp(dc.qp, qs, x, dc.iterate);
+      crew.stop();
+      helpers_group.wait();
+    });
+    team = nullptr;
+    return qi;
+  };
   const auto solve_round = [&](double tolerance, double energy_scale, bool resume) {
     qs.tolerance = tolerance;
     qs.energy_scale = energy_scale;
     qs.resume = resume;
-    const KnotQpInfo qi = solve_knot_qp(dc.qp, qs, x, dc.iterate);
+    const KnotQpInfo qi = solve_qp();
     for (int j = 1; j < n; ++j) vec(knots[j]) = x[j];
     ++info.refine_rounds;
     info.refine_iterations += qi.iterations;

@@ -114,7 +114,7 @@ class InteriorPoint {
       wlr_[g] = grp.wl * grp.wr.transpose();
     }
     index_by_group();
-    parallel_ = static_cast<bool>(st_.parallel_for) && ng_ >= kParallelGroups;
+    parallel_ = static_cast<bool>(st_.parallel_for) && knot_qp_parallel(qp);
   }
 
   KnotQpInfo solve(std::vector<Vec9>& x, KnotQpIterate& iterate) {
@@ -148,15 +148,20 @@ class InteriorPoint {
   }
 
  private:
-  // Loops in parallel (settings.parallel_for) once the QP has this many groups (N ~ 200 at 10
-  // samples per segment; below, a task costs more than it saves).
-  static constexpr int kParallelGroups = 2000;
-  // body(begin, end) over [first, last): on the settings' parallel_for for a large QP, else here.
-  // Every loop handed to it writes only the entries of its own indices.
+  // A loop's rough cost per index in ns (one core of the machine in docs/BENCHMARKS.md): an
+  // elementwise update, a 3- or 4-vector op, a group's gather, a cone's scaling or step, a knot's
+  // 9 x 9 products, a knot's Newton blocks. A loop is handed to parallel_for only when it costs
+  // kForkNs or more: a job costs ~0.5 us to start and join (spin_team.hpp), so a shorter loop
+  // runs faster here.
+  static constexpr double kElement = 2, kSmall = 10, kGroup = 15, kCone = 30, kKnot = 60, kAssembly = 300;
+  static constexpr double kForkNs = 1500;
+  // body(begin, end) over [first, last), about ns_per_index each: on the settings' parallel_for
+  // for a large QP (knot_qp_parallel) and a long enough loop, else here. Every loop handed to it
+  // writes only the entries of its own indices.
   template <typename F>
-  void run(int first, int last, F&& body) const {
+  void run(int first, int last, double ns_per_index, F&& body) const {
     if (last <= first) return;
-    if (!parallel_) {
+    if (!parallel_ || (last - first) * ns_per_index < kForkNs) {
       body(first, last);
       return;
     }
@@ -167,10 +172,10 @@ class InteriorPoint {
   // partition of a parallel run does not change it. Each chunk folds its part, then the chunks'
   // results meet under a lock (one per chunk).
   template <typename F>
-  double fold(int first, int last, double init, bool largest, F&& f) const {
+  double fold(int first, int last, double init, bool largest, double ns_per_index, F&& f) const {
     std::mutex lock;
     double out = init;
-    run(first, last, [&](int b, int e) {
+    run(first, last, ns_per_index, [&](int b, int e) {
       double part = init;
       for (int i = b; i < e; ++i) part = largest ? std::max(part, f(i)) : std::min(part, f(i));
       std::lock_guard<std::mutex> guard(lock);
@@ -180,13 +185,13 @@ class InteriorPoint {
   }
   // v = f(segment) elementwise over the rows, in parallel chunks (elementwise: any partition).
   template <typename F>
-  void rows_assign(Eigen::VectorXd& v, F&& f) const {
-    run(0, m_, [&](int b, int e) { v.segment(b, e - b) = f(b, e - b); });
+  void rows_assign(Eigen::VectorXd& v, double ns_per_index, F&& f) const {
+    run(0, m_, ns_per_index, [&](int b, int e) { v.segment(b, e - b) = f(b, e - b); });
   }
 
   // Large QPs factor the Newton matrix from both ends (BlockTridiagonal::factor_twisted): the
   // choice depends on the size only, so the result does not depend on the thread count.
-  bool twisted() const { return ng_ >= kParallelGroups && n_ >= 4; }
+  bool twisted() const { return knot_qp_parallel(qp_); }
   // Runs the two halves of a twisted factorization or solve, at once on the settings' parallel_for.
   auto both_halves() const {
     return [this](const auto& top, const auto& bottom) {
@@ -233,7 +238,7 @@ class InteriorPoint {
   // out = A v for the rows, cu = U v for the cones. Group g: u_g = V_i' wl + V_{i+1}' wr, V_j
   // knot j's 3 x 3; row r of group g: a_r' v = d_r' u_g.
   void rows_times(const std::vector<Vec9>& v, Eigen::VectorXd& out, std::vector<Eigen::Vector3d>& cu) {
-    run(0, ng_, [&](int b, int e) {
+    run(0, ng_, kGroup, [&](int b, int e) {
       for (int g = b; g < e; ++g) {
         const KnotQpGroup& grp = qp_.groups[g];
         gv_[g].setZero();
@@ -241,14 +246,14 @@ class InteriorPoint {
         if (grp.segment + 1 <= n_ - 1) gv_[g].noalias() += knot(v[grp.segment + 1]).transpose() * grp.wr;
       }
     });
-    run(0, m_, [&](int b, int e) {
+    run(0, m_, kElement, [&](int b, int e) {
       for (int r = b; r < e; ++r) out(r) = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
     });
     for (int c = 0; c < nc_; ++c) cu[c] = gv_[qp_.cones[c].group];
   }
   // out += A' w + U' y: V_i += wl (sum w_r d_r + y)', V_{i+1} += wr (...)' per group.
   void add_At(const Eigen::VectorXd& w, const std::vector<Eigen::Vector3d>& y, std::vector<Vec9>& out) {
-    run(0, ng_, [&](int b, int e) {
+    run(0, ng_, kGroup, [&](int b, int e) {
       for (int g = b; g < e; ++g) {
         Eigen::Vector3d acc = Eigen::Vector3d::Zero();
         for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) acc += w(row_idx_[k]) * qp_.rows[row_idx_[k]].direction;
@@ -256,7 +261,7 @@ class InteriorPoint {
         gv_[g] = acc;
       }
     });
-    run(1, n_, [&](int b, int e) {
+    run(1, n_, kKnot, [&](int b, int e) {
       for (int j = b; j < e; ++j)
         for (int k = term_start_[j]; k < term_start_[j + 1]; ++k) {
           const int g = term_[k] / 2;
@@ -266,7 +271,7 @@ class InteriorPoint {
     });
   }
   void P_times(const std::vector<Vec9>& v, std::vector<Vec9>& out) const {
-    run(1, n_, [&](int b, int e) {
+    run(1, n_, kKnot, [&](int b, int e) {
       for (int j = b; j < e; ++j) {
         out[j].noalias() = qp_.P_diag[j] * v[j];
         if (j + 1 < n_) out[j].noalias() += qp_.P_up[j] * v[j + 1];
@@ -318,20 +323,20 @@ class InteriorPoint {
     for (int c = 0; c < nc_; ++c) ylam_[c] = cz_[c].tail<3>();
     std::fill(q_.begin(), q_.end(), Vec9::Zero());
     add_At(lam_, ylam_, q_);
-    run(1, n_, [&](int b, int e) {
+    run(1, n_, kElement, [&](int b, int e) {
       for (int j = b; j < e; ++j) rd_[j] += q_[j];
     });
-    run(0, m_, [&](int b, int e) {
+    run(0, m_, kElement, [&](int b, int e) {
       for (int r = b; r < e; ++r) rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
     });
-    run(0, nc_, [&](int b, int e) {
+    run(0, nc_, kSmall, [&](int b, int e) {
       for (int c = b; c < e; ++c) {
         crz_[c](0) = cs_[c](0) - qp_.cones[c].radius;
         crz_[c].tail<3>() = cx_[c] + qp_.cones[c].fixed + cs_[c].tail<3>();
       }
     });
     // The sums in index order (the serial ones, whatever the partition above); the max folds.
-    double pinf = fold(0, m_, 0.0, true, [&](int r) { return std::abs(rp_(r)); }), gap = s_.dot(lam_);
+    double pinf = fold(0, m_, 0.0, true, kElement, [&](int r) { return std::abs(rp_(r)); }), gap = s_.dot(lam_);
     for (int c = 0; c < nc_; ++c) {
       pinf = std::max(pinf, crz_[c].lpNorm<Eigen::Infinity>());
       gap += cs_[c].dot(cz_[c]);
@@ -360,12 +365,12 @@ class InteriorPoint {
   // its weights, so its share is kron(sum_r w_r d_r d_r' (+ W^-2_uu for a ball), w w'). Factorized.
   KnotQpStatus newton_matrix() {
     std::atomic<bool> scaled{true};
-    run(0, nc_, [&](int b, int e) {
+    run(0, nc_, kCone, [&](int b, int e) {
       for (int c = b; c < e; ++c)
         if (!scal_[c].compute(cs_[c], cz_[c])) scaled = false;
     });
     if (!scaled) return KnotQpStatus::scaling_failed;
-    run(0, ng_, [&](int b, int e) {
+    run(0, ng_, kGroup, [&](int b, int e) {
       for (int g = b; g < e; ++g) {
         Mat33 M = Mat33::Zero();
         for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) {
@@ -377,7 +382,7 @@ class InteriorPoint {
         M_[g] = M;
       }
     });
-    run(1, n_, [&](int b, int e) {
+    run(1, n_, kAssembly, [&](int b, int e) {
       for (int j = b; j < e; ++j) {
         newton_.D[j] = qp_.P_diag[j], newton_.E[j] = qp_.P_up[j];
         for (int k = term_start_[j]; k < term_start_[j + 1]; ++k) {
@@ -406,7 +411,7 @@ class InteriorPoint {
     w_rhs_ = (rcv - lam_.cwiseProduct(rp_)).cwiseQuotient(s_);
     // W^-2 (r_p + W t) = W^-1 (W^-1 r_p + t): applied so, not through W (ill-conditioned near
     // the cone's boundary).
-    run(0, nc_, [&](int b, int e) {
+    run(0, nc_, kCone, [&](int b, int e) {
       for (int c = b; c < e; ++c) {
         ct_[c] = soc_divide(scal_[c].lambda, crcv[c]);  // t
         y_rhs_[c] = -scal_[c].Winv(scal_[c].Winv(crz_[c]) + ct_[c]).tail<3>();
@@ -417,13 +422,13 @@ class InteriorPoint {
     else newton_.solve(rhs_);
     dx_ = rhs_;
     rows_times(dx_, adx_, cdx_);
-    run(0, m_, [&](int b, int e) {
+    run(0, m_, kElement, [&](int b, int e) {
       for (int r = b; r < e; ++r) {
         ds_out(r) = -rp_(r) - adx_(r);
         dl_out(r) = (-rcv(r) - lam_(r) * ds_out(r)) / s_(r);
       }
     });
-    run(0, nc_, [&](int b, int e) {
+    run(0, nc_, kCone, [&](int b, int e) {
       for (int c = b; c < e; ++c) {
         Vec4 gdx;
         gdx << 0.0, cdx_[c];
@@ -437,8 +442,8 @@ class InteriorPoint {
   // minimum in index order).
   double max_step(const Eigen::VectorXd& v, const Eigen::VectorXd& dv, const std::vector<Vec4>& cv,
                   const std::vector<Vec4>& cdv) {
-    double a = fold(0, static_cast<int>(v.size()), 1.0, false, [&](int r) { return dv(r) < 0 ? -v(r) / dv(r) : 1.0; });
-    run(0, nc_, [&](int b, int e) {
+    double a = fold(0, static_cast<int>(v.size()), 1.0, false, kElement, [&](int r) { return dv(r) < 0 ? -v(r) / dv(r) : 1.0; });
+    run(0, nc_, kCone, [&](int b, int e) {
       for (int c = b; c < e; ++c) cone_value_[c] = soc_step(cv[c], cdv[c]);
     });
     for (int c = 0; c < nc_; ++c) a = std::min(a, cone_value_[c]);
@@ -449,23 +454,23 @@ class InteriorPoint {
   // and the step to 0.99 of the boundary.
   void predictor_corrector_step(std::vector<Vec9>& x, double gap) {
     const double mu = degree_ ? gap / degree_ : 0.0;
-    rows_assign(rc_, [&](int b, int k) { return s_.segment(b, k).cwiseProduct(lam_.segment(b, k)); });
-    run(0, nc_, [&](int b, int e) {
+    rows_assign(rc_, kElement, [&](int b, int k) { return s_.segment(b, k).cwiseProduct(lam_.segment(b, k)); });
+    run(0, nc_, kSmall, [&](int b, int e) {
       for (int c = b; c < e; ++c) crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda);
     });
     direction(rc_, crc_, dsa_, dla_, cdsa_, cdza_);
     const double aa = std::min(max_step(s_, dsa_, cs_, cdsa_), max_step(lam_, dla_, cz_, cdza_));
     double gap_aff = (s_ + aa * dsa_).dot(lam_ + aa * dla_);
-    run(0, nc_, [&](int b, int e) {
+    run(0, nc_, kSmall, [&](int b, int e) {
       for (int c = b; c < e; ++c) cone_value_[c] = (cs_[c] + aa * cdsa_[c]).dot(cz_[c] + aa * cdza_[c]);
     });
     for (int c = 0; c < nc_; ++c) gap_aff += cone_value_[c];
     const double sigma = std::pow(std::clamp(gap_aff / std::max(gap, 1e-300), 0.0, 1.0), 3);
-    rows_assign(rc_, [&](int b, int k) {
+    rows_assign(rc_, kElement, [&](int b, int k) {
       return s_.segment(b, k).cwiseProduct(lam_.segment(b, k)) + dsa_.segment(b, k).cwiseProduct(dla_.segment(b, k)) -
              Eigen::VectorXd::Constant(k, sigma * mu);
     });
-    run(0, nc_, [&](int b, int e) {
+    run(0, nc_, kCone, [&](int b, int e) {
       for (int c = b; c < e; ++c) {
         // Mehrotra's corrector in the scaled space: (W^-1 ds_a) o (W dz_a).
         crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda) - soc_product(scal_[c].Winv(cdsa_[c]), scal_[c].W(cdza_[c]));
@@ -475,14 +480,14 @@ class InteriorPoint {
     direction(rc_, crc_, ds_, dl_, cds_, cdz_);
     // The full Newton step where nothing limits it (no rows: x = x0 in one step).
     const double a = degree_ ? std::min(1.0, 0.99 * std::min(max_step(s_, ds_, cs_, cds_), max_step(lam_, dl_, cz_, cdz_))) : 1.0;
-    run(1, n_, [&](int b, int e) {
+    run(1, n_, kSmall, [&](int b, int e) {
       for (int j = b; j < e; ++j) x[j] += a * dx_[j];
     });
-    run(0, m_, [&](int b, int e) {
+    run(0, m_, kElement, [&](int b, int e) {
       s_.segment(b, e - b) += a * ds_.segment(b, e - b);
       lam_.segment(b, e - b) += a * dl_.segment(b, e - b);
     });
-    run(0, nc_, [&](int b, int e) {
+    run(0, nc_, kSmall, [&](int b, int e) {
       for (int c = b; c < e; ++c) cs_[c] += a * cds_[c], cz_[c] += a * cdz_[c];
     });
     rows_times(x, ax_, cx_);

@@ -217,10 +217,11 @@ struct KnotQpSettings {
   /// since start cold); false: slacks from the start point, multipliers from the iterate (else
   /// `warm`), both kept away from zero.
   bool resume = false;
-  /// Runs body(begin, end) over the sub-ranges of [0, n) in parallel (the solver's TBB arena);
-  /// empty = serially. The interior point hands it its per-row, per-cone, per-group and per-knot
-  /// loops, each writing only its own entries, and its min / max reductions (exact in any order;
-  /// its sums stay serial), so that the result is the same whatever it does.
+  /// Runs body(begin, end) over the sub-ranges of [0, n) in parallel (the solver's spinning team,
+  /// spin_team.hpp); empty = serially. Where knot_qp_parallel(qp) holds, the interior point hands
+  /// it its per-row, per-cone, per-group and per-knot loops, each writing only its own entries,
+  /// its min / max reductions (exact in any order; its sums stay serial) and the two halves of
+  /// its twisted factorization, so that the result is the same whatever it does.
   std::function<void(int n, const std::function<void(int, int)>& body)> parallel_for;
 };
 
@@ -232,6 +233,13 @@ struct KnotQpInfo {
   double gap = 0, primal_residual = 0, dual_residual = 0;  ///< at the last iterate checked
   bool solved() const { return status == KnotQpStatus::solved; }
 };
+
+/// From this many groups (N ~ 20 at 10 samples per segment) the interior point runs its loops on
+/// settings.parallel_for and factors its Newton matrix from both ends
+/// (BlockTridiagonal::factor_twisted); below, a loop costs less than a job. A function of the
+/// size only, so that the result does not depend on the thread count.
+constexpr int kKnotQpParallelGroups = 200;
+inline bool knot_qp_parallel(const KnotQp& qp) { return static_cast<int>(qp.groups.size()) >= kKnotQpParallelGroups && qp.n >= 4; }
 
 /// Solves `qp` from x (size n + 1, interior entries used; returns the last iterate) and
 /// `iterate` (returns its multipliers and slacks, lambda clipped at 0).
