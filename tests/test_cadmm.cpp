@@ -109,6 +109,36 @@ TEST_CASE("durations too tight to converge are reported as not successful", "[ca
   CHECK_FALSE(r.success);
 }
 
+TEST_CASE("a solved result's feasibility report is its trajectory's dense check, after a split too", "[cadmm][status]") {
+  // result() returns the stop's own dense check instead of sampling again: it must equal an
+  // independent check_feasibility of the returned trajectory, field by field, and a split must
+  // not leave the old report behind.
+  ChainOptions opt;
+  opt.segments = 12;
+  opt.seed = 3;
+  const Problem pb = make_chain(opt);
+  CadmmSolver solver{CadmmSettings{}};
+  solver.setup(pb);
+  const auto same_as_fresh_check = [&](const CadmmResult& r) {
+    const FeasibilityReport fresh = check_feasibility(r.trajectory, solver.corridors(), pb.limits, pb.start, pb.goal,
+                                                      solver.settings().dense_samples);
+    CHECK(r.feasibility.max_continuity_gap == fresh.max_continuity_gap);
+    CHECK(r.feasibility.max_corridor_violation == fresh.max_corridor_violation);
+    CHECK(r.feasibility.max_velocity_excess == fresh.max_velocity_excess);
+    CHECK(r.feasibility.max_acceleration_excess == fresh.max_acceleration_excess);
+    CHECK(r.feasibility.samples_per_segment == fresh.samples_per_segment);
+  };
+  const CadmmResult first = solver.solve();
+  REQUIRE(first.info.status == SolverStatus::solved);
+  same_as_fresh_check(first);
+  // Split with inflation (the trajectory changes): the report must follow, solved or not.
+  solver.split({3, 0.5, 0.5, 0.3});
+  same_as_fresh_check(solver.result());
+  const CadmmResult second = solver.solve();
+  REQUIRE(second.info.status == SolverStatus::solved);
+  same_as_fresh_check(second);
+}
+
 TEST_CASE("results do not depend on the thread count", "[cadmm][threads]") {
   ChainOptions opt;
   opt.segments = 96;  // above 2 x parallel_grain, so the TBB path runs

@@ -185,6 +185,7 @@ void CadmmSolver::setup(const Problem& problem) {
   I.info.num_segments = N;
   I.reset_refinement();  // a new problem: earlier bounds do not apply
   I.returned_knots.clear();
+  I.solved_report.reset();
   I.metrics_valid = false;
   I.ready = true;
   I.info.setup_time = seconds_since(t0);
@@ -250,6 +251,7 @@ std::vector<const Polytope*> CadmmSolver::corridors() const { return impl_->corr
 
 FeasibilityReport CadmmSolver::feasibility() const {
   const Impl& I = *impl_;
+  if (I.solved_report) return *I.solved_report;  // the stop's own dense check of this trajectory
   return check_feasibility(trajectory(), corridors(), I.problem.limits, I.problem.start, I.problem.goal,
                            I.st.dense_samples);
 }

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <vector>
 
@@ -425,6 +426,10 @@ struct CadmmSolver::Impl {
   /// The refinement's last multipliers in the solver's layout.
   Multipliers multipliers_of(const DualCache& dc) const;
   std::vector<Mat33> returned_knots;  // set when a solve ends "solved" on the refinement's candidate
+  /// The dense check of the returned trajectory, kept when a solve ends "solved" (it is that
+  /// trajectory's check_feasibility): result() and feasibility() return it instead of sampling
+  /// again. Cleared with returned_knots (setup, split).
+  std::optional<FeasibilityReport> solved_report;
   /// Deep copy of refinement.cache (a solver copy must not share its refinement state).
   static std::shared_ptr<DualCache> copy_dual_cache(const std::shared_ptr<DualCache>& c);
   /// After segment `segment` was split in two: drops its rows from refinement.cache and renumbers the

@@ -156,6 +156,7 @@ void CadmmSolver::split(const SplitAction& a) {
   I.reset_refinement(/*keep_cache=*/true);  // a new problem: earlier bounds do not apply
   I.split_dual_cache(i);                     // but the other segments' working rows do
   I.returned_knots.clear();
+  I.solved_report.reset();
   ++I.info.num_splits;
   if (I.info.status == SolverStatus::solved) I.info.status = SolverStatus::unsolved;
   I.metrics_valid = false;

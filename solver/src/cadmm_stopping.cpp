@@ -134,8 +134,10 @@ void CadmmSolver::Impl::check_convergence() {
   if (!gap_certified(best)) return;
   // The dense check (the success test itself) runs only when the cheap tests pass.
   ++info.dense_checks;
-  if (!dense_check(best.knots).within(st.feasibility)) return;
+  FeasibilityReport report = dense_check(best.knots);
+  if (!report.within(st.feasibility)) return;
   info.status = SolverStatus::solved;
+  solved_report = std::move(report);
   info.refined = refined;
   if (refined) returned_knots = std::move(best.knots);
 }
