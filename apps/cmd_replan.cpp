@@ -47,8 +47,8 @@ void add_replan_options(CLI::App& app, const std::shared_ptr<ReplanOptions>& o) 
   app.add_option("--horizon", o->horizon, "Local planning horizon along the route (m)")->check(CLI::Range(2.0, 100.0));
   app.add_option("--cycles", o->cycles, "Replanning cycles")->check(CLI::Range(1, 100000));
   app.add_option("--period", o->period, "Time executed between two cycles (s)")->check(CLI::Range(0.01, 10.0));
-  app.add_option("--method", o->method, "none (TOP), heuristic or atrs (default: atrs)")
-      ->check(CLI::IsMember({"none", "top", "heuristic", "atrs"}));
+  app.add_option("--method", o->method, "none (TOP), heuristic, rule or atrs (default: atrs)")
+      ->check(CLI::IsMember({"none", "top", "heuristic", "rule", "atrs"}));
   app.add_option("--policy", o->policy,
                  "TorchScript policy (atrs export; default: the shipped data/models/atrs_policy.pt next to this binary)")
       ->check(CLI::ExistingFile);

@@ -571,6 +571,15 @@ TEST_CASE("atrs replan writes summary.json with the cycle figures", "[planner][c
     CHECK(s2.at("method") == "atrs");
     CHECK(fs::equivalent(s2.at("policy").get<std::string>(), kData + "/models/atrs_policy.pt"));
   }
+  {  // --method rule: the planner's fixed rule (PlannerMethod::rule), no policy file needed.
+    const fs::path d3 = dir / "rule";
+    const std::string c3 = std::string(ATRS_BINARY) + " replan --map forest --seed 2 --route-length 40 --horizon 8 "
+                           "--cycles 2 --method rule --out " + d3.string() + " >/dev/null 2>&1";
+    REQUIRE(std::system(c3.c_str()) == 0);
+    const auto s3 = nlohmann::json::parse(slurp(d3 / "summary.json"));
+    CHECK(s3.at("method") == "rule");
+    CHECK(s3.at("failed_cycles") == 0);
+  }
   // One CSV row per cycle; the executed trajectory covers cycles x period and is continuous.
   std::ifstream csv(dir / "cycles.csv");
   std::string line;
