@@ -37,6 +37,19 @@
 
 namespace atrs::detail {
 
+/// A non-owning reference to a callable void(int) (no allocation, unlike std::function): valid
+/// while the callable it was made from lives.
+class ChunkBody {
+ public:
+  template <typename F>
+  ChunkBody(F& f) : object_(&f), call_([](void* o, int k) { (*static_cast<F*>(o))(k); }) {}  // NOLINT: implicit by design
+  void operator()(int k) const { call_(object_, k); }
+
+ private:
+  void* object_;
+  void (*call_)(void*, int);
+};
+
 class SpinTeam {
  public:
   static constexpr int kMaxChunks = 0xffff;
@@ -76,13 +89,15 @@ class SpinTeam {
       return;
     }
     if (participants > 2) {
-      run(participants, [&](int k) {
+      auto chunk = [&](int k) {
         body(static_cast<int>(static_cast<long long>(count) * k / participants),
              static_cast<int>(static_cast<long long>(count) * (k + 1) / participants));
-      });
+      };
+      run(participants, chunk);
     } else {
       const int split = std::clamp(static_cast<int>(loop.share * count + 0.5), 1, count - 1);
-      const int waited = run(2, [&](int k) { k == 0 ? body(0, split) : body(split, count); });
+      auto half = [&](int k) { k == 0 ? body(0, split) : body(split, count); };
+      const int waited = run(2, half);
       if (last_helped_) loop.share = std::clamp(loop.share + (waited > 0 ? kShareStep : -kShareStep), 0.1, 0.9);
     }
     record(loop.shared_ticks, ticks() - t0, count);
@@ -91,7 +106,7 @@ class SpinTeam {
   /// body(k) for every k in [0, chunks), chunks <= kMaxChunks, on the caller and the helpers;
   /// returns when all have finished: the number of pauses the caller waited for the helpers'
   /// chunks after its own (0: they were done first). body must not throw.
-  int run(int chunks, const std::function<void(int)>& body) {
+  int run(int chunks, ChunkBody body) {
     if (chunks <= 0) return 0;
     body_ = &body;
     done_.store(0, std::memory_order_relaxed);
@@ -200,7 +215,7 @@ class SpinTeam {
   std::atomic<std::uint64_t> word_{0};
   std::atomic<int> done_{0};
   std::atomic<bool> stop_{false};
-  const std::function<void(int)>* body_ = nullptr;  // the current job's (see the header comment)
+  const ChunkBody* body_ = nullptr;  // the current job's (see the header comment)
   // The caller's only:
   std::uint32_t generation_ = 0;
   bool stalled_ = false, last_helped_ = false;  // last_helped_: a helper took a chunk of the last job
