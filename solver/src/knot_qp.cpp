@@ -100,21 +100,24 @@ class InteriorPoint {
  public:
   InteriorPoint(const KnotQp& qp, const KnotQpSettings& settings)
       : qp_(qp), st_(settings), n_(qp.n), m_(static_cast<int>(qp.rows.size())), nc_(static_cast<int>(qp.cones.size())),
-        ng_(static_cast<int>(qp.groups.size())), degree_(m_ + nc_), gv_(ng_), s_(m_), lam_(m_), ax_(m_), w_rhs_(m_),
-        adx_(m_), rp_(m_), ds_(m_), dl_(m_), dsa_(m_), dla_(m_), rc_(m_), cx_(nc_), cdx_(nc_), y_rhs_(nc_), ylam_(nc_),
+        ng_(static_cast<int>(qp.groups.size())), degree_(m_ + nc_), gv_(ng_), s_(m_), lam_(m_), ax_(m_), beta_(m_),
+        adx_(m_), rp_(m_), ds_(m_), dl_(m_), dsa_(m_), dla_(m_), rc_(m_), cx_(nc_), cdx_(nc_), y_rhs_(nc_),
         cs_(nc_), cz_(nc_), crz_(nc_), cds_(nc_), cdz_(nc_), cdsa_(nc_), cdza_(nc_), ct_(nc_), crc_(nc_), scal_(nc_),
         cone_value_(static_cast<std::size_t>(nc_)),
         rd_(n_ + 1), dx_(n_ + 1), rhs_(n_ + 1), tmp_(n_ + 1), q_(n_ + 1, Vec9::Zero()), newton_(n_), wll_(ng_), wrr_(ng_), wlr_(ng_), M_(ng_) {
-    for (int j = 1; j < n_; ++j) x0_norm1_ += qp.x0[j].lpNorm<1>();
-    // The groups' weight products, fixed over the iterations.
-    for (int g = 0; g < ng_; ++g) {
-      const KnotQpGroup& grp = qp.groups[g];
-      wll_[g] = grp.wl * grp.wl.transpose();
-      wrr_[g] = grp.wr * grp.wr.transpose();
-      wlr_[g] = grp.wl * grp.wr.transpose();
-    }
-    index_by_group();
     parallel_ = static_cast<bool>(st_.parallel_for) && knot_qp_parallel(qp);
+    for (int j = 1; j < n_; ++j) x0_norm1_ += qp.x0[j].lpNorm<1>();
+    for (int r = 0; r < m_; ++r) beta_(r) = qp.rows[r].beta;
+    // The groups' weight products, fixed over the iterations.
+    run(0, ng_, kGroup, [&](int b, int e) {
+      for (int g = b; g < e; ++g) {
+        const KnotQpGroup& grp = qp.groups[g];
+        wll_[g] = grp.wl * grp.wl.transpose();
+        wrr_[g] = grp.wr * grp.wr.transpose();
+        wlr_[g] = grp.wl * grp.wr.transpose();
+      }
+    });
+    index_by_group();
   }
 
   KnotQpInfo solve(std::vector<Vec9>& x, KnotQpIterate& iterate) {
@@ -251,23 +254,29 @@ class InteriorPoint {
     });
     for (int c = 0; c < nc_; ++c) cu[c] = gv_[qp_.cones[c].group];
   }
-  // out += A' w + U' y: V_i += wl (sum w_r d_r + y)', V_{i+1} += wr (...)' per group.
-  void add_At(const Eigen::VectorXd& w, const std::vector<Eigen::Vector3d>& y, std::vector<Vec9>& out) {
+  // out = init(j) + A' w + U' y per knot j, then finish(j): V_i += wl (sum w_r d_r + y)',
+  // V_{i+1} += wr (...)' per group, with w(r) the rows' and y(c) the cones' weights (each
+  // computed once, in the group's loop).
+  template <typename W, typename Y, typename Init, typename Finish>
+  void add_At(W&& w, Y&& y, std::vector<Vec9>& out, Init&& init, Finish&& finish) {
     run(0, ng_, kGroup, [&](int b, int e) {
       for (int g = b; g < e; ++g) {
         Eigen::Vector3d acc = Eigen::Vector3d::Zero();
         for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) acc += w(row_idx_[k]) * qp_.rows[row_idx_[k]].direction;
-        for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) acc += y[cone_idx_[k]];
+        for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) acc += y(cone_idx_[k]);
         gv_[g] = acc;
       }
     });
     run(1, n_, kKnot, [&](int b, int e) {
-      for (int j = b; j < e; ++j)
+      for (int j = b; j < e; ++j) {
+        out[j] = init(j);
         for (int k = term_start_[j]; k < term_start_[j + 1]; ++k) {
           const int g = term_[k] / 2;
           const Eigen::Vector3d& wt = term_[k] % 2 ? qp_.groups[g].wr : qp_.groups[g].wl;
           knot(out[j]).noalias() += wt * gv_[g].transpose();
         }
+        finish(j);
+      }
     });
   }
   void P_times(const std::vector<Vec9>& v, std::vector<Vec9>& out) const {
@@ -320,12 +329,8 @@ class InteriorPoint {
   double residuals(const std::vector<Vec9>& x, KnotQpInfo& info) {
     for (int j = 1; j < n_; ++j) tmp_[j] = x[j] - qp_.x0[j];
     P_times(tmp_, rd_);
-    for (int c = 0; c < nc_; ++c) ylam_[c] = cz_[c].tail<3>();
-    std::fill(q_.begin(), q_.end(), Vec9::Zero());
-    add_At(lam_, ylam_, q_);
-    run(1, n_, kElement, [&](int b, int e) {
-      for (int j = b; j < e; ++j) rd_[j] += q_[j];
-    });
+    add_At([&](int r) { return lam_(r); }, [&](int c) { return Eigen::Vector3d(cz_[c].tail<3>()); }, q_,
+           [](int) { return Vec9::Zero(); }, [&](int j) { rd_[j] += q_[j]; });
     run(0, m_, kElement, [&](int b, int e) {
       for (int r = b; r < e; ++r) rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
     });
@@ -352,8 +357,7 @@ class InteriorPoint {
   // The Farkas test of the header comment on the multipliers of the last residuals() (q_).
   bool farkas_certified() const {
     if (!(st_.infeasible_radius > 0) || degree_ == 0) return false;
-    double c = 0;
-    for (int r = 0; r < m_; ++r) c -= qp_.rows[r].beta * lam_(r);
+    double c = -beta_.dot(lam_);
     for (int k = 0; k < nc_; ++k) c -= qp_.cones[k].radius * cz_[k](0) - qp_.cones[k].fixed.dot(cz_[k].tail<3>());
     if (!(c > 0)) return false;
     double qinf = 0;
@@ -407,8 +411,6 @@ class InteriorPoint {
   // dx from N dx = -r_d + A' S^{-1} (r_c - Lambda r_p) - G' W^-2 (r_p + W t).
   void direction(const Eigen::VectorXd& rcv, const std::vector<Vec4>& crcv, Eigen::VectorXd& ds_out,
                  Eigen::VectorXd& dl_out, std::vector<Vec4>& cds_out, std::vector<Vec4>& cdz_out) {
-    for (int j = 1; j < n_; ++j) rhs_[j] = -rd_[j];
-    w_rhs_ = (rcv - lam_.cwiseProduct(rp_)).cwiseQuotient(s_);
     // W^-2 (r_p + W t) = W^-1 (W^-1 r_p + t): applied so, not through W (ill-conditioned near
     // the cone's boundary).
     run(0, nc_, kCone, [&](int b, int e) {
@@ -417,7 +419,8 @@ class InteriorPoint {
         y_rhs_[c] = -scal_[c].Winv(scal_[c].Winv(crz_[c]) + ct_[c]).tail<3>();
       }
     });
-    add_At(w_rhs_, y_rhs_, rhs_);
+    add_At([&](int r) { return (rcv(r) - lam_(r) * rp_(r)) / s_(r); }, [&](int c) { return y_rhs_[c]; }, rhs_,
+           [&](int j) { return Vec9(-rd_[j]); }, [](int) {});
     if (twisted()) newton_.solve_twisted(rhs_, both_halves());
     else newton_.solve(rhs_);
     dx_ = rhs_;
@@ -497,10 +500,10 @@ class InteriorPoint {
   const KnotQpSettings& st_;
   const int n_, m_, nc_, ng_, degree_;
   std::vector<Eigen::Vector3d> gv_;
-  // Rows: slacks, multipliers, A x, right sides, residuals and the two directions.
-  Eigen::VectorXd s_, lam_, ax_, w_rhs_, adx_, rp_, ds_, dl_, dsa_, dla_, rc_;
+  // Rows: slacks, multipliers, A x, bounds, residuals and the two directions.
+  Eigen::VectorXd s_, lam_, ax_, beta_, adx_, rp_, ds_, dl_, dsa_, dla_, rc_;  // beta_: the rows' bounds
   // Cones: the same as 3-vectors (U x) and Q^4 elements, and their scalings.
-  std::vector<Eigen::Vector3d> cx_, cdx_, y_rhs_, ylam_;
+  std::vector<Eigen::Vector3d> cx_, cdx_, y_rhs_;
   std::vector<Vec4> cs_, cz_, crz_, cds_, cdz_, cdsa_, cdza_, ct_, crc_;  // ct: lambda \ r_c per cone
   std::vector<SocScaling> scal_;
   std::vector<double> cone_value_;  // per cone: its step (max_step) or gap term, reduced in index order
