@@ -101,10 +101,10 @@ class InteriorPoint {
   InteriorPoint(const KnotQp& qp, const KnotQpSettings& settings)
       : qp_(qp), st_(settings), n_(qp.n), m_(static_cast<int>(qp.rows.size())), nc_(static_cast<int>(qp.cones.size())),
         ng_(static_cast<int>(qp.groups.size())), degree_(m_ + nc_), gv_(ng_), s_(m_), lam_(m_), ax_(m_), beta_(m_),
-        adx_(m_), rp_(m_), ds_(m_), dl_(m_), dsa_(m_), dla_(m_), rc_(m_), cx_(nc_), cdx_(nc_), y_rhs_(nc_),
+        rp_(m_), ds_(m_), dl_(m_), dsa_(m_), dla_(m_), rc_(m_), cx_(nc_), y_rhs_(nc_),
         cs_(nc_), cz_(nc_), crz_(nc_), cds_(nc_), cdz_(nc_), cdsa_(nc_), cdza_(nc_), ct_(nc_), crc_(nc_), scal_(nc_),
         cone_value_(static_cast<std::size_t>(nc_)),
-        rd_(n_ + 1), dx_(n_ + 1), rhs_(n_ + 1), tmp_(n_ + 1), q_(n_ + 1, Vec9::Zero()), newton_(n_), wll_(ng_), wrr_(ng_), wlr_(ng_), M_(ng_) {
+        rd_(n_ + 1), dx_(n_ + 1), tmp_(n_ + 1), q_(n_ + 1, Vec9::Zero()), newton_(n_), wll_(ng_), wrr_(ng_), wlr_(ng_), M_(ng_) {
     parallel_ = static_cast<bool>(st_.parallel_for) && knot_qp_parallel(qp);
     for (int j = 1; j < n_; ++j) x0_norm1_ += qp.x0[j].lpNorm<1>();
     for (int r = 0; r < m_; ++r) beta_(r) = qp.rows[r].beta;
@@ -186,11 +186,6 @@ class InteriorPoint {
     });
     return out;
   }
-  // v = f(segment) elementwise over the rows, in parallel chunks (elementwise: any partition).
-  template <typename F>
-  void rows_assign(Eigen::VectorXd& v, double ns_per_index, F&& f) const {
-    run(0, m_, ns_per_index, [&](int b, int e) { v.segment(b, e - b) = f(b, e - b); });
-  }
 
   // Large QPs factor the Newton matrix from both ends (BlockTridiagonal::factor_twisted): the
   // choice depends on the size only, so the result does not depend on the thread count.
@@ -238,9 +233,8 @@ class InteriorPoint {
     for (size_t k = 0; k < order.size(); ++k) term_[k] = terms[static_cast<size_t>(order[k])];
   }
 
-  // out = A v for the rows, cu = U v for the cones. Group g: u_g = V_i' wl + V_{i+1}' wr, V_j
-  // knot j's 3 x 3; row r of group g: a_r' v = d_r' u_g.
-  void rows_times(const std::vector<Vec9>& v, Eigen::VectorXd& out, std::vector<Eigen::Vector3d>& cu) {
+  // gv_[g] = u_g of v per group (V_i' wl + V_{i+1}' wr).
+  void group_values(const std::vector<Vec9>& v) {
     run(0, ng_, kGroup, [&](int b, int e) {
       for (int g = b; g < e; ++g) {
         const KnotQpGroup& grp = qp_.groups[g];
@@ -249,6 +243,11 @@ class InteriorPoint {
         if (grp.segment + 1 <= n_ - 1) gv_[g].noalias() += knot(v[grp.segment + 1]).transpose() * grp.wr;
       }
     });
+  }
+  // out = A v for the rows, cu = U v for the cones. Group g: u_g = V_i' wl + V_{i+1}' wr, V_j
+  // knot j's 3 x 3; row r of group g: a_r' v = d_r' u_g.
+  void rows_times(const std::vector<Vec9>& v, Eigen::VectorXd& out, std::vector<Eigen::Vector3d>& cu) {
+    group_values(v);
     run(0, m_, kElement, [&](int b, int e) {
       for (int r = b; r < e; ++r) out(r) = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
     });
@@ -404,96 +403,109 @@ class InteriorPoint {
     return factored ? KnotQpStatus::solved : KnotQpStatus::factorization_failed;
   }
 
-  // One Newton direction for the complementarity targets. Rows (r_c = S Lambda e - target):
+  // One Newton direction for the complementarity targets rc_of(r) (rows, r_c = S Lambda e -
+  // target) and crc_of(c) (cones), kept in rc_ and crc_. Rows:
   //   ds = -r_p - A dx,  dl = S^{-1} (-r_c - Lambda ds).
   // Cones (lambda o (W dz + W^-1 ds) = r_c, scaled; t = lambda \ r_c):
   //   ds = -r_p - G dx,  dz = W^-2 (G dx + W t + r_p).
-  // dx from N dx = -r_d + A' S^{-1} (r_c - Lambda r_p) - G' W^-2 (r_p + W t).
-  void direction(const Eigen::VectorXd& rcv, const std::vector<Vec4>& crcv, Eigen::VectorXd& ds_out,
-                 Eigen::VectorXd& dl_out, std::vector<Vec4>& cds_out, std::vector<Vec4>& cdz_out) {
+  // dx from N dx = -r_d + A' S^{-1} (r_c - Lambda r_p) - G' W^-2 (r_p + W t). Returns the largest
+  // step in [0, 1] that keeps s + a ds, lambda + a dl and the cones' s and z in their cones (the
+  // minimum over the rows' and cones' own steps, folded per chunk: exact in any order).
+  template <typename Rc, typename Crc>
+  double direction(Rc&& rc_of, Crc&& crc_of, Eigen::VectorXd& ds_out, Eigen::VectorXd& dl_out, std::vector<Vec4>& cds_out,
+                   std::vector<Vec4>& cdz_out) {
     // W^-2 (r_p + W t) = W^-1 (W^-1 r_p + t): applied so, not through W (ill-conditioned near
     // the cone's boundary).
     run(0, nc_, kCone, [&](int b, int e) {
       for (int c = b; c < e; ++c) {
-        ct_[c] = soc_divide(scal_[c].lambda, crcv[c]);  // t
+        crc_[c] = crc_of(c);
+        ct_[c] = soc_divide(scal_[c].lambda, crc_[c]);  // t
         y_rhs_[c] = -scal_[c].Winv(scal_[c].Winv(crz_[c]) + ct_[c]).tail<3>();
       }
     });
-    add_At([&](int r) { return (rcv(r) - lam_(r) * rp_(r)) / s_(r); }, [&](int c) { return y_rhs_[c]; }, rhs_,
-           [&](int j) { return Vec9(-rd_[j]); }, [](int) {});
-    if (twisted()) newton_.solve_twisted(rhs_, both_halves());
-    else newton_.solve(rhs_);
-    dx_ = rhs_;
-    rows_times(dx_, adx_, cdx_);
     run(0, m_, kElement, [&](int b, int e) {
+      for (int r = b; r < e; ++r) rc_(r) = rc_of(r);
+    });
+    // The right side, in dx_.
+    add_At([&](int r) { return (rc_(r) - lam_(r) * rp_(r)) / s_(r); }, [&](int c) { return y_rhs_[c]; }, dx_,
+           [&](int j) { return Vec9(-rd_[j]); }, [](int) {});
+    if (twisted()) newton_.solve_twisted(dx_, both_halves());
+    else newton_.solve(dx_);
+    group_values(dx_);
+    std::mutex lock;
+    double step = 1.0;
+    const auto meet = [&](double part) {
+      std::lock_guard<std::mutex> guard(lock);
+      step = std::min(step, part);
+    };
+    run(0, m_, kSmall, [&](int b, int e) {
+      double part = 1.0;
       for (int r = b; r < e; ++r) {
-        ds_out(r) = -rp_(r) - adx_(r);
-        dl_out(r) = (-rcv(r) - lam_(r) * ds_out(r)) / s_(r);
+        const double adx = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
+        ds_out(r) = -rp_(r) - adx;
+        dl_out(r) = (-rc_(r) - lam_(r) * ds_out(r)) / s_(r);
+        part = std::min(part, ds_out(r) < 0 ? -s_(r) / ds_out(r) : 1.0);
+        part = std::min(part, dl_out(r) < 0 ? -lam_(r) / dl_out(r) : 1.0);
       }
+      meet(part);
     });
     run(0, nc_, kCone, [&](int b, int e) {
+      double part = 1.0;
       for (int c = b; c < e; ++c) {
         Vec4 gdx;
-        gdx << 0.0, cdx_[c];
+        gdx << 0.0, gv_[qp_.cones[c].group];
         cds_out[c] = -crz_[c] - gdx;
         cdz_out[c] = scal_[c].Winv(scal_[c].Winv(gdx + crz_[c]) + ct_[c]);
+        part = std::min({part, soc_step(cs_[c], cds_out[c]), soc_step(cz_[c], cdz_out[c])});
       }
+      meet(part);
     });
-  }
-
-  // Largest step in [0, 1] keeping v + a dv in the cones (each cone's step in parallel, the
-  // minimum in index order).
-  double max_step(const Eigen::VectorXd& v, const Eigen::VectorXd& dv, const std::vector<Vec4>& cv,
-                  const std::vector<Vec4>& cdv) {
-    double a = fold(0, static_cast<int>(v.size()), 1.0, false, kElement, [&](int r) { return dv(r) < 0 ? -v(r) / dv(r) : 1.0; });
-    run(0, nc_, kCone, [&](int b, int e) {
-      for (int c = b; c < e; ++c) cone_value_[c] = soc_step(cv[c], cdv[c]);
-    });
-    for (int c = 0; c < nc_; ++c) a = std::min(a, cone_value_[c]);
-    return a;
+    return step;
   }
 
   // Mehrotra: the affine direction, the centring sigma from its gap, the corrected direction,
   // and the step to 0.99 of the boundary.
   void predictor_corrector_step(std::vector<Vec9>& x, double gap) {
     const double mu = degree_ ? gap / degree_ : 0.0;
-    rows_assign(rc_, kElement, [&](int b, int k) { return s_.segment(b, k).cwiseProduct(lam_.segment(b, k)); });
-    run(0, nc_, kSmall, [&](int b, int e) {
-      for (int c = b; c < e; ++c) crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda);
-    });
-    direction(rc_, crc_, dsa_, dla_, cdsa_, cdza_);
-    const double aa = std::min(max_step(s_, dsa_, cs_, cdsa_), max_step(lam_, dla_, cz_, cdza_));
+    const double aa = direction([&](int r) { return s_(r) * lam_(r); },
+                                [&](int c) -> Vec4 { return -soc_product(scal_[c].lambda, scal_[c].lambda); }, dsa_, dla_,
+                                cdsa_, cdza_);
     double gap_aff = (s_ + aa * dsa_).dot(lam_ + aa * dla_);
     run(0, nc_, kSmall, [&](int b, int e) {
       for (int c = b; c < e; ++c) cone_value_[c] = (cs_[c] + aa * cdsa_[c]).dot(cz_[c] + aa * cdza_[c]);
     });
     for (int c = 0; c < nc_; ++c) gap_aff += cone_value_[c];
     const double sigma = std::pow(std::clamp(gap_aff / std::max(gap, 1e-300), 0.0, 1.0), 3);
-    rows_assign(rc_, kElement, [&](int b, int k) {
-      return s_.segment(b, k).cwiseProduct(lam_.segment(b, k)) + dsa_.segment(b, k).cwiseProduct(dla_.segment(b, k)) -
-             Eigen::VectorXd::Constant(k, sigma * mu);
-    });
-    run(0, nc_, kCone, [&](int b, int e) {
-      for (int c = b; c < e; ++c) {
-        // Mehrotra's corrector in the scaled space: (W^-1 ds_a) o (W dz_a).
-        crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda) - soc_product(scal_[c].Winv(cdsa_[c]), scal_[c].W(cdza_[c]));
-        crc_[c](0) += sigma * mu;
-      }
-    });
-    direction(rc_, crc_, ds_, dl_, cds_, cdz_);
+    const double target = sigma * mu;
+    const double step = direction([&](int r) { return s_(r) * lam_(r) + dsa_(r) * dla_(r) - target; },
+                                  [&](int c) -> Vec4 {
+                                    // Mehrotra's corrector in the scaled space: (W^-1 ds_a) o (W dz_a).
+                                    Vec4 crc = -soc_product(scal_[c].lambda, scal_[c].lambda) -
+                                               soc_product(scal_[c].Winv(cdsa_[c]), scal_[c].W(cdza_[c]));
+                                    crc(0) += target;
+                                    return crc;
+                                  },
+                                  ds_, dl_, cds_, cdz_);
     // The full Newton step where nothing limits it (no rows: x = x0 in one step).
-    const double a = degree_ ? std::min(1.0, 0.99 * std::min(max_step(s_, ds_, cs_, cds_), max_step(lam_, dl_, cz_, cdz_))) : 1.0;
+    const double a = degree_ ? std::min(1.0, 0.99 * step) : 1.0;
     run(1, n_, kSmall, [&](int b, int e) {
       for (int j = b; j < e; ++j) x[j] += a * dx_[j];
     });
-    run(0, m_, kElement, [&](int b, int e) {
-      s_.segment(b, e - b) += a * ds_.segment(b, e - b);
-      lam_.segment(b, e - b) += a * dl_.segment(b, e - b);
+    // The new A x and U x, with the rows' and cones' own updates.
+    group_values(x);
+    run(0, m_, kSmall, [&](int b, int e) {
+      for (int r = b; r < e; ++r) {
+        s_(r) += a * ds_(r);
+        lam_(r) += a * dl_(r);
+        ax_(r) = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
+      }
     });
     run(0, nc_, kSmall, [&](int b, int e) {
-      for (int c = b; c < e; ++c) cs_[c] += a * cds_[c], cz_[c] += a * cdz_[c];
+      for (int c = b; c < e; ++c) {
+        cs_[c] += a * cds_[c], cz_[c] += a * cdz_[c];
+        cx_[c] = gv_[qp_.cones[c].group];
+      }
     });
-    rows_times(x, ax_, cx_);
   }
 
   const KnotQp& qp_;
@@ -501,14 +513,14 @@ class InteriorPoint {
   const int n_, m_, nc_, ng_, degree_;
   std::vector<Eigen::Vector3d> gv_;
   // Rows: slacks, multipliers, A x, bounds, residuals and the two directions.
-  Eigen::VectorXd s_, lam_, ax_, beta_, adx_, rp_, ds_, dl_, dsa_, dla_, rc_;  // beta_: the rows' bounds
+  Eigen::VectorXd s_, lam_, ax_, beta_, rp_, ds_, dl_, dsa_, dla_, rc_;  // beta_: the rows' bounds
   // Cones: the same as 3-vectors (U x) and Q^4 elements, and their scalings.
-  std::vector<Eigen::Vector3d> cx_, cdx_, y_rhs_;
+  std::vector<Eigen::Vector3d> cx_, y_rhs_;
   std::vector<Vec4> cs_, cz_, crz_, cds_, cdz_, cdsa_, cdza_, ct_, crc_;  // ct: lambda \ r_c per cone
   std::vector<SocScaling> scal_;
-  std::vector<double> cone_value_;  // per cone: its step (max_step) or gap term, reduced in index order
-  // Knots: dual residual, direction, right side; the Newton matrix and its group shares.
-  std::vector<Vec9> rd_, dx_, rhs_, tmp_, q_;  // q_: A' lambda + U' y (the Farkas test)
+  std::vector<double> cone_value_;  // per cone: its affine gap term, summed in index order
+  // Knots: dual residual, direction (first its right side), x - x0; the Newton matrix and its group shares.
+  std::vector<Vec9> rd_, dx_, tmp_, q_;  // q_: A' lambda + U' y (the Farkas test)
   double x0_norm1_ = 0;                        // ||x0||_1 over the interior knots
   BlockTridiagonal<9> newton_;
   std::vector<Mat33> wll_, wrr_, wlr_, M_;
