@@ -278,16 +278,6 @@ class InteriorPoint {
       }
     });
   }
-  void P_times(const std::vector<Vec9>& v, std::vector<Vec9>& out) const {
-    run(1, n_, kKnot, [&](int b, int e) {
-      for (int j = b; j < e; ++j) {
-        out[j].noalias() = qp_.P_diag[j] * v[j];
-        if (j + 1 < n_) out[j].noalias() += qp_.P_up[j] * v[j + 1];
-        if (j > 1) out[j].noalias() += qp_.P_up[j - 1].transpose() * v[j - 1];
-      }
-    });
-  }
-
   // Starting point: slacks at least a small positive value, multipliers warm (ADMM or last
   // refinement) and at least mu0 / s, so that the first complementarity is balanced. Resume: the
   // last solve's iterate for the rows and cones it had (a prefix), the cold start for the rest.
@@ -327,24 +317,28 @@ class InteriorPoint {
   // G x + s - h (cones) into info; returns the complementarity gap.
   double residuals(const std::vector<Vec9>& x, KnotQpInfo& info) {
     for (int j = 1; j < n_; ++j) tmp_[j] = x[j] - qp_.x0[j];
-    P_times(tmp_, rd_);
+    // q = A' lambda + U' y per knot, then r_d = P (x - x0) + q there.
     add_At([&](int r) { return lam_(r); }, [&](int c) { return Eigen::Vector3d(cz_[c].tail<3>()); }, q_,
-           [](int) { return Vec9::Zero(); }, [&](int j) { rd_[j] += q_[j]; });
-    run(0, m_, kElement, [&](int b, int e) {
-      for (int r = b; r < e; ++r) rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
+           [](int) { return Vec9::Zero(); },
+           [&](int j) {
+             rd_[j].noalias() = qp_.P_diag[j] * tmp_[j];
+             if (j + 1 < n_) rd_[j].noalias() += qp_.P_up[j] * tmp_[j + 1];
+             if (j > 1) rd_[j].noalias() += qp_.P_up[j - 1].transpose() * tmp_[j - 1];
+             rd_[j] += q_[j];
+           });
+    // The residuals with their maximum (folded per chunk: exact in any order); the gap's sums in
+    // index order.
+    double pinf = fold(0, m_, 0.0, true, kElement, [&](int r) {
+      rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
+      return std::abs(rp_(r));
     });
-    run(0, nc_, kSmall, [&](int b, int e) {
-      for (int c = b; c < e; ++c) {
-        crz_[c](0) = cs_[c](0) - qp_.cones[c].radius;
-        crz_[c].tail<3>() = cx_[c] + qp_.cones[c].fixed + cs_[c].tail<3>();
-      }
-    });
-    // The sums in index order (the serial ones, whatever the partition above); the max folds.
-    double pinf = fold(0, m_, 0.0, true, kElement, [&](int r) { return std::abs(rp_(r)); }), gap = s_.dot(lam_);
-    for (int c = 0; c < nc_; ++c) {
-      pinf = std::max(pinf, crz_[c].lpNorm<Eigen::Infinity>());
-      gap += cs_[c].dot(cz_[c]);
-    }
+    pinf = std::max(pinf, fold(0, nc_, 0.0, true, kSmall, [&](int c) {
+                      crz_[c](0) = cs_[c](0) - qp_.cones[c].radius;
+                      crz_[c].tail<3>() = cx_[c] + qp_.cones[c].fixed + cs_[c].tail<3>();
+                      return crz_[c].lpNorm<Eigen::Infinity>();
+                    }));
+    double gap = s_.dot(lam_);
+    for (int c = 0; c < nc_; ++c) gap += cs_[c].dot(cz_[c]);
     double dinf = 0;
     for (int j = 1; j < n_; ++j) dinf = std::max(dinf, rd_[j].lpNorm<Eigen::Infinity>());
     info.gap = gap;
