@@ -310,7 +310,13 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
     arena.p->execute([&] {
       tbb::task_group helpers_group;
       for (int h = 0; h < helpers; ++h) helpers_group.run([&crew] { crew.serve(); });
-      qi = solve_knot_qp(dc.qp, qs, x, dc.iterate);
+      try {
+        qi = solve_knot_qp(dc.qp, qs, x, dc.iterate);
+      } catch (...) {  // (an allocation failure) the helpers leave before the error does
+        crew.stop();
+        helpers_group.wait();
+        throw;
+      }
       crew.stop();
       helpers_group.wait();
     });

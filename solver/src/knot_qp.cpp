@@ -154,8 +154,8 @@ class InteriorPoint {
   // A loop's rough cost per index in ns (one core of the machine in docs/BENCHMARKS.md): an
   // elementwise update, a 3- or 4-vector op, a group's gather, a cone's scaling or step, a knot's
   // 9 x 9 products, a knot's Newton blocks. A loop is handed to parallel_for only when it costs
-  // kForkNs or more: a job costs ~0.5 us to start and join (spin_team.hpp), so a shorter loop
-  // runs faster here.
+  // kForkNs or more: a job costs ~0.25-0.5 us to start and join (spin_team.hpp), so a shorter
+  // loop runs faster here (and the team itself runs alone the loops sharing has not paid for).
   static constexpr double kElement = 2, kSmall = 10, kGroup = 15, kCone = 30, kKnot = 60, kAssembly = 300;
   static constexpr double kForkNs = 1500;
   // body(begin, end) over [first, last), about ns_per_index each: on the settings' parallel_for
@@ -171,8 +171,8 @@ class InteriorPoint {
     st_.parallel_for(last - first, [&](int b, int e) { body(first + b, first + e); });
   }
 
-  // min (or max: `largest`) of f(i) over [first, last) and `init`: exact in any order, so the
-  // partition of a parallel run does not change it. Each chunk folds its part, then the chunks'
+  // min (or max: `largest`) of f(i) over [first, last) and `init` (f may write index i's own
+  // entries): exact in any order, so the partition of a parallel run does not change it. Each chunk folds its part, then the chunks'
   // results meet under a lock (one per chunk).
   template <typename F>
   double fold(int first, int last, double init, bool largest, double ns_per_index, F&& f) const {
