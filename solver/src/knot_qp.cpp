@@ -154,7 +154,7 @@ class InteriorPoint {
   // A loop's rough cost per index in ns (one core of the machine in docs/BENCHMARKS.md): an
   // elementwise update, a 3- or 4-vector op, a group's gather, a cone's scaling or step, a knot's
   // 9 x 9 products, a knot's Newton blocks. A loop is handed to parallel_for only when it costs
-  // kForkNs or more: a job costs ~0.25-0.5 us to start and join (spin_team.hpp), so a shorter
+  // kForkNs or more: a job costs ~0.25 us to start and join (spin_team.hpp), so a shorter
   // loop runs faster here (and the team itself runs alone the loops sharing has not paid for).
   static constexpr double kElement = 2, kSmall = 10, kGroup = 15, kCone = 30, kKnot = 60, kAssembly = 300;
   static constexpr double kForkNs = 1500;

@@ -2,7 +2,7 @@
 // Internal to atrs_solver (not installed): a fork-join team whose helpers spin between jobs, for
 // loops too short to pay for a TBB task each. The knot QP's interior point on a chain of tens of
 // segments runs ~30 loops of 1-15 us per iteration; a tbb::parallel_for costs several us to start
-// and join, a job here ~0.3-0.5 us (docs/BENCHMARKS.md, "Where a polished solve's time goes").
+// and join, a job here ~0.25 us (docs/BENCHMARKS.md, "Where a polished solve's time goes").
 //
 // Use: the caller starts serve() on each helper thread (in the solver's arena), calls
 // parallel_for() as often as it likes, then stop() and joins the helpers. A job is `chunks` calls
