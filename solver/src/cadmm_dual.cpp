@@ -139,16 +139,18 @@ void CadmmSolver::Impl::split_dual_cache(int segment) {
 // their groups, warm multipliers and bounds (fixed knots on the bound's side).
 class CadmmSolver::Impl::WorkingSet {
  public:
-  WorkingSet(const Impl& impl, DualCache& dc)
+  WorkingSet(Impl& impl, DualCache& dc)
     : I(impl), dc(dc), n(impl.N()), K(impl.st.samples_per_segment) {}
   std::size_t size() const { return dc.qp.rows.size() + dc.qp.cones.size(); }
 
   // Rows and balls of the trajectory through `knots`: in the first pass those within (near_c,
   // near_b) of their bound or with a positive ADMM multiplier; in the cutting-plane passes the
-  // violated ones.
+  // violated ones. Each segment's picks are found in parallel, then added in segment order (the
+  // order of a serial pass, so that the working set does not depend on the thread count).
   void collect(const std::vector<Mat33>& knots, bool first) {
     const double near_c = first ? I.st.stop.refine_near_corridor : 0.0, near_b = first ? I.st.stop.refine_near_limit : 0.0;
-    for (int i = 0; i < n; ++i) {
+    std::vector<std::vector<Pick>> picks(static_cast<std::size_t>(n));
+    I.for_each_segment([&](int i) {
       const SegmentModel& m = I.models[i];
       const NormalizedCorridor& nc = I.corridors[m.corridor];
       const SegmentData& d = I.data[i];
@@ -158,6 +160,7 @@ class CadmmSolver::Impl::WorkingSet {
       const MatX g = (m.Pp * C) * nc.A.transpose();
       std::array<MatK3, kNumBallFamilies> x;
       for (int f = 0; f < kNumBallFamilies; ++f) x[f] = m.Pb[f] * C;
+      std::vector<Pick>& out = picks[static_cast<std::size_t>(i)];
       for (int k = 0; k < K; ++k) {
         // Rows of the fixed start and goal states alone (positions, and derivatives r <= 2).
         const bool fixed = (i == 0 && k == 0) || (i == n - 1 && k == K - 1);
@@ -165,7 +168,7 @@ class CadmmSolver::Impl::WorkingSet {
           for (Eigen::Index r = 0; r < g.cols(); ++r) {
             const double lambda0 = first ? I.info.rho.corridor * d.wc(k, r) : 0.0;
             if (lambda0 > 0 || g(k, r) > nc.b_posed(r) - near_c)
-              add_row(i, k, static_cast<int>(r), nc.A.row(r).transpose(), nc.b_posed(r), lambda0);
+              out.push_back({k, kCorridorKind, static_cast<int>(r), lambda0, Eigen::Vector3d::Zero()});
           }
         for (int f = 0; f < kNumBallFamilies; ++f) {
           // Derivatives r <= 2 are continuous: at sample 0 of segment i > 0 they are those at the
@@ -175,16 +178,31 @@ class CadmmSolver::Impl::WorkingSet {
           const double s = xk.norm();
           if (!(s > 0)) continue;
           const bool active = first && w.dot(xk) > 0;  // a positive ADMM multiplier along the trajectory
-          const double radius = I.radius_posed[f];
-          if (active || s > (1.0 - near_b) * radius)
-            add_cone(i, k, ball_kind(f), radius,
-                     first ? Eigen::Vector3d(I.info.rho.*kBallFamilies[f].rho * w.transpose()) : Eigen::Vector3d::Zero());
+          if (active || s > (1.0 - near_b) * I.radius_posed[f])
+            out.push_back({k, ball_kind(f), 0, 0.0,
+                           first ? Eigen::Vector3d(I.info.rho.*kBallFamilies[f].rho * w.transpose()) : Eigen::Vector3d::Zero()});
         }
       }
-    }
+    });
+    for (int i = 0; i < n; ++i)
+      for (const Pick& p : picks[static_cast<std::size_t>(i)]) {
+        if (p.kind == kCorridorKind) {
+          const NormalizedCorridor& nc = I.corridors[I.models[i].corridor];
+          add_row(i, p.k, p.index, nc.A.row(p.index).transpose(), nc.b_posed(p.index), p.lambda0);
+        } else {
+          add_cone(i, p.k, p.kind, I.radius_posed[p.kind - 1], p.y0);
+        }
+      }
   }
 
  private:
+  // A row (kind kCorridorKind, face `index`, warm multiplier lambda0) or ball (kind, warm y0) of
+  // segment i's sample k that collect() adds.
+  struct Pick {
+    int k, kind, index;
+    double lambda0;
+    Eigen::Vector3d y0;
+  };
   // The (segment, sample, kind) group of a new row or cone: its basis weights on the two knots
   // (a_r on knot i and knot i+1 is wl d', wr d'; rows p, v, a; columns axes), and wl, wr with the
   // fixed knots' entries kept, for their share of the bound.
@@ -242,7 +260,7 @@ class CadmmSolver::Impl::WorkingSet {
     dc.cone_tags.push_back({i, k, 0, kind});
   }
 
-  const Impl& I;
+  Impl& I;
   DualCache& dc;
   const int n, K;
 };
