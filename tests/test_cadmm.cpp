@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include <memory>
+#include <string>
 
 #include "atrs/solver/cadmm.hpp"
 #include "support/synthetic.hpp"
@@ -334,6 +335,37 @@ TEST_CASE("invalid problems are rejected with the bad field named", "[cadmm][err
     CHECK_THROWS_WITH(bad.validate(), Catch::Contains("settings.stop.refine_tolerance"));
   }
   CHECK_THROWS_AS(CadmmSolver().step(), std::logic_error);
+}
+
+TEST_CASE("setup on two threads reports the first bad segment, as validate() does", "[cadmm][errors]") {
+  // setup() checks the segments in parallel (long enough chains): with several bad ones its
+  // error must still name the first, word for word validate()'s.
+  ChainOptions opt;
+  opt.segments = 64;  // above 2 x parallel_grain: the parallel path
+  const Problem good = make_chain(opt);
+  CadmmSettings two;
+  two.num_threads = 2;
+  const auto message = [](auto&& f) {
+    try {
+      f();
+    } catch (const ProblemError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  for (const int first : {5, 40, 62}) {
+    Problem pb = good;
+    pb.segments[first].duration = -1.0;                                 // a duration ...
+    pb.segments[std::min(first + 1, 63)].corridor.b.array() -= 100.0;  // ... then corridors
+    pb.segments[63].corridor = Polytope{};
+    const std::string serial = message([&] { validate(pb); });
+    CAPTURE(first, serial);
+    REQUIRE_THAT(serial, Catch::Contains("segments[" + std::to_string(first) + "]"));
+    CadmmSolver solver(two);
+    CHECK(message([&] { solver.setup(pb); }) == serial);
+  }
+  CadmmSolver solver(two);
+  CHECK_NOTHROW(solver.setup(good));
 }
 
 TEST_CASE("a trajectory-preserving split of a converged chain stays near its fixed point", "[cadmm][split][warmstart]") {

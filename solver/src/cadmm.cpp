@@ -1,4 +1,5 @@
 #include "cadmm_impl.hpp"
+#include "problem_checks.hpp"
 
 namespace atrs {
 
@@ -105,8 +106,8 @@ CadmmSolver& CadmmSolver::operator=(CadmmSolver&&) noexcept = default;
 
 void CadmmSolver::setup(const Problem& problem) {
   const auto t0 = Clock::now();
-  validate(problem);
   Impl& I = *impl_;
+  detail::validate_with(problem, [&](int n, const std::function<void(int)>& check) { I.for_each_index(n, check); });
   I.problem = problem;
   const int N = problem.num_segments();
   I.info = CadmmInfo{};

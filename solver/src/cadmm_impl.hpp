@@ -11,6 +11,7 @@
 #include <memory>
 #include <optional>
 #include <stdexcept>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Cholesky>
@@ -188,7 +189,11 @@ struct CadmmSolver::Impl {
 
   template <typename F>
   void for_each_segment(F&& f) {
-    const int n = N();
+    for_each_index(N(), std::forward<F>(f));
+  }
+  /// f(i) for i in [0, n), in parallel as for_each_segment.
+  template <typename F>
+  void for_each_index(int n, F&& f) {
     if (n < 2 * st.parallel_grain || st.num_threads == 1) {
       for (int i = 0; i < n; ++i) f(i);
       return;

@@ -1,8 +1,12 @@
 #include "atrs/solver/problem.hpp"
 
 #include "atrs/solver/cadmm.hpp"  // kBallFamilies
+#include "problem_checks.hpp"
 
 #include <algorithm>
+#include <functional>
+#include <string>
+#include <vector>
 #include <cmath>
 #include <limits>
 
@@ -73,7 +77,10 @@ bool is_bounded(const Polytope& P) {
   return true;
 }
 
-void validate(const Problem& pb) {
+namespace {
+
+// The checks of validate() that do not look at the segments, in its order.
+void validate_globals(const Problem& pb) {
   const int N = pb.num_segments();
   if (N < 1) throw ProblemError("segments: at least one segment is required");
   if (N > kMaxSegments)
@@ -88,50 +95,78 @@ void validate(const Problem& pb) {
     throw ProblemError("knots: expected " + std::to_string(N + 1) + " knots (segments + 1), got " +
                        std::to_string(pb.knots.size()));
   for (int j = 0; j <= N; ++j) require_finite(pb.knots[j], "knots[" + std::to_string(j) + "]");
-  for (int i = 0; i < N; ++i) {
-    const std::string f = "segments[" + std::to_string(i) + "]";
-    const Segment& s = pb.segments[i];
-    if (!(std::isfinite(s.duration) && s.duration > 0))
-      throw ProblemError(f + ".duration: must be a finite positive number (got " +
-                         std::to_string(s.duration) + ")");
-    const Polytope& P = s.corridor;
-    if (P.rows() == 0) throw ProblemError(f + ".corridor: empty (no rows)");
-    if (P.rows() > kMaxCorridorRows)
-      throw ProblemError(f + ".corridor: " + std::to_string(P.rows()) + " rows, more than the cap of " +
-                         std::to_string(kMaxCorridorRows));
-    if (P.b.size() != P.A.rows()) throw ProblemError(f + ".corridor: A and b row counts differ");
-    require_finite(P.A, f + ".corridor");
-    require_finite(P.b, f + ".corridor");
-    for (int r = 0; r < P.rows(); ++r)
-      if (P.A.row(r).norm() < 1e-12)
-        throw ProblemError(f + ".corridor[" + std::to_string(r) + "]: zero normal vector");
-    for (int r = 0; r < P.rows(); ++r)  // the common empty case: two opposite rows that exclude each other
-      for (int q = r + 1; q < P.rows(); ++q) {
-        const double nr = P.A.row(r).norm(), nq = P.A.row(q).norm();
-        if (P.A.row(r).dot(P.A.row(q)) < -(1 - 1e-12) * nr * nq && P.b(r) / nr + P.b(q) / nq < -1e-9)
-          throw ProblemError(f + ".corridor: empty (rows " + std::to_string(r) + " and " + std::to_string(q) +
-                             " exclude each other)");
-      }
-    if (!is_bounded(P)) throw ProblemError(f + ".corridor: unbounded (its rows leave a direction free)");
-    constexpr double kTol = 1e-6;
-    if (i == 0 && !P.contains(pb.start.p, kTol))
-      throw ProblemError("start.p: outside the corridor of segments[0] (violation " +
-                         std::to_string(P.violation(pb.start.p)) + " m)");
-    if (i == N - 1 && !P.contains(pb.goal.p, kTol))
-      throw ProblemError("goal.p: outside the corridor of segments[" + std::to_string(i) +
-                         "] (violation " + std::to_string(P.violation(pb.goal.p)) + " m)");
-    for (int j : {i, i + 1}) {
-      if (P.contains(pb.knots[j], kTol)) continue;
-      const std::string violation = std::to_string(P.violation(pb.knots[j]));
-      // knots[i] is shared with segment i-1, whose corridor already holds it: no overlap.
-      if (j == i && i > 0)
-        throw ProblemError(f + ".corridor: does not overlap segments[" + std::to_string(i - 1) +
-                           "].corridor at their shared knots[" + std::to_string(j) + "] (violation " + violation +
-                           " m), or is empty");
-      throw ProblemError(f + ".corridor: empty or misplaced, knots[" + std::to_string(j) +
-                         "] lies outside it (violation " + violation + " m)");
+}
+
+// Segment i's checks (its duration and corridor, and the start, goal and knots it holds).
+void validate_segment(const Problem& pb, int i) {
+  const int N = pb.num_segments();
+  const std::string f = "segments[" + std::to_string(i) + "]";
+  const Segment& s = pb.segments[i];
+  if (!(std::isfinite(s.duration) && s.duration > 0))
+    throw ProblemError(f + ".duration: must be a finite positive number (got " +
+                       std::to_string(s.duration) + ")");
+  const Polytope& P = s.corridor;
+  if (P.rows() == 0) throw ProblemError(f + ".corridor: empty (no rows)");
+  if (P.rows() > kMaxCorridorRows)
+    throw ProblemError(f + ".corridor: " + std::to_string(P.rows()) + " rows, more than the cap of " +
+                       std::to_string(kMaxCorridorRows));
+  if (P.b.size() != P.A.rows()) throw ProblemError(f + ".corridor: A and b row counts differ");
+  require_finite(P.A, f + ".corridor");
+  require_finite(P.b, f + ".corridor");
+  const Eigen::VectorXd norm = P.A.rowwise().norm();
+  for (int r = 0; r < P.rows(); ++r)
+    if (norm(r) < 1e-12) throw ProblemError(f + ".corridor[" + std::to_string(r) + "]: zero normal vector");
+  for (int r = 0; r < P.rows(); ++r)  // the common empty case: two opposite rows that exclude each other
+    for (int q = r + 1; q < P.rows(); ++q) {
+      const double nr = norm(r), nq = norm(q);
+      if (P.A.row(r).dot(P.A.row(q)) < -(1 - 1e-12) * nr * nq && P.b(r) / nr + P.b(q) / nq < -1e-9)
+        throw ProblemError(f + ".corridor: empty (rows " + std::to_string(r) + " and " + std::to_string(q) +
+                           " exclude each other)");
     }
+  if (!is_bounded(P)) throw ProblemError(f + ".corridor: unbounded (its rows leave a direction free)");
+  constexpr double kTol = 1e-6;
+  if (i == 0 && !P.contains(pb.start.p, kTol))
+    throw ProblemError("start.p: outside the corridor of segments[0] (violation " +
+                       std::to_string(P.violation(pb.start.p)) + " m)");
+  if (i == N - 1 && !P.contains(pb.goal.p, kTol))
+    throw ProblemError("goal.p: outside the corridor of segments[" + std::to_string(i) +
+                       "] (violation " + std::to_string(P.violation(pb.goal.p)) + " m)");
+  for (int j : {i, i + 1}) {
+    if (P.contains(pb.knots[j], kTol)) continue;
+    const std::string violation = std::to_string(P.violation(pb.knots[j]));
+    // knots[i] is shared with segment i-1, whose corridor already holds it: no overlap.
+    if (j == i && i > 0)
+      throw ProblemError(f + ".corridor: does not overlap segments[" + std::to_string(i - 1) +
+                         "].corridor at their shared knots[" + std::to_string(j) + "] (violation " + violation +
+                         " m), or is empty");
+    throw ProblemError(f + ".corridor: empty or misplaced, knots[" + std::to_string(j) +
+                       "] lies outside it (violation " + violation + " m)");
   }
 }
+
+}  // namespace
+
+void validate(const Problem& pb) {
+  validate_globals(pb);
+  for (int i = 0; i < pb.num_segments(); ++i) validate_segment(pb, i);
+}
+
+namespace detail {
+
+void validate_with(const Problem& pb, const std::function<void(int, const std::function<void(int)>&)>& for_each) {
+  validate_globals(pb);
+  std::vector<std::string> error(static_cast<std::size_t>(pb.num_segments()));
+  for_each(pb.num_segments(), [&](int i) {
+    try {
+      validate_segment(pb, i);
+    } catch (const ProblemError& e) {
+      error[static_cast<std::size_t>(i)] = e.what();
+    }
+  });
+  for (const std::string& e : error)  // the first failing segment's, as validate() reports
+    if (!e.empty()) throw ProblemError(e);
+}
+
+}  // namespace detail
 
 }  // namespace atrs
