@@ -59,8 +59,11 @@ class SpinTeam {
   /// So do kAbsentRuns jobs in a row that no helper took part in (a helper that starts late
   /// misses ~40): its thread does not get a core.
   static constexpr int kAbsentRuns = 100;
-  /// parallel_for re-times a loop's slower way once in this many calls.
-  static constexpr int kProbeEvery = 16;
+  /// parallel_for re-times a loop's slower way once in kProbeClose calls while the two times are
+  /// within kCloseRatio of each other, once in kProbeFar calls otherwise (a probe runs the slower
+  /// way: a clear winner is re-checked rarely).
+  static constexpr int kProbeClose = 16, kProbeFar = 128;
+  static constexpr double kCloseRatio = 1.25;
   /// The two-way split's step (parallel_for), as a fraction of the loop.
   static constexpr double kShareStep = 0.02;
 
@@ -78,9 +81,11 @@ class SpinTeam {
       return;
     }
     Loop& loop = loop_of(body.target_type());
-    // Time it alone twice, shared twice, then the faster, and the other once in kProbeEvery.
+    // Time it alone twice, shared twice, then the faster, and now and then the other.
     const bool faster_shared = loop.shared_ticks < loop.alone_ticks;
-    const bool shared = loop.calls < 4 ? loop.calls >= 2 : (loop.calls % kProbeEvery == 0) != faster_shared;
+    const double ratio = faster_shared ? loop.alone_ticks / loop.shared_ticks : loop.shared_ticks / loop.alone_ticks;
+    const int probe_every = ratio < kCloseRatio ? kProbeClose : kProbeFar;
+    const bool shared = loop.calls < 4 ? loop.calls >= 2 : (loop.calls % probe_every == 0) != faster_shared;
     ++loop.calls;
     const std::uint64_t t0 = ticks();
     if (!shared) {
