@@ -184,6 +184,10 @@ class CadmmSolver::Impl::WorkingSet {
         }
       }
     });
+    std::size_t count = 0;
+    for (const auto& p : picks) count += p.size();
+    dc.index.reserve(dc.index.size() + count);
+    dc.group_index.reserve(dc.group_index.size() + count);
     for (int i = 0; i < n; ++i)
       for (const Pick& p : picks[static_cast<std::size_t>(i)]) {
         if (p.kind == kCorridorKind) {
@@ -210,12 +214,17 @@ class CadmmSolver::Impl::WorkingSet {
     Eigen::Vector3d wl, wr;
     int group;
   };
+  // (wl, wr are computed only where they are used: a new group, or the chain's end segments,
+  // whose fixed knots' share fixed_part() takes.)
   Weights group_of(int i, int k, int kind) {
+    const auto [g, fresh] = dc.group_index.try_emplace(row_key(K, i, k, kind, 0), static_cast<int>(dc.qp.groups.size()));
+    Weights out{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), g->second};
+    if (!fresh && i > 0 && i < n - 1) return out;
     const SegmentModel& m = I.models[i];
     const MatK6& P = kind == kCorridorKind ? m.Pp : m.Pb[kind - 1];
     const Basis w = P.row(k) * m.Bminv;
-    Weights out{w.head<3>().transpose(), w.tail<3>().transpose(), 0};
-    const auto [g, fresh] = dc.group_index.emplace(row_key(K, i, k, kind, 0), static_cast<int>(dc.qp.groups.size()));
+    out.wl = w.head<3>().transpose();
+    out.wr = w.tail<3>().transpose();
     if (fresh) {
       KnotQpGroup grp;
       grp.segment = i;
@@ -223,7 +232,6 @@ class CadmmSolver::Impl::WorkingSet {
       if (i < n - 1) grp.wr = out.wr;
       dc.qp.groups.push_back(grp);
     }
-    out.group = g->second;
     return out;
   }
   // The fixed knots' (the chain's ends) share of the group's u.
@@ -234,9 +242,7 @@ class CadmmSolver::Impl::WorkingSet {
     return u;
   }
   void add_row(int i, int k, int index, const Eigen::Vector3d& dir, double beta, double lambda0) {
-    const long long id = row_key(K, i, k, kCorridorKind, index);
-    if (dc.index.count(id)) return;
-    dc.index[id] = static_cast<int>(dc.qp.rows.size());
+    if (!dc.index.try_emplace(row_key(K, i, k, kCorridorKind, index), static_cast<int>(dc.qp.rows.size())).second) return;
     const Weights w = group_of(i, k, kCorridorKind);
     KnotQpRow r;
     r.direction = dir;
@@ -247,9 +253,7 @@ class CadmmSolver::Impl::WorkingSet {
     dc.row_tags.push_back({i, k, index, kCorridorKind});
   }
   void add_cone(int i, int k, int kind, double radius, const Eigen::Vector3d& y0) {
-    const long long id = row_key(K, i, k, kind, 0);
-    if (dc.index.count(id)) return;
-    dc.index[id] = static_cast<int>(dc.qp.cones.size());
+    if (!dc.index.try_emplace(row_key(K, i, k, kind, 0), static_cast<int>(dc.qp.cones.size())).second) return;
     const Weights w = group_of(i, k, kind);
     KnotQpCone c;
     c.radius = radius;
