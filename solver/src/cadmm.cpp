@@ -166,6 +166,7 @@ void CadmmSolver::setup(const Problem& problem) {
     knots[j].v = v;
   }
   I.models.assign(N, {});
+  I.reset_chain_factor();
   I.data.assign(N, {});
   I.u.assign(N, Mat63::Zero());
   I.u_next.assign(N, Mat63::Zero());

@@ -277,7 +277,7 @@ void CadmmSolver::Impl::prepare_dual_chain() {
     dc.chain_stale = false;
     // z0: the unconstrained chain optimum (its end entries are the fixed knots; the rows see only
     // interior knots, as their fixed-knot parts are on their bound's side).
-    dc.z0 = chain_minimizer(std::vector<Mat33>(n + 1, Mat33::Zero()), ChainFactor(models));
+    dc.z0 = chain_minimizer(std::vector<Mat33>(n + 1, Mat33::Zero()), chain_factor());
     dc.qp.n = n;
     dc.qp.P_diag.assign(n + 1, Mat9::Zero());
     dc.qp.P_up.assign(n + 1, Mat9::Zero());

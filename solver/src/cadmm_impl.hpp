@@ -421,6 +421,15 @@ struct CadmmSolver::Impl {
   /// Knots minimizing the chain energy plus a linear term: solves K z = r (r_j given for the
   /// interior knots) with the fixed start and goal moved to the right side; returns all N+1 knots.
   std::vector<Mat33> chain_minimizer(std::vector<Mat33> r, const ChainFactor& chain) const;
+  /// The chain's factorized energy Hessian (ChainFactor), built on first use and kept until the
+  /// models change (setup, split, a penalty update: reset_chain_factor()); shared by copies,
+  /// which only read it.
+  const ChainFactor& chain_factor() {
+    if (!chain_factor_) chain_factor_ = std::make_shared<const ChainFactor>(models);
+    return *chain_factor_;
+  }
+  void reset_chain_factor() { chain_factor_.reset(); }
+  std::shared_ptr<const ChainFactor> chain_factor_;
   /// Dual refinement (cadmm_dual.cpp): better multipliers for the bound, and the Lagrangian
   /// minimizer's knots as a candidate trajectory. False when skipped.
   bool refine_multipliers(const Candidate& rebuilt, Candidate& primal, Multipliers& lam);

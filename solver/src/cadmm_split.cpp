@@ -79,6 +79,7 @@ void CadmmSolver::split(const SplitAction& a) {
   const Mat63 zk = scaled_state(knot, I.Tc);
 
   I.models.insert(I.models.begin() + i + 1, SegmentModel{});
+  I.reset_chain_factor();
   I.data.insert(I.data.begin() + i + 1, SegmentData{});
   I.u.insert(I.u.begin() + i + 1, Mat63::Zero());
   I.u_next.insert(I.u_next.begin() + i + 1, Mat63::Zero());

@@ -95,7 +95,7 @@ double CadmmSolver::Impl::lagrangian_bound(const Multipliers& lam) {
   // r_j = -(f2^{j-1} + f1^j) / 2 and the fixed ends moved to the right side (ChainFactor).
   std::vector<Mat33> r(n + 1, Mat33::Zero());
   for (int j = 1; j < n; ++j) r[j] = -0.5 * (f[j - 1].bottomRows<3>() + f[j].topRows<3>());
-  const std::vector<Mat33> z = chain_minimizer(std::move(r), ChainFactor(models));
+  const std::vector<Mat33> z = chain_minimizer(std::move(r), chain_factor());
   double bound = 0;
   for (int i = 0; i < n; ++i) {
     Mat63 Zi;
@@ -235,6 +235,7 @@ void CadmmSolver::Impl::adapt_rho() {
   info.rho.corridor *= f;
   for (const BallFamily& F : kBallFamilies) info.rho.*F.rho *= f;
   // Scaled duals u = y / rho keep y fixed.
+  reset_chain_factor();
   for_each_segment([this, f](int i) {
     build_model(models[i], models[i].T, models[i].corridor);
     u[i] /= f;
