@@ -548,10 +548,14 @@ TEST_CASE("atrs config prints the presets, with --admm-only without polishing", 
 TEST_CASE("atrs replan writes summary.json with the cycle figures", "[planner][cli]") {
   const fs::path dir = fs::temp_directory_path() / ("atrs_replan_" + std::to_string(::getpid()));
   fs::remove_all(dir);
-  const std::string cmd = std::string(ATRS_BINARY) + " replan --map forest --seed 2 --route-length 40 --horizon 8 "
-                          "--cycles 4 --method heuristic --out " + dir.string() + " >/dev/null 2>&1";
-  REQUIRE(std::system(cmd.c_str()) == 0);
-  const auto s = nlohmann::json::parse(slurp(dir / "summary.json"));
+  // atrs replan on a 40 m forest route into `out`, returning its summary.json.
+  const auto replan = [](const std::string& args, const fs::path& out) {
+    const std::string cmd = std::string(ATRS_BINARY) + " replan --map forest --seed 2 --route-length 40 --horizon 8 " +
+                            args + " --out " + out.string() + " >/dev/null 2>&1";
+    REQUIRE(std::system(cmd.c_str()) == 0);
+    return nlohmann::json::parse(slurp(out / "summary.json"));
+  };
+  const auto s = replan("--cycles 4 --method heuristic", dir);
   for (const char* k : {"cycles", "failed_cycles", "latency_ms_median", "latency_ms_p99", "splits"}) {
     CAPTURE(k);
     CHECK(s.contains(k));
@@ -562,24 +566,14 @@ TEST_CASE("atrs replan writes summary.json with the cycle figures", "[planner][c
   CHECK(s.at("latency_ms_median").get<double>() > 0.0);
   CHECK(s.at("latency_ms_p99").get<double>() >= s.at("latency_ms_median").get<double>());
   CHECK(s.at("global").at("top").at("iterations").get<int>() > 0);
-  {  // Without --method and --policy: the learned method with the shipped policy next to the binary.
-    const fs::path d2 = dir / "default";
-    const std::string c2 = std::string(ATRS_BINARY) + " replan --map forest --seed 2 --route-length 40 --horizon 8 "
-                           "--cycles 2 --out " + d2.string() + " >/dev/null 2>&1";
-    REQUIRE(std::system(c2.c_str()) == 0);
-    const auto s2 = nlohmann::json::parse(slurp(d2 / "summary.json"));
-    CHECK(s2.at("method") == "atrs");
-    CHECK(fs::equivalent(s2.at("policy").get<std::string>(), kData + "/models/atrs_policy.pt"));
-  }
-  {  // --method rule: the planner's fixed rule (PlannerMethod::rule), no policy file needed.
-    const fs::path d3 = dir / "rule";
-    const std::string c3 = std::string(ATRS_BINARY) + " replan --map forest --seed 2 --route-length 40 --horizon 8 "
-                           "--cycles 2 --method rule --out " + d3.string() + " >/dev/null 2>&1";
-    REQUIRE(std::system(c3.c_str()) == 0);
-    const auto s3 = nlohmann::json::parse(slurp(d3 / "summary.json"));
-    CHECK(s3.at("method") == "rule");
-    CHECK(s3.at("failed_cycles") == 0);
-  }
+  // Without --method and --policy: the learned method with the shipped policy next to the binary.
+  const auto s2 = replan("--cycles 2", dir / "default");
+  CHECK(s2.at("method") == "atrs");
+  CHECK(fs::equivalent(s2.at("policy").get<std::string>(), kData + "/models/atrs_policy.pt"));
+  // --method rule: the planner's fixed rule (PlannerMethod::rule), no policy file needed.
+  const auto s3 = replan("--cycles 2 --method rule", dir / "rule");
+  CHECK(s3.at("method") == "rule");
+  CHECK(s3.at("failed_cycles") == 0);
   // One CSV row per cycle; the executed trajectory covers cycles x period and is continuous.
   std::ifstream csv(dir / "cycles.csv");
   std::string line;
