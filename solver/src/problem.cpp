@@ -4,11 +4,11 @@
 #include "problem_checks.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
-#include <cmath>
-#include <limits>
 
 #include <Eigen/Eigenvalues>
 
