@@ -408,21 +408,20 @@ class InteriorPoint {
   template <typename Rc, typename Crc>
   double direction(Rc&& rc_of, Crc&& crc_of, Eigen::VectorXd& ds_out, Eigen::VectorXd& dl_out, std::vector<Vec4>& cds_out,
                    std::vector<Vec4>& cdz_out) {
-    // W^-2 (r_p + W t) = W^-1 (W^-1 r_p + t): applied so, not through W (ill-conditioned near
-    // the cone's boundary).
-    run(0, nc_, kCone, [&](int b, int e) {
-      for (int c = b; c < e; ++c) {
-        crc_[c] = crc_of(c);
-        ct_[c] = soc_divide(scal_[c].lambda, crc_[c]);  // t
-        y_rhs_[c] = -scal_[c].Winv(scal_[c].Winv(crz_[c]) + ct_[c]).tail<3>();
-      }
-    });
     run(0, m_, kElement, [&](int b, int e) {
       for (int r = b; r < e; ++r) rc_(r) = rc_of(r);
     });
-    // The right side, in dx_.
-    add_At([&](int r) { return (rc_(r) - lam_(r) * rp_(r)) / s_(r); }, [&](int c) { return y_rhs_[c]; }, dx_,
-           [&](int j) { return Vec9(-rd_[j]); }, [](int) {});
+    // The right side, in dx_; each cone's target and right side in its group's loop.
+    // W^-2 (r_p + W t) = W^-1 (W^-1 r_p + t): applied so, not through W (ill-conditioned near
+    // the cone's boundary).
+    add_At([&](int r) { return (rc_(r) - lam_(r) * rp_(r)) / s_(r); },
+           [&](int c) {
+             crc_[c] = crc_of(c);
+             ct_[c] = soc_divide(scal_[c].lambda, crc_[c]);  // t
+             y_rhs_[c] = -scal_[c].Winv(scal_[c].Winv(crz_[c]) + ct_[c]).tail<3>();
+             return y_rhs_[c];
+           },
+           dx_, [&](int j) { return Vec9(-rd_[j]); }, [](int) {});
     if (twisted()) newton_.solve_twisted(dx_, both_halves());
     else newton_.solve(dx_);
     group_values(dx_);
