@@ -53,12 +53,12 @@ class ChunkBody {
 class SpinTeam {
  public:
   static constexpr int kMaxChunks = 0xffff;
-  /// One wait this long (~40 us of pauses; a shared chunk takes 1-10 us) marks the team
-  /// stalled(): a helper was descheduled holding a chunk.
-  static constexpr int kStallSpins = 2000;
-  /// So do kAbsentRuns jobs in a row that no helper took part in (a helper that starts late
-  /// misses ~40): its thread does not get a core.
-  static constexpr int kAbsentRuns = 100;
+  /// One wait this long (~40 us of pauses; a shared chunk takes 1-10 us): a helper was
+  /// descheduled holding a chunk. Or kAbsentRuns jobs in a row that no helper took part in (a
+  /// helper that starts late misses ~40): its thread does not get a core. Either way the next
+  /// kBackoffCalls loops run on the caller alone, then sharing resumes (a long solve outlives a
+  /// passing contention; an idle helper sleeps meanwhile, relax()).
+  static constexpr int kStallSpins = 2000, kAbsentRuns = 100, kBackoffCalls = 256;
   /// parallel_for re-times a loop's slower way once in kProbeClose calls while the two times are
   /// within kCloseRatio of each other, once in kProbeFar calls otherwise (a probe runs the slower
   /// way: a clear winner is re-checked rarely).
@@ -72,11 +72,12 @@ class SpinTeam {
   /// one per call site; the times are kept per calling thread, from team to team). Shared, the range is split into one range per participant (the
   /// caller and the helpers it started); with one helper the split adapts, the caller's share
   /// growing when it had to wait for the helper and shrinking when the helper was done first.
-  /// Serial once stalled(). body must not throw.
+  /// Alone for kBackoffCalls loops after a stall. body must not throw.
   void parallel_for(int count, int participants, const std::function<void(int, int)>& body) {
     if (count <= 0) return;
     participants = std::min({participants, count, kMaxChunks});
-    if (participants <= 1 || stalled_) {
+    if (participants <= 1 || backoff_ > 0) {
+      if (backoff_ > 0) --backoff_;
       body(0, count);
       return;
     }
@@ -105,7 +106,7 @@ class SpinTeam {
       const int waited = run(2, half);
       if (last_helped_) loop.share = std::clamp(loop.share + (waited > 0 ? kShareStep : -kShareStep), 0.1, 0.9);
     }
-    record(loop.shared_ticks, ticks() - t0, count);
+    if (backoff_ != kBackoffCalls) record(loop.shared_ticks, ticks() - t0, count);  // not a stalled run's time
   }
 
   /// body(k) for every k in [0, chunks), chunks <= kMaxChunks, on the caller and the helpers;
@@ -127,15 +128,14 @@ class SpinTeam {
     last_helped_ = mine < chunks;
     absent_ = last_helped_ ? 0 : absent_ + 1;
     if (spins > kStallSpins || absent_ >= kAbsentRuns) {
-      stalled_ = true;
-      stop();  // the helpers leave: spinning, they would only take cycles from the caller
+      backoff_ = kBackoffCalls;
+      absent_ = 0;
     }
     return spins;
   }
 
-  /// Whether the team has given up sharing (kStallSpins, kAbsentRuns): from then on parallel_for
-  /// runs every loop on the caller.
-  bool stalled() const { return stalled_; }
+  /// Whether the team runs its loops alone for now (after a stall, kBackoffCalls).
+  bool backing_off() const { return backoff_ > 0; }
 
   /// A helper's loop: claims chunks of the current job until stop().
   void serve() {
@@ -173,9 +173,11 @@ class SpinTeam {
     loops.push_back(Loop{&type});
     return loops.back();
   }
+  // Smooths in one call's time per index; an outlier (an interrupt, a page fault) counts at most
+  // 4 times the current estimate.
   static void record(double& smoothed, std::uint64_t t, int count) {
     const double per_index = static_cast<double>(t) / count;
-    smoothed = smoothed == 0 ? per_index : 0.75 * smoothed + 0.25 * per_index;
+    smoothed = smoothed == 0 ? per_index : 0.75 * smoothed + 0.25 * std::min(per_index, 4.0 * smoothed);
   }
   static std::uint64_t ticks() {
 #if defined(__x86_64__) || defined(_M_X64) || defined(__i386__)
@@ -223,8 +225,9 @@ class SpinTeam {
   const ChunkBody* body_ = nullptr;  // the current job's (see the header comment)
   // The caller's only:
   std::uint32_t generation_ = 0;
-  bool stalled_ = false, last_helped_ = false;  // last_helped_: a helper took a chunk of the last job
+  bool last_helped_ = false;                    // a helper took a chunk of the last job
   int absent_ = 0;                              // jobs in a row without a helper
+  int backoff_ = 0;                             // loops still to run alone after a stall
 };
 
 }  // namespace atrs::detail
