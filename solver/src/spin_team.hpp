@@ -69,10 +69,11 @@ class SpinTeam {
 
   /// body(begin, end) over a partition of [0, count) into contiguous ranges, or over [0, count)
   /// at once: whichever has been faster per index for this loop (known by the type of `body`,
-  /// one per call site; the times are kept per calling thread, from team to team). Shared, the range is split into one range per participant (the
-  /// caller and the helpers it started); with one helper the split adapts, the caller's share
-  /// growing when it had to wait for the helper and shrinking when the helper was done first.
-  /// Alone for kBackoffCalls loops after a stall. body must not throw.
+  /// one per call site; the times are kept per calling thread, from team to team). Shared, the
+  /// range is split into one range per participant (the caller and the helpers it started);
+  /// with one helper the split adapts, the caller's share growing when it had to wait for the
+  /// helper and shrinking when the helper was done first. Alone for kBackoffCalls loops after a
+  /// stall. body must not throw.
   void parallel_for(int count, int participants, const std::function<void(int, int)>& body) {
     if (count <= 0) return;
     participants = std::min({participants, count, kMaxChunks});
