@@ -141,6 +141,7 @@ class SpinTeam {
   /// A helper's loop: claims chunks of the current job until stop().
   void serve() {
     int spins = 0;
+    std::uint32_t seen = generation_of(word_.load(std::memory_order_acquire));
     while (!stop_.load(std::memory_order_acquire)) {
       const std::uint64_t w = word_.load(std::memory_order_acquire);
       int k = 0;
@@ -151,6 +152,12 @@ class SpinTeam {
         } while (claim(generation_of(w), k));
         spins = 0;
         continue;
+      }
+      // Jobs still coming (even ones the caller finished alone): keep spinning; yield and sleep
+      // only once the caller has published nothing for a while.
+      if (generation_of(w) != seen) {
+        seen = generation_of(w);
+        spins = 0;
       }
       relax(spins++);
     }
