@@ -95,16 +95,23 @@ struct SocScaling {
   }
 };
 
-// The interior point's state over one solve and its steps.
+// The interior point's state over one solve and its steps. An iteration is a handful of loops,
+// each doing all the work that needs nothing outside its index (a group with its rows and cones,
+// or a knot) at once, so that a parallel run meets few joins:
+//   refresh():    per group the step to the new iterate, r_p, the group's shares of q = A' lambda
+//                 + U' z, of the Newton matrix and of the affine right side; per knot x - x0;
+//                 then per knot q, r_d, the Newton blocks and the affine right side;
+//   direction():  the Newton solve, then per group A dx, U dx and the rows' and cones' steps;
+//   corrector_side(): per group, then per knot, the corrected direction's right side.
 class InteriorPoint {
  public:
   InteriorPoint(const KnotQp& qp, const KnotQpSettings& settings)
       : qp_(qp), st_(settings), n_(qp.n), m_(static_cast<int>(qp.rows.size())), nc_(static_cast<int>(qp.cones.size())),
-        ng_(static_cast<int>(qp.groups.size())), degree_(m_ + nc_), gv_(ng_), s_(m_), lam_(m_), ax_(m_), beta_(m_),
-        rp_(m_), ds_(m_), dl_(m_), dsa_(m_), dla_(m_), rc_(m_), cx_(nc_), y_rhs_(nc_),
-        cs_(nc_), cz_(nc_), crz_(nc_), cds_(nc_), cdz_(nc_), cdsa_(nc_), cdza_(nc_), ct_(nc_), crc_(nc_), scal_(nc_),
-        cone_value_(static_cast<std::size_t>(nc_)),
-        rd_(n_ + 1), dx_(n_ + 1), tmp_(n_ + 1), q_(n_ + 1, Vec9::Zero()), newton_(n_), wll_(ng_), wrr_(ng_), wlr_(ng_), M_(ng_) {
+        ng_(static_cast<int>(qp.groups.size())), degree_(m_ + nc_), gv_(ng_), gq_(ng_), ga_(ng_), s_(m_), lam_(m_),
+        ax_(m_), beta_(m_), rp_(m_), ds_(m_), dl_(m_), dsa_(m_), dla_(m_), rc_(m_), w_(m_), cx_(nc_), y_rhs_(nc_), cs_(nc_),
+        cz_(nc_), crz_(nc_), cds_(nc_), cdz_(nc_), cdsa_(nc_), cdza_(nc_), ct_(nc_), crc_(nc_), scal_(nc_),
+        cone_value_(static_cast<std::size_t>(nc_)), rd_(n_ + 1), dx_(n_ + 1), tmp_(n_ + 1), q_(n_ + 1, Vec9::Zero()),
+        newton_(n_), wll_(ng_), wrr_(ng_), wlr_(ng_), M_(ng_) {
     parallel_ = static_cast<bool>(st_.parallel_for) && knot_qp_parallel(qp);
     for (int j = 1; j < n_; ++j) x0_norm1_ += qp.x0[j].lpNorm<1>();
     for (int r = 0; r < m_; ++r) beta_(r) = qp.rows[r].beta;
@@ -125,7 +132,7 @@ class InteriorPoint {
     start(x, iterate);
     info.status = KnotQpStatus::max_iterations;
     for (int it = 0; it < st_.max_iterations; ++it) {
-      const double gap = residuals(x, info);
+      const double gap = residuals(info);
       if (gap <= st_.tolerance * st_.energy_scale && info.primal_residual <= st_.tolerance &&
           info.dual_residual <= st_.tolerance * std::max(1.0, st_.energy_scale)) {
         info.status = KnotQpStatus::solved;
@@ -135,9 +142,12 @@ class InteriorPoint {
         info.status = KnotQpStatus::infeasible;
         break;
       }
-      const KnotQpStatus failed = newton_matrix();
-      if (failed != KnotQpStatus::solved) {
-        info.status = failed;
+      if (!scaled_) {
+        info.status = KnotQpStatus::scaling_failed;
+        break;
+      }
+      if (!factor_newton()) {
+        info.status = KnotQpStatus::factorization_failed;
         break;
       }
       predictor_corrector_step(x, gap);
@@ -152,11 +162,12 @@ class InteriorPoint {
 
  private:
   // A loop's rough cost per index in ns (one core of the machine in docs/BENCHMARKS.md): an
-  // elementwise update, a 3- or 4-vector op, a group's gather, a cone's scaling or step, a knot's
-  // 9 x 9 products, a knot's Newton blocks. A loop is handed to parallel_for only when it costs
-  // kForkNs or more: a job costs ~0.25 us to start and join (spin_team.hpp), so a shorter
-  // loop runs faster here (and the team itself runs alone the loops sharing has not paid for).
-  static constexpr double kElement = 2, kSmall = 10, kGroup = 15, kCone = 30, kKnot = 60, kAssembly = 300;
+  // elementwise update, a group's gather, a group's step, the corrector's share or refresh
+  // (~5 rows and a cone each), a knot's 9 x 9 products, a knot's refresh (products and Newton
+  // blocks). A loop is handed to parallel_for only when it costs kForkNs or more: a job costs
+  // ~0.25 us to start and join (spin_team.hpp), so a shorter loop runs faster here (and the team
+  // itself runs alone the loops sharing has not paid for).
+  static constexpr double kElement = 2, kRow = 10, kGroup = 15, kCone = 100, kGroupSums = 60, kKnot = 60, kKnotRefresh = 450;
   static constexpr double kForkNs = 1500;
   // body(begin, end) over [first, last), about ns_per_index each: on the settings' parallel_for
   // for a large QP (knot_qp_parallel) and a long enough loop, else here. Every loop handed to it
@@ -170,22 +181,35 @@ class InteriorPoint {
     }
     st_.parallel_for(last - first, [&](int b, int e) { body(first + b, first + e); });
   }
-
-  // min (or max: `largest`) of f(i) over [first, last) and `init` (f may write index i's own
-  // entries): exact in any order, so the partition of a parallel run does not change it. Each chunk folds its part, then the chunks'
-  // results meet under a lock (one per chunk).
-  template <typename F>
-  double fold(int first, int last, double init, bool largest, double ns_per_index, F&& f) const {
-    std::mutex lock;
-    double out = init;
-    run(first, last, ns_per_index, [&](int b, int e) {
-      double part = init;
-      for (int i = b; i < e; ++i) part = largest ? std::max(part, f(i)) : std::min(part, f(i));
-      std::lock_guard<std::mutex> guard(lock);
-      out = largest ? std::max(out, part) : std::min(out, part);
+  // Two independent loops as one job: a(b, e) over [0, na) and k(b, e) over [first, last), one
+  // index space (a's first).
+  template <typename A, typename K>
+  void run_two(int na, double ns_a, A&& a, int first, int last, double ns_k, K&& k) const {
+    const int nk = std::max(last - first, 0);
+    if (na + nk == 0) return;
+    run(0, na + nk, (na * ns_a + nk * ns_k) / (na + nk), [&](int b, int e) {
+      if (b < na) a(b, std::min(e, na));
+      if (e > na) k(first + std::max(b, na) - na, first + e - na);
     });
-    return out;
   }
+  // A loop over the rows and one over the cones as one job.
+  template <typename R, typename C>
+  void run_rows_cones(double ns_row, R&& rows, double ns_cone, C&& cones) const {
+    run_two(m_, ns_row, rows, 0, nc_, ns_cone, cones);
+  }
+  // The largest (smallest: `meet_min`) of the parts each chunk of a parallel loop found: exact in
+  // any order, so the partition does not change it.
+  struct Meet {
+    std::mutex lock;
+    void max(double& out, double part) {
+      std::lock_guard<std::mutex> guard(lock);
+      out = std::max(out, part);
+    }
+    void min(double& out, double part) {
+      std::lock_guard<std::mutex> guard(lock);
+      out = std::min(out, part);
+    }
+  };
 
   // Large QPs factor the Newton matrix from both ends (BlockTridiagonal::factor_twisted): the
   // choice depends on the size only, so the result does not depend on the thread count.
@@ -203,6 +227,8 @@ class InteriorPoint {
       });
     };
   }
+  // Factorizes the Newton matrix refresh() assembled; false if it is not positive definite.
+  bool factor_newton() { return twisted() ? newton_.factor_twisted(n_ / 2, both_halves()) : newton_.factor(); }
 
   // Rows and cones by group, and each knot's group terms (the group's left weights if it acts on
   // the knot as its segment's start, else its right ones), all in increasing index: the order of
@@ -233,60 +259,36 @@ class InteriorPoint {
     for (size_t k = 0; k < order.size(); ++k) term_[k] = terms[static_cast<size_t>(order[k])];
   }
 
-  // gv_[g] = u_g of v per group (V_i' wl + V_{i+1}' wr).
-  void group_values(const std::vector<Vec9>& v) {
-    run(0, ng_, kGroup, [&](int b, int e) {
-      for (int g = b; g < e; ++g) {
-        const KnotQpGroup& grp = qp_.groups[g];
-        gv_[g].setZero();
-        if (grp.segment >= 1) gv_[g].noalias() += knot(v[grp.segment]).transpose() * grp.wl;
-        if (grp.segment + 1 <= n_ - 1) gv_[g].noalias() += knot(v[grp.segment + 1]).transpose() * grp.wr;
-      }
-    });
+  // u_g of v for group g (V_i' wl + V_{i+1}' wr).
+  Eigen::Vector3d group_value(const std::vector<Vec9>& v, int g) const {
+    const KnotQpGroup& grp = qp_.groups[g];
+    Eigen::Vector3d u = Eigen::Vector3d::Zero();
+    if (grp.segment >= 1) u.noalias() += knot(v[grp.segment]).transpose() * grp.wl;
+    if (grp.segment + 1 <= n_ - 1) u.noalias() += knot(v[grp.segment + 1]).transpose() * grp.wr;
+    return u;
   }
-  // out = A v for the rows, cu = U v for the cones. Group g: u_g = V_i' wl + V_{i+1}' wr, V_j
-  // knot j's 3 x 3; row r of group g: a_r' v = d_r' u_g.
-  void rows_times(const std::vector<Vec9>& v, Eigen::VectorXd& out, std::vector<Eigen::Vector3d>& cu) {
-    group_values(v);
-    run(0, m_, kElement, [&](int b, int e) {
-      for (int r = b; r < e; ++r) out(r) = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
-    });
-    for (int c = 0; c < nc_; ++c) cu[c] = gv_[qp_.cones[c].group];
+  // out[j] += the sum over knot j's group terms of (weights) gs[g]' (A' w + U' y with gs the
+  // groups' sums of w_r d_r + y_c).
+  void add_terms(int j, const std::vector<Eigen::Vector3d>& gs, Vec9& out) const {
+    for (int k = term_start_[j]; k < term_start_[j + 1]; ++k) {
+      const int g = term_[k] / 2;
+      const Eigen::Vector3d& wt = term_[k] % 2 ? qp_.groups[g].wr : qp_.groups[g].wl;
+      knot(out).noalias() += wt * gs[g].transpose();
+    }
   }
-  // out = init(j) + A' w + U' y per knot j, then finish(j): V_i += wl (sum w_r d_r + y)',
-  // V_{i+1} += wr (...)' per group, with w(r) the rows' and y(c) the cones' weights (each
-  // computed once, in the group's loop).
-  template <typename W, typename Y, typename Init, typename Finish>
-  void add_At(W&& w, Y&& y, std::vector<Vec9>& out, Init&& init, Finish&& finish) {
-    run(0, ng_, kGroup, [&](int b, int e) {
-      for (int g = b; g < e; ++g) {
-        Eigen::Vector3d acc = Eigen::Vector3d::Zero();
-        for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) acc += w(row_idx_[k]) * qp_.rows[row_idx_[k]].direction;
-        for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) acc += y(cone_idx_[k]);
-        gv_[g] = acc;
-      }
-    });
-    run(1, n_, kKnot, [&](int b, int e) {
-      for (int j = b; j < e; ++j) {
-        out[j] = init(j);
-        for (int k = term_start_[j]; k < term_start_[j + 1]; ++k) {
-          const int g = term_[k] / 2;
-          const Eigen::Vector3d& wt = term_[k] % 2 ? qp_.groups[g].wr : qp_.groups[g].wl;
-          knot(out[j]).noalias() += wt * gv_[g].transpose();
-        }
-        finish(j);
-      }
-    });
-  }
+
   // Starting point: slacks at least a small positive value, multipliers warm (ADMM or last
   // refinement) and at least mu0 / s, so that the first complementarity is balanced. Resume: the
   // last solve's iterate for the rows and cones it had (a prefix), the cold start for the rest.
-  void start(const std::vector<Vec9>& x, const KnotQpIterate& iterate) {
+  void start(std::vector<Vec9>& x, const KnotQpIterate& iterate) {
     const double mu0 = 1e-3 * std::max(st_.energy_scale, 1e-12) / std::max(degree_, 1);
-    rows_times(x, ax_, cx_);
+    run(0, ng_, kGroup, [&](int b, int e) {
+      for (int g = b; g < e; ++g) gv_[g] = group_value(x, g);
+    });
     const int m_old = st_.resume ? static_cast<int>(std::min(iterate.slack.size(), iterate.lambda.size())) : 0;
     const int nc_old = st_.resume ? static_cast<int>(std::min(iterate.cone_s.size(), iterate.cone_z.size())) : 0;
     for (int r = 0; r < m_; ++r) {
+      ax_(r) = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
       if (r < m_old) {
         s_(r) = iterate.slack(r);
         lam_(r) = std::max(iterate.lambda(r), 1e-300);
@@ -296,6 +298,7 @@ class InteriorPoint {
       lam_(r) = std::max(r < iterate.lambda.size() ? iterate.lambda(r) : qp_.rows[r].warm, mu0 / s_(r));
     }
     for (int c = 0; c < nc_; ++c) {
+      cx_[c] = gv_[qp_.cones[c].group];
       if (c < nc_old) {
         cs_[c] = iterate.cone_s[c];
         cz_[c] = iterate.cone_z[c];
@@ -311,76 +314,121 @@ class InteriorPoint {
       zc(0) = std::max(zc(0), zc.tail<3>().norm() + mu0 / (cs_[c](0) - nu));
       cz_[c] = zc;
     }
+    xn_ = x;  // the fixed ends, for refresh()'s swap
+    refresh(x, 0.0, false);
   }
 
-  // Residuals r_d = P (x - x0) + q, q = A' lambda + U' y, r_p = A x + s - beta (rows) and
-  // G x + s - h (cones) into info; returns the complementarity gap.
-  double residuals(const std::vector<Vec9>& x, KnotQpInfo& info) {
-    for (int j = 1; j < n_; ++j) tmp_[j] = x[j] - qp_.x0[j];
-    // q = A' lambda + U' y per knot, then r_d = P (x - x0) + q there.
-    add_At([&](int r) { return lam_(r); }, [&](int c) { return Eigen::Vector3d(cz_[c].tail<3>()); }, q_,
-           [](int) { return Vec9::Zero(); },
-           [&](int j) {
-             rd_[j].noalias() = qp_.P_diag[j] * tmp_[j];
-             if (j + 1 < n_) rd_[j].noalias() += qp_.P_up[j] * tmp_[j + 1];
-             if (j > 1) rd_[j].noalias() += qp_.P_up[j - 1].transpose() * tmp_[j - 1];
-             rd_[j] += q_[j];
-           });
-    // The residuals with their maximum (folded per chunk: exact in any order); the gap's sums in
-    // index order.
-    double pinf = fold(0, m_, 0.0, true, kElement, [&](int r) {
-      rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
-      return std::abs(rp_(r));
-    });
-    pinf = std::max(pinf, fold(0, nc_, 0.0, true, kSmall, [&](int c) {
-                      crz_[c](0) = cs_[c](0) - qp_.cones[c].radius;
-                      crz_[c].tail<3>() = cx_[c] + qp_.cones[c].fixed + cs_[c].tail<3>();
-                      return crz_[c].lpNorm<Eigen::Infinity>();
-                    }));
-    double gap = s_.dot(lam_);
-    for (int c = 0; c < nc_; ++c) gap += cs_[c].dot(cz_[c]);
-    double dinf = 0;
-    for (int j = 1; j < n_; ++j) dinf = std::max(dinf, rd_[j].lpNorm<Eigen::Infinity>());
-    info.gap = gap;
-    info.primal_residual = pinf;
-    info.dual_residual = dinf;
-    return gap;
-  }
-
-  // The Farkas test of the header comment on the multipliers of the last residuals() (q_).
-  bool farkas_certified() const {
-    if (!(st_.infeasible_radius > 0) || degree_ == 0) return false;
-    double c = -beta_.dot(lam_);
-    for (int k = 0; k < nc_; ++k) c -= qp_.cones[k].radius * cz_[k](0) - qp_.cones[k].fixed.dot(cz_[k].tail<3>());
-    if (!(c > 0)) return false;
-    double qinf = 0;
-    for (int j = 1; j < n_; ++j) qinf = std::max(qinf, q_[j].lpNorm<Eigen::Infinity>());
-    return c > st_.infeasible_radius * (1.0 + x0_norm1_) * qinf;
-  }
-
-  // Newton matrix P + A' diag(lambda / s) A + U' W^-2_uu U, by groups: the rows of a group share
-  // its weights, so its share is kron(sum_r w_r d_r d_r' (+ W^-2_uu for a ball), w w'). Factorized.
-  KnotQpStatus newton_matrix() {
+  // The iterate after a step of a along (dx_, ds_, dl_, cds_, cdz_) (`step`; else x as it is),
+  // and at it: A x and U x; r_p = A x + s - beta (rows) and G x + s - h (cones) with their
+  // maximum; the cones' scalings; q = A' lambda + U' z and r_d = P (x - x0) + q with the maxima
+  // of both; the Newton matrix P + A' diag(lambda / s) A + U' W^-2_uu U (by groups: the rows of a
+  // group share its weights, so its share is kron(sum_r w_r d_r d_r' (+ W^-2_uu for a ball),
+  // w w')); and the affine direction's right side in dx_ (direction()).
+  void refresh(std::vector<Vec9>& x, double a, bool step) {
+    if (step) {
+      // u_g at the knots' new values, computed as the knots' loop computes them.
+      run_two(
+          ng_, kGroup,
+          [&](int b, int e) {
+            for (int g = b; g < e; ++g) {
+              const KnotQpGroup& grp = qp_.groups[g];
+              gv_[g].setZero();
+              if (grp.segment >= 1) {
+                const Vec9 xi = x[grp.segment] + a * dx_[grp.segment];
+                gv_[g].noalias() += knot(xi).transpose() * grp.wl;
+              }
+              if (grp.segment + 1 <= n_ - 1) {
+                const Vec9 xi = x[grp.segment + 1] + a * dx_[grp.segment + 1];
+                gv_[g].noalias() += knot(xi).transpose() * grp.wr;
+              }
+            }
+          },
+          1, n_, kElement,
+          [&](int b, int e) {
+            for (int j = b; j < e; ++j) {
+              xn_[j] = x[j] + a * dx_[j];
+              tmp_[j] = xn_[j] - qp_.x0[j];
+            }
+          });
+      x.swap(xn_);
+    } else {
+      run(1, n_, kElement, [&](int b, int e) {
+        for (int j = b; j < e; ++j) tmp_[j] = x[j] - qp_.x0[j];
+      });
+    }
+    Meet meet;
+    double pinf = 0;
     std::atomic<bool> scaled{true};
-    run(0, nc_, kCone, [&](int b, int e) {
-      for (int c = b; c < e; ++c)
-        if (!scal_[c].compute(cs_[c], cz_[c])) scaled = false;
-    });
-    if (!scaled) return KnotQpStatus::scaling_failed;
-    run(0, ng_, kGroup, [&](int b, int e) {
+    run_rows_cones(
+        kRow,
+        [&](int b, int e) {
+          double part = 0;
+          for (int r = b; r < e; ++r) {
+            if (step) {
+              s_(r) += a * ds_(r);
+              lam_(r) += a * dl_(r);
+              ax_(r) = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
+            }
+            rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
+            part = std::max(part, std::abs(rp_(r)));
+            rc_(r) = s_(r) * lam_(r);  // the affine target
+            w_(r) = (rc_(r) - lam_(r) * rp_(r)) / s_(r);
+          }
+          meet.max(pinf, part);
+        },
+        kCone,
+        [&](int b, int e) {
+          double part = 0;
+          for (int c = b; c < e; ++c) {
+            const KnotQpCone& cone = qp_.cones[c];
+            if (step) {
+              cs_[c] += a * cds_[c], cz_[c] += a * cdz_[c];
+              cx_[c] = gv_[cone.group];
+            }
+            crz_[c](0) = cs_[c](0) - cone.radius;
+            crz_[c].tail<3>() = cx_[c] + cone.fixed + cs_[c].tail<3>();
+            part = std::max(part, crz_[c].lpNorm<Eigen::Infinity>());
+            if (!scal_[c].compute(cs_[c], cz_[c])) scaled = false;
+            crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda);  // the affine target
+            cone_side(c);
+          }
+          meet.max(pinf, part);
+        });
+    // Per group: its shares of q, of the Newton matrix and of the right side.
+    run(0, ng_, kGroupSums, [&](int b, int e) {
       for (int g = b; g < e; ++g) {
+        Eigen::Vector3d q = Eigen::Vector3d::Zero(), side = Eigen::Vector3d::Zero();
         Mat33 M = Mat33::Zero();
         for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) {
           const int r = row_idx_[k];
-          const KnotQpRow& row = qp_.rows[r];
-          M.noalias() += (lam_(r) / s_(r)) * row.direction * row.direction.transpose();
+          const Eigen::Vector3d& d = qp_.rows[r].direction;
+          q += lam_(r) * d;
+          M.noalias() += (lam_(r) / s_(r)) * d * d.transpose();
+          side += w_(r) * d;
         }
-        for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) M += scal_[cone_idx_[k]].Winv2_uu();
+        for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) {
+          const int c = cone_idx_[k];
+          q += Eigen::Vector3d(cz_[c].tail<3>());
+          M += scal_[c].Winv2_uu();
+          side += y_rhs_[c];
+        }
+        gq_[g] = q;
         M_[g] = M;
+        ga_[g] = side;
       }
     });
-    run(1, n_, kAssembly, [&](int b, int e) {
+    double dinf = 0, qinf = 0;
+    run(1, n_, kKnotRefresh, [&](int b, int e) {
+      double dpart = 0, qpart = 0;
       for (int j = b; j < e; ++j) {
+        q_[j].setZero();
+        add_terms(j, gq_, q_[j]);
+        rd_[j].noalias() = qp_.P_diag[j] * tmp_[j];
+        if (j + 1 < n_) rd_[j].noalias() += qp_.P_up[j] * tmp_[j + 1];
+        if (j > 1) rd_[j].noalias() += qp_.P_up[j - 1].transpose() * tmp_[j - 1];
+        rd_[j] += q_[j];
+        dpart = std::max(dpart, rd_[j].lpNorm<Eigen::Infinity>());
+        qpart = std::max(qpart, q_[j].lpNorm<Eigen::Infinity>());
         newton_.D[j] = qp_.P_diag[j], newton_.E[j] = qp_.P_up[j];
         for (int k = term_start_[j]; k < term_start_[j + 1]; ++k) {
           const int g = term_[k] / 2;
@@ -391,130 +439,156 @@ class InteriorPoint {
           add_kron(M_[g], wll_[g], newton_.D[j], true);
           if (j + 1 <= n_ - 1) add_kron(M_[g], wlr_[g], newton_.E[j], false);
         }
+        dx_[j] = -rd_[j];
+        add_terms(j, ga_, dx_[j]);
       }
+      meet.max(dinf, dpart);
+      meet.max(qinf, qpart);
     });
-    const bool factored = twisted() ? newton_.factor_twisted(n_ / 2, both_halves()) : newton_.factor();
-    return factored ? KnotQpStatus::solved : KnotQpStatus::factorization_failed;
+    pinf_ = pinf, dinf_ = dinf, qinf_ = qinf;
+    scaled_ = scaled;
   }
 
-  // One Newton direction for the complementarity targets rc_of(r) (rows, r_c = S Lambda e -
-  // target) and crc_of(c) (cones), kept in rc_ and crc_. Rows:
-  //   ds = -r_p - A dx,  dl = S^{-1} (-r_c - Lambda ds).
+  // The complementarity gap (its sums in index order) and the residuals of the last refresh().
+  double residuals(KnotQpInfo& info) const {
+    double gap = s_.dot(lam_);
+    for (int c = 0; c < nc_; ++c) gap += cs_[c].dot(cz_[c]);
+    info.gap = gap;
+    info.primal_residual = pinf_;
+    info.dual_residual = dinf_;
+    return gap;
+  }
+
+  // The Farkas test of the header comment on the multipliers of the last refresh() (q_).
+  bool farkas_certified() const {
+    if (!(st_.infeasible_radius > 0) || degree_ == 0) return false;
+    double c = -beta_.dot(lam_);
+    for (int k = 0; k < nc_; ++k) c -= qp_.cones[k].radius * cz_[k](0) - qp_.cones[k].fixed.dot(cz_[k].tail<3>());
+    if (!(c > 0)) return false;
+    return c > st_.infeasible_radius * (1.0 + x0_norm1_) * qinf_;
+  }
+
+  // A Newton direction for the complementarity targets r_c = S Lambda e - target (rows, in rc_)
+  // and crc_ (cones), whose right side is in dx_:
+  //   N dx = -r_d + A' S^{-1} (r_c - Lambda r_p) - G' W^-2 (r_p + W t)
+  // (cone_side(), corrector_side()). Rows:  ds = -r_p - A dx,  dl = S^{-1} (-r_c - Lambda ds).
   // Cones (lambda o (W dz + W^-1 ds) = r_c, scaled; t = lambda \ r_c):
   //   ds = -r_p - G dx,  dz = W^-2 (G dx + W t + r_p).
-  // dx from N dx = -r_d + A' S^{-1} (r_c - Lambda r_p) - G' W^-2 (r_p + W t). Returns the largest
-  // step in [0, 1] that keeps s + a ds, lambda + a dl and the cones' s and z in their cones (the
-  // minimum over the rows' and cones' own steps, folded per chunk: exact in any order).
-  template <typename Rc, typename Crc>
-  double direction(Rc&& rc_of, Crc&& crc_of, Eigen::VectorXd& ds_out, Eigen::VectorXd& dl_out, std::vector<Vec4>& cds_out,
-                   std::vector<Vec4>& cdz_out) {
-    run(0, m_, kElement, [&](int b, int e) {
-      for (int r = b; r < e; ++r) rc_(r) = rc_of(r);
-    });
-    // The right side, in dx_; each cone's target and right side in its group's loop.
-    // W^-2 (r_p + W t) = W^-1 (W^-1 r_p + t): applied so, not through W (ill-conditioned near
-    // the cone's boundary).
-    add_At([&](int r) { return (rc_(r) - lam_(r) * rp_(r)) / s_(r); },
-           [&](int c) {
-             crc_[c] = crc_of(c);
-             ct_[c] = soc_divide(scal_[c].lambda, crc_[c]);  // t
-             y_rhs_[c] = -scal_[c].Winv(scal_[c].Winv(crz_[c]) + ct_[c]).tail<3>();
-             return y_rhs_[c];
-           },
-           dx_, [&](int j) { return Vec9(-rd_[j]); }, [](int) {});
+  // Returns the largest step in [0, 1] that keeps s + a ds, lambda + a dl and the cones' s and z
+  // in their cones (the minimum over the rows' and cones' own steps, exact in any order).
+  double direction(Eigen::VectorXd& ds_out, Eigen::VectorXd& dl_out, std::vector<Vec4>& cds_out, std::vector<Vec4>& cdz_out) {
     if (twisted()) newton_.solve_twisted(dx_, both_halves());
     else newton_.solve(dx_);
-    group_values(dx_);
-    std::mutex lock;
+    Meet meet;
     double step = 1.0;
-    const auto meet = [&](double part) {
-      std::lock_guard<std::mutex> guard(lock);
-      step = std::min(step, part);
-    };
-    run(0, m_, kSmall, [&](int b, int e) {
-      double part = 1.0;
-      for (int r = b; r < e; ++r) {
-        const double adx = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
-        ds_out(r) = -rp_(r) - adx;
-        dl_out(r) = (-rc_(r) - lam_(r) * ds_out(r)) / s_(r);
-        part = std::min(part, ds_out(r) < 0 ? -s_(r) / ds_out(r) : 1.0);
-        part = std::min(part, dl_out(r) < 0 ? -lam_(r) / dl_out(r) : 1.0);
-      }
-      meet(part);
+    run(0, ng_, kGroup, [&](int b, int e) {
+      for (int g = b; g < e; ++g) gv_[g] = group_value(dx_, g);
     });
-    run(0, nc_, kCone, [&](int b, int e) {
-      double part = 1.0;
-      for (int c = b; c < e; ++c) {
-        Vec4 gdx;
-        gdx << 0.0, gv_[qp_.cones[c].group];
-        cds_out[c] = -crz_[c] - gdx;
-        cdz_out[c] = scal_[c].Winv(scal_[c].Winv(gdx + crz_[c]) + ct_[c]);
-        part = std::min({part, soc_step(cs_[c], cds_out[c]), soc_step(cz_[c], cdz_out[c])});
-      }
-      meet(part);
-    });
+    run_rows_cones(
+        kRow,
+        [&](int b, int e) {
+          double part = 1.0;
+          for (int r = b; r < e; ++r) {
+            const double adx = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
+            ds_out(r) = -rp_(r) - adx;
+            dl_out(r) = (-rc_(r) - lam_(r) * ds_out(r)) / s_(r);
+            part = std::min(part, ds_out(r) < 0 ? -s_(r) / ds_out(r) : 1.0);
+            part = std::min(part, dl_out(r) < 0 ? -lam_(r) / dl_out(r) : 1.0);
+          }
+          meet.min(step, part);
+        },
+        kCone,
+        [&](int b, int e) {
+          double part = 1.0;
+          for (int c = b; c < e; ++c) {
+            Vec4 gdx;
+            gdx << 0.0, gv_[qp_.cones[c].group];
+            cds_out[c] = -crz_[c] - gdx;
+            cdz_out[c] = scal_[c].Winv(scal_[c].Winv(gdx + crz_[c]) + ct_[c]);
+            part = std::min({part, soc_step(cs_[c], cds_out[c]), soc_step(cz_[c], cdz_out[c])});
+          }
+          meet.min(step, part);
+        });
     return step;
+  }
+  // Cone c's t = lambda \ r_c and its share of the right side, -(W^-2 (r_p + W t))_u: applied as
+  // W^-1 (W^-1 r_p + t), not through W (ill-conditioned near the cone's boundary).
+  void cone_side(int c) {
+    ct_[c] = soc_divide(scal_[c].lambda, crc_[c]);
+    y_rhs_[c] = -scal_[c].Winv(scal_[c].Winv(crz_[c]) + ct_[c]).tail<3>();
+  }
+  // The corrected direction's targets (Mehrotra's, centred at `target`) and right side, in dx_.
+  void corrector_side(double target) {
+    run_rows_cones(
+        kRow,
+        [&](int b, int e) {
+          for (int r = b; r < e; ++r) {
+            rc_(r) = s_(r) * lam_(r) + dsa_(r) * dla_(r) - target;
+            w_(r) = (rc_(r) - lam_(r) * rp_(r)) / s_(r);
+          }
+        },
+        kCone,
+        [&](int b, int e) {
+          for (int c = b; c < e; ++c) {
+            // Mehrotra's corrector in the scaled space: (W^-1 ds_a) o (W dz_a).
+            crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda) -
+                      soc_product(scal_[c].Winv(cdsa_[c]), scal_[c].W(cdza_[c]));
+            crc_[c](0) += target;
+            cone_side(c);
+          }
+        });
+    run(0, ng_, kGroup, [&](int b, int e) {
+      for (int g = b; g < e; ++g) {
+        Eigen::Vector3d side = Eigen::Vector3d::Zero();
+        for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) side += w_(row_idx_[k]) * qp_.rows[row_idx_[k]].direction;
+        for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) side += y_rhs_[cone_idx_[k]];
+        ga_[g] = side;
+      }
+    });
+    run(1, n_, kKnot, [&](int b, int e) {
+      for (int j = b; j < e; ++j) {
+        dx_[j] = -rd_[j];
+        add_terms(j, ga_, dx_[j]);
+      }
+    });
   }
 
   // Mehrotra: the affine direction, the centring sigma from its gap, the corrected direction,
   // and the step to 0.99 of the boundary.
   void predictor_corrector_step(std::vector<Vec9>& x, double gap) {
     const double mu = degree_ ? gap / degree_ : 0.0;
-    const double aa = direction([&](int r) { return s_(r) * lam_(r); },
-                                [&](int c) -> Vec4 { return -soc_product(scal_[c].lambda, scal_[c].lambda); }, dsa_, dla_,
-                                cdsa_, cdza_);
+    const double aa = direction(dsa_, dla_, cdsa_, cdza_);
     double gap_aff = (s_ + aa * dsa_).dot(lam_ + aa * dla_);
-    run(0, nc_, kSmall, [&](int b, int e) {
+    run(0, nc_, kElement * 5, [&](int b, int e) {
       for (int c = b; c < e; ++c) cone_value_[c] = (cs_[c] + aa * cdsa_[c]).dot(cz_[c] + aa * cdza_[c]);
     });
     for (int c = 0; c < nc_; ++c) gap_aff += cone_value_[c];
     const double sigma = std::pow(std::clamp(gap_aff / std::max(gap, 1e-300), 0.0, 1.0), 3);
-    const double target = sigma * mu;
-    const double step = direction([&](int r) { return s_(r) * lam_(r) + dsa_(r) * dla_(r) - target; },
-                                  [&](int c) -> Vec4 {
-                                    // Mehrotra's corrector in the scaled space: (W^-1 ds_a) o (W dz_a).
-                                    Vec4 crc = -soc_product(scal_[c].lambda, scal_[c].lambda) -
-                                               soc_product(scal_[c].Winv(cdsa_[c]), scal_[c].W(cdza_[c]));
-                                    crc(0) += target;
-                                    return crc;
-                                  },
-                                  ds_, dl_, cds_, cdz_);
+    corrector_side(sigma * mu);
+    const double step = direction(ds_, dl_, cds_, cdz_);
     // The full Newton step where nothing limits it (no rows: x = x0 in one step).
     const double a = degree_ ? std::min(1.0, 0.99 * step) : 1.0;
-    run(1, n_, kSmall, [&](int b, int e) {
-      for (int j = b; j < e; ++j) x[j] += a * dx_[j];
-    });
-    // The new A x and U x, with the rows' and cones' own updates.
-    group_values(x);
-    run(0, m_, kSmall, [&](int b, int e) {
-      for (int r = b; r < e; ++r) {
-        s_(r) += a * ds_(r);
-        lam_(r) += a * dl_(r);
-        ax_(r) = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
-      }
-    });
-    run(0, nc_, kSmall, [&](int b, int e) {
-      for (int c = b; c < e; ++c) {
-        cs_[c] += a * cds_[c], cz_[c] += a * cdz_[c];
-        cx_[c] = gv_[qp_.cones[c].group];
-      }
-    });
+    refresh(x, a, true);
   }
 
   const KnotQp& qp_;
   const KnotQpSettings& st_;
   const int n_, m_, nc_, ng_, degree_;
-  std::vector<Eigen::Vector3d> gv_;
-  // Rows: slacks, multipliers, A x, bounds, residuals and the two directions.
-  Eigen::VectorXd s_, lam_, ax_, beta_, rp_, ds_, dl_, dsa_, dla_, rc_;  // beta_: the rows' bounds
+  // Groups: u_g (start()), and their sums of q's, of the right side's shares (refresh()).
+  std::vector<Eigen::Vector3d> gv_, gq_, ga_;
+  // Rows: slacks, multipliers, A x, bounds, residuals, the two directions and the targets.
+  Eigen::VectorXd s_, lam_, ax_, beta_, rp_, ds_, dl_, dsa_, dla_, rc_, w_;  // beta_: the rows' bounds; w_: the right side's weights
   // Cones: the same as 3-vectors (U x) and Q^4 elements, and their scalings.
   std::vector<Eigen::Vector3d> cx_, y_rhs_;
   std::vector<Vec4> cs_, cz_, crz_, cds_, cdz_, cdsa_, cdza_, ct_, crc_;  // ct: lambda \ r_c per cone
   std::vector<SocScaling> scal_;
   std::vector<double> cone_value_;  // per cone: its affine gap term, summed in index order
-  // Knots: dual residual, direction (first its right side), x - x0; the Newton matrix and its group shares.
-  std::vector<Vec9> rd_, dx_, tmp_, q_;  // q_: A' lambda + U' y (the Farkas test)
-  double x0_norm1_ = 0;                        // ||x0||_1 over the interior knots
+  // Knots: dual residual, direction (first its right side), x - x0, q = A' lambda + U' z, the
+  // next iterate (refresh()); the Newton matrix and its group shares.
+  std::vector<Vec9> rd_, dx_, tmp_, q_, xn_;
+  double x0_norm1_ = 0;  // ||x0||_1 over the interior knots
+  double pinf_ = 0, dinf_ = 0, qinf_ = 0;  // refresh(): max |r_p|, max |r_d|, max |q|
+  bool scaled_ = true;                      // refresh(): every cone's scaling was computed
   BlockTridiagonal<9> newton_;
   std::vector<Mat33> wll_, wrr_, wlr_, M_;
   // index_by_group(): rows and cones of group g at [*_start_[g], *_start_[g + 1]) of *_idx_; the
