@@ -10,10 +10,12 @@
 #include <limits>
 #include <random>
 
+#include <Eigen/Eigenvalues>
 #include <nlohmann/json.hpp>
 
 #include "atrs/solver/cadmm.hpp"
 #include "atrs/solver/json_io.hpp"
+#include "problem_checks.hpp"
 #include "support/synthetic.hpp"
 #include "support/test_config.hpp"
 
@@ -140,6 +142,40 @@ TEST_CASE("corridor boundedness against polytopes bounded or unbounded by constr
   P.A.conservativeResize(P.rows() - 1, 3);  // oriented boxes: drop one face
   P.b.conservativeResize(P.rows());
   CHECK_THROWS_WITH(validate(pb), Catch::Contains("segments[1].corridor: unbounded"));
+}
+
+TEST_CASE("the O(m) boundedness certificate never contradicts the exhaustive extreme-ray test", "[problem][bounded]") {
+  // Random normal sets, bounded, unbounded and near the boundary between (a receding direction
+  // tilted by eps): whenever the certificate claims boundedness, the exhaustive search finds no
+  // receding ray; and it does prove the well-spread sets that corridors are.
+  std::mt19937 rng(11);
+  std::normal_distribution<double> g;
+  int certified = 0, spread = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const int m = 4 + trial % 17;
+    const double eps = std::pow(10.0, -1.0 - (trial % 12));  // 1e-1 .. 1e-12
+    Eigen::Matrix<double, Eigen::Dynamic, 3> A(m, 3);
+    for (int r = 0; r < m; ++r) {
+      Eigen::Vector3d n(g(rng), g(rng), g(rng));
+      if (trial % 3 == 1) n.z() = std::abs(n.z()) + 0.05;  // d = -e_z recedes
+      if (trial % 3 == 2) n.z() = r == 0 ? -eps : std::abs(n.z());  // all but one row with n_z >= 0, that one barely below
+      A.row(r) = n.normalized().transpose();
+    }
+    const Eigen::Matrix3d AtA = A.transpose() * A;
+    const double ev0 = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(AtA, Eigen::EigenvaluesOnly).eigenvalues()(0);
+    if (!(ev0 > 1e-12)) continue;
+    CAPTURE(trial, m, eps);
+    const bool cert = detail::positive_combination_certifies(A, AtA, ev0);
+    if (cert) CHECK(detail::recession_ray_free(A));
+    certified += cert;
+    if (trial % 3 == 0 && m >= 12) spread += 1 - cert;
+  }
+  CHECK(certified > 300);
+  // A box and a tetrahedron are certified directly.
+  Eigen::Matrix<double, Eigen::Dynamic, 3> box(6, 3);
+  box << 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1;
+  CHECK(detail::positive_combination_certifies(box, box.transpose() * box, 2.0));
+  CHECK(spread < 100);
 }
 
 TEST_CASE("atomic writes leave the old file or the new one, and no temporary files", "[io][atomic]") {

@@ -18,7 +18,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <unordered_map>
 
 #include <tbb/task_group.h>
 
@@ -62,10 +61,38 @@ Mat9 per_axis(const Mat33& B) {
   return out;
 }
 
-// Key of row `index` (corridor face; 0 for a ball) at sample k of segment i.
-inline long long row_key(int K, int i, int k, int kind, int index) {
-  return ((static_cast<long long>(i) * K + k) * kNumKinds + kind) * (kMaxCorridorRows + 1) + index;
-}
+// The working set's rows and balls (by segment, sample, kind and corridor face) and groups (by
+// segment, sample and kind) to their positions in the knot QP, -1 where absent: dense tables laid
+// out by the chain's corridors (a lookup instead of a hash per candidate row).
+class KeyTable {
+ public:
+  /// faces[i]: the corridor rows of segment i; K samples per segment. Every entry absent.
+  void build(const std::vector<int>& faces, int K) {
+    K_ = K;
+    faces_ = faces;
+    start_.assign(faces.size() + 1, 0);
+    for (std::size_t i = 0; i < faces.size(); ++i)
+      start_[i + 1] = start_[i] + static_cast<std::size_t>(K) * static_cast<std::size_t>(faces[i] + kNumKinds - 1);
+    slot_.assign(start_.back(), -1);
+    group_.assign(faces.size() * static_cast<std::size_t>(K) * kNumKinds, -1);
+  }
+  /// Row `face` of sample k of segment i (kind kCorridorKind), or its ball of `kind`.
+  int& slot(int i, int k, int kind, int face) {
+    const std::size_t width = static_cast<std::size_t>(faces_[static_cast<std::size_t>(i)] + kNumKinds - 1);
+    const int at = kind == kCorridorKind ? face : faces_[static_cast<std::size_t>(i)] + kind - 1;
+    return slot_[start_[static_cast<std::size_t>(i)] + static_cast<std::size_t>(k) * width + static_cast<std::size_t>(at)];
+  }
+  int& group(int i, int k, int kind) {
+    return group_[(static_cast<std::size_t>(i) * static_cast<std::size_t>(K_) + static_cast<std::size_t>(k)) * kNumKinds +
+                  static_cast<std::size_t>(kind)];
+  }
+
+ private:
+  int K_ = 0;
+  std::vector<int> faces_;
+  std::vector<std::size_t> start_;
+  std::vector<int> slot_, group_;
+};
 
 }  // namespace
 
@@ -75,11 +102,10 @@ inline long long row_key(int K, int i, int k, int kind, int index) {
 struct DualCache {
   KnotQp qp;                                 // groups, rows, cones, P and x0 (= z0's interior)
   std::vector<RowTag> row_tags, cone_tags;   // per row and cone of qp
-  std::unordered_map<long long, int> index;  // row or cone key -> position in qp.rows or qp.cones
-  std::unordered_map<long long, int> group_index;  // (segment, sample, kind) -> position in qp.groups
+  KeyTable keys;                             // rows, cones and groups by key (rebuilt with the chain)
   KnotQpIterate iterate;                     // last multipliers and slacks (a prefix of the rows and cones)
   std::vector<Mat33> z0;                     // unconstrained chain optimum (fixed ends included)
-  bool chain_stale = true;                   // z0, qp.P_diag, qp.P_up, qp.x0 to be (re)computed
+  bool chain_stale = true;                   // z0, qp.P_diag, qp.P_up, qp.x0 and keys to be (re)computed
 };
 
 std::shared_ptr<DualCache> CadmmSolver::Impl::copy_dual_cache(const std::shared_ptr<DualCache>& c) {
@@ -89,18 +115,16 @@ std::shared_ptr<DualCache> CadmmSolver::Impl::copy_dual_cache(const std::shared_
 void CadmmSolver::Impl::split_dual_cache(int segment) {
   if (!refinement.cache) return;
   DualCache& dc = *refinement.cache;
-  const int K = st.samples_per_segment;
   DualCache out;
   std::vector<int> group_map(dc.qp.groups.size(), -1);
   // The kept group of `g`, now at segment `seg`.
-  const auto regroup = [&](int g, int seg, int sample, int kind) {
+  const auto regroup = [&](int g, int seg) {
     int& to = group_map[static_cast<std::size_t>(g)];
     if (to < 0) {
       to = static_cast<int>(out.qp.groups.size());
       KnotQpGroup grp = dc.qp.groups[static_cast<std::size_t>(g)];
       grp.segment = seg;
       out.qp.groups.push_back(grp);
-      out.group_index[row_key(K, seg, sample, kind, 0)] = to;
     }
     return to;
   };
@@ -113,8 +137,7 @@ void CadmmSolver::Impl::split_dual_cache(int segment) {
     if (tag.segment == segment) continue;
     if (tag.segment > segment) ++tag.segment;
     KnotQpRow row = dc.qp.rows[r];
-    row.group = regroup(row.group, tag.segment, tag.sample, kCorridorKind);
-    out.index[row_key(K, tag.segment, tag.sample, kCorridorKind, tag.index)] = static_cast<int>(out.qp.rows.size());
+    row.group = regroup(row.group, tag.segment);
     if (static_cast<Eigen::Index>(r) < dc.iterate.lambda.size()) lambda.push_back(dc.iterate.lambda(static_cast<Eigen::Index>(r)));
     out.qp.rows.push_back(row);
     out.row_tags.push_back(tag);
@@ -124,14 +147,13 @@ void CadmmSolver::Impl::split_dual_cache(int segment) {
     if (tag.segment == segment) continue;
     if (tag.segment > segment) ++tag.segment;
     KnotQpCone cone = dc.qp.cones[c];
-    cone.group = regroup(cone.group, tag.segment, tag.sample, tag.kind);
-    out.index[row_key(K, tag.segment, tag.sample, tag.kind, 0)] = static_cast<int>(out.qp.cones.size());
+    cone.group = regroup(cone.group, tag.segment);
     if (c < dc.iterate.cone_z.size()) out.iterate.cone_z.push_back(dc.iterate.cone_z[c]);
     out.qp.cones.push_back(cone);
     out.cone_tags.push_back(tag);
   }
   out.iterate.lambda = Eigen::Map<const Eigen::VectorXd>(lambda.data(), static_cast<Eigen::Index>(lambda.size()));
-  out.chain_stale = true;
+  out.chain_stale = true;  // the keys too: prepare_dual_chain() rebuilds them from the tags
   dc = std::move(out);
 }
 
@@ -184,10 +206,6 @@ class CadmmSolver::Impl::WorkingSet {
         }
       }
     });
-    std::size_t count = 0;
-    for (const auto& p : picks) count += p.size();
-    dc.index.reserve(dc.index.size() + count);
-    dc.group_index.reserve(dc.group_index.size() + count);
     for (int i = 0; i < n; ++i)
       for (const Pick& p : picks[static_cast<std::size_t>(i)]) {
         if (p.kind == kCorridorKind) {
@@ -217,8 +235,10 @@ class CadmmSolver::Impl::WorkingSet {
   // (wl, wr are computed only where they are used: a new group, or the chain's end segments,
   // whose fixed knots' share fixed_part() takes.)
   Weights group_of(int i, int k, int kind) {
-    const auto [g, fresh] = dc.group_index.try_emplace(row_key(K, i, k, kind, 0), static_cast<int>(dc.qp.groups.size()));
-    Weights out{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), g->second};
+    int& g = dc.keys.group(i, k, kind);
+    const bool fresh = g < 0;
+    if (fresh) g = static_cast<int>(dc.qp.groups.size());
+    Weights out{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), g};
     if (!fresh && i > 0 && i < n - 1) return out;
     const SegmentModel& m = I.models[i];
     const MatK6& P = kind == kCorridorKind ? m.Pp : m.Pb[kind - 1];
@@ -242,7 +262,9 @@ class CadmmSolver::Impl::WorkingSet {
     return u;
   }
   void add_row(int i, int k, int index, const Eigen::Vector3d& dir, double beta, double lambda0) {
-    if (!dc.index.try_emplace(row_key(K, i, k, kCorridorKind, index), static_cast<int>(dc.qp.rows.size())).second) return;
+    int& at = dc.keys.slot(i, k, kCorridorKind, index);
+    if (at >= 0) return;
+    at = static_cast<int>(dc.qp.rows.size());
     const Weights w = group_of(i, k, kCorridorKind);
     KnotQpRow r;
     r.direction = dir;
@@ -253,7 +275,9 @@ class CadmmSolver::Impl::WorkingSet {
     dc.row_tags.push_back({i, k, index, kCorridorKind});
   }
   void add_cone(int i, int k, int kind, double radius, const Eigen::Vector3d& y0) {
-    if (!dc.index.try_emplace(row_key(K, i, k, kind, 0), static_cast<int>(dc.qp.cones.size())).second) return;
+    int& at = dc.keys.slot(i, k, kind, 0);
+    if (at >= 0) return;
+    at = static_cast<int>(dc.qp.cones.size());
     const Weights w = group_of(i, k, kind);
     KnotQpCone c;
     c.radius = radius;
@@ -286,6 +310,20 @@ void CadmmSolver::Impl::prepare_dual_chain() {
       dc.qp.P_diag[j] = per_axis(2.0 * (models[j - 1].H.bottomRightCorner<3, 3>() + models[j].H.topLeftCorner<3, 3>()));
       if (j + 1 < n) dc.qp.P_up[j] = per_axis(2.0 * models[j].H.topRightCorner<3, 3>());
       dc.qp.x0[j] = vec(dc.z0[j]);
+    }
+    // The keys, laid out by the chain's corridors, of the rows and cones kept (after a split).
+    std::vector<int> faces(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) faces[static_cast<std::size_t>(i)] = static_cast<int>(corridors[models[i].corridor].A.rows());
+    dc.keys.build(faces, st.samples_per_segment);
+    for (std::size_t r = 0; r < dc.row_tags.size(); ++r) {
+      const RowTag& t = dc.row_tags[r];
+      dc.keys.slot(t.segment, t.sample, kCorridorKind, t.index) = static_cast<int>(r);
+      dc.keys.group(t.segment, t.sample, kCorridorKind) = dc.qp.rows[r].group;
+    }
+    for (std::size_t c = 0; c < dc.cone_tags.size(); ++c) {
+      const RowTag& t = dc.cone_tags[c];
+      dc.keys.slot(t.segment, t.sample, t.kind, 0) = static_cast<int>(c);
+      dc.keys.group(t.segment, t.sample, t.kind) = dc.qp.cones[c].group;
     }
   }
 }

@@ -95,14 +95,17 @@ struct SocScaling {
   }
 };
 
-// The interior point's state over one solve and its steps. An iteration is a handful of loops,
-// each doing all the work that needs nothing outside its index (a group with its rows and cones,
-// or a knot) at once, so that a parallel run meets few joins:
-//   refresh():    per group the step to the new iterate, r_p, the group's shares of q = A' lambda
-//                 + U' z, of the Newton matrix and of the affine right side; per knot x - x0;
-//                 then per knot q, r_d, the Newton blocks and the affine right side;
-//   direction():  the Newton solve, then per group A dx, U dx and the rows' and cones' steps;
-//   corrector_side(): per group, then per knot, the corrected direction's right side.
+// The interior point's state over one solve and its steps. An iteration is ten loops, each doing
+// at once all the work that needs nothing outside its index (a range of groups with their rows
+// and cones, or a knot), so that a parallel run meets few joins:
+//   refresh():        per range of groups the step to the new iterate, r_p, the scalings and the
+//                     groups' shares of q = A' lambda + U' z, of the Newton matrix and of the
+//                     affine right side, with x - x0 per knot; then per knot q, r_d, the Newton
+//                     blocks and the affine right side (and the gap's serial sums);
+//   factor_newton():  the twisted factorization's two halves;
+//   direction():      the solve's two parts (newton_solve(): each half's A dx, U dx, and for the
+//                     corrector its right side, inside them), then the rows' and cones' steps;
+//   corrector_side(): the corrected targets per row and cone.
 class InteriorPoint {
  public:
   InteriorPoint(const KnotQp& qp, const KnotQpSettings& settings)
@@ -162,12 +165,11 @@ class InteriorPoint {
 
  private:
   // A loop's rough cost per index in ns (one core of the machine in docs/BENCHMARKS.md): an
-  // elementwise update, a group's gather, a group's step, the corrector's share or refresh
-  // (~5 rows and a cone each), a knot's 9 x 9 products, a knot's refresh (products and Newton
-  // blocks). A loop is handed to parallel_for only when it costs kForkNs or more: a job costs
+  // elementwise update, a row's step or target, a group's gather, a cone's, a group's refresh
+  // (with ~5 rows and a cone), a knot's refresh (9 x 9 products and Newton blocks). A loop is handed to parallel_for only when it costs kForkNs or more: a job costs
   // ~0.25 us to start and join (spin_team.hpp), so a shorter loop runs faster here (and the team
   // itself runs alone the loops sharing has not paid for).
-  static constexpr double kElement = 2, kRow = 10, kGroup = 15, kCone = 100, kGroupSums = 60, kKnot = 60, kKnotRefresh = 450;
+  static constexpr double kElement = 2, kRow = 10, kGroup = 15, kCone = 100, kGroupRefresh = 170, kKnotRefresh = 450;
   static constexpr double kForkNs = 1500;
   // body(begin, end) over [first, last), about ns_per_index each: on the settings' parallel_for
   // for a large QP (knot_qp_parallel) and a long enough loop, else here. Every loop handed to it
@@ -257,6 +259,9 @@ class InteriorPoint {
            term_start_, order);
     term_.resize(order.size());
     for (size_t k = 0; k < order.size(); ++k) term_[k] = terms[static_cast<size_t>(order[k])];
+    // The twisted solve's halves (newton_solve()): groups on knots <= m (segment < m) and >= m.
+    if (twisted())
+      for (int g = 0; g < ng_; ++g) half_groups_[qp_.groups[g].segment < n_ / 2 ? 0 : 1].push_back(g);
   }
 
   // u_g of v for group g (V_i' wl + V_{i+1}' wr).
@@ -325,145 +330,162 @@ class InteriorPoint {
   // group share its weights, so its share is kron(sum_r w_r d_r d_r' (+ W^-2_uu for a ball),
   // w w')); and the affine direction's right side in dx_ (direction()).
   void refresh(std::vector<Vec9>& x, double a, bool step) {
-    if (step) {
-      // u_g at the knots' new values, computed as the knots' loop computes them.
-      run_two(
-          ng_, kGroup,
-          [&](int b, int e) {
-            for (int g = b; g < e; ++g) {
-              const KnotQpGroup& grp = qp_.groups[g];
-              gv_[g].setZero();
-              if (grp.segment >= 1) {
-                const Vec9 xi = x[grp.segment] + a * dx_[grp.segment];
-                gv_[g].noalias() += knot(xi).transpose() * grp.wl;
-              }
-              if (grp.segment + 1 <= n_ - 1) {
-                const Vec9 xi = x[grp.segment + 1] + a * dx_[grp.segment + 1];
-                gv_[g].noalias() += knot(xi).transpose() * grp.wr;
-              }
-            }
-          },
-          1, n_, kElement,
-          [&](int b, int e) {
-            for (int j = b; j < e; ++j) {
-              xn_[j] = x[j] + a * dx_[j];
-              tmp_[j] = xn_[j] - qp_.x0[j];
-            }
-          });
-      x.swap(xn_);
-    } else {
-      run(1, n_, kElement, [&](int b, int e) {
-        for (int j = b; j < e; ++j) tmp_[j] = x[j] - qp_.x0[j];
-      });
-    }
     Meet meet;
     double pinf = 0;
     std::atomic<bool> scaled{true};
-    run_rows_cones(
-        kRow,
-        [&](int b, int e) {
-          double part = 0;
-          for (int r = b; r < e; ++r) {
-            if (step) {
-              s_(r) += a * ds_(r);
-              lam_(r) += a * dl_(r);
-              ax_(r) = gv_[qp_.rows[r].group].dot(qp_.rows[r].direction);
-            }
-            rp_(r) = ax_(r) + s_(r) - qp_.rows[r].beta;
-            part = std::max(part, std::abs(rp_(r)));
-            rc_(r) = s_(r) * lam_(r);  // the affine target
-            w_(r) = (rc_(r) - lam_(r) * rp_(r)) / s_(r);
-          }
+    // One loop: per range of groups, their u_g, their rows' and cones' updates and their sums
+    // (each group's rows and cones are its own); per knot, the next iterate and x - x0.
+    run_two(
+        ng_, kGroupRefresh,
+        [&](int g0, int g1) {
+          if (step) refresh_values(x, a, g0, g1);
+          double part = refresh_rows(a, step, row_start_[g0], row_start_[g1]);
+          part = std::max(part, refresh_cones(a, step, cone_start_[g0], cone_start_[g1], scaled));
           meet.max(pinf, part);
+          refresh_sums(g0, g1);
         },
-        kCone,
+        1, n_, kElement,
         [&](int b, int e) {
-          double part = 0;
-          for (int c = b; c < e; ++c) {
-            const KnotQpCone& cone = qp_.cones[c];
-            if (step) {
-              cs_[c] += a * cds_[c], cz_[c] += a * cdz_[c];
-              cx_[c] = gv_[cone.group];
-            }
-            crz_[c](0) = cs_[c](0) - cone.radius;
-            crz_[c].tail<3>() = cx_[c] + cone.fixed + cs_[c].tail<3>();
-            part = std::max(part, crz_[c].lpNorm<Eigen::Infinity>());
-            if (!scal_[c].compute(cs_[c], cz_[c])) scaled = false;
-            crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda);  // the affine target
-            cone_side(c);
+          for (int j = b; j < e; ++j) {
+            if (step) xn_[j] = x[j] + a * dx_[j];
+            tmp_[j] = (step ? xn_[j] : x[j]) - qp_.x0[j];
           }
-          meet.max(pinf, part);
         });
-    // Per group: its shares of q, of the Newton matrix and of the right side.
-    run(0, ng_, kGroupSums, [&](int b, int e) {
-      for (int g = b; g < e; ++g) {
-        Eigen::Vector3d q = Eigen::Vector3d::Zero(), side = Eigen::Vector3d::Zero();
-        Mat33 M = Mat33::Zero();
-        for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) {
-          const int r = row_idx_[k];
-          const Eigen::Vector3d& d = qp_.rows[r].direction;
-          q += lam_(r) * d;
-          M.noalias() += (lam_(r) / s_(r)) * d * d.transpose();
-          side += w_(r) * d;
-        }
-        for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) {
-          const int c = cone_idx_[k];
-          q += Eigen::Vector3d(cz_[c].tail<3>());
-          M += scal_[c].Winv2_uu();
-          side += y_rhs_[c];
-        }
-        gq_[g] = q;
-        M_[g] = M;
-        ga_[g] = side;
-      }
-    });
+    if (step) x.swap(xn_);
+    // The knots' loop, with one more index: the gap's and the Farkas test's sums, in index order
+    // (serial sums, run by whichever thread takes that index).
     double dinf = 0, qinf = 0;
-    run(1, n_, kKnotRefresh, [&](int b, int e) {
-      double dpart = 0, qpart = 0;
-      for (int j = b; j < e; ++j) {
-        q_[j].setZero();
-        add_terms(j, gq_, q_[j]);
-        rd_[j].noalias() = qp_.P_diag[j] * tmp_[j];
-        if (j + 1 < n_) rd_[j].noalias() += qp_.P_up[j] * tmp_[j + 1];
-        if (j > 1) rd_[j].noalias() += qp_.P_up[j - 1].transpose() * tmp_[j - 1];
-        rd_[j] += q_[j];
-        dpart = std::max(dpart, rd_[j].lpNorm<Eigen::Infinity>());
-        qpart = std::max(qpart, q_[j].lpNorm<Eigen::Infinity>());
-        newton_.D[j] = qp_.P_diag[j], newton_.E[j] = qp_.P_up[j];
-        for (int k = term_start_[j]; k < term_start_[j + 1]; ++k) {
-          const int g = term_[k] / 2;
-          if (term_[k] % 2) {
-            add_kron(M_[g], wrr_[g], newton_.D[j], true);
-            continue;
-          }
-          add_kron(M_[g], wll_[g], newton_.D[j], true);
-          if (j + 1 <= n_ - 1) add_kron(M_[g], wlr_[g], newton_.E[j], false);
-        }
-        dx_[j] = -rd_[j];
-        add_terms(j, ga_, dx_[j]);
-      }
-      meet.max(dinf, dpart);
-      meet.max(qinf, qpart);
-    });
+    run_two(
+        n_ - 1, kKnotRefresh, [&](int b, int e) { refresh_knots(1 + b, 1 + e, meet, dinf, qinf); }, 0, 1,
+        kElement * (2 * m_ + 8 * nc_), [&](int, int) {
+          gap_ = s_.dot(lam_);
+          for (int c = 0; c < nc_; ++c) gap_ += cs_[c].dot(cz_[c]);
+          farkas_c_ = -beta_.dot(lam_);
+          for (int k = 0; k < nc_; ++k) farkas_c_ -= qp_.cones[k].radius * cz_[k](0) - qp_.cones[k].fixed.dot(cz_[k].tail<3>());
+        });
     pinf_ = pinf, dinf_ = dinf, qinf_ = qinf;
     scaled_ = scaled;
   }
+  // refresh()'s parts. u_g of groups [g0, g1) at the knots' new values x + a dx (computed as the
+  // knots' loop computes them).
+  void refresh_values(const std::vector<Vec9>& x, double a, int g0, int g1) {
+    for (int g = g0; g < g1; ++g) {
+      const KnotQpGroup& grp = qp_.groups[g];
+      gv_[g].setZero();
+      if (grp.segment >= 1) {
+        const Vec9 xi = x[grp.segment] + a * dx_[grp.segment];
+        gv_[g].noalias() += knot(xi).transpose() * grp.wl;
+      }
+      if (grp.segment + 1 <= n_ - 1) {
+        const Vec9 xi = x[grp.segment + 1] + a * dx_[grp.segment + 1];
+        gv_[g].noalias() += knot(xi).transpose() * grp.wr;
+      }
+    }
+  }
+  // The rows row_idx_[k0..k1): the step (`step`), r_p, the affine target and the right side's
+  // weight; returns max |r_p|.
+  double refresh_rows(double a, bool step, int k0, int k1) {
+    double part = 0;
+    for (int k = k0; k < k1; ++k) {
+      const int r = row_idx_[k];
+      const KnotQpRow& row = qp_.rows[r];
+      if (step) {
+        s_(r) += a * ds_(r);
+        lam_(r) += a * dl_(r);
+        ax_(r) = gv_[row.group].dot(row.direction);
+      }
+      rp_(r) = ax_(r) + s_(r) - row.beta;
+      part = std::max(part, std::abs(rp_(r)));
+      rc_(r) = s_(r) * lam_(r);  // the affine target
+      w_(r) = (rc_(r) - lam_(r) * rp_(r)) / s_(r);
+    }
+    return part;
+  }
+  // The cones cone_idx_[k0..k1): the step, the residual, the scaling (`scaled` false where it
+  // fails), the affine target and right side; returns the residual's largest entry.
+  double refresh_cones(double a, bool step, int k0, int k1, std::atomic<bool>& scaled) {
+    double part = 0;
+    for (int k = k0; k < k1; ++k) {
+      const int c = cone_idx_[k];
+      const KnotQpCone& cone = qp_.cones[c];
+      if (step) {
+        cs_[c] += a * cds_[c], cz_[c] += a * cdz_[c];
+        cx_[c] = gv_[cone.group];
+      }
+      crz_[c](0) = cs_[c](0) - cone.radius;
+      crz_[c].tail<3>() = cx_[c] + cone.fixed + cs_[c].tail<3>();
+      part = std::max(part, crz_[c].lpNorm<Eigen::Infinity>());
+      if (!scal_[c].compute(cs_[c], cz_[c])) scaled = false;
+      crc_[c] = -soc_product(scal_[c].lambda, scal_[c].lambda);  // the affine target
+      cone_side(c);
+    }
+    return part;
+  }
+  // Groups [g0, g1): their shares of q, of the Newton matrix and of the right side.
+  void refresh_sums(int g0, int g1) {
+    for (int g = g0; g < g1; ++g) {
+      Eigen::Vector3d q = Eigen::Vector3d::Zero(), side = Eigen::Vector3d::Zero();
+      Mat33 M = Mat33::Zero();
+      for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) {
+        const int r = row_idx_[k];
+        const Eigen::Vector3d& d = qp_.rows[r].direction;
+        q += lam_(r) * d;
+        M.noalias() += (lam_(r) / s_(r)) * d * d.transpose();
+        side += w_(r) * d;
+      }
+      for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) {
+        const int c = cone_idx_[k];
+        q += Eigen::Vector3d(cz_[c].tail<3>());
+        M += scal_[c].Winv2_uu();
+        side += y_rhs_[c];
+      }
+      gq_[g] = q;
+      M_[g] = M;
+      ga_[g] = side;
+    }
+  }
+  // refresh()'s work on knots [b, e): q = A' lambda + U' z, r_d = P (x - x0) + q with their
+  // maxima, the Newton blocks and the affine right side.
+  void refresh_knots(int b, int e, Meet& meet, double& dinf, double& qinf) {
+    double dpart = 0, qpart = 0;
+    for (int j = b; j < e; ++j) {
+      q_[j].setZero();
+      add_terms(j, gq_, q_[j]);
+      rd_[j].noalias() = qp_.P_diag[j] * tmp_[j];
+      if (j + 1 < n_) rd_[j].noalias() += qp_.P_up[j] * tmp_[j + 1];
+      if (j > 1) rd_[j].noalias() += qp_.P_up[j - 1].transpose() * tmp_[j - 1];
+      rd_[j] += q_[j];
+      dpart = std::max(dpart, rd_[j].lpNorm<Eigen::Infinity>());
+      qpart = std::max(qpart, q_[j].lpNorm<Eigen::Infinity>());
+      newton_.D[j] = qp_.P_diag[j], newton_.E[j] = qp_.P_up[j];
+      for (int k = term_start_[j]; k < term_start_[j + 1]; ++k) {
+        const int g = term_[k] / 2;
+        if (term_[k] % 2) {
+          add_kron(M_[g], wrr_[g], newton_.D[j], true);
+          continue;
+        }
+        add_kron(M_[g], wll_[g], newton_.D[j], true);
+        if (j + 1 <= n_ - 1) add_kron(M_[g], wlr_[g], newton_.E[j], false);
+      }
+      dx_[j] = -rd_[j];
+      add_terms(j, ga_, dx_[j]);
+    }
+    meet.max(dinf, dpart);
+    meet.max(qinf, qpart);
+  }
 
-  // The complementarity gap (its sums in index order) and the residuals of the last refresh().
+  // The complementarity gap and the residuals of the last refresh().
   double residuals(KnotQpInfo& info) const {
-    double gap = s_.dot(lam_);
-    for (int c = 0; c < nc_; ++c) gap += cs_[c].dot(cz_[c]);
-    info.gap = gap;
+    info.gap = gap_;
     info.primal_residual = pinf_;
     info.dual_residual = dinf_;
-    return gap;
+    return gap_;
   }
 
   // The Farkas test of the header comment on the multipliers of the last refresh() (q_).
   bool farkas_certified() const {
     if (!(st_.infeasible_radius > 0) || degree_ == 0) return false;
-    double c = -beta_.dot(lam_);
-    for (int k = 0; k < nc_; ++k) c -= qp_.cones[k].radius * cz_[k](0) - qp_.cones[k].fixed.dot(cz_[k].tail<3>());
+    const double c = farkas_c_;
     if (!(c > 0)) return false;
     return c > st_.infeasible_radius * (1.0 + x0_norm1_) * qinf_;
   }
@@ -476,14 +498,11 @@ class InteriorPoint {
   //   ds = -r_p - G dx,  dz = W^-2 (G dx + W t + r_p).
   // Returns the largest step in [0, 1] that keeps s + a ds, lambda + a dl and the cones' s and z
   // in their cones (the minimum over the rows' and cones' own steps, exact in any order).
-  double direction(Eigen::VectorXd& ds_out, Eigen::VectorXd& dl_out, std::vector<Vec4>& cds_out, std::vector<Vec4>& cdz_out) {
-    if (twisted()) newton_.solve_twisted(dx_, both_halves());
-    else newton_.solve(dx_);
+  double direction(bool corrector, Eigen::VectorXd& ds_out, Eigen::VectorXd& dl_out, std::vector<Vec4>& cds_out,
+                   std::vector<Vec4>& cdz_out) {
+    newton_solve(corrector);
     Meet meet;
     double step = 1.0;
-    run(0, ng_, kGroup, [&](int b, int e) {
-      for (int g = b; g < e; ++g) gv_[g] = group_value(dx_, g);
-    });
     run_rows_cones(
         kRow,
         [&](int b, int e) {
@@ -537,27 +556,53 @@ class InteriorPoint {
             cone_side(c);
           }
         });
-    run(0, ng_, kGroup, [&](int b, int e) {
-      for (int g = b; g < e; ++g) {
-        Eigen::Vector3d side = Eigen::Vector3d::Zero();
-        for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) side += w_(row_idx_[k]) * qp_.rows[row_idx_[k]].direction;
-        for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) side += y_rhs_[cone_idx_[k]];
-        ga_[g] = side;
+  }
+  // Solves N dx = (the right side) into dx_, then gv_ = U dx per group. The affine direction's
+  // right side is in dx_ (refresh()); the corrector's (`corrector`) is formed here from w_ and
+  // y_rhs_ (corrector_side()), per group, then per knot. On a twisted factorization each half
+  // does its own groups and knots inside the solve's two parallel parts (groups on knots 1..m
+  // and on m..n-1, knot m in the middle), so they take no loops of their own.
+  void newton_solve(bool corrector) {
+    const auto group_side = [&](int g) {
+      Eigen::Vector3d side = Eigen::Vector3d::Zero();
+      for (int k = row_start_[g]; k < row_start_[g + 1]; ++k) side += w_(row_idx_[k]) * qp_.rows[row_idx_[k]].direction;
+      for (int k = cone_start_[g]; k < cone_start_[g + 1]; ++k) side += y_rhs_[cone_idx_[k]];
+      ga_[g] = side;
+    };
+    const auto knot_side = [&](int j) {
+      dx_[j] = -rd_[j];
+      add_terms(j, ga_, dx_[j]);
+    };
+    if (!twisted()) {
+      if (corrector) {
+        for (int g = 0; g < ng_; ++g) group_side(g);
+        for (int j = 1; j < n_; ++j) knot_side(j);
       }
-    });
-    run(1, n_, kKnot, [&](int b, int e) {
-      for (int j = b; j < e; ++j) {
-        dx_[j] = -rd_[j];
-        add_terms(j, ga_, dx_[j]);
-      }
-    });
+      newton_.solve(dx_);
+      for (int g = 0; g < ng_; ++g) gv_[g] = group_value(dx_, g);
+      return;
+    }
+    const int m = newton_.meeting();
+    newton_.solve_twisted(
+        dx_, both_halves(),
+        [&](int h) {
+          if (!corrector) return;
+          for (const int g : half_groups_[h]) group_side(g);
+          for (int j = h ? m + 1 : 1; j < (h ? n_ : m); ++j) knot_side(j);
+        },
+        [&] {
+          if (corrector) knot_side(m);
+        },
+        [&](int h) {
+          for (const int g : half_groups_[h]) gv_[g] = group_value(dx_, g);
+        });
   }
 
   // Mehrotra: the affine direction, the centring sigma from its gap, the corrected direction,
   // and the step to 0.99 of the boundary.
   void predictor_corrector_step(std::vector<Vec9>& x, double gap) {
     const double mu = degree_ ? gap / degree_ : 0.0;
-    const double aa = direction(dsa_, dla_, cdsa_, cdza_);
+    const double aa = direction(false, dsa_, dla_, cdsa_, cdza_);
     double gap_aff = (s_ + aa * dsa_).dot(lam_ + aa * dla_);
     run(0, nc_, kElement * 5, [&](int b, int e) {
       for (int c = b; c < e; ++c) cone_value_[c] = (cs_[c] + aa * cdsa_[c]).dot(cz_[c] + aa * cdza_[c]);
@@ -565,7 +610,7 @@ class InteriorPoint {
     for (int c = 0; c < nc_; ++c) gap_aff += cone_value_[c];
     const double sigma = std::pow(std::clamp(gap_aff / std::max(gap, 1e-300), 0.0, 1.0), 3);
     corrector_side(sigma * mu);
-    const double step = direction(ds_, dl_, cds_, cdz_);
+    const double step = direction(true, ds_, dl_, cds_, cdz_);
     // The full Newton step where nothing limits it (no rows: x = x0 in one step).
     const double a = degree_ ? std::min(1.0, 0.99 * step) : 1.0;
     refresh(x, a, true);
@@ -588,12 +633,14 @@ class InteriorPoint {
   std::vector<Vec9> rd_, dx_, tmp_, q_, xn_;
   double x0_norm1_ = 0;  // ||x0||_1 over the interior knots
   double pinf_ = 0, dinf_ = 0, qinf_ = 0;  // refresh(): max |r_p|, max |r_d|, max |q|
+  double gap_ = 0, farkas_c_ = 0;          // refresh(): the gap s' lambda + s_c' z_c, and the Farkas test's c
   bool scaled_ = true;                      // refresh(): every cone's scaling was computed
   BlockTridiagonal<9> newton_;
   std::vector<Mat33> wll_, wrr_, wlr_, M_;
   // index_by_group(): rows and cones of group g at [*_start_[g], *_start_[g + 1]) of *_idx_; the
   // terms of knot j at [term_start_[j], term_start_[j + 1]) of term_ (2 g + side).
   std::vector<int> row_start_, row_idx_, cone_start_, cone_idx_, term_start_, term_;
+  std::vector<int> half_groups_[2];  // the groups of the twisted solve's top and bottom half
   bool parallel_ = false;
 };
 

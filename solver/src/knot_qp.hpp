@@ -79,18 +79,28 @@ class BlockTridiagonal {
   /// from the top as in factor(), m+1..n-1 from the bottom,
   ///   R_j R_j' = D_j - H_{j+1}' H_{j+1},   H_j = R_j^{-1} E_{j-1}',
   /// meeting at 1 <= m <= n-1:  L_m L_m' = D_m - G_{m-1}' G_{m-1} - H_{m+1}' H_{m+1}. The halves
-  /// are independent: both(top, bottom) runs the two callables, at once or one after the other.
-  /// Then solve() uses it (the same solution, rounded differently). False as factor().
+  /// are independent: both(top, bottom) runs the two callables, at once or one after the other
+  /// (each half also forms its product G' G or H' H for L_m). Then solve_twisted() uses it (the
+  /// same solution as factor() and solve(), rounded differently). False as factor().
   template <typename Both>
   bool factor_twisted(int m, Both&& both) {
     m_ = m;
     H_.resize(static_cast<size_t>(n_ + 1), Block::Zero());
     bool top_ok = true, bottom_ok = true;
-    both([&] { top_ok = eliminate_top(m); }, [&] { bottom_ok = eliminate_bottom(m); });
+    Block GtG = Block::Zero(), HtH = Block::Zero();
+    both(
+        [&] {
+          top_ok = eliminate_top(m);
+          if (top_ok && m > 1) GtG.noalias() = G_[m - 1].transpose().lazyProduct(G_[m - 1]);
+        },
+        [&] {
+          bottom_ok = eliminate_bottom(m);
+          if (bottom_ok && m + 1 < n_) HtH.noalias() = H_[m + 1].transpose().lazyProduct(H_[m + 1]);
+        });
     if (!(top_ok && bottom_ok)) return false;
     Block S = D[m];
-    if (m > 1) S.noalias() -= G_[m - 1].transpose().lazyProduct(G_[m - 1]);
-    if (m + 1 < n_) S.noalias() -= H_[m + 1].transpose().lazyProduct(H_[m + 1]);
+    S -= GtG;
+    S -= HtH;
     Eigen::LLT<Eigen::Ref<Block>> llt(S);
     if (llt.info() != Eigen::Success) return false;
     L_[m] = S.template triangularView<Eigen::Lower>();
@@ -99,20 +109,32 @@ class BlockTridiagonal {
   /// solve() after factor_twisted(): both(top, bottom) as there.
   template <typename Rhs, typename Both>
   void solve_twisted(std::vector<Rhs>& x, Both&& both) const {
+    const auto none = [](int) {};
+    solve_twisted(x, both, none, [] {}, none);
+  }
+  /// The same with work a caller fits into the solve's two parallel parts: before(h) runs first
+  /// in half h (0: the top, unknowns 1..m-1; 1: the bottom, m+1..n-1), e.g. to form that half's
+  /// right side; middle() after both halves of the forward sweep, before unknown m's own solve;
+  /// after(h) last in half h, when x[j] is final for every j of the half and for m.
+  template <typename Rhs, typename Both, typename Before, typename Middle, typename After>
+  void solve_twisted(std::vector<Rhs>& x, Both&& both, Before&& before, Middle&& middle, After&& after) const {
     const int m = m_;
     both(
         [&] {
+          before(0);
           for (int j = 1; j < m; ++j) {
             if (j > 1) x[j].noalias() -= G_[j - 1].transpose().lazyProduct(x[j - 1]);
             L_[j].template triangularView<Eigen::Lower>().solveInPlace(x[j]);
           }
         },
         [&] {
+          before(1);
           for (int j = n_ - 1; j > m; --j) {
             if (j + 1 < n_) x[j].noalias() -= H_[j + 1].transpose().lazyProduct(x[j + 1]);
             L_[j].template triangularView<Eigen::Lower>().solveInPlace(x[j]);
           }
         });
+    middle();
     if (m > 1) x[m].noalias() -= G_[m - 1].transpose().lazyProduct(x[m - 1]);
     if (m + 1 < n_) x[m].noalias() -= H_[m + 1].transpose().lazyProduct(x[m + 1]);
     L_[m].template triangularView<Eigen::Lower>().solveInPlace(x[m]);
@@ -123,14 +145,18 @@ class BlockTridiagonal {
             x[j].noalias() -= G_[j].lazyProduct(x[j + 1]);
             L_[j].template triangularView<Eigen::Lower>().transpose().solveInPlace(x[j]);
           }
+          after(0);
         },
         [&] {
           for (int j = m + 1; j < n_; ++j) {
             x[j].noalias() -= H_[j].lazyProduct(x[j - 1]);
             L_[j].template triangularView<Eigen::Lower>().transpose().solveInPlace(x[j]);
           }
+          after(1);
         });
   }
+  /// The meeting unknown of the last factor_twisted().
+  int meeting() const { return m_; }
 
   std::vector<Block> D, E;  ///< the matrix: set these, then factor()
 

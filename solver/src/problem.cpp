@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
 namespace atrs {
@@ -51,17 +52,13 @@ void validate_state(const State& s, const std::string& field) {
 
 }  // namespace
 
-bool is_bounded(const Polytope& P) {
-  // Unbounded iff some d != 0 has A d <= 0. If the normals span less than R^3, a d orthogonal to
-  // all of them does. Otherwise the recession cone is pointed, and if it is not {0} it has an
-  // extreme ray on which two independent rows are tight: d = +-(a_i x a_j).
-  const int m = P.rows();
-  Eigen::Matrix<double, Eigen::Dynamic, 3> A(m, 3);
-  for (int r = 0; r < m; ++r) A.row(r) = P.A.row(r).normalized();
-  const Eigen::Matrix3d AtA = A.transpose() * A;
-  const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(AtA, Eigen::EigenvaluesOnly).eigenvalues();
-  if (!(ev(0) > 1e-12 * std::max(1.0, ev(2)))) return false;
-  constexpr double kTol = 1e-9;
+namespace detail {
+
+bool recession_ray_free(const Eigen::Matrix<double, Eigen::Dynamic, 3>& A) {
+  // A polytope is unbounded iff some d != 0 has A d <= 0. With the normals spanning R^3 the
+  // recession cone is pointed, and if it is not {0} it has an extreme ray on which two
+  // independent rows are tight: d = +-(a_i x a_j).
+  const int m = static_cast<int>(A.rows());
   for (int i = 0; i < m; ++i)
     for (int j = i + 1; j < m; ++j) {
       Eigen::Vector3d d = A.row(i).transpose().cross(A.row(j).transpose());
@@ -70,11 +67,43 @@ bool is_bounded(const Polytope& P) {
       d /= n;
       for (const double sgn : {1.0, -1.0}) {
         bool recedes = true;
-        for (int r = 0; r < m && recedes; ++r) recedes = sgn * A.row(r).dot(d) <= kTol;
+        for (int r = 0; r < m && recedes; ++r) recedes = sgn * A.row(r).dot(d) <= kBoundedTolerance;
         if (recedes) return false;
       }
     }
   return true;
+}
+
+bool positive_combination_certifies(const Eigen::Matrix<double, Eigen::Dynamic, 3>& A, const Eigen::Matrix3d& AtA,
+                                    double smallest_eigenvalue) {
+  // lambda = 1 - A (A'A)^-1 A' 1: the nearest point to 1 with A' lambda = 0. If lambda >= delta > 0
+  // and every row of A d were <= t = 2 kBoundedTolerance for some unit d, then
+  // sum_r lambda_r (a_r' d) = (A' lambda)' d gives |a_r' d| <= B = max(t, (t sum lambda + |A' lambda|)
+  // / delta) for every r, so |A d|^2 <= m B^2, while |A d|^2 >= the smallest eigenvalue of A'A:
+  // when that exceeds m B^2 no such d exists, and recession_ray_free() holds by a margin of twice
+  // its tolerance (Stiemke's lemma, made quantitative).
+  const int m = static_cast<int>(A.rows());
+  const Eigen::VectorXd lambda = Eigen::VectorXd::Ones(m) - A * AtA.ldlt().solve(A.colwise().sum().transpose());
+  const double delta = lambda.minCoeff();
+  if (!(delta > 0)) return false;
+  const double t = 2 * kBoundedTolerance;
+  const double B = std::max(t, (t * lambda.sum() + (A.transpose() * lambda).norm()) / delta);
+  return smallest_eigenvalue > m * B * B;
+}
+
+}  // namespace detail
+
+bool is_bounded(const Polytope& P) {
+  // If the normals span less than R^3, a d orthogonal to all of them recedes. Otherwise a
+  // positive combination of the normals that sums to zero proves boundedness in O(m) for the
+  // usual corridor; failing that, the O(m^3) search for a receding extreme ray decides.
+  const int m = P.rows();
+  Eigen::Matrix<double, Eigen::Dynamic, 3> A(m, 3);
+  for (int r = 0; r < m; ++r) A.row(r) = P.A.row(r).normalized();
+  const Eigen::Matrix3d AtA = A.transpose() * A;
+  const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(AtA, Eigen::EigenvaluesOnly).eigenvalues();
+  if (!(ev(0) > 1e-12 * std::max(1.0, ev(2)))) return false;
+  return detail::positive_combination_certifies(A, AtA, ev(0)) || detail::recession_ray_free(A);
 }
 
 namespace {
