@@ -427,16 +427,16 @@ bool CadmmSolver::Impl::refine_multipliers(const Candidate& rebuilt, Candidate& 
   return true;
 }
 
-Multipliers CadmmSolver::Impl::multipliers_of(const DualCache& dc) const {
+Multipliers CadmmSolver::Impl::multipliers_of(const DualCache& dc) {
   const int n = N();
   const int K = st.samples_per_segment;
   Multipliers lam;
-  // The refinement's multipliers in the solver's layout.
+  // The refinement's multipliers in the solver's layout (each segment's allocated in parallel).
   lam.resize(n);
-  for (int i = 0; i < n; ++i) {
+  for_each_segment([&](int i) {
     lam.corridor[i].setZero(K, data[i].wc.cols());
     for (auto& b : lam.ball) b[i].setZero(K, 3);
-  }
+  });
   for (Eigen::Index r = 0; r < dc.iterate.lambda.size(); ++r) {
     const RowTag& tag = dc.row_tags[static_cast<std::size_t>(r)];
     lam.corridor[tag.segment](tag.sample, tag.index) += dc.iterate.lambda(r);

@@ -188,12 +188,12 @@ struct CadmmSolver::Impl {
   int N() const { return static_cast<int>(models.size()); }
 
   template <typename F>
-  void for_each_segment(F&& f) {
+  void for_each_segment(F&& f) const {
     for_each_index(N(), std::forward<F>(f));
   }
   /// f(i) for i in [0, n), in parallel as for_each_segment.
   template <typename F>
-  void for_each_index(int n, F&& f) {
+  void for_each_index(int n, F&& f) const {
     if (n < 2 * st.parallel_grain || st.num_threads == 1) {
       for (int i = 0; i < n; ++i) f(i);
       return;
@@ -414,7 +414,7 @@ struct CadmmSolver::Impl {
   /// Energy and sampled violations of the quintics through `knots`.
   void evaluate_candidate(Candidate& c);
   /// The ADMM's own multipliers, lambda = rho w.
-  Multipliers admm_multipliers() const;
+  Multipliers admm_multipliers();
   /// Lagrangian lower bound (internal units) on the sampled problem's optimum at `lam`
   /// (cadmm.hpp, "Stopping test"); lam must be dual feasible (corridor rows >= 0).
   double lagrangian_bound(const Multipliers& lam);
@@ -438,7 +438,7 @@ struct CadmmSolver::Impl {
   /// structure).
   void prepare_dual_chain();
   /// The refinement's last multipliers in the solver's layout.
-  Multipliers multipliers_of(const DualCache& dc) const;
+  Multipliers multipliers_of(const DualCache& dc);
   std::vector<Mat33> returned_knots;  // set when a solve ends "solved" on the refinement's candidate
   /// The dense check of the returned trajectory, kept when a solve ends "solved" (it is that
   /// trajectory's check_feasibility): result() and feasibility() return it instead of sampling

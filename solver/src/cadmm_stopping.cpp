@@ -61,14 +61,14 @@ void CadmmSolver::Impl::evaluate_candidate(Candidate& cand) {
   cand.valid = std::isfinite(cand.energy) && std::isfinite(cand.violation);
 }
 
-Multipliers CadmmSolver::Impl::admm_multipliers() const {
+Multipliers CadmmSolver::Impl::admm_multipliers() {
   const int n = N();
   Multipliers lam;
   lam.resize(n);
-  for (int i = 0; i < n; ++i) {
+  for_each_segment([&](int i) {
     lam.corridor[i] = info.rho.corridor * data[i].wc;
     for (int f = 0; f < kNumBallFamilies; ++f) lam.ball[f][i] = info.rho.*kBallFamilies[f].rho * data[i].ball[f].w;
-  }
+  });
   return lam;
 }
 
@@ -96,12 +96,15 @@ double CadmmSolver::Impl::lagrangian_bound(const Multipliers& lam) {
   std::vector<Mat33> r(n + 1, Mat33::Zero());
   for (int j = 1; j < n; ++j) r[j] = -0.5 * (f[j - 1].bottomRows<3>() + f[j].topRows<3>());
   const std::vector<Mat33> z = chain_minimizer(std::move(r), chain_factor());
-  double bound = 0;
-  for (int i = 0; i < n; ++i) {
+  // Each segment's term in parallel, their sum in segment order.
+  std::vector<double> term(static_cast<std::size_t>(n));
+  for_each_segment([&](int i) {
     Mat63 Zi;
     Zi << z[i], z[i + 1];
-    bound += (Zi.transpose() * models[i].H * Zi).trace() + (f[i].transpose() * Zi).trace() - support[i];
-  }
+    term[static_cast<std::size_t>(i)] = (Zi.transpose() * models[i].H * Zi).trace() + (f[i].transpose() * Zi).trace() - support[i];
+  });
+  double bound = 0;
+  for (const double t : term) bound += t;
   return bound;
 }
 
@@ -143,15 +146,17 @@ void CadmmSolver::Impl::check_convergence() {
 }
 
 FeasibilityReport CadmmSolver::Impl::dense_check(const std::vector<Mat33>& knots) {
-  // check_feasibility, its per-piece part in parallel (the maximum is the same in any order).
+  // check_feasibility, per piece in parallel (the maxima are the same in any order).
   const Trajectory traj = trajectory_through(knots);
   const std::vector<const Polytope*> corr = corridor_pointers();
   FeasibilityReport rep;
   rep.samples_per_segment = st.dense_samples;
   rep.limits = problem.limits;
-  detail::check_continuity(traj, problem.start, problem.goal, rep);
   std::vector<FeasibilityReport> part(static_cast<std::size_t>(N()));
-  for_each_segment([&](int i) { detail::check_pieces(traj, corr, problem.limits, st.dense_samples, i, i + 1, part[i]); });
+  for_each_segment([&](int i) {
+    detail::check_continuity_pieces(traj, problem.start, problem.goal, i, i + 1, part[i]);
+    detail::check_pieces(traj, corr, problem.limits, st.dense_samples, i, i + 1, part[i]);
+  });
   for (const FeasibilityReport& p : part) detail::merge_reports(rep, p);
   return rep;
 }
@@ -252,14 +257,14 @@ Trajectory CadmmSolver::Impl::rebuilt_trajectory() const {
 
 Trajectory CadmmSolver::Impl::trajectory_through(const std::vector<Mat33>& knots) const {
   std::vector<TrajectoryPiece> pieces(N());
-  for (int i = 0; i < N(); ++i) {
+  for_each_segment([&](int i) {
     const double T = models[i].T;
     Mat63 Zi;
     Zi << knots[i], knots[i + 1];
     pieces[i].duration = T;
     pieces[i].coeffs = normalized_to_physical(models[i].Bminv * Zi, T);
     pieces[i].coeffs.row(0) += origin.transpose();
-  }
+  });
   return Trajectory(std::move(pieces));
 }
 

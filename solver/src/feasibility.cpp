@@ -37,22 +37,30 @@ void raise(double& field, double v) { field = std::isfinite(v) ? std::max(field,
 }  // namespace
 
 void check_continuity(const Trajectory& traj, const State& start, const State& goal, FeasibilityReport& rep) {
+  check_continuity_pieces(traj, start, goal, 0, traj.num_segments(), rep);
+}
+
+void check_continuity_pieces(const Trajectory& traj, const State& start, const State& goal, int begin, int end,
+                             FeasibilityReport& rep) {
   const int N = traj.num_segments();
-  if (N == 0) return;
   auto gap = [&](const Vec3& x, const Vec3& y) {
     const Vec3 d = x - y;
     raise(rep.max_continuity_gap, d.allFinite() ? d.cwiseAbs().maxCoeff() : INFINITY);
   };
-  gap(traj.evaluate_piece(0, 0.0, 0), start.p);
-  gap(traj.evaluate_piece(0, 0.0, 1), start.v);
-  gap(traj.evaluate_piece(0, 0.0, 2), start.a);
-  const double TN = traj.pieces().back().duration;
-  gap(traj.evaluate_piece(N - 1, TN, 0), goal.p);
-  gap(traj.evaluate_piece(N - 1, TN, 1), goal.v);
-  gap(traj.evaluate_piece(N - 1, TN, 2), goal.a);
-  for (int i = 0; i + 1 < N; ++i) {
+  for (int i = begin; i < end; ++i) {
     const double T = traj.pieces()[i].duration;
-    for (int r = 0; r < 3; ++r) gap(traj.evaluate_piece(i, T, r), traj.evaluate_piece(i + 1, 0.0, r));
+    if (i == 0) {
+      gap(traj.evaluate_piece(0, 0.0, 0), start.p);
+      gap(traj.evaluate_piece(0, 0.0, 1), start.v);
+      gap(traj.evaluate_piece(0, 0.0, 2), start.a);
+    }
+    if (i == N - 1) {
+      gap(traj.evaluate_piece(N - 1, T, 0), goal.p);
+      gap(traj.evaluate_piece(N - 1, T, 1), goal.v);
+      gap(traj.evaluate_piece(N - 1, T, 2), goal.a);
+    } else {
+      for (int r = 0; r < 3; ++r) gap(traj.evaluate_piece(i, T, r), traj.evaluate_piece(i + 1, 0.0, r));
+    }
   }
 }
 

@@ -10,6 +10,10 @@ namespace atrs::detail {
 
 /// The continuity part: p, v, a at the start, the goal and every knot into rep.max_continuity_gap.
 void check_continuity(const Trajectory& traj, const State& start, const State& goal, FeasibilityReport& rep);
+/// Its part owned by pieces [begin, end): piece i's end against piece i + 1's start (the goal for
+/// the last piece) and, for piece 0, the start.
+void check_continuity_pieces(const Trajectory& traj, const State& start, const State& goal, int begin, int end,
+                             FeasibilityReport& rep);
 
 /// The per-piece part for pieces [begin, end): the corridor violation and every ball family's
 /// excess at `samples_per_segment` uniform times, raised into `rep` (a non-finite value makes its
