@@ -64,16 +64,15 @@ class SpinTeam {
   /// way: a clear winner is re-checked rarely).
   static constexpr int kProbeClose = 16, kProbeFar = 128;
   static constexpr double kCloseRatio = 1.25;
-  /// The two-way split's step (parallel_for), as a fraction of the loop.
-  static constexpr double kShareStep = 0.02;
 
   /// body(begin, end) over a partition of [0, count) into contiguous ranges, or over [0, count)
   /// at once: whichever has been faster per index for this loop (known by the type of `body`,
   /// one per call site; the times are kept per calling thread, from team to team). Shared, the
   /// range is split into one range per participant (the caller and the helpers it started);
-  /// with one helper the split adapts, the caller's share growing when it had to wait for the
-  /// helper and shrinking when the helper was done first. Alone for kBackoffCalls loops after a
-  /// stall. body must not throw.
+  /// with one helper the split adapts: after each shared run it moves half-way to the split that
+  /// would have ended both sides at once, from their rates in that run (the helper's including
+  /// its delay in picking the job up). Alone for kBackoffCalls loops after a stall. body must not
+  /// throw.
   void parallel_for(int count, int participants, const std::function<void(int, int)>& body) {
     if (count <= 0) return;
     participants = std::min({participants, count, kMaxChunks});
@@ -104,26 +103,38 @@ class SpinTeam {
     } else {
       const int split = std::clamp(static_cast<int>(loop.share * count + 0.5), 1, count - 1);
       auto half = [&](int k) { k == 0 ? body(0, split) : body(split, count); };
-      const int waited = run(2, half);
-      if (last_helped_) loop.share = std::clamp(loop.share + (waited > 0 ? kShareStep : -kShareStep), 0.1, 0.9);
+      run(2, half);
+      if (last_helped_) {
+        // Each side's rate over this run (the helper's with its delay in picking the job up):
+        // the split that would have ended both at once, half-way there.
+        const double tc = static_cast<double>(caller_done_ - t0);
+        const double th = static_cast<double>(helper_done_.load(std::memory_order_relaxed) - t0);
+        if (tc > 0 && th > 0) {
+          const double rc = split / tc, rh = (count - split) / th;
+          loop.share = std::clamp(0.5 * loop.share + 0.5 * rc / (rc + rh), 0.1, 0.9);
+        }
+      }
     }
     if (backoff_ != kBackoffCalls) record(loop.shared_ticks, ticks() - t0, count);  // not a stalled run's time
   }
 
   /// body(k) for every k in [0, chunks), chunks <= kMaxChunks, on the caller and the helpers;
   /// returns when all have finished: the number of pauses the caller waited for the helpers'
-  /// chunks after its own (0: they were done first). body must not throw.
+  /// chunks after its own (0: they were done first). Chunk 0 is always the caller's. body must
+  /// not throw.
   int run(int chunks, ChunkBody body) {
     if (chunks <= 0) return 0;
     body_ = &body;
     done_.store(0, std::memory_order_relaxed);
     ++generation_;
-    word_.store(pack(generation_, static_cast<std::uint32_t>(chunks), 0), std::memory_order_release);
-    int mine = 0, k = 0;
+    word_.store(pack(generation_, static_cast<std::uint32_t>(chunks), 1), std::memory_order_release);
+    body(0);
+    int mine = 1, k = 0;
     while (claim(generation_, k)) {
       body(k);
       ++mine;
     }
+    caller_done_ = ticks();
     int spins = 0;
     for (; done_.load(std::memory_order_acquire) + mine < chunks; ++spins) relax(spins);
     last_helped_ = mine < chunks;
@@ -148,6 +159,7 @@ class SpinTeam {
       if (next_of(w) < chunks_of(w) && claim(generation_of(w), k)) {
         do {
           (*body_)(k);
+          helper_done_.store(ticks(), std::memory_order_relaxed);
           done_.fetch_add(1, std::memory_order_release);
         } while (claim(generation_of(w), k));
         spins = 0;
@@ -229,10 +241,12 @@ class SpinTeam {
 
   std::atomic<std::uint64_t> word_{0};
   std::atomic<int> done_{0};
+  std::atomic<std::uint64_t> helper_done_{0};  // ticks() when a helper last finished a chunk
   std::atomic<bool> stop_{false};
   const ChunkBody* body_ = nullptr;  // the current job's (see the header comment)
   // The caller's only:
   std::uint32_t generation_ = 0;
+  std::uint64_t caller_done_ = 0;               // ticks() when the caller ran out of chunks
   bool last_helped_ = false;                    // a helper took a chunk of the last job
   int absent_ = 0;                              // jobs in a row without a helper
   int backoff_ = 0;                             // loops still to run alone after a stall
