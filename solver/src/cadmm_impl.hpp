@@ -413,11 +413,21 @@ struct CadmmSolver::Impl {
   std::vector<Mat33> consensus_knots() const;
   /// Energy and sampled violations of the quintics through `knots`.
   void evaluate_candidate(Candidate& c);
-  /// The ADMM's own multipliers, lambda = rho w.
-  Multipliers admm_multipliers();
   /// Lagrangian lower bound (internal units) on the sampled problem's optimum at `lam`
   /// (cadmm.hpp, "Stopping test"); lam must be dual feasible (corridor rows >= 0).
   double lagrangian_bound(const Multipliers& lam);
+  /// The two in parts, so that a caller can run several per-segment parts in one loop:
+  /// evaluate_candidate = candidate_part for every segment, then combine_candidate;
+  /// lagrangian_bound = bound_part for every segment, then bound_of_parts.
+  struct CandidateParts;
+  struct BoundParts;
+  void candidate_part(const Candidate& c, int i, CandidateParts& parts) const;
+  void combine_candidate(Candidate& c, const CandidateParts& parts) const;
+  void bound_part(int i, const MatX& corridor, const std::array<const MatK3*, kNumBallFamilies>& ball, BoundParts& parts) const;
+  double bound_of_parts(const BoundParts& parts);
+  /// evaluate_candidate(c) and raise_bound() with the ADMM's own multipliers (lambda = rho w), in
+  /// one loop over the segments.
+  void evaluate_with_admm_bound(Candidate& c);
   /// Knots minimizing the chain energy plus a linear term: solves K z = r (r_j given for the
   /// interior knots) with the fixed start and goal moved to the right side; returns all N+1 knots.
   std::vector<Mat33> chain_minimizer(std::vector<Mat33> r, const ChainFactor& chain) const;

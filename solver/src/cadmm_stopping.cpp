@@ -34,63 +34,67 @@ std::vector<Mat33> CadmmSolver::Impl::consensus_knots() const {
   return z;
 }
 
-void CadmmSolver::Impl::evaluate_candidate(Candidate& cand) {
-  const int n = N();
-  std::vector<double> energy(n), corridor(n);
-  std::vector<std::array<double, kNumBallFamilies>> ball(n);  // worst sampled norm / posed radius - 1
-  for_each_segment([&](int i) {
-    const SegmentModel& m = models[i];
-    const NormalizedCorridor& nc = corridors[m.corridor];
-    Mat63 Zi;
-    Zi << cand.knots[i], cand.knots[i + 1];
-    const Mat63 C = m.Bminv * Zi;
-    energy[i] = (C.transpose() * m.Q * C).trace();
-    corridor[i] = (((m.Pp * C) * nc.A.transpose()).rowwise() - nc.b_posed).maxCoeff();
-    for (int f = 0; f < kNumBallFamilies; ++f)
-      ball[i][f] = (m.Pb[f] * C).rowwise().norm().maxCoeff() / radius_posed[f] - 1.0;
-  });
+struct CadmmSolver::Impl::CandidateParts {
+  explicit CandidateParts(int n) : energy(n), corridor(n), ball(n) {}
+  std::vector<double> energy, corridor;
+  std::vector<std::array<double, kNumBallFamilies>> ball;  // worst sampled norm / posed radius - 1
+};
+
+struct CadmmSolver::Impl::BoundParts {
+  explicit BoundParts(int n) : f(n), support(n) {}
+  std::vector<Mat63> f;  // Bminv' G' lambda: the multipliers' linear term on the knots
+  std::vector<double> support;  // the support function of the posed sets
+};
+
+void CadmmSolver::Impl::candidate_part(const Candidate& cand, int i, CandidateParts& parts) const {
+  const SegmentModel& m = models[i];
+  const NormalizedCorridor& nc = corridors[m.corridor];
+  Mat63 Zi;
+  Zi << cand.knots[i], cand.knots[i + 1];
+  const Mat63 C = m.Bminv * Zi;
+  parts.energy[i] = (C.transpose() * m.Q * C).trace();
+  parts.corridor[i] = (((m.Pp * C) * nc.A.transpose()).rowwise() - nc.b_posed).maxCoeff();
+  for (int f = 0; f < kNumBallFamilies; ++f)
+    parts.ball[i][f] = (m.Pb[f] * C).rowwise().norm().maxCoeff() / radius_posed[f] - 1.0;
+}
+
+void CadmmSolver::Impl::combine_candidate(Candidate& cand, const CandidateParts& parts) const {
   const FeasibilityTolerances& tol = st.feasibility;
   cand.energy = 0;
   cand.violation = 0;
-  for (int i = 0; i < n; ++i) {
-    cand.energy += energy[i];
-    cand.violation = std::max(cand.violation, corridor[i] / tol.corridor);
+  for (int i = 0; i < N(); ++i) {
+    cand.energy += parts.energy[i];
+    cand.violation = std::max(cand.violation, parts.corridor[i] / tol.corridor);
     for (int f = 0; f < kNumBallFamilies; ++f)
-      cand.violation = std::max(cand.violation, ball[i][f] / (tol.*kBallFamilies[f].tolerance));
+      cand.violation = std::max(cand.violation, parts.ball[i][f] / (tol.*kBallFamilies[f].tolerance));
   }
   cand.valid = std::isfinite(cand.energy) && std::isfinite(cand.violation);
 }
 
-Multipliers CadmmSolver::Impl::admm_multipliers() {
-  const int n = N();
-  Multipliers lam;
-  lam.resize(n);
-  for_each_segment([&](int i) {
-    lam.corridor[i] = info.rho.corridor * data[i].wc;
-    for (int f = 0; f < kNumBallFamilies; ++f) lam.ball[f][i] = info.rho.*kBallFamilies[f].rho * data[i].ball[f].w;
-  });
-  return lam;
+void CadmmSolver::Impl::evaluate_candidate(Candidate& cand) {
+  CandidateParts parts(N());
+  for_each_segment([&](int i) { candidate_part(cand, i, parts); });
+  combine_candidate(cand, parts);
 }
 
-double CadmmSolver::Impl::lagrangian_bound(const Multipliers& lam) {
+void CadmmSolver::Impl::bound_part(int i, const MatX& corridor, const std::array<const MatK3*, kNumBallFamilies>& ball,
+                                   BoundParts& parts) const {
+  const SegmentModel& m = models[i];
+  const NormalizedCorridor& nc = corridors[m.corridor];
+  Mat63 F = m.Pp.transpose() * (corridor * nc.A);
+  double sigma = (corridor.array().rowwise() * nc.b_posed.array()).sum();
+  for (int b = 0; b < kNumBallFamilies; ++b) {
+    const Mat63 term = m.Pb[b].transpose() * *ball[b];
+    F += term;
+    sigma += radius_posed[b] * ball[b]->rowwise().norm().sum();
+  }
+  parts.f[i].noalias() = m.Bminv.transpose() * F;
+  parts.support[i] = sigma;
+}
+
+double CadmmSolver::Impl::bound_of_parts(const BoundParts& parts) {
   const int n = N();
-  // Per segment (parallel): f = Bminv' G' lambda, the multipliers' linear term on the knots, and
-  // the support function of the posed sets.
-  std::vector<Mat63> f(n);
-  std::vector<double> support(n);
-  for_each_segment([&](int i) {
-    const SegmentModel& m = models[i];
-    const NormalizedCorridor& nc = corridors[m.corridor];
-    Mat63 F = m.Pp.transpose() * (lam.corridor[i] * nc.A);
-    double sigma = (lam.corridor[i].array().rowwise() * nc.b_posed.array()).sum();
-    for (int b = 0; b < kNumBallFamilies; ++b) {
-      const Mat63 term = m.Pb[b].transpose() * lam.ball[b][i];
-      F += term;
-      sigma += radius_posed[b] * lam.ball[b][i].rowwise().norm().sum();
-    }
-    f[i].noalias() = m.Bminv.transpose() * F;
-    support[i] = sigma;
-  });
+  const std::vector<Mat63>& f = parts.f;
   // Knots minimizing sum_i tr(z~_i' H_i z~_i) + tr(f_i' z~_i) with z_0, z_N fixed: K z = r with
   // r_j = -(f2^{j-1} + f1^j) / 2 and the fixed ends moved to the right side (ChainFactor).
   std::vector<Mat33> r(n + 1, Mat33::Zero());
@@ -101,11 +105,41 @@ double CadmmSolver::Impl::lagrangian_bound(const Multipliers& lam) {
   for_each_segment([&](int i) {
     Mat63 Zi;
     Zi << z[i], z[i + 1];
-    term[static_cast<std::size_t>(i)] = (Zi.transpose() * models[i].H * Zi).trace() + (f[i].transpose() * Zi).trace() - support[i];
+    term[static_cast<std::size_t>(i)] =
+        (Zi.transpose() * models[i].H * Zi).trace() + (f[i].transpose() * Zi).trace() - parts.support[i];
   });
   double bound = 0;
   for (const double t : term) bound += t;
   return bound;
+}
+
+double CadmmSolver::Impl::lagrangian_bound(const Multipliers& lam) {
+  BoundParts parts(N());
+  for_each_segment([&](int i) {
+    std::array<const MatK3*, kNumBallFamilies> ball;
+    for (int b = 0; b < kNumBallFamilies; ++b) ball[b] = &lam.ball[b][i];
+    bound_part(i, lam.corridor[i], ball, parts);
+  });
+  return bound_of_parts(parts);
+}
+
+void CadmmSolver::Impl::evaluate_with_admm_bound(Candidate& cand) {
+  const int n = N();
+  CandidateParts cparts(n);
+  BoundParts bparts(n);
+  for_each_segment([&](int i) {
+    candidate_part(cand, i, cparts);
+    const MatX corridor = info.rho.corridor * data[i].wc;
+    std::array<MatK3, kNumBallFamilies> ball;
+    std::array<const MatK3*, kNumBallFamilies> ball_ptr;
+    for (int f = 0; f < kNumBallFamilies; ++f) {
+      ball[f] = info.rho.*kBallFamilies[f].rho * data[i].ball[f].w;
+      ball_ptr[f] = &ball[f];
+    }
+    bound_part(i, corridor, ball_ptr, bparts);
+  });
+  combine_candidate(cand, cparts);
+  raise_bound(bound_of_parts(bparts));
 }
 
 std::vector<Mat33> CadmmSolver::Impl::chain_minimizer(std::vector<Mat33> r, const ChainFactor& chain) const {
@@ -131,8 +165,7 @@ void CadmmSolver::Impl::check_convergence() {
   }
   Candidate best;
   best.knots = consensus_knots();
-  evaluate_candidate(best);
-  raise_bound(lagrangian_bound(admm_multipliers()));
+  evaluate_with_admm_bound(best);
   const bool refined = refinement_due(best) && refine(best);
   if (!gap_certified(best)) return;
   // The dense check (the success test itself) runs only when the cheap tests pass.
