@@ -76,7 +76,8 @@ constexpr int kMaxProblems = 100000;     ///< problems per problem set
 void validate(const Problem& problem);
 
 /// True when {p : A p <= b} has no recession direction (A d <= 0 only for d = 0). Rows must have
-/// non-zero normals. O(rows^3) worst case, O(rows^2) typically.
+/// non-zero normals. O(rows) when a positive combination of the normals that sums to zero proves
+/// it (the usual corridor), else an O(rows^3) search for a receding extreme ray.
 bool is_bounded(const Polytope& polytope);
 
 }  // namespace atrs
