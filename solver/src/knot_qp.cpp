@@ -95,7 +95,7 @@ struct SocScaling {
   }
 };
 
-// The interior point's state over one solve and its steps. An iteration is ten loops, each doing
+// The interior point's state over one solve and its steps. An iteration is 11 loops, each doing
 // at once all the work that needs nothing outside its index (a range of groups with their rows
 // and cones, or a knot), so that a parallel run meets few joins:
 //   refresh():        per range of groups the step to the new iterate, r_p, the scalings and the
@@ -619,7 +619,8 @@ class InteriorPoint {
   const KnotQp& qp_;
   const KnotQpSettings& st_;
   const int n_, m_, nc_, ng_, degree_;
-  // Groups: u_g (start()), and their sums of q's, of the right side's shares (refresh()).
+  // Groups: u_g of the iterate (start(), refresh()) or of the direction (newton_solve()), and
+  // the groups' shares of q and of the right side.
   std::vector<Eigen::Vector3d> gv_, gq_, ga_;
   // Rows: slacks, multipliers, A x, bounds, residuals, the two directions and the targets.
   Eigen::VectorXd s_, lam_, ax_, beta_, rp_, ds_, dl_, dsa_, dla_, rc_, w_;  // beta_: the rows' bounds; w_: the right side's weights
