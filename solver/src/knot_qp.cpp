@@ -264,23 +264,13 @@ class InteriorPoint {
       for (int g = 0; g < ng_; ++g) half_groups_[qp_.groups[g].segment < n_ / 2 ? 0 : 1].push_back(g);
   }
 
-  // u_g of v for group g (V_i' wl + V_{i+1}' wr), v(j) knot j's Vec9.
-  template <typename V>
-  Eigen::Vector3d group_value_of(int g, V&& v) const {
+  // u_g of v for group g (V_i' wl + V_{i+1}' wr).
+  Eigen::Vector3d group_value(const std::vector<Vec9>& v, int g) const {
     const KnotQpGroup& grp = qp_.groups[g];
     Eigen::Vector3d u = Eigen::Vector3d::Zero();
-    if (grp.segment >= 1) {
-      const Vec9 vi = v(grp.segment);
-      u.noalias() += knot(vi).transpose() * grp.wl;
-    }
-    if (grp.segment + 1 <= n_ - 1) {
-      const Vec9 vi = v(grp.segment + 1);
-      u.noalias() += knot(vi).transpose() * grp.wr;
-    }
+    if (grp.segment >= 1) u.noalias() += knot(v[grp.segment]).transpose() * grp.wl;
+    if (grp.segment + 1 <= n_ - 1) u.noalias() += knot(v[grp.segment + 1]).transpose() * grp.wr;
     return u;
-  }
-  Eigen::Vector3d group_value(int g, const std::vector<Vec9>& v) const {
-    return group_value_of(g, [&](int j) -> const Vec9& { return v[j]; });
   }
   // out[j] += the sum over knot j's group terms of (weights) gs[g]' (A' w + U' y with gs the
   // groups' sums of w_r d_r + y_c).
@@ -298,7 +288,7 @@ class InteriorPoint {
   void start(std::vector<Vec9>& x, const KnotQpIterate& iterate) {
     const double mu0 = 1e-3 * std::max(st_.energy_scale, 1e-12) / std::max(degree_, 1);
     run(0, ng_, kGroup, [&](int b, int e) {
-      for (int g = b; g < e; ++g) gv_[g] = group_value(g, x);
+      for (int g = b; g < e; ++g) gv_[g] = group_value(x, g);
     });
     const int m_old = st_.resume ? static_cast<int>(std::min(iterate.slack.size(), iterate.lambda.size())) : 0;
     const int nc_old = st_.resume ? static_cast<int>(std::min(iterate.cone_s.size(), iterate.cone_z.size())) : 0;
@@ -348,9 +338,7 @@ class InteriorPoint {
     run_two(
         ng_, kGroupRefresh,
         [&](int g0, int g1) {
-          // u_g at the knots' new values x + a dx (computed as the knots' part computes them).
-          if (step)
-            for (int g = g0; g < g1; ++g) gv_[g] = group_value_of(g, [&](int j) { return Vec9(x[j] + a * dx_[j]); });
+          if (step) refresh_values(x, a, g0, g1);
           double part = refresh_rows(a, step, row_start_[g0], row_start_[g1]);
           part = std::max(part, refresh_cones(a, step, cone_start_[g0], cone_start_[g1], scaled));
           meet.max(pinf, part);
@@ -378,7 +366,22 @@ class InteriorPoint {
     pinf_ = pinf, dinf_ = dinf, qinf_ = qinf;
     scaled_ = scaled;
   }
-  // refresh()'s parts.
+  // refresh()'s parts. u_g of groups [g0, g1) at the knots' new values x + a dx (computed as the
+  // knots' loop computes them).
+  void refresh_values(const std::vector<Vec9>& x, double a, int g0, int g1) {
+    for (int g = g0; g < g1; ++g) {
+      const KnotQpGroup& grp = qp_.groups[g];
+      gv_[g].setZero();
+      if (grp.segment >= 1) {
+        const Vec9 xi = x[grp.segment] + a * dx_[grp.segment];
+        gv_[g].noalias() += knot(xi).transpose() * grp.wl;
+      }
+      if (grp.segment + 1 <= n_ - 1) {
+        const Vec9 xi = x[grp.segment + 1] + a * dx_[grp.segment + 1];
+        gv_[g].noalias() += knot(xi).transpose() * grp.wr;
+      }
+    }
+  }
   // The rows row_idx_[k0..k1): the step (`step`), r_p, the affine target and the right side's
   // weight; returns max |r_p|.
   double refresh_rows(double a, bool step, int k0, int k1) {
@@ -576,7 +579,7 @@ class InteriorPoint {
         for (int j = 1; j < n_; ++j) knot_side(j);
       }
       newton_.solve(dx_);
-      for (int g = 0; g < ng_; ++g) gv_[g] = group_value(g, dx_);
+      for (int g = 0; g < ng_; ++g) gv_[g] = group_value(dx_, g);
       return;
     }
     const int m = newton_.meeting();
@@ -591,7 +594,7 @@ class InteriorPoint {
           if (corrector) knot_side(m);
         },
         [&](int h) {
-          for (const int g : half_groups_[h]) gv_[g] = group_value(g, dx_);
+          for (const int g : half_groups_[h]) gv_[g] = group_value(dx_, g);
         });
   }
 
