@@ -370,68 +370,74 @@ TEST_CASE("knot QP: a large QP gives the same iterate bit for bit whatever the l
 }
 
 TEST_CASE("knot QP on a spinning team with a real helper thread equals the serial solve bit for bit", "[knot_qp]") {
-  // A mid-sized chain (above knot_qp_parallel's size, as the long bundled sets are) solved with
-  // a real helper: the factorization runs from both ends and the loops are shared, in trials 0
-  // and 1 always, split at 30 % / 70 % (SpinTeam::run), in trial 2 as the solver shares them
-  // (parallel_for: timed, adaptive). Whatever the split and the helper's timing, the iterate
-  // must be the serial one.
+  // Two chains solved with a real helper: one above knot_qp_twisted's size (as the long bundled
+  // sets are: the factorization runs from both ends, its halves at once), one between
+  // knot_qp_parallel's and that (as the medium sets: one-sided factorization, shared loops).
+  // The loops are shared in trials 0 and 1 always, split at 30 % / 70 % (SpinTeam::run), in
+  // trial 2 as the solver shares them (parallel_for: timed, adaptive). Whatever the split and
+  // the helper's timing, the iterate must be the serial one.
   std::mt19937 rng(21);
-  KnotQp qp = random_chain(40, 10, rng);
-  add_cutting_constraints(qp, 600, 60, rng);
-  REQUIRE(knot_qp_parallel(qp));
-  KnotQpSettings serial;
-  serial.energy_scale = std::max(1.0, objective(dense(qp), Eigen::VectorXd::Zero(dim(qp))));
-  std::vector<Vec9> xa(qp.n + 1, Vec9::Zero());
-  KnotQpIterate ia;
-  const KnotQpInfo a = solve_knot_qp(qp, serial, xa, ia);
-  REQUIRE(a.solved());
-  const auto caller = std::this_thread::get_id();
-  cpu_set_t caller_cpus;  // restored at the end (pin_apart pins the caller)
-  const bool have_cpus = sched_getaffinity(0, sizeof caller_cpus, &caller_cpus) == 0;
-  int helped = 0;  // forced trials in which the helper took part (timing: either will do)
-  int pinned = 0;   // trials in which caller and helper had a core each
-  for (int trial = 0; trial < 3; ++trial) {
-    SpinTeam team;
-    std::atomic<int> helper_chunks{0};
-    std::atomic<bool> started{false};
-    KnotQpSettings shared = serial;
-    shared.parallel_for = [&](int n, const std::function<void(int, int)>& body) {
-      const auto counted = [&](int b, int e) {
-        if (std::this_thread::get_id() != caller) ++helper_chunks;
-        body(b, e);
+  for (const bool twisted : {true, false}) {
+    KnotQp qp = twisted ? random_chain(40, 10, rng) : random_chain(14, 10, rng);
+    add_cutting_constraints(qp, twisted ? 600 : 200, twisted ? 60 : 20, rng);
+    CAPTURE(twisted, qp.groups.size());
+    REQUIRE(knot_qp_parallel(qp));
+    REQUIRE(knot_qp_twisted(qp) == twisted);
+    KnotQpSettings serial;
+    serial.energy_scale = std::max(1.0, objective(dense(qp), Eigen::VectorXd::Zero(dim(qp))));
+    std::vector<Vec9> xa(qp.n + 1, Vec9::Zero());
+    KnotQpIterate ia;
+    const KnotQpInfo a = solve_knot_qp(qp, serial, xa, ia);
+    REQUIRE(a.solved());
+    const auto caller = std::this_thread::get_id();
+    cpu_set_t caller_cpus;  // restored at the end (pin_apart pins the caller)
+    const bool have_cpus = sched_getaffinity(0, sizeof caller_cpus, &caller_cpus) == 0;
+    int helped = 0;  // forced trials in which the helper took part (timing: either will do)
+    int pinned = 0;   // trials in which caller and helper had a core each
+    for (int trial = 0; trial < 3; ++trial) {
+      SpinTeam team;
+      std::atomic<int> helper_chunks{0};
+      std::atomic<bool> started{false};
+      KnotQpSettings shared = serial;
+      shared.parallel_for = [&](int n, const std::function<void(int, int)>& body) {
+        const auto counted = [&](int b, int e) {
+          if (std::this_thread::get_id() != caller) ++helper_chunks;
+          body(b, e);
+        };
+        if (trial == 2) {
+          team.parallel_for(n, 2, counted);
+          return;
+        }
+        const int split = std::clamp(n * (trial == 0 ? 3 : 7) / 10, 0, n);
+        auto half = [&](int k) { k == 0 ? counted(0, split) : counted(split, n); };
+        team.run(2, half);
       };
-      if (trial == 2) {
-        team.parallel_for(n, 2, counted);
-        return;
-      }
-      const int split = std::clamp(n * (trial == 0 ? 3 : 7) / 10, 0, n);
-      auto half = [&](int k) { k == 0 ? counted(0, split) : counted(split, n); };
-      team.run(2, half);
-    };
-    std::thread helper([&] {
-      started = true;
-      team.serve();
-    });
-    while (!started) std::this_thread::yield();
-    // A new thread may start on the caller's core and stay there for milliseconds, longer than
-    // this solve: where the machine has another core, the caller and the helper get one each.
-    const bool separate = have_cpus && pin_apart(caller_cpus, helper);
-    std::vector<Vec9> xb(qp.n + 1, Vec9::Zero());
-    KnotQpIterate ib;
-    const KnotQpInfo b = solve_knot_qp(qp, shared, xb, ib);
-    team.stop();
-    helper.join();
-    CAPTURE(trial, helper_chunks.load());
-    CHECK(b.iterations == a.iterations);
-    for (int j = 1; j < qp.n; ++j) CHECK((xb[j] - xa[j]).lpNorm<Eigen::Infinity>() == 0.0);
-    CHECK((ib.lambda - ia.lambda).lpNorm<Eigen::Infinity>() == 0.0);
-    for (size_t c = 0; c < ia.cone_z.size(); ++c) CHECK((ib.cone_z[c] - ia.cone_z[c]).lpNorm<Eigen::Infinity>() == 0.0);
-    if (trial < 2 && separate) helped += helper_chunks > 0;
-    pinned += separate;
+      std::thread helper([&] {
+        started = true;
+        team.serve();
+      });
+      while (!started) std::this_thread::yield();
+      // A new thread may start on the caller's core and stay there for milliseconds, longer than
+      // this solve: where the machine has another core, the caller and the helper get one each.
+      const bool separate = have_cpus && pin_apart(caller_cpus, helper);
+      std::vector<Vec9> xb(qp.n + 1, Vec9::Zero());
+      KnotQpIterate ib;
+      const KnotQpInfo b = solve_knot_qp(qp, shared, xb, ib);
+      team.stop();
+      helper.join();
+      CAPTURE(trial, helper_chunks.load());
+      CHECK(b.iterations == a.iterations);
+      for (int j = 1; j < qp.n; ++j) CHECK((xb[j] - xa[j]).lpNorm<Eigen::Infinity>() == 0.0);
+      CHECK((ib.lambda - ia.lambda).lpNorm<Eigen::Infinity>() == 0.0);
+      for (size_t c = 0; c < ia.cone_z.size(); ++c)
+        CHECK((ib.cone_z[c] - ia.cone_z[c]).lpNorm<Eigen::Infinity>() == 0.0);
+      if (trial < 2 && separate) helped += helper_chunks > 0;
+      pinned += separate;
+    }
+    if (have_cpus) pthread_setaffinity_np(pthread_self(), sizeof caller_cpus, &caller_cpus);
+    if (pinned == 3) CHECK(helped > 0);
+    else WARN("one CPU: the helper's share of the work is not checked");
   }
-  if (have_cpus) pthread_setaffinity_np(pthread_self(), sizeof caller_cpus, &caller_cpus);
-  if (pinned == 3) CHECK(helped > 0);
-  else WARN("one CPU: the helper's share of the work is not checked");
 }
 
 TEST_CASE("spinning team: every index once per job, with the helper running, late, or never started", "[knot_qp]") {

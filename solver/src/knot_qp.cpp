@@ -166,10 +166,11 @@ class InteriorPoint {
  private:
   // A loop's rough cost per index in ns (one core of the machine in docs/BENCHMARKS.md): an
   // elementwise update, a row's step or target, a group's gather, a cone's, a group's refresh
-  // (with ~5 rows and a cone), a knot's refresh (9 x 9 products and Newton blocks). A loop is handed to parallel_for only when it costs kForkNs or more: a job costs
+  // (with ~5 rows and a cone), a knot's right side, a knot's refresh (9 x 9 products and Newton
+  // blocks). A loop is handed to parallel_for only when it costs kForkNs or more: a job costs
   // ~0.25 us to start and join (spin_team.hpp), so a shorter loop runs faster here (and the team
   // itself runs alone the loops sharing has not paid for).
-  static constexpr double kElement = 2, kRow = 10, kGroup = 15, kCone = 100, kGroupRefresh = 170, kKnotRefresh = 450;
+  static constexpr double kElement = 2, kRow = 10, kGroup = 15, kCone = 100, kGroupRefresh = 170, kKnotSide = 60, kKnotRefresh = 450;
   static constexpr double kForkNs = 1500;
   // body(begin, end) over [first, last), about ns_per_index each: on the settings' parallel_for
   // for a large QP (knot_qp_parallel) and a long enough loop, else here. Every loop handed to it
@@ -215,7 +216,7 @@ class InteriorPoint {
 
   // Large QPs factor the Newton matrix from both ends (BlockTridiagonal::factor_twisted): the
   // choice depends on the size only, so the result does not depend on the thread count.
-  bool twisted() const { return knot_qp_parallel(qp_); }
+  bool twisted() const { return knot_qp_twisted(qp_); }
   // Runs the two halves of a twisted factorization or solve, at once on the settings' parallel_for.
   auto both_halves() const {
     return [this](const auto& top, const auto& bottom) {
@@ -575,11 +576,17 @@ class InteriorPoint {
     };
     if (!twisted()) {
       if (corrector) {
-        for (int g = 0; g < ng_; ++g) group_side(g);
-        for (int j = 1; j < n_; ++j) knot_side(j);
+        run(0, ng_, kGroup, [&](int b, int e) {
+          for (int g = b; g < e; ++g) group_side(g);
+        });
+        run(1, n_, kKnotSide, [&](int b, int e) {
+          for (int j = b; j < e; ++j) knot_side(j);
+        });
       }
       newton_.solve(dx_);
-      for (int g = 0; g < ng_; ++g) gv_[g] = group_value(dx_, g);
+      run(0, ng_, kGroup, [&](int b, int e) {
+        for (int g = b; g < e; ++g) gv_[g] = group_value(dx_, g);
+      });
       return;
     }
     const int m = newton_.meeting();

@@ -261,12 +261,15 @@ struct KnotQpInfo {
   bool solved() const { return status == KnotQpStatus::solved; }
 };
 
-/// From this many groups (N ~ 20 at 10 samples per segment) the interior point runs its loops on
-/// settings.parallel_for and factors its Newton matrix from both ends
-/// (BlockTridiagonal::factor_twisted); below, a loop costs less than a job. A function of the
-/// size only, so that the result does not depend on the thread count.
-constexpr int kKnotQpParallelGroups = 200;
+/// From this many groups (N ~ 8 at 10 samples per segment) the interior point runs its loops on
+/// settings.parallel_for (below, a loop costs less than a job); from kKnotQpTwistedGroups (N ~ 20)
+/// it also factors its Newton matrix from both ends (BlockTridiagonal::factor_twisted), whose two
+/// halves then run at once. Functions of the size only, so that the result does not depend on the
+/// thread count (the loops' results do not depend on their partition).
+constexpr int kKnotQpParallelGroups = 80;
+constexpr int kKnotQpTwistedGroups = 200;
 inline bool knot_qp_parallel(const KnotQp& qp) { return static_cast<int>(qp.groups.size()) >= kKnotQpParallelGroups && qp.n >= 4; }
+inline bool knot_qp_twisted(const KnotQp& qp) { return static_cast<int>(qp.groups.size()) >= kKnotQpTwistedGroups && qp.n >= 4; }
 
 /// Solves `qp` from x (size n + 1, interior entries used; returns the last iterate) and
 /// `iterate` (returns its multipliers and slacks, lambda clipped at 0).
