@@ -246,9 +246,10 @@ struct KnotQpSettings {
   /// Runs body(begin, end) over the sub-ranges of [0, n) in parallel (the solver's spinning team,
   /// spin_team.hpp); empty = serially. Where knot_qp_parallel(qp) holds, the interior point hands
   /// it its per-row, per-cone, per-group and per-knot loops long enough to share (by a cost
-  /// estimate per index, knot_qp.cpp), each writing only its own entries,
-  /// its min / max reductions (exact in any order; its sums stay serial) and the two halves of
-  /// its twisted factorization, so that the result is the same whatever it does.
+  /// estimate per index, knot_qp.cpp), each writing only its own entries, its min / max
+  /// reductions (exact in any order; its sums stay serial) and, where knot_qp_twisted(qp) holds,
+  /// the two halves of its twisted factorization and solves, so that the result is the same
+  /// whatever it does.
   std::function<void(int n, const std::function<void(int, int)>& body)> parallel_for;
 };
 
