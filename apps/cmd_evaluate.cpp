@@ -1,12 +1,16 @@
 // atrs evaluate: every method on every instance of one or more problem sets, same solver settings,
 // same decision cadence and budget; results.json (per method, per group and overall),
-// instances.csv (one row per method x instance) and table.md (the paper's Table II layout).
+// instances.csv (one row per method x instance) and table.md (the paper's Table II layout, each
+// measure as the mean with failures at the cap, the mean over the instances every method solves
+// and the median). --modes runs the whole evaluation once per solver mode (ADMM alone, polished),
+// each into its own OUT/<mode>/.
 // The evaluation itself is rl::evaluate (atrs/rl/evaluation.hpp: methods, jobs, MPI sharing);
 // this command parses, loads and writes.
 #include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <optional>
 #include <sstream>
@@ -36,6 +40,7 @@ struct EvaluateOptions {
   std::string policy;
   std::string config;
   std::string solver;
+  std::string modes;
   bool policy_solver = false;
   double min_time_tightness = -1;
   std::string infeasible_split = "on";
@@ -59,6 +64,10 @@ Command register_evaluate(CLI::App& app) {
   app.add_option("-s,--solver", o->solver,
                  "Solver settings JSON (atrs plan -c format) for every method, replacing the config's env.solver")
       ->check(CLI::ExistingFile);
+  app.add_option("--modes", o->modes,
+                 "Comma-separated solver modes, each a whole evaluation into OUT/<mode>/: admm (the ADMM alone, "
+                 "stop.polish off: the paper's comparison) and polished (stop.polish on: what users run), both "
+                 "on the solver settings otherwise given (default: those settings as they are, into OUT)");
   app.add_flag("--policy-solver", o->policy_solver,
                "Every method runs with the solver settings the policy was trained with (recorded by atrs export)");
   app.add_option("--min-time-tightness", o->min_time_tightness,
@@ -98,6 +107,21 @@ Command register_evaluate(CLI::App& app) {
     if (es.methods.empty()) throw std::invalid_argument("--methods: no method given");
     if (needs_policy && o->policy.empty()) throw std::invalid_argument("--policy: required by the atrs methods");
     check_writable_directory(o->out, "--out");  // before any work
+    std::vector<std::string> modes;
+    {
+      std::stringstream ss(o->modes);
+      for (std::string m; std::getline(ss, m, ',');)
+        if (!m.empty()) {
+          (void)rl::solver_in_mode(CadmmSettings{}, m, "--modes");  // refused before any work
+          if (std::find(modes.begin(), modes.end(), m) != modes.end())
+            throw std::invalid_argument("--modes: '" + m + "' given twice");
+          modes.push_back(m);
+        }
+      if (!o->modes.empty() && modes.empty()) throw std::invalid_argument("--modes: no mode given");
+    }
+    namespace fs = std::filesystem;
+    for (const std::string& m : modes) check_writable_directory((fs::path(o->out) / m).string(), "--out");
+    if (modes.empty()) modes.push_back("");  // the settings as given, into OUT
     const rl::TrainSettings ts = o->config.empty() ? rl::TrainSettings{} : rl::load_train_settings(o->config);
     es.env = ts.env;
     es.rule = ts.demo.rule;
@@ -153,15 +177,24 @@ Command register_evaluate(CLI::App& app) {
     if (comm.rank() == 0)
       std::fprintf(stderr, "evaluate: %zu instances x %zu methods%s\n", items.size(), es.methods.size(),
                    comm.distributed() ? (" on " + std::to_string(comm.size()) + " ranks").c_str() : "");
+    const CadmmSettings given = es.env.solver;
     g_eval_stop.store(false);
     StopSignals stop_signals(on_eval_sigint);
-    bool root = true;
-    const rl::Evaluation ev = rl::evaluate(items, es, g_eval_stop, progress_bar, &root);
+    for (const std::string& mode : modes) {
+      es.env.solver = mode.empty() ? given : rl::solver_in_mode(given, mode, "--modes");
+      const std::string out = mode.empty() ? o->out : (fs::path(o->out) / mode).string();
+      if (comm.rank() == 0 && !mode.empty()) std::fprintf(stderr, "evaluate: solver mode %s\n", mode.c_str());
+      bool root = true;
+      const rl::Evaluation ev = rl::evaluate(items, es, g_eval_stop, progress_bar, &root);
+      if (root) {
+        if (ev.done < ev.total) std::fprintf(stderr, "\nevaluate: interrupted, writing the %d runs done\n", ev.done);
+        if (!mode.empty()) std::printf("%s## %s\n\n", &mode == &modes.front() ? "" : "\n", mode.c_str());
+        std::printf("%s", rl::write_evaluation(out, ev, es, o->problems, o->threads).c_str());
+      }
+      if (g_eval_stop.load() || (root && ev.done < ev.total)) return 130;  // the next mode is not started
+    }
     stop_signals.restore();
-    if (!root) return 0;
-    if (ev.done < ev.total) std::fprintf(stderr, "\nevaluate: interrupted, writing the %d runs done\n", ev.done);
-    std::printf("%s", rl::write_evaluation(o->out, ev, es, o->problems, o->threads).c_str());
-    return ev.done < ev.total ? 130 : 0;
+    return 0;
   };
 }
 

@@ -40,7 +40,7 @@ same_results() {  # a.json b.json: equal but for wall times and ranks
 import json, sys
 def strip(j):
     if isinstance(j, dict):
-        return {k: strip(v) for k, v in j.items() if k not in ("time_ms_mean", "inference_ms_mean", "ranks")}
+        return {k: strip(v) for k, v in j.items() if not k.startswith(("time_ms", "inference_ms")) and k != "ranks"}
     return j
 a, b = (strip(json.load(open(p))) for p in sys.argv[1:3])
 print(1 if a == b else 0)

@@ -1,19 +1,24 @@
 #!/usr/bin/env bash
 # The paper's Table II / Fig. 8 comparison on held-out instances: Map A at densities 0.2/0.3/0.4 x
 # short/medium/long, plus Map B (forest) and Map C (maze), COUNT instances each (default 100),
-# every method in one `atrs evaluate` run, then the pictures. Seeds 201-209 (Map A), 211-213
-# (forest), 221-223 (maze) are not used by any training command in the docs.
+# every method in one `atrs evaluate` run per solver mode, then the pictures and the tables. Seeds
+# 201-209 (Map A), 211-213 (forest), 221-223 (maze) are not used by any training command in the docs.
 # Usage: scripts/eval_paper_table.sh [COUNT] [POLICY]   (after scripts/build.sh)
 # Environment: SPEED_FACTOR (initial durations, cruise speed as a fraction of v_max; default the
 # generator's 0.6; the tight regime of docs/BENCHMARKS.md uses 0.9), DIR (output directory,
 # default runs/paper_table), LIMIT (evaluate only the first LIMIT instances of each set),
-# METHODS (default top,heuristic,rule,atrs,atrs-noinflation), SOLVER (solver settings JSON for every
-# method, e.g. configs/solver_tight.json: the best fixed settings found for tight durations), PRESET
-# (instead of SOLVER: a preset of `atrs config --preset NAME --admm-only`, written to DIR/solver.json;
-# the at-limit regime uses PRESET=tight SPEED_FACTOR=1.0 and data/models/atrs_policy_limit.pt),
+# METHODS (default top,heuristic,rule,atrs,atrs-noinflation), MODES (solver modes, default "admm
+# polished": the ADMM alone, the paper's comparison, and polished, what users run; atrs evaluate
+# --modes), SOLVER (solver settings JSON for every method, e.g. configs/solver_tight.json: the best
+# fixed settings found for tight durations; its stop.polish is set by the mode), PRESET (instead of
+# SOLVER: a preset of `atrs config --preset NAME`, written to DIR/solver.json; the at-limit regime
+# uses PRESET=tight SPEED_FACTOR=1.0 and data/models/atrs_policy_limit.pt),
 # CONFIG (training settings whose decision cadence and demo.rule, the rule method, are used; the
 # policy's own training config, so that the rule column is its teacher; default: the built-in
 # settings, whose cadence and rule are configs/train_policy.json's).
+# Output: DIR/eval_{a,bc}/<mode>/ (atrs evaluate's files: table.md gives each method's mean with
+# failures at the cap, mean over the instances every method solves, and median), their pictures in
+# fig/, and DIR/table_<mode>.md (scripts/regime_table.py: ATRS against TOP per setting).
 # The Map A evaluation starts as soon as its sets exist, while Maps B and C are generated.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,7 +35,7 @@ solver=()
 if [ -n "${SOLVER:-}" ]; then solver=(--solver "$SOLVER"); fi
 if [ -n "${PRESET:-}" ]; then
   if [ -n "${SOLVER:-}" ]; then echo "eval_paper_table.sh: PRESET and SOLVER are exclusive" >&2; exit 2; fi
-  "$atrs" config --preset "$PRESET" --admm-only > "$dir/solver.json"
+  "$atrs" config --preset "$PRESET" > "$dir/solver.json"
   solver=(--solver "$dir/solver.json")
 fi
 sets_a=()
@@ -48,7 +53,9 @@ done
 # Two single-threaded evaluations side by side (Map A; Maps B and C), one per core.
 methods=${METHODS:-top,heuristic,rule,atrs,atrs-noinflation}
 limit=${LIMIT:-0}
-"$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --limit "$limit" "${config[@]}" "${solver[@]}" --out "$dir/eval_a" 2>"$dir/eval_a.log" &
+modes=${MODES:-admm polished}
+modes=${modes// /,}
+"$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --limit "$limit" "${config[@]}" "${solver[@]}" --modes "$modes" --out "$dir/eval_a" 2>"$dir/eval_a.log" &
 for kind in forest:211 maze:221; do
   k=${kind%%:*}
   s=${kind##*:}
@@ -59,7 +66,14 @@ for kind in forest:211 maze:221; do
     s=$((s + 1))
   done
 done
-"$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --limit "$limit" "${config[@]}" "${solver[@]}" --out "$dir/eval_bc" 2>"$dir/eval_bc.log" &
+"$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --limit "$limit" "${config[@]}" "${solver[@]}" --modes "$modes" --out "$dir/eval_bc" 2>"$dir/eval_bc.log" &
 wait
-/usr/bin/python3 scripts/plot_eval.py "$dir/eval_a" --out "$dir/eval_a/fig" --title "Map A (held-out)"
-/usr/bin/python3 scripts/plot_eval.py "$dir/eval_bc" --out "$dir/eval_bc/fig" --title "Maps B and C (never seen in training)"
+for mode in ${modes//,/ }; do
+  /usr/bin/python3 scripts/plot_eval.py "$dir/eval_a/$mode" --out "$dir/eval_a/$mode/fig" --title "Map A (held-out), $mode"
+  /usr/bin/python3 scripts/plot_eval.py "$dir/eval_bc/$mode" --out "$dir/eval_bc/$mode/fig" \
+    --title "Maps B and C (never seen in training), $mode"
+  if [[ ",$methods," == *,top,* && ",$methods," == *,atrs,* ]]; then
+    /usr/bin/python3 scripts/regime_table.py --label "Map A" --label "Maps B and C" "$dir/eval_a/$mode" "$dir/eval_bc/$mode" \
+      > "$dir/table_$mode.md"
+  fi
+done

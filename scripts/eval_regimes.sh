@@ -12,8 +12,9 @@
 # (211-213) and Map C maze (221-223): the held-out seeds of scripts/eval_paper_table.sh, unused
 # by every training command; the same seeds at every speed factor (same corridors, other durations).
 # Solver per regime, each the fixed structure's best: the tight preset at speed factor >= 0.95,
-# the defaults below; `admm` is that preset with --admm-only, `polished` the preset as shipped.
-# Output: DIR/sf<F>/<mode>/eval_{a,bc}/ (atrs evaluate's files), DIR/table.md (scripts/regime_table.py:
+# the defaults below, in one `atrs evaluate --modes` run per regime and map group: `admm` is that
+# preset with stop.polish off (the ADMM alone), `polished` the preset as shipped.
+# Output: DIR/sf<F>/eval_{a,bc}/<mode>/ (atrs evaluate's files), DIR/table.md (scripts/regime_table.py:
 # per setting and run, the mean with failures at the cap, the mean over both-solved, the median) and
 # DIR/table_compact.md (--compact, the one in docs/BENCHMARKS.md).
 set -euo pipefail
@@ -56,21 +57,17 @@ for sf in $factors; do
   done
   preset=default
   if awk "BEGIN { exit !($sf >= 0.95) }"; then preset=tight; fi
+  [ -n "$modes" ] || continue
+  out="$dir/sf$sf"
+  "$atrs" config --preset "$preset" > "$out/solver.json"  # each mode sets its stop.polish
+  echo "eval_regimes.sh: speed factor $sf, modes $modes ($preset preset)" >&2
+  "$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --config "$config" \
+    --solver "$out/solver.json" --modes "${modes// /,}" --out "$out/eval_a" 2>"$out/eval_a.log" &
+  "$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --config "$config" \
+    --solver "$out/solver.json" --modes "${modes// /,}" --out "$out/eval_bc" 2>"$out/eval_bc.log" &
+  wait
   for mode in $modes; do
-    out="$dir/sf$sf/$mode"
-    mkdir -p "$out"
-    case "$mode" in
-      admm) "$atrs" config --preset "$preset" --admm-only > "$out/solver.json" ;;
-      polished) "$atrs" config --preset "$preset" > "$out/solver.json" ;;
-      *) echo "eval_regimes.sh: MODES: admm or polished, not '$mode'" >&2; exit 2 ;;
-    esac
-    echo "eval_regimes.sh: speed factor $sf, $mode ($preset preset)" >&2
-    "$atrs" evaluate --problems "${sets_a[@]}" --methods "$methods" --policy "$policy" --config "$config" \
-      --solver "$out/solver.json" --out "$out/eval_a" 2>"$out/eval_a.log" &
-    "$atrs" evaluate --problems "${sets_bc[@]}" --methods "$methods" --policy "$policy" --config "$config" \
-      --solver "$out/solver.json" --out "$out/eval_bc" 2>"$out/eval_bc.log" &
-    wait
-    dirs+=("$out/eval_a" "$out/eval_bc")
+    dirs+=("$out/eval_a/$mode" "$out/eval_bc/$mode")
     labels+=(--label "sf $sf $mode" --label "sf $sf $mode")
   done
 done

@@ -10,9 +10,11 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -234,11 +236,10 @@ std::string drop_columns(const std::string& csv, const std::vector<std::string>&
   return out;
 }
 
-/// results.json without its wall-time fields (time_ms_mean, inference_ms_mean).
+/// results.json without its wall-time fields (time_ms_*, inference_ms_mean).
 nlohmann::json without_timings(nlohmann::json j) {
   if (j.is_object()) {
-    j.erase("time_ms_mean");
-    j.erase("inference_ms_mean");
+    for (const char* k : {"time_ms_mean", "time_ms_median", "time_ms_mean_all_solved", "inference_ms_mean"}) j.erase(k);
     for (auto& [k, v] : j.items()) v = without_timings(v);
   }
   return j;
@@ -345,6 +346,88 @@ CATCH_TEST_CASE("atrs evaluate is deterministic: identical results files apart f
   CATCH_CHECK(drop_columns(slurp(dir / "a" / "instances.csv"), timings) ==
               drop_columns(slurp(dir / "c" / "instances.csv"), timings));
   CATCH_CHECK(slurp(dir / "a" / "convergence.csv") == slurp(dir / "c" / "convergence.csv"));
+  fs::remove_all(dir);
+}
+
+CATCH_TEST_CASE("atrs evaluate --modes: the ADMM alone and polished, each summary recomputed from its instances",
+                "[cli][evaluate]") {
+  // The bundled at-limit chains on the tight preset: the ADMM alone, TOP fails one of the eight
+  // that the policy solves, so the mean over the instances both solve differs from the plain mean.
+  const fs::path dir = fs::temp_directory_path() / ("atrs_cli_modes_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const std::string src = ATRS_SOURCE_DIR;
+  const std::string args = "evaluate --problems " + src + "/data/problems/perlin_0.2_short_limit.json --methods top,atrs "
+                           "--policy " + src + "/data/models/atrs_policy.pt --solver " + src +
+                           "/configs/solver_tight.json --jobs 2 --out " + dir.string();
+  CATCH_REQUIRE(run(args + " --modes admm,polished") == 0);
+  CATCH_CHECK(run(args + " --modes admm,fast") == 2);
+  CATCH_CHECK(run(args + " --modes admm,admm") == 2);
+  bool some_unsolved = false;
+  for (const char* mode : {"admm", "polished"}) {
+    CATCH_CAPTURE(mode);
+    const auto res = nlohmann::json::parse(slurp(dir / mode / "results.json"));
+    CATCH_CHECK(res.at("solver").at("stop").at("polish") == (std::string(mode) == "polished"));
+    // instances.csv, independently: per method the runs in order, and the instances both solve.
+    std::map<std::string, std::vector<std::vector<std::string>>> rows;
+    std::map<std::string, int> solved_by;  // file:index -> methods that solved it
+    std::ifstream csv(dir / mode / "instances.csv");
+    std::string line;
+    std::getline(csv, line);
+    CATCH_REQUIRE(line.rfind("method,file,index,group,success,iterations,time_ms", 0) == 0);
+    while (std::getline(csv, line)) {
+      std::vector<std::string> c;
+      std::stringstream ls(line);
+      for (std::string cell; std::getline(ls, cell, ',');) c.push_back(cell);
+      rows[c[0]].push_back(c);
+      solved_by[c[1] + ":" + c[2]] += c[4] == "1";
+    }
+    for (const char* m : {"top", "atrs"}) {
+      CATCH_CAPTURE(m);
+      const auto& o = res.at("methods").at(m).at("overall");
+      const auto& runs = rows[m];
+      CATCH_REQUIRE(runs.size() == 8);
+      for (const auto& [col, mean_key, all_key, median_key] :
+           {std::tuple{5, "iterations_mean", "iterations_mean_all_solved", "iterations_median"},
+            std::tuple{6, "time_ms_mean", "time_ms_mean_all_solved", "time_ms_median"}}) {
+        std::vector<double> v;
+        double sum = 0, sum_all = 0;
+        int n_all = 0;
+        for (const auto& r : runs) {
+          v.push_back(std::stod(r[static_cast<std::size_t>(col)]));
+          sum += v.back();
+          if (solved_by[r[1] + ":" + r[2]] == 2) sum_all += v.back(), ++n_all;
+        }
+        std::sort(v.begin(), v.end());
+        // (the CSV's times have 4 decimals)
+        CATCH_CHECK(o.at(mean_key).get<double>() == Approx(sum / 8).margin(6e-5));
+        CATCH_CHECK(o.at(median_key).get<double>() == Approx(0.5 * (v[3] + v[4])).margin(6e-5));
+        CATCH_REQUIRE(n_all > 0);
+        CATCH_CHECK(o.at("all_solved_count") == n_all);
+        CATCH_CHECK(o.at(all_key).get<double>() == Approx(sum_all / n_all).margin(6e-5));
+        some_unsolved |= n_all < 8;
+      }
+    }
+    // table.md's overall row: the iteration cells as results.json gives them, for both methods.
+    const std::string table = slurp(dir / mode / "table.md");
+    const std::size_t at = table.find("| overall |");
+    CATCH_REQUIRE(at != std::string::npos);
+    std::vector<std::string> cells;
+    std::stringstream ls(table.substr(at, table.find('\n', at) - at));
+    for (std::string cell; std::getline(ls, cell, '|');) cells.push_back(cell);
+    CATCH_REQUIRE(cells.size() == 18);
+    for (std::size_t k = 0; k < 2; ++k) {
+      const auto& o = res.at("methods").at(k == 0 ? "top" : "atrs").at("overall");
+      char want[64];
+      std::snprintf(want, sizeof want, " %.0f ", o.at("iterations_mean_all_solved").get<double>());
+      CATCH_CHECK(cells[2 + 8 * k + 1] == want);
+      std::snprintf(want, sizeof want, " %.2f ", o.at("success_rate").get<double>());
+      CATCH_CHECK(cells[2 + 8 * k + 7] == want);
+    }
+  }
+  CATCH_CHECK(some_unsolved);  // the ADMM alone: the all-solved means are over fewer instances
+  // Polished, TOP stops at the certificate's first refinement on the chains it solves.
+  const auto pol = nlohmann::json::parse(slurp(dir / "polished" / "results.json"));
+  CATCH_CHECK(pol.at("methods").at("top").at("overall").at("iterations_median").get<double>() == 25.0);
   fs::remove_all(dir);
 }
 

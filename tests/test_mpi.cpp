@@ -84,7 +84,8 @@ std::vector<std::vector<std::string>> without(std::vector<std::vector<std::strin
 /// results.json without wall times and the rank count.
 nlohmann::json strip_times(nlohmann::json j) {
   if (j.is_object()) {
-    for (const char* k : {"time_ms_mean", "inference_ms_mean", "ranks"}) j.erase(k);
+    for (const char* k : {"time_ms_mean", "time_ms_median", "time_ms_mean_all_solved", "inference_ms_mean", "ranks"})
+      j.erase(k);
     for (auto& [k, v] : j.items()) v = strip_times(v);
   }
   return j;
@@ -143,7 +144,7 @@ CATCH_TEST_CASE("mpirun atrs evaluate gives the single-process results, and a fa
     CATCH_CHECK(without(csv(d.path / k / "instances.csv"), {"time_ms", "inference_ms", "refine_ms"}) ==
                 without(solo_csv, {"time_ms", "inference_ms", "refine_ms"}));
     CATCH_CHECK(slurp(d.path / k / "convergence.csv") == slurp(d.path / "solo" / "convergence.csv"));
-    // table.md: every cell but the Time column (the 3rd of each method's 4).
+    // table.md: every cell but the Time columns (the 4th to 6th of each method's 8).
     auto cells = [](const std::string& text) {
       std::vector<std::string> out;
       std::stringstream ss(text);
@@ -151,7 +152,7 @@ CATCH_TEST_CASE("mpirun atrs evaluate gives the single-process results, and a fa
         std::stringstream ls(line);
         int col = 0;
         for (std::string cell; std::getline(ls, cell, '|'); ++col)
-          if (col < 2 || (col - 2) % 4 != 1) out.push_back(cell);
+          if (col < 2 || (col - 2) % 8 < 3 || (col - 2) % 8 > 5) out.push_back(cell);
       }
       return out;
     };

@@ -76,14 +76,27 @@ std::string group_of(const Problem& pb) {
   }
 }
 
-nlohmann::json summarize(const std::vector<const EvaluationRun*>& runs) {
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t h = v.size() / 2;
+  return v.size() % 2 ? v[h] : 0.5 * (v[h - 1] + v[h]);
+}
+
+/// One method's runs (`runs`) and which of them are of instances every method of the evaluation
+/// solved (`all_solved`, same length): the three numbers per measure that show where a gain comes
+/// from (the mean with failures at their cap and time, the mean over the instances every method
+/// solves, the median), the success rate, and energy and duration over the successful runs.
+nlohmann::json summarize(const std::vector<const EvaluationRun*>& runs, const std::vector<bool>& all_solved) {
   nlohmann::json j;
   const auto n = static_cast<double>(runs.size());
-  int ok = 0;
-  double its = 0, time = 0, inf = 0, energy = 0, duration = 0;
-  std::vector<int> all_its;
-  for (const EvaluationRun* r : runs) {
+  int ok = 0, both = 0;
+  double its = 0, time = 0, inf = 0, energy = 0, duration = 0, its_both = 0, time_both = 0;
+  std::vector<double> all_its, all_time;
+  for (std::size_t k = 0; k < runs.size(); ++k) {
+    const EvaluationRun* r = runs[k];
     all_its.push_back(r->iterations);
+    all_time.push_back(r->time_ms);
     its += r->iterations;
     time += r->time_ms;
     inf += r->inference_ms;
@@ -92,19 +105,27 @@ nlohmann::json summarize(const std::vector<const EvaluationRun*>& runs) {
       energy += r->energy;
       duration += r->duration;
     }
+    if (all_solved[k]) {
+      ++both;
+      its_both += r->iterations;
+      time_both += r->time_ms;
+    }
   }
-  std::sort(all_its.begin(), all_its.end());
-  const double median = all_its.empty() ? 0.0
-                        : all_its.size() % 2 ? all_its[all_its.size() / 2]
-                                             : 0.5 * (all_its[all_its.size() / 2 - 1] + all_its[all_its.size() / 2]);
+  auto mean_or_null = [](double sum, int count) {
+    return count > 0 ? nlohmann::json(sum / count) : nlohmann::json(nullptr);
+  };
   j["count"] = runs.size();
   j["success_rate"] = n > 0 ? ok / n : 0.0;
   j["iterations_mean"] = n > 0 ? its / n : 0.0;
-  j["iterations_median"] = median;
+  j["iterations_median"] = median_of(all_its);
+  j["all_solved_count"] = both;
+  j["iterations_mean_all_solved"] = mean_or_null(its_both, both);
   j["time_ms_mean"] = n > 0 ? time / n : 0.0;
+  j["time_ms_median"] = median_of(all_time);
+  j["time_ms_mean_all_solved"] = mean_or_null(time_both, both);
   j["inference_ms_mean"] = n > 0 ? inf / n : 0.0;
-  j["energy_mean"] = ok > 0 ? nlohmann::json(energy / ok) : nlohmann::json(nullptr);
-  j["duration_mean"] = ok > 0 ? nlohmann::json(duration / ok) : nlohmann::json(nullptr);
+  j["energy_mean"] = mean_or_null(energy, ok);
+  j["duration_mean"] = mean_or_null(duration, ok);
   return j;
 }
 
@@ -205,6 +226,16 @@ void check_evaluation_method(const std::string& method, const std::string& field
   throw std::invalid_argument(field + ": unknown method '" + method + "' (" + list + ")");
 }
 
+CadmmSettings solver_in_mode(CadmmSettings solver, const std::string& mode, const std::string& field) {
+  if (mode == "admm")
+    solver.stop.polish = false;
+  else if (mode == "polished")
+    solver.stop.polish = true;
+  else
+    throw std::invalid_argument(field + ": unknown solver mode '" + mode + "' (admm, polished)");
+  return solver;
+}
+
 void EvaluationSettings::validate() const {
   auto bad = [](const std::string& f, const std::string& why) { throw std::invalid_argument(f + ": " + why); };
   if (methods.empty()) bad("methods", "no method given");
@@ -288,19 +319,30 @@ Evaluation evaluate(const std::vector<EvaluationItem>& items, const EvaluationSe
 
 std::string write_evaluation(const std::string& dir, const Evaluation& e, const EvaluationSettings& s,
                              const std::vector<std::string>& problems, int solver_threads) {
-  std::map<std::string, std::vector<EvaluationRun>> runs;
+  // Runs per method in item order, and the items every method solved (all runs made, all successful).
+  const std::size_t nm = e.methods.size();
+  const std::size_t items = nm > 0 ? e.runs.size() / nm : 0;
+  std::vector<bool> solved_by_all(items, true);
+  std::map<std::string, std::vector<const EvaluationRun*>> runs;
+  std::map<std::string, std::vector<bool>> all_solved;
   std::ostringstream trace;
   trace << "method,iteration,max_eps,primal_residual,segments\n";
-  for (int j = 0; j < e.total; ++j) {
-    if (e.runs[static_cast<std::size_t>(j)])
-      runs[e.methods[static_cast<std::size_t>(j) % e.methods.size()]].push_back(*e.runs[static_cast<std::size_t>(j)]);
-    trace << e.traces[static_cast<std::size_t>(j)];
+  for (std::size_t j = 0; j < e.runs.size(); ++j) {
+    const auto& r = e.runs[j];
+    if (!r || !r->success) solved_by_all[j / nm] = false;
+    trace << e.traces[j];
   }
+  for (std::size_t j = 0; j < e.runs.size(); ++j)
+    if (const auto& r = e.runs[j]) {
+      runs[e.methods[j % nm]].push_back(&*r);
+      all_solved[e.methods[j % nm]].push_back(solved_by_all[j / nm]);
+    }
   nlohmann::json res;
   res["format"] = "atrs-evaluation/1";
   res["note"] =
-      "iterations_* and time_ms_mean are over all runs (a failure counts with its iteration cap and its time); "
-      "energy_mean and duration_mean are over successful runs only (null when none)";
+      "iterations_mean/_median and time_ms_mean/_median are over all runs (a failure counts with its iteration "
+      "cap and its time); *_all_solved over the all_solved_count instances every method of this evaluation "
+      "solves (null when none); energy_mean and duration_mean over successful runs only (null when none)";
   res["problems"] = problems;
   res["policy"] = s.policy;
   res["policy_min_time_tightness"] = s.policy_min_time_tightness;
@@ -315,15 +357,15 @@ std::string write_evaluation(const std::string& dir, const Evaluation& e, const 
   res["solver"] = nlohmann::json::parse(settings_to_json(s.env.solver));
   std::vector<std::string> groups;
   for (const auto& m : e.methods) {
-    std::vector<const EvaluationRun*> all;
     std::map<std::string, std::vector<const EvaluationRun*>> by_group;
-    for (const EvaluationRun& r : runs[m]) {
-      all.push_back(&r);
-      by_group[r.group].push_back(&r);
+    std::map<std::string, std::vector<bool>> solved_of_group;
+    for (std::size_t k = 0; k < runs[m].size(); ++k) {
+      by_group[runs[m][k]->group].push_back(runs[m][k]);
+      solved_of_group[runs[m][k]->group].push_back(all_solved[m][k]);
     }
-    res["methods"][m]["overall"] = summarize(all);
+    res["methods"][m]["overall"] = summarize(runs[m], all_solved[m]);
     for (const auto& [g, v] : by_group) {
-      res["methods"][m]["groups"][g] = summarize(v);
+      res["methods"][m]["groups"][g] = summarize(v, solved_of_group[g]);
       if (std::find(groups.begin(), groups.end(), g) == groups.end()) groups.push_back(g);
     }
   }
@@ -333,7 +375,8 @@ std::string write_evaluation(const std::string& dir, const Evaluation& e, const 
   csv << "method,file,index,group,success,iterations,time_ms,inference_ms,refine_ms,energy,duration,refinements,"
          "segments,splits\n";
   for (const auto& m : e.methods)
-    for (const EvaluationRun& r : runs[m]) {
+    for (const EvaluationRun* rp : runs[m]) {
+      const EvaluationRun& r = *rp;
       char row[512];
       std::snprintf(row, sizeof row, "%s,%s,%d,%s,%d,%d,%.4f,%.4f,%.4f,%.8g,%.6f,%d,%d,%d\n", m.c_str(), r.file.c_str(),
                     r.index, r.group.c_str(), r.success ? 1 : 0, r.iterations, r.time_ms, r.inference_ms, r.refine_ms,
@@ -344,26 +387,31 @@ std::string write_evaluation(const std::string& dir, const Evaluation& e, const 
   write_text_file((fs::path(dir) / "convergence.csv").string(), trace.str());
   std::ostringstream md;
   md << "| setting |";
-  for (const auto& m : e.methods) md << ' ' << m << " Iter. | Time (ms) | Cost | SR |";
+  for (const auto& m : e.methods)
+    md << ' ' << m << " Iter. | all solved | median | Time (ms) | all solved | median | Cost | SR |";
   md << "\n|---|";
-  for (std::size_t k = 0; k < e.methods.size(); ++k) md << "---|---|---|---|";
+  for (std::size_t k = 0; k < e.methods.size(); ++k) md << "---|---|---|---|---|---|---|---|";
   md << '\n';
   std::sort(groups.begin(), groups.end());
   groups.push_back("overall");
+  auto number = [](const nlohmann::json& v) { return v.is_null() ? NAN : v.get<double>(); };
   for (const auto& g : groups) {
     md << "| " << g << " |";
     for (const auto& m : e.methods) {
       const auto& sm = g == "overall" ? res["methods"][m]["overall"] : res["methods"][m]["groups"][g];
-      char cell[200];
-      const double energy = sm["energy_mean"].is_null() ? NAN : sm["energy_mean"].get<double>();
-      std::snprintf(cell, sizeof cell, " %.0f | %.1f | %.3f | %.2f |", sm["iterations_mean"].get<double>(),
-                    sm["time_ms_mean"].get<double>(), energy, sm["success_rate"].get<double>());
+      char cell[300];
+      std::snprintf(cell, sizeof cell, " %.0f | %.0f | %.0f | %.2f | %.2f | %.2f | %.3f | %.2f |",
+                    number(sm["iterations_mean"]), number(sm["iterations_mean_all_solved"]),
+                    number(sm["iterations_median"]), number(sm["time_ms_mean"]),
+                    number(sm["time_ms_mean_all_solved"]), number(sm["time_ms_median"]), number(sm["energy_mean"]),
+                    number(sm["success_rate"]));
       md << cell;
     }
     md << '\n';
   }
-  md << "\nIter. and Time: means over all runs (failures at the cap); Cost = mean energy of the successful runs; "
-        "SR = success rate.\n";
+  md << "\nIter. and Time (inference included): the mean over all runs (a failure at its cap and its time), the mean "
+        "over the instances every method solves (all solved), the median over all runs; Cost = mean energy of the "
+        "successful runs; SR = success rate.\n";
   write_text_file((fs::path(dir) / "table.md").string(), md.str());
   return md.str();
 }

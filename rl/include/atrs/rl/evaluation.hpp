@@ -83,9 +83,17 @@ struct Evaluation {
 Evaluation evaluate(const std::vector<EvaluationItem>& items, const EvaluationSettings& settings,
                     const std::atomic<bool>& stop, const std::function<void(int, int)>& progress, bool* is_root);
 
-/// Writes DIR/results.json (per method overall and per group: count, success rate, iteration mean
-/// and median, time and inference means, energy and duration over the successful runs),
-/// instances.csv, convergence.csv and table.md; returns table.md's text. `problems` and `solver_threads`
+/// The solver modes an evaluation compares (atrs evaluate --modes): "admm", the ADMM alone
+/// (stop.polish off: the MDP's settings and the paper's comparison), and "polished" (stop.polish
+/// on: the shipped defaults, what users run). Returns `solver` in that mode; throws
+/// std::invalid_argument "<field>: unknown solver mode '<mode>' (admm, polished)".
+CadmmSettings solver_in_mode(CadmmSettings solver, const std::string& mode, const std::string& field);
+
+/// Writes DIR/results.json (per method overall and per group: count, success rate; iterations and
+/// time as the mean over all runs, a failure with its cap and its time, the mean over the
+/// instances every method solves, and the median; inference mean, energy and duration over the
+/// successful runs), instances.csv, convergence.csv and table.md (those three numbers per method
+/// and setting); returns table.md's text. `problems` and `solver_threads`
 /// are recorded in results.json.
 std::string write_evaluation(const std::string& dir, const Evaluation& e, const EvaluationSettings& settings,
                              const std::vector<std::string>& problems, int solver_threads);
