@@ -3,6 +3,7 @@
 #include <atomic>
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,7 @@ extern "C" void on_train_sigint(int) { g_stop.store(true); }
 struct TrainOptions {
   std::string config;
   std::vector<std::string> problems;
+  std::vector<std::string> validation;
   std::string out;
   int episodes = 0;
   long long seed = -1;
@@ -45,6 +47,10 @@ Command register_train(CLI::App& app) {
   app.add_option("-p,--problems", o->problems, "Training problem set(s) (atrs-problems/1 JSON)")
       ->required()
       ->check(CLI::ExistingFile);
+  app.add_option("--validation", o->validation,
+                 "Validation problem set(s), never trained on: at every checkpoint the greedy actor runs them against "
+                 "the fixed structure (OUT/validation.csv), and OUT/best.pt keeps the checkpoint of the lowest ratio")
+      ->check(CLI::ExistingFile);
   app.add_option("-o,--out", o->out, "Output directory (log.csv, checkpoint.pt, k_base.csv)")->required();
   app.add_option("-n,--episodes", o->episodes, "Episodes (overrides the config)")->check(CLI::Range(1, 10000000));
   app.add_option("-s,--seed", o->seed, "Seed (overrides the config)")->check(CLI::NonNegativeNumber);
@@ -64,6 +70,10 @@ Command register_train(CLI::App& app) {
       problems.insert(problems.end(), set.begin(), set.end());
     }
     rl::TrainOptions opt;
+    for (const auto& f : o->validation) {
+      auto set = load_problem_set(f);
+      opt.validation.insert(opt.validation.end(), set.begin(), set.end());
+    }
     opt.out_dir = o->out;
     opt.resume = o->resume;
     opt.threads = o->threads;
@@ -94,6 +104,10 @@ Command register_train(CLI::App& app) {
                  s.interrupted ? "interrupted" : "done", s.episodes, s.wall_time, s.baseline_time, s.rollout_time,
                  static_cast<long long>(s.decision_steps), s.network_time, static_cast<long long>(s.updates),
                  s.checkpoint.c_str());
+    if (s.validation_best > 0)
+      std::fprintf(stderr, "train: validation %.1f s; best %.4f of the fixed structure's iterations at %d episodes: %s\n",
+                   s.validation_time, s.validation_best, s.validation_best_episodes,
+                   (std::filesystem::path(o->out) / "best.pt").string().c_str());
     return s.interrupted ? 130 : 0;
   };
 }

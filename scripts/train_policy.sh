@@ -2,11 +2,15 @@
 # Trains a shipped policy in one command (after scripts/build.sh): the training sets (Map A,
 # density 0.2; no evaluation set uses their seeds), `atrs train`, the export and the learning curves.
 # Usage: scripts/train_policy.sh [OUT_DIR] [POLICY]
-# Environment: REGIME (default: mixed), CONFIG (training settings instead of the regime's)
+# Environment: REGIME (default: mixed), CONFIG (training settings instead of the regime's), SEED
+# (atrs train --seed; default the config's, 1)
 #   mixed    the shipped policy: initial durations from the generator's default to the speed limit,
 #            speed factors 0.6 / 0.7 / 0.8 / 0.9, each 25 short + 12 medium + 6 long chains, and 1.0
 #            with 100 + 48 + 24 (half the chains at the limit, where splits pay), seeds 131-145; configs/train_policy.json (the extended observation, the tight solver
-#            preset, ADMM alone) -> runs/policy, data/models/atrs_policy.pt, docs/training.png
+#            preset, ADMM alone); validation chains (atrs train --validation) at speed factors 0.9
+#            (10 + 5 + 2) and 1.0 (20 + 10 + 4), seeds 351-356, and the export of their best
+#            checkpoint (OUT_DIR/best.pt) -> runs/policy, data/models/atrs_policy.pt,
+#            docs/training.png (the curves go to OUT_DIR/training.png for any other POLICY)
 #   limit    seeds 111-113 at speed factor 1.0 only, 200 + 100 + 50 chains,
 #            configs/train_policy_limit.json (the paper's observation, the tight preset)
 #            -> runs/policy_limit, data/models/atrs_policy_limit.pt, docs/training_limit.png
@@ -24,6 +28,7 @@ case "$regime" in
       if [ "$f" = 1.0 ]; then counts=(short:100 medium:48 long:24); fi  # half the chains at the limit
       for lc in "${counts[@]}"; do specs+=("$f:$lc:$seed"); seed=$((seed + 1)); done
     done
+    validation_specs=(0.9:short:10:351 0.9:medium:5:352 0.9:long:2:353 1.0:short:20:354 1.0:medium:10:355 1.0:long:4:356)
     config=configs/train_policy.json suffix= plot=docs/training.png
     # The deployment gate recorded in the file: no split below time tightness 0.85 (chains looser
     # than speed factor ~0.85; docs/BENCHMARKS.md, "One policy in every regime").
@@ -31,6 +36,7 @@ case "$regime" in
     title="atrs train (configs/train_policy.json): speed factors 0.6-1.0, 10 000 episodes" ;;
   limit)
     specs=(1.0:short:200:111 1.0:medium:100:112 1.0:long:50:113)
+    validation_specs=()
     config=configs/train_policy_limit.json suffix=_limit plot=docs/training_limit.png
     export_args=()
     title="atrs train (configs/train_policy_limit.json): durations at the speed limit, 10 000 episodes" ;;
@@ -39,18 +45,27 @@ esac
 config=${CONFIG:-$config}
 out=${1:-runs/policy$suffix}
 policy=${2:-data/models/atrs_policy$suffix.pt}
+# The docs' curves only for the shipped file; any other run plots into its own directory.
+if [ "$policy" != "data/models/atrs_policy$suffix.pt" ]; then plot="$out/training.png"; fi
 atrs=build/apps/atrs
 mkdir -p "$out"
-sets=()
-for spec in "${specs[@]}"; do
+sets=() validation=()
+for spec in "${specs[@]}" ${validation_specs[@]+"${validation_specs[@]/#/val:}"}; do
+  kind=train
+  if [ "${spec%%:*}" = val ]; then kind=val spec=${spec#val:}; fi
   IFS=: read -r sf length count seed <<<"$spec"
-  f="$out/train_${length}_sf${sf}.json"
+  f="$out/${kind}_${length}_sf${sf}.json"
   [ -f "$f" ] || "$atrs" generate --map perlin --density 0.2 --length "$length" --count "$count" \
     --seed "$seed" --speed-factor "$sf" --out "$f" 2>/dev/null
-  sets+=("$f")
+  if [ "$kind" = val ]; then validation+=("$f"); else sets+=("$f"); fi
 done
+validate=() checkpoint="$out/checkpoint.pt"
+if [ ${#validation[@]} -gt 0 ]; then validate=(--validation "${validation[@]}") checkpoint="$out/best.pt"; fi
 resume=()
 if [ -f "$out/checkpoint.pt" ]; then resume=(--resume); fi
-"$atrs" train --config "$config" --problems "${sets[@]}" --out "$out" --threads 2 "${resume[@]}"
-"$atrs" export --checkpoint "$out/checkpoint.pt" --out "$policy" "${export_args[@]}"
+seed=()
+if [ -n "${SEED:-}" ]; then seed=(--seed "$SEED"); fi
+"$atrs" train --config "$config" --problems "${sets[@]}" ${validate[@]+"${validate[@]}"} --out "$out" --threads 2 \
+  ${seed[@]+"${seed[@]}"} ${resume[@]+"${resume[@]}"}
+"$atrs" export --checkpoint "$checkpoint" --out "$policy" "${export_args[@]}"
 /usr/bin/python3 scripts/plot_training.py "$out/log.csv" --out "$plot" --smooth 10 --title "$title"

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -313,6 +314,65 @@ CATCH_TEST_CASE("kill -9 during atrs train, then --resume: no corrupt file, the 
   CATCH_CHECK(run("export --checkpoint " + (dir / "cut.pt").string() + " --out " + (dir / "p.pt").string()) == 2);
   fs::copy_file(dir / "cut.pt", straight / "checkpoint.pt", fs::copy_options::overwrite_existing);
   CATCH_CHECK(run(train + " --episodes " + total + " --out " + straight.string() + " --resume") == 2);
+  fs::remove_all(dir);
+}
+
+CATCH_TEST_CASE("atrs train --validation: the same training, best.pt the checkpoint of the lowest ratio, which "
+                "atrs evaluate reproduces", "[cli][train][determinism]") {
+  const fs::path dir = fs::temp_directory_path() / ("atrs_cli_val_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string cfg = write_train_config(dir), set = write_train_set(dir);
+  auto val = atrs::load_problem_set(std::string(ATRS_SOURCE_DIR) + "/data/problems/perlin_0.2_short_limit.json");
+  val.resize(4);  // at the speed limit: the untrained actor's splits change the iterations
+  const std::string val_path = (dir / "val.json").string();
+  atrs::save_problem_set(val_path, val);
+  const std::string train = "train --config " + cfg + " --problems " + set + " --threads 2 --episodes 10 --out ";
+  CATCH_REQUIRE(run(train + (dir / "plain").string()) == 0);
+  CATCH_REQUIRE(run(train + (dir / "val").string() + " --validation " + val_path) == 0);
+  // Validation changes nothing of the training.
+  const std::vector<std::string> timings = {"wall_s", "rollout_s", "network_s"};
+  CATCH_CHECK(drop_columns(slurp(dir / "val" / "log.csv"), timings) == drop_columns(slurp(dir / "plain" / "log.csv"), timings));
+  CATCH_CHECK(same_weights(checkpoint_actor(dir / "val" / "checkpoint.pt", 32), checkpoint_actor(dir / "plain" / "checkpoint.pt", 32)));
+  CATCH_CHECK(!fs::exists(dir / "plain" / "best.pt"));
+  // One row per checkpoint (every 2 episodes); best marks a new minimum; best.pt is the first minimum.
+  std::stringstream rows(slurp(dir / "val" / "validation.csv"));
+  std::string line;
+  std::getline(rows, line);
+  CATCH_CHECK(line == "episodes,ratio,success_rate,splits_mean,best");
+  std::vector<int> episodes;
+  std::vector<double> ratios;
+  double lowest = 1e300;
+  int best_episodes = -1;
+  while (std::getline(rows, line)) {
+    std::vector<std::string> c;
+    std::stringstream ls(line);
+    for (std::string cell; std::getline(ls, cell, ',');) c.push_back(cell);
+    CATCH_REQUIRE(c.size() == 5);
+    episodes.push_back(std::stoi(c[0]));
+    ratios.push_back(std::stod(c[1]));
+    CATCH_CHECK((c[4] == "1") == (ratios.back() < lowest));
+    if (ratios.back() < lowest) lowest = ratios.back(), best_episodes = episodes.back();
+  }
+  CATCH_CHECK(episodes == std::vector<int>{2, 4, 6, 8, 10});
+  CATCH_CHECK(std::set<double>(ratios.begin(), ratios.end()).size() > 1);  // a selection that can be wrong
+  CATCH_CHECK(checkpoint_episodes(dir / "val" / "best.pt") == best_episodes);
+  // The best checkpoint's actor, exported and evaluated on the same chains with the training's env:
+  // the same ratio (failures at 1.5 x the cap, the credit's failure factor).
+  const std::string policy = (dir / "best_policy.pt").string();
+  CATCH_REQUIRE(run("export --checkpoint " + (dir / "val" / "best.pt").string() + " --out " + policy) == 0);
+  CATCH_REQUIRE(run("evaluate --problems " + val_path + " --methods top,atrs --policy " + policy + " --config " + cfg +
+                    " --policy-evaluation torchscript --infeasible-split off --out " + (dir / "ev").string()) == 0);
+  std::stringstream csv(slurp(dir / "ev" / "instances.csv"));
+  std::getline(csv, line);
+  double cost[2] = {0, 0};
+  while (std::getline(csv, line)) {
+    std::vector<std::string> c;
+    std::stringstream ls(line);
+    for (std::string cell; std::getline(ls, cell, ',');) c.push_back(cell);
+    cost[c[0] == "atrs" ? 1 : 0] += c[4] == "1" ? std::stod(c[5]) : 1.5 * 2000;
+  }
+  CATCH_CHECK(cost[1] / cost[0] == Approx(lowest).epsilon(1e-5));
   fs::remove_all(dir);
 }
 

@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <numeric>
@@ -72,6 +73,7 @@ struct Checkpointed {
   std::uint64_t action_rng = 0, sample_rng = 0;
   std::string log;       ///< log.csv rows so far (without header)
   std::string split_log; ///< splits.csv rows so far (without header)
+  std::string validation_log; ///< validation.csv rows so far (without header)
 };
 
 std::string settings_json_for_compare(TrainSettings s) {
@@ -111,6 +113,7 @@ void write_checkpoint(const std::string& path, const TrainSettings& st, const Td
   ar.write("sample_rng", torch::tensor(to_i64(c.sample_rng), torch::kInt64));
   ar.write("log", c10::IValue(c.log));
   ar.write("split_log", c10::IValue(c.split_log));
+  ar.write("validation_log", c10::IValue(c.validation_log));
   write_file_atomically(path, [&](const std::string& tmp) { ar.save_to(tmp); });
 }
 
@@ -170,6 +173,8 @@ void load_checkpoint_state(const std::string& path, torch::serialize::InputArchi
     c.log = read_string(ar, "log");
     c10::IValue splits;  // absent from checkpoints written before splits.csv survived a resume
     if (ar.try_read("split_log", splits) && splits.isString()) c.split_log = splits.toStringRef();
+    c10::IValue validation;  // absent from checkpoints written before validation
+    if (ar.try_read("validation_log", validation) && validation.isString()) c.validation_log = validation.toStringRef();
   } catch (const c10::Error& e) {
     throw std::invalid_argument("checkpoint " + path + ": corrupt (" +
                                 std::string(e.what_without_backtrace()).substr(0, 200) + ")");
@@ -397,6 +402,27 @@ struct Slot {
 
 enum class Role { Solo, Learner, Actor };
 
+/// The learner's current actor as a Policy, without noise: what validation runs.
+class GreedyActor final : public Policy {
+ public:
+  explicit GreedyActor(Td3Agent& agent) : agent_(agent) {}
+  std::vector<Action> act(const std::vector<Observation>& obs) override {
+    torch::Tensor in = torch::empty({static_cast<std::int64_t>(obs.size()), kObsDim});
+    float* p = in.data_ptr<float>();
+    for (const Observation& o : obs) p = std::copy(o.begin(), o.end(), p);
+    const torch::Tensor out = agent_.act(in).contiguous();
+    std::vector<Action> a(obs.size());
+    for (std::size_t j = 0; j < a.size(); ++j)
+      std::copy_n(out.data_ptr<float>() + static_cast<std::int64_t>(j) * kActDim, kActDim, a[j].begin());
+    return a;
+  }
+
+ private:
+  Td3Agent& agent_;
+};
+
+constexpr const char* kValidationHeader = "episodes,ratio,success_rate,splits_mean,best\n";
+
 /// One call of train(): its settings, agent, buffer, log and schedules, and its steps. Distributed
 /// (header): rank 0 learns and writes every file, the other ranks only step environments.
 class TrainingRun {
@@ -423,11 +449,12 @@ class TrainingRun {
   double explore_prob(int ep) const;
   int round_end_after(int ep) const;
   // The training log, splits.csv and the checkpoint.
-  void save_all();
+  void save_all(const std::string& checkpoint_path);
   void write_log() const;
   void flush_log_row();
   void record_episode(const EpisodeStat& e);
   void checkpoint_if_due();
+  bool validate_actor();
   // Transitions and episodes; the learner's updates.
   void push(const Transition& t);
   void finish_episode(Slot& s);
@@ -447,7 +474,7 @@ class TrainingRun {
   const Clock::time_point t_start_ = Clock::now();
   dist::Comm& comm_ = dist::Comm::world();
   Role role_ = Role::Solo;
-  std::string ckpt_path_, log_path_, split_log_path_;
+  std::string ckpt_path_, log_path_, split_log_path_, best_path_, validation_path_;
   int env_threads_ = 1;
   std::unique_ptr<Td3Agent> agent_;
   ReplayBuffer buffer_;
@@ -456,6 +483,7 @@ class TrainingRun {
   TrainSummary sum_;
   std::vector<Outcome> base_;
   std::vector<int> k_base_;
+  std::vector<Outcome> validation_base_;  // the fixed structure on each validation chain
   int n_inst_ = 0;
   std::size_t learn_start_ = 0;
   LogBatch batch_;
@@ -507,6 +535,15 @@ TrainingRun::TrainingRun(const TrainSettings& settings, const std::vector<Proble
   ckpt_path_ = (fs::path(opt.out_dir) / "checkpoint.pt").string();
   log_path_ = (fs::path(opt.out_dir) / "log.csv").string();
   split_log_path_ = (fs::path(opt.out_dir) / "splits.csv").string();
+  best_path_ = (fs::path(opt.out_dir) / "best.pt").string();
+  validation_path_ = (fs::path(opt.out_dir) / "validation.csv").string();
+  for (std::size_t i = 0; i < opt.validation.size(); ++i) {
+    try {
+      validate(opt.validation[i]);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument("validation problem " + std::to_string(i) + ": " + e.what());
+    }
+  }
   const int threads = opt.threads > 0 ? opt.threads
                       : comm_.distributed() ? comm_.default_threads()  // the node's cores shared among its ranks
                                             : std::max(1, omp_get_num_procs());
@@ -549,7 +586,8 @@ TrainingRun::TrainingRun(const TrainSettings& settings, const std::vector<Proble
 void TrainingRun::clear_temporaries() const {
   for (const auto& entry : fs::directory_iterator(opt_.out_dir)) {
     const std::string name = entry.path().filename().string();
-    for (const char* f : {"checkpoint.pt.tmp.", "log.csv.tmp.", "k_base.csv.tmp.", "splits.csv.tmp."})
+    for (const char* f : {"checkpoint.pt.tmp.", "log.csv.tmp.", "k_base.csv.tmp.", "splits.csv.tmp.", "best.pt.tmp.",
+                          "validation.csv.tmp."})
       if (name.rfind(f, 0) == 0) {
         std::error_code ec;
         fs::remove(entry.path(), ec);
@@ -583,6 +621,13 @@ void TrainingRun::compute_baseline() {
   os << "instance,k_base,success\n";
   for (std::size_t i = 0; i < k_base_.size(); ++i) os << i << ',' << k_base_[i] << ',' << (base_[i].success ? 1 : 0) << '\n';
   write_text_file((fs::path(opt_.out_dir) / "k_base.csv").string(), os.str());
+  // The validation chains' fixed structure, on this rank only (the learner validates).
+  const auto t_val = Clock::now();
+  validation_base_.assign(opt_.validation.size(), Outcome{st_.env.solver.max_iterations, false});
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < static_cast<int>(opt_.validation.size()); ++i)
+    validation_base_[static_cast<std::size_t>(i)] = ResplitEnv(opt_.validation[static_cast<std::size_t>(i)], 0, st_.env).continue_without_splits();
+  sum_.validation_time += seconds_since(t_val);
 }
 
 double TrainingRun::noise_std(int ep) const {
@@ -602,16 +647,17 @@ int TrainingRun::round_end_after(int ep) const {
   return std::min({st_.episodes, (ep / st_.round_episodes + 1) * st_.round_episodes, static_cast<int>(next_ckpt_)});
 }
 
-void TrainingRun::save_all() {
+void TrainingRun::save_all(const std::string& checkpoint_path) {
   c_.episodes = episodes_;
   c_.owed_steps = owed_steps_;
   c_.wall_time = wall_before_ + seconds_since(t_start_);
   c_.split_log = split_log_;
   if (st_.credit.counterfactual) write_text_file(split_log_path_, kSplitHeader + split_log_);
+  if (!opt_.validation.empty()) write_text_file(validation_path_, kValidationHeader + c_.validation_log);
   c_.action_rng = action_rng_.state();
   c_.sample_rng = sample_rng_.state();
-  write_checkpoint(ckpt_path_, st_, *agent_, buffer_, c_);
-  sum_.checkpoint = ckpt_path_;
+  write_checkpoint(checkpoint_path, st_, *agent_, buffer_, c_);
+  if (checkpoint_path == ckpt_path_) sum_.checkpoint = ckpt_path_;
 }
 
 void TrainingRun::write_log() const { write_text_file(log_path_, std::string(kLogHeader) + "\n" + c_.log); }
@@ -663,9 +709,50 @@ void TrainingRun::record_episode(const EpisodeStat& e) {
 void TrainingRun::checkpoint_if_due() {
   if (episodes_ >= next_ckpt_ || episodes_ >= st_.episodes) {
     flush_log_row();
-    save_all();
+    // best.pt before checkpoint.pt: a run killed between the two resumes from the previous
+    // checkpoint and validates this point again, with the same result.
+    if (validate_actor()) save_all(best_path_);
+    save_all(ckpt_path_);
     while (next_ckpt_ <= episodes_) next_ckpt_ += st_.checkpoint_every;
   }
+}
+
+// The current actor on the validation chains, greedily; true when its ratio is the lowest so far.
+bool TrainingRun::validate_actor() {
+  if (opt_.validation.empty()) return false;
+  const auto t_val = Clock::now();
+  const double fail = st_.credit.failure_factor * st_.env.solver.max_iterations;
+  GreedyActor actor(*agent_);
+  double cost = 0, base = 0, splits = 0;
+  int solved = 0;
+  for (std::size_t i = 0; i < opt_.validation.size(); ++i) {
+    ResplitEnv env(opt_.validation[i], validation_base_[i].iterations, st_.env);
+    const EpisodeResult r = run_episode(env, actor);
+    cost += r.success ? r.iterations : fail;
+    base += validation_base_[i].success ? validation_base_[i].iterations : fail;
+    solved += r.success ? 1 : 0;
+    splits += r.splits;
+  }
+  const double ratio = cost / base;
+  double best = std::numeric_limits<double>::infinity();
+  {
+    std::istringstream rows(c_.validation_log);
+    for (std::string row; std::getline(rows, row);) best = std::min(best, std::stod(row.substr(row.find(',') + 1)));
+  }
+  const bool improved = ratio < best;
+  const auto n = static_cast<double>(opt_.validation.size());
+  char row[160];
+  // The ratio to the last bit: a resumed run compares with the rows it reads back.
+  std::snprintf(row, sizeof row, "%d,%.17g,%.4f,%.3f,%d\n", episodes_, ratio, solved / n, splits / n, improved ? 1 : 0);
+  c_.validation_log += row;
+  sum_.validation_time += seconds_since(t_val);
+  if (opt_.on_message) {
+    char msg[200];
+    std::snprintf(msg, sizeof msg, "validation at %d episodes: %.4f of the fixed structure's iterations%s", episodes_,
+                  ratio, improved ? " (best so far: best.pt)" : "");
+    opt_.on_message(msg);
+  }
+  return improved;
 }
 
 void TrainingRun::push(const Transition& t) {
@@ -1069,7 +1156,15 @@ TrainSummary TrainingRun::finish() {
   if (role_ == Role::Actor) return sum_;  // the learner writes every file
   if (sum_.interrupted) {
     flush_log_row();
-    save_all();
+    save_all(ckpt_path_);
+  }
+  std::istringstream rows(c_.validation_log);  // the best row: the first of the lowest ratio
+  for (std::string row; std::getline(rows, row);) {
+    const double ratio = std::stod(row.substr(row.find(',') + 1));
+    if (sum_.validation_best == 0 || ratio < sum_.validation_best) {
+      sum_.validation_best = ratio;
+      sum_.validation_best_episodes = std::stoi(row);
+    }
   }
   if (c_.log.empty()) write_log();
   sum_.updates = agent_->updates();

@@ -29,7 +29,12 @@
 //                   give the same weights as an uninterrupted run);
 //   log.csv         one row per logged batch of episodes (columns in docs/FORMATS.md);
 //   k_base.csv      the fixed-structure iterations of every training instance;
-//   splits.csv      every credited split of the run (counterfactual credit).
+//   splits.csv      every credited split of the run (counterfactual credit);
+//   validation.csv  with TrainOptions::validation: one row per checkpoint, the greedy actor's
+//                   iterations on the validation chains over the fixed structure's;
+//   best.pt         ... the checkpoint of the lowest of those ratios so far (the first on a tie),
+//                   what `atrs export` should take: TD3's actor can drift into never splitting
+//                   late in a run (docs/BENCHMARKS.md, "Training").
 // Checkpoints are written every `checkpoint_every` episodes, at the end, and on interruption.
 //
 // Distributed training (`mpirun -np K atrs train ...`, K >= 2; atrs/dist/comm.hpp). Rank 0 is the
@@ -78,7 +83,14 @@ struct TrainOptions {
   int threads = 0;              ///< OpenMP and LibTorch threads; 0 = all cores
   std::function<void(const TrainProgress&)> progress;  ///< called after every log row
   const std::atomic<bool>* interrupt = nullptr;          ///< set: checkpoint at the next round, stop
-  std::function<void(const std::string&)> on_message;    ///< one-off events (behaviour cloning)
+  std::function<void(const std::string&)> on_message;    ///< one-off events (behaviour cloning, validation)
+  /// Validation chains, never trained on. At every checkpoint the current actor runs each one
+  /// greedily (no action noise, no exploration; the training env settings) and the ratio
+  /// sum(its iterations) / sum(the fixed structure's), a failure counting credit.failure_factor x
+  /// the cap, goes to validation.csv; best.pt is written where the ratio is the lowest so far.
+  /// Validation draws nothing from the training's generators and changes no network: the same seed
+  /// gives the same weights and log with or without it. Empty: none.
+  std::vector<Problem> validation;
 };
 
 struct TrainSummary {
@@ -88,6 +100,9 @@ struct TrainSummary {
   double rollout_time = 0;       ///< s, environment steps (ADMM iterations, splits)
   double network_time = 0;       ///< s, batched inference and TD3 updates
   double baseline_time = 0;      ///< s, K_base computation
+  double validation_time = 0;    ///< s, the validation runs (and their fixed-structure baseline)
+  double validation_best = 0;    ///< lowest validation ratio so far (0: no validation)
+  int validation_best_episodes = 0;  ///< the episodes of best.pt
   std::int64_t updates = 0;
   std::int64_t decision_steps = 0;  ///< environment decision steps of this run (all ranks)
   double bc_loss = 0;            ///< last behaviour-cloning loss (0: no cloning in this run)
