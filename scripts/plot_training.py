@@ -6,6 +6,10 @@ the fixed structure on the same episodes (below 1 = fewer iterations than TOP); 
 critic and actor losses. Rows are per logged batch of episodes (columns: docs/FORMATS.md).
 
   scripts/plot_training.py runs/train/log.csv --out docs/training.png [--smooth 5] [--title T]
+                           [--validation runs/train/validation.csv]
+
+--validation adds the greedy actor's ratio on the validation chains at each checkpoint (atrs
+train --validation) to the iterations panel, and marks best.pt's checkpoint.
 
 Needs matplotlib (Debian: python3-matplotlib; run with /usr/bin/python3 if another python3 comes
 first on PATH).
@@ -38,6 +42,7 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--smooth", type=int, default=5, help="moving average over this many rows")
     ap.add_argument("--title", default="")
+    ap.add_argument("--validation", help="DIR/validation.csv of the same run")
     args = ap.parse_args()
     with open(args.log) as f:
         rows = list(csv.DictReader(f))
@@ -57,6 +62,15 @@ def main():
     ax[0, 1].plot(ep, col("iteration_ratio"), color="0.8", lw=0.8)
     ax[0, 1].plot(ep, smooth(col("iteration_ratio"), args.smooth), color="C1")
     ax[0, 1].axhline(1.0, color="k", ls="--", lw=0.8, label="fixed structure (TOP)")
+    if args.validation:
+        with open(args.validation) as f:
+            val = list(csv.DictReader(f))
+        if val:
+            vx = [float(r["episodes"]) for r in val]
+            vy = [float(r["ratio"]) for r in val]
+            ax[0, 1].plot(vx, vy, "o-", color="C6", ms=3, lw=1, label="greedy actor, validation chains")
+            k = min(range(len(vy)), key=lambda i: (vy[i], i))
+            ax[0, 1].plot([vx[k]], [vy[k]], "*", color="C6", ms=12, label=f"best.pt ({int(vx[k])} episodes)")
     ax[0, 1].set_ylabel("iterations / TOP iterations")
     ax[0, 1].legend(loc="upper right")
     ax[1, 0].plot(ep, col("reward_mean"), color="0.8", lw=0.8)

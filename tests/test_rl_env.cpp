@@ -490,13 +490,15 @@ TEST_CASE("training configuration: defaults file, round trip, bad fields named",
   CHECK(train_settings_to_json(limit) == train_settings_to_json(expect));  // nothing else differs
   CHECK(limit.td3.actor_lr == file.td3.actor_lr);
   CHECK(limit.env.solver.adaptive_rho_mu != file.env.solver.adaptive_rho_mu);
-  // The shipped policy's config (scripts/train_policy.sh): the same on the extended observation,
-  // with the teacher inflating the longest segment once where the chain's time tightness is >= 0.93.
+  // The mixed recipe's config (scripts/train_policy.sh): the same on the extended observation,
+  // with the teacher inflating the longest segment once where the chain's time tightness is >= 0.93,
+  // and seed 3 (data/models/README.md).
   const TrainSettings mixed = load_train_settings(ATRS_SOURCE_DIR "/configs/train_policy.json");
   expect.env.observation = ObservationSet::extended;
   expect.demo.rule.key = kObsDuration;
   expect.demo.rule.max_fill = 0.672;
   expect.demo.rule.min_time_tightness = 0.93;
+  expect.seed = 3;
   CHECK(train_settings_to_json(mixed) == train_settings_to_json(expect));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"observation": "full"}})"), Catch::Contains("train.env.observation"));
   CHECK_THROWS_WITH(train_settings_from_json(R"({"env": {"observation": 3}})"), Catch::Contains("train.env.observation"));
