@@ -90,8 +90,8 @@ double median_of(std::vector<double> v) {
 nlohmann::json summarize(const std::vector<const EvaluationRun*>& runs, const std::vector<bool>& all_solved) {
   nlohmann::json j;
   const auto n = static_cast<double>(runs.size());
-  int ok = 0, both = 0;
-  double its = 0, time = 0, inf = 0, energy = 0, duration = 0, its_both = 0, time_both = 0;
+  int ok = 0, n_all = 0;
+  double its = 0, time = 0, inf = 0, energy = 0, duration = 0, its_all = 0, time_all = 0;
   std::vector<double> all_its, all_time;
   for (std::size_t k = 0; k < runs.size(); ++k) {
     const EvaluationRun* r = runs[k];
@@ -106,9 +106,9 @@ nlohmann::json summarize(const std::vector<const EvaluationRun*>& runs, const st
       duration += r->duration;
     }
     if (all_solved[k]) {
-      ++both;
-      its_both += r->iterations;
-      time_both += r->time_ms;
+      ++n_all;
+      its_all += r->iterations;
+      time_all += r->time_ms;
     }
   }
   auto mean_or_null = [](double sum, int count) {
@@ -118,11 +118,11 @@ nlohmann::json summarize(const std::vector<const EvaluationRun*>& runs, const st
   j["success_rate"] = n > 0 ? ok / n : 0.0;
   j["iterations_mean"] = n > 0 ? its / n : 0.0;
   j["iterations_median"] = median_of(all_its);
-  j["all_solved_count"] = both;
-  j["iterations_mean_all_solved"] = mean_or_null(its_both, both);
+  j["all_solved_count"] = n_all;
+  j["iterations_mean_all_solved"] = mean_or_null(its_all, n_all);
   j["time_ms_mean"] = n > 0 ? time / n : 0.0;
   j["time_ms_median"] = median_of(all_time);
-  j["time_ms_mean_all_solved"] = mean_or_null(time_both, both);
+  j["time_ms_mean_all_solved"] = mean_or_null(time_all, n_all);
   j["inference_ms_mean"] = n > 0 ? inf / n : 0.0;
   j["energy_mean"] = mean_or_null(energy, ok);
   j["duration_mean"] = mean_or_null(duration, ok);

@@ -21,6 +21,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <thread>
+#include <tuple>
 #include <utility>
 
 #include <nlohmann/json.hpp>
@@ -423,6 +424,18 @@ class GreedyActor final : public Policy {
 
 constexpr const char* kValidationHeader = "episodes,ratio,success_rate,splits_mean,best\n";
 
+/// The first validation.csv row (without header) of the lowest ratio: {ratio, episodes}; {inf, 0}
+/// for none.
+std::pair<double, int> lowest_validation(const std::string& rows) {
+  std::pair<double, int> best{std::numeric_limits<double>::infinity(), 0};
+  std::istringstream in(rows);
+  for (std::string row; std::getline(in, row);) {
+    const double ratio = std::stod(row.substr(row.find(',') + 1));
+    if (ratio < best.first) best = {ratio, std::stoi(row)};
+  }
+  return best;
+}
+
 /// One call of train(): its settings, agent, buffer, log and schedules, and its steps. Distributed
 /// (header): rank 0 learns and writes every file, the other ranks only step environments.
 class TrainingRun {
@@ -734,12 +747,7 @@ bool TrainingRun::validate_actor() {
     splits += r.splits;
   }
   const double ratio = cost / base;
-  double best = std::numeric_limits<double>::infinity();
-  {
-    std::istringstream rows(c_.validation_log);
-    for (std::string row; std::getline(rows, row);) best = std::min(best, std::stod(row.substr(row.find(',') + 1)));
-  }
-  const bool improved = ratio < best;
+  const bool improved = ratio < lowest_validation(c_.validation_log).first;
   const auto n = static_cast<double>(opt_.validation.size());
   char row[160];
   // The ratio to the last bit: a resumed run compares with the rows it reads back.
@@ -1158,14 +1166,8 @@ TrainSummary TrainingRun::finish() {
     flush_log_row();
     save_all(ckpt_path_);
   }
-  std::istringstream rows(c_.validation_log);  // the best row: the first of the lowest ratio
-  for (std::string row; std::getline(rows, row);) {
-    const double ratio = std::stod(row.substr(row.find(',') + 1));
-    if (sum_.validation_best == 0 || ratio < sum_.validation_best) {
-      sum_.validation_best = ratio;
-      sum_.validation_best_episodes = std::stoi(row);
-    }
-  }
+  if (!c_.validation_log.empty())
+    std::tie(sum_.validation_best, sum_.validation_best_episodes) = lowest_validation(c_.validation_log);
   if (c_.log.empty()) write_log();
   sum_.updates = agent_->updates();
   sum_.wall_time = seconds_since(t_start_);
