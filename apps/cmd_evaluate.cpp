@@ -32,6 +32,15 @@ namespace atrs::apps {
 namespace {
 
 std::atomic<bool> g_eval_stop{false};
+
+/// The non-empty entries of a comma-separated list, in order.
+std::vector<std::string> comma_list(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream ss(text);
+  for (std::string item; std::getline(ss, item, ',');)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
 extern "C" void on_eval_sigint(int) { g_eval_stop.store(true); }
 
 struct EvaluateOptions {
@@ -94,11 +103,7 @@ Command register_evaluate(CLI::App& app) {
   app.add_option("--limit", o->limit, "Use only the first N instances of each set (0: all)")->check(CLI::NonNegativeNumber);
   return [o]() {
     rl::EvaluationSettings es;
-    {
-      std::stringstream ss(o->methods);
-      for (std::string m; std::getline(ss, m, ',');)
-        if (!m.empty()) es.methods.push_back(m);
-    }
+    es.methods = comma_list(o->methods);
     bool needs_policy = false;
     for (const auto& m : es.methods) {
       rl::check_evaluation_method(m, "--methods");
@@ -107,18 +112,12 @@ Command register_evaluate(CLI::App& app) {
     if (es.methods.empty()) throw std::invalid_argument("--methods: no method given");
     if (needs_policy && o->policy.empty()) throw std::invalid_argument("--policy: required by the atrs methods");
     check_writable_directory(o->out, "--out");  // before any work
-    std::vector<std::string> modes;
-    {
-      std::stringstream ss(o->modes);
-      for (std::string m; std::getline(ss, m, ',');)
-        if (!m.empty()) {
-          (void)rl::solver_in_mode(CadmmSettings{}, m, "--modes");  // refused before any work
-          if (std::find(modes.begin(), modes.end(), m) != modes.end())
-            throw std::invalid_argument("--modes: '" + m + "' given twice");
-          modes.push_back(m);
-        }
-      if (!o->modes.empty() && modes.empty()) throw std::invalid_argument("--modes: no mode given");
+    std::vector<std::string> modes = comma_list(o->modes);
+    for (auto it = modes.begin(); it != modes.end(); ++it) {
+      (void)rl::solver_in_mode(CadmmSettings{}, *it, "--modes");  // refused before any work
+      if (std::find(modes.begin(), it, *it) != it) throw std::invalid_argument("--modes: '" + *it + "' given twice");
     }
+    if (!o->modes.empty() && modes.empty()) throw std::invalid_argument("--modes: no mode given");
     namespace fs = std::filesystem;
     for (const std::string& m : modes) check_writable_directory((fs::path(o->out) / m).string(), "--out");
     if (modes.empty()) modes.push_back("");  // the settings as given, into OUT
