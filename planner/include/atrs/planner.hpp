@@ -59,7 +59,7 @@ struct PlannerOptions {
   bool solver_from_policy = false;
   int threads = 1;                ///< solver worker threads (0 = all; overrides solver.num_threads);
                                   ///< inference always runs on 1 thread
-  // Decision loop; the defaults are those the shipped policy was trained with (configs/train.json).
+  // Decision loop; the defaults are those the shipped policy was trained with (configs/train_policy.json).
   int decision_interval = 20;     ///< ADMM iterations per decision step, >= 1
   double gate_threshold = 0.3;    ///< a segment bids for a split when its gate exceeds this, in (-1, 1)
   double n_max_factor = 1.5;      ///< soft segment budget N_max = ceil(n_max_factor * N_0), >= 1
