@@ -51,26 +51,29 @@ policy=${2:-$out/policy.pt}
 plot=$out/training.png
 atrs=build/apps/atrs
 mkdir -p "$out"
-sets=() validation=()
-for spec in "${specs[@]}" ${validation_specs[@]+"${validation_specs[@]/#/val:}"}; do
-  kind=train
-  if [ "${spec%%:*}" = val ]; then kind=val spec=${spec#val:}; fi
-  IFS=: read -r sf length count seed <<<"$spec"
-  f="$out/${kind}_${length}_sf${sf}.json"
-  [ -f "$f" ] || "$atrs" generate --map perlin --density 0.2 --length "$length" --count "$count" \
-    --seed "$seed" --speed-factor "$sf" --out "$f" 2>/dev/null
-  if [ "$kind" = val ]; then validation+=("$f"); else sets+=("$f"); fi
+# make_set KIND SPEC: OUT_DIR/KIND_<length>_sf<factor>.json from SPEC = factor:length:count:seed.
+make_set() {
+  local sf length count seed
+  IFS=: read -r sf length count seed <<<"$2"
+  set_path="$out/${1}_${length}_sf${sf}.json"
+  [ -f "$set_path" ] || "$atrs" generate --map perlin --density 0.2 --length "$length" --count "$count" \
+    --seed "$seed" --speed-factor "$sf" --out "$set_path" 2>/dev/null
+}
+sets=() validate=() checkpoint="$out/checkpoint.pt"
+for spec in "${specs[@]}"; do make_set train "$spec"; sets+=("$set_path"); done
+for spec in ${validation_specs[@]+"${validation_specs[@]}"}; do
+  make_set val "$spec"
+  validate+=("$set_path")
 done
-validate=() checkpoint="$out/checkpoint.pt"
-if [ ${#validation[@]} -gt 0 ]; then validate=(--validation "${validation[@]}") checkpoint="$out/best.pt"; fi
+if [ ${#validate[@]} -gt 0 ]; then validate=(--validation "${validate[@]}") checkpoint="$out/best.pt"; fi
 resume=()
 if [ -f "$out/checkpoint.pt" ]; then resume=(--resume); fi
-seed=()
-if [ -n "${SEED:-}" ]; then seed=(--seed "$SEED"); fi
+seed_arg=()
+if [ -n "${SEED:-}" ]; then seed_arg=(--seed "$SEED"); fi
 "$atrs" train --config "$config" --problems "${sets[@]}" ${validate[@]+"${validate[@]}"} --out "$out" --threads 2 \
-  ${seed[@]+"${seed[@]}"} ${resume[@]+"${resume[@]}"}
+  ${seed_arg[@]+"${seed_arg[@]}"} ${resume[@]+"${resume[@]}"}
 "$atrs" export --checkpoint "$checkpoint" --out "$policy" "${export_args[@]}"
 plot_validation=()
-if [ ${#validation[@]} -gt 0 ]; then plot_validation=(--validation "$out/validation.csv"); fi
+if [ ${#validate[@]} -gt 0 ]; then plot_validation=(--validation "$out/validation.csv"); fi
 /usr/bin/python3 scripts/plot_training.py "$out/log.csv" --out "$plot" --smooth 10 --title "$title" \
   ${plot_validation[@]+"${plot_validation[@]}"}
